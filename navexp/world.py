@@ -1,0 +1,138 @@
+"""The world: workspace, obstacles (known or unknown, static or moving) and the
+robot's detectors (Section 2.1 of the paper, PAPER-NOTES section 3).
+
+An obstacle is a composite of circles moving together on a straight line at
+constant velocity; a plain circular obstacle is a composite of one circle.
+Known obstacles are those the planner may see; unknown ones only the sensors.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import List, Optional, Sequence
+
+import numpy as np
+
+from .geometry import SECTOR_EDGES, clearance, wedge_distances
+
+__all__ = ["ObstacleSpec", "SensorParams", "World", "goal_detector", "obstacle_readings"]
+
+
+@dataclass
+class ObstacleSpec:
+    """One obstacle: circles ``[[x, y, r], ...]`` (a composite when more than one)."""
+
+    circles: List[List[float]] = field(default_factory=list)
+    known: bool = False
+    velocity: List[float] = field(default_factory=lambda: [0.0, 0.0])  # m/s, straight line
+    name: str = ""
+
+
+@dataclass
+class SensorParams:
+    """Obstacle and goal detectors (PAPER-NOTES section 3)."""
+
+    range_m: Optional[float] = None  # obstacle detector range; None = one robot diameter (paper)
+    from_surface: bool = True  # range measured from the robot's surface, not its centre
+    sense_walls: bool = True  # the workspace walls are seen like obstacles
+    goal_range_m: Optional[float] = None  # goal detector's D; None = workspace diagonal
+
+    def validate(self):
+        if self.range_m is not None and not self.range_m > 0:
+            raise ValueError(f"range_m: must be positive, got {self.range_m}")
+        if self.goal_range_m is not None and not self.goal_range_m > 0:
+            raise ValueError(f"goal_range_m: must be positive, got {self.goal_range_m}")
+
+
+def obstacle_readings(dist, robot_radius, range_m, from_surface=True):
+    """Normalised sector readings, a linear ramp (Fig. 4 default):
+    ``clip(1 - distance / D, 0, 1)`` with distance from the robot's surface."""
+    d = dist - robot_radius if from_surface else dist
+    return np.clip(1.0 - d / range_m, 0.0, 1.0)
+
+
+def goal_detector(x, y, theta, gx, gy, goal_range_m):
+    """Goal detector G1..G5: only the sector containing the goal direction
+    lights, with ``clip(1 - distance / D, 0, 1)``; none when the goal is behind."""
+    g = np.zeros(5)
+    dx, dy = gx - x, gy - y
+    dist = math.hypot(dx, dy)
+    if dist == 0.0:
+        g[2] = 1.0
+        return g
+    rel = math.atan2(dy, dx) - theta
+    rel = (rel + math.pi) % (2 * math.pi) - math.pi
+    if -math.pi / 2 <= rel <= math.pi / 2:
+        # S1 is leftmost: sector index grows as the angle decreases from +90°
+        i = min(4, int((math.pi / 2 - rel) // (math.pi / 5)))
+        g[i] = max(0.0, min(1.0, 1.0 - dist / goal_range_m))
+    return g
+
+
+class World:
+    """Workspace and obstacles; all queries are at a given time ``t``."""
+
+    def __init__(self, bounds: Sequence[float], obstacles: Sequence[ObstacleSpec],
+                 robot_radius: float, sensors: Optional[SensorParams] = None):
+        self.bounds = tuple(float(b) for b in bounds)
+        self.robot_radius = float(robot_radius)
+        self.sensors = sensors or SensorParams()
+        self.obstacles = list(obstacles)
+        rows, vel, known, owner = [], [], [], []
+        for k, ob in enumerate(self.obstacles):
+            for c in ob.circles:
+                rows.append([float(v) for v in c])
+                vel.append([float(v) for v in ob.velocity])
+                known.append(bool(ob.known))
+                owner.append(k)
+        self.circles0 = np.array(rows, dtype=float).reshape(-1, 3)
+        self.velocities = np.array(vel, dtype=float).reshape(-1, 2)
+        self.known = np.array(known, dtype=bool)
+        self.owner = np.array(owner, dtype=int)
+        self.moving = bool(np.any(self.velocities != 0.0))
+        xmin, xmax, ymin, ymax = self.bounds
+        self.range_m = self.sensors.range_m or 2.0 * self.robot_radius
+        self.goal_range_m = self.sensors.goal_range_m or math.hypot(xmax - xmin, ymax - ymin)
+        self._wall_bounds = self.bounds if self.sensors.sense_walls else None
+
+    # -- geometry at time t ----------------------------------------------------
+    def circles_at(self, t: float) -> np.ndarray:
+        """All circles ``(K, 3)`` at time ``t`` (moving ones displaced by v·t)."""
+        if not self.moving:
+            return self.circles0
+        c = self.circles0.copy()
+        c[:, :2] += self.velocities * t
+        return c
+
+    def known_circles(self) -> np.ndarray:
+        """The known obstacles' circles at t = 0 (what the planner may see)."""
+        return self.circles0[self.known]
+
+    def clearance(self, x: float, y: float, t: float = 0.0, walls: bool = True) -> float:
+        """Gap between the robot disk at (x, y) and the nearest obstacle or wall."""
+        return clearance((x, y), self.circles_at(t), self.bounds if walls else None, self.robot_radius)
+
+    def collides(self, x: float, y: float, t: float = 0.0) -> bool:
+        return self.clearance(x, y, t) < 0.0
+
+    # -- detectors -------------------------------------------------------------
+    def sense(self, x: float, y: float, theta: float, t: float = 0.0) -> np.ndarray:
+        """Obstacle sector readings S1..S5 in [0, 1] (S1 leftmost)."""
+        circles = self.circles_at(t)
+        reach = self.range_m + (self.robot_radius if self.sensors.from_surface else 0.0)
+        if len(circles):
+            near = np.hypot(circles[:, 0] - x, circles[:, 1] - y) - circles[:, 2] < reach
+            circles = circles[near]
+        walls = self._wall_bounds
+        if walls is not None:
+            xmin, xmax, ymin, ymax = walls
+            if min(x - xmin, xmax - x, y - ymin, ymax - y) >= reach:
+                walls = None
+        if not len(circles) and walls is None:
+            return np.zeros(5)
+        dist = wedge_distances((x, y), theta, circles, walls, SECTOR_EDGES)
+        return obstacle_readings(dist, self.robot_radius, self.range_m, self.sensors.from_surface)
+
+    def goal(self, x: float, y: float, theta: float, gx: float, gy: float) -> np.ndarray:
+        """Goal detector readings G1..G5 for the (virtual) goal (gx, gy)."""
+        return goal_detector(x, y, theta, gx, gy, self.goal_range_m)
