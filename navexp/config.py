@@ -1,0 +1,166 @@
+"""Typed configuration of an experiment and its semantic checks.
+
+The dataclasses here are plain (no Hydra import): the run layer registers
+them as Hydra structured-config schemas, so a wrong key or type fails at
+composition with the key's full name, and calls :func:`validate` before any
+simulation, so a semantically wrong value (a non-positive inertia margin, a
+goal outside the workspace, ...) fails with one line naming the key.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields, is_dataclass
+from typing import List, Optional
+
+from .plant import DisturbanceParams, FrictionParams, MassChangeParams, RobotParams
+from .tracker import TrackerConf
+from .world import ObstacleSpec, SensorParams
+
+__all__ = ["ConfigError", "EnvConf", "PlannerConf", "AvoiderConf", "LogConf", "Config", "validate"]
+
+MAX_STEPS = 50_000_000  # refuse episodes longer than this many controller periods
+
+
+class ConfigError(ValueError):
+    """A configuration value that cannot be simulated; the message names the key."""
+
+
+@dataclass
+class EnvConf:
+    """Workspace, scene and plant (PAPER-NOTES sections 1 and 3)."""
+
+    name: str = "empty"
+    bounds: List[float] = field(default_factory=lambda: [-0.2, 2.2, -0.2, 2.2])  # xmin, xmax, ymin, ymax
+    start: List[float] = field(default_factory=lambda: [0.0, 2.0, -math.pi / 4])  # x, y, θ of point C
+    goal: List[float] = field(default_factory=lambda: [2.0, 0.0])
+    obstacles: List[ObstacleSpec] = field(default_factory=list)
+    robot: RobotParams = field(default_factory=RobotParams)
+    friction: FrictionParams = field(default_factory=FrictionParams)
+    disturbance: DisturbanceParams = field(default_factory=DisturbanceParams)
+    mass_change: MassChangeParams = field(default_factory=MassChangeParams)
+    sensors: SensorParams = field(default_factory=SensorParams)
+    T0: float = 0.005  # controller period, s
+    substeps: int = 4  # RK4 sub-steps of the plant per period
+    goal_tolerance: float = 0.03  # reached when C is this close to the goal, m
+    t_max_s: Optional[float] = None  # episode cap; None = 2 × reference arrival time + 10 s
+    stop_on_collision: bool = True
+
+
+@dataclass
+class PlannerConf:
+    name: str = "straight"
+
+    def validate(self):
+        if self.name != "straight":
+            raise ValueError(f"name: unknown planner {self.name!r}; choose one of straight")
+
+
+@dataclass
+class AvoiderConf:
+    name: str = "none"
+
+    def validate(self):
+        if self.name != "none":
+            raise ValueError(f"name: unknown avoider {self.name!r}; choose one of none")
+
+
+@dataclass
+class LogConf:
+    enabled: bool = True
+    viz_every: int = 10  # Foxglove scene topics every N steps (/state is every step)
+    flush_every: int = 40  # steps buffered before they are handed to the MCAP writer
+    chunk_size: int = 16384  # MCAP chunk size in bytes (bounds what a killed run loses)
+
+
+@dataclass
+class Config:
+    env: EnvConf = field(default_factory=EnvConf)
+    planner: PlannerConf = field(default_factory=PlannerConf)
+    avoider: AvoiderConf = field(default_factory=AvoiderConf)
+    tracker: TrackerConf = field(default_factory=TrackerConf)
+    seed: int = 0
+    rule1: bool = True  # Rule 1 (Section 5.3): re-index the reference after a detour
+    rule1_lookahead_s: float = 1.0  # Rule 1 searches up to this far ahead of the current reference
+    log: LogConf = field(default_factory=LogConf)
+
+
+def _finite(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _check(cond: bool, key: str, msg: str):
+    if not cond:
+        raise ConfigError(f"{key}: {msg}")
+
+
+def _sub(obj, key: str):
+    """Run a component's own ``validate()`` and prefix its message with the key."""
+    if hasattr(obj, "validate"):
+        try:
+            obj.validate()
+        except ConfigError:
+            raise
+        except ValueError as e:
+            raise ConfigError(f"{key}.{e}") from None
+
+
+def _all_numbers_finite(obj, key):
+    """Every float anywhere in the config must be finite (NaN/inf in YAML are refused)."""
+    if is_dataclass(obj):
+        for f in fields(obj):
+            _all_numbers_finite(getattr(obj, f.name), f"{key}.{f.name}" if key else f.name)
+    elif isinstance(obj, (list, tuple)):
+        for i, v in enumerate(obj):
+            _all_numbers_finite(v, f"{key}[{i}]")
+    elif isinstance(obj, float):
+        _check(math.isfinite(obj), key, f"must be finite, got {obj}")
+
+
+def validate(cfg: Config) -> None:
+    """Semantic checks before any simulation; raises :class:`ConfigError`."""
+    _all_numbers_finite(cfg, "")
+    env = cfg.env
+    _check(len(env.bounds) == 4, "env.bounds", f"needs 4 numbers (xmin, xmax, ymin, ymax), got {len(env.bounds)}")
+    xmin, xmax, ymin, ymax = env.bounds
+    _check(xmin < xmax and ymin < ymax, "env.bounds", f"needs xmin < xmax and ymin < ymax, got {list(env.bounds)}")
+    _check(max(xmax - xmin, ymax - ymin) <= 1e4, "env.bounds", "workspace larger than 10 km")
+    _sub(env.robot, "env.robot")
+    _sub(env.friction, "env.friction")
+    _sub(env.disturbance, "env.disturbance")
+    _sub(env.mass_change, "env.mass_change")
+    _sub(env.sensors, "env.sensors")
+    rr = env.robot.radius
+    _check(env.T0 > 0, "env.T0", f"must be positive, got {env.T0}")
+    _check(env.T0 <= 1.0, "env.T0", f"controller period above 1 s, got {env.T0}")
+    _check(1 <= env.substeps <= 1000, "env.substeps", f"must be in [1, 1000], got {env.substeps}")
+    _check(env.goal_tolerance > 0, "env.goal_tolerance", f"must be positive, got {env.goal_tolerance}")
+    if env.t_max_s is not None:
+        _check(env.t_max_s > 0, "env.t_max_s", f"must be positive, got {env.t_max_s}")
+        _check(env.t_max_s / env.T0 <= MAX_STEPS, "env.t_max_s", f"more than {MAX_STEPS} steps")
+    _check(len(env.start) == 3, "env.start", f"needs x, y, theta, got {list(env.start)}")
+    _check(len(env.goal) == 2, "env.goal", f"needs x, y, got {list(env.goal)}")
+    for key, p in (("env.start", env.start), ("env.goal", env.goal)):
+        _check(xmin + rr <= p[0] <= xmax - rr and ymin + rr <= p[1] <= ymax - rr, key,
+               f"({p[0]}, {p[1]}) is not inside the workspace {list(env.bounds)} with the robot radius {rr}")
+    d_sg = math.hypot(env.goal[0] - env.start[0], env.goal[1] - env.start[1])
+    _check(d_sg > env.goal_tolerance, "env.goal", f"coincides with the start (distance {d_sg:.4g} m)")
+    _check(len(env.obstacles) <= 10_000, "env.obstacles", f"too many obstacles ({len(env.obstacles)})")
+    for i, ob in enumerate(env.obstacles):
+        key = f"env.obstacles[{i}]"
+        _check(len(ob.circles) > 0, f"{key}.circles", "an obstacle needs at least one circle")
+        _check(len(ob.velocity) == 2, f"{key}.velocity", f"needs vx, vy, got {list(ob.velocity)}")
+        for j, c in enumerate(ob.circles):
+            _check(len(c) == 3, f"{key}.circles[{j}]", f"needs x, y, r, got {list(c)}")
+            _check(c[2] > 0, f"{key}.circles[{j}]", f"radius must be positive, got {c[2]}")
+            for name, p in (("env.start", env.start), ("env.goal", env.goal)):
+                if ob.velocity[0] == 0 and ob.velocity[1] == 0 or name == "env.start":
+                    gap = math.hypot(p[0] - c[0], p[1] - c[1]) - c[2] - rr
+                    _check(gap >= 0, name, f"({p[0]}, {p[1]}) is inside or touching {key} (gap {gap:.4g} m)")
+    _sub(cfg.tracker, "tracker")
+    _sub(cfg.planner, "planner")
+    _sub(cfg.avoider, "avoider")
+    _check(cfg.seed >= 0, "seed", f"must be non-negative, got {cfg.seed}")
+    _check(cfg.rule1_lookahead_s >= 0, "rule1_lookahead_s", f"must be non-negative, got {cfg.rule1_lookahead_s}")
+    _check(cfg.log.viz_every >= 1, "log.viz_every", f"must be >= 1, got {cfg.log.viz_every}")
+    _check(1 <= cfg.log.flush_every <= 10_000, "log.flush_every", f"must be in [1, 10000], got {cfg.log.flush_every}")
+    _check(1024 <= cfg.log.chunk_size <= 64 * 2**20, "log.chunk_size", f"must be in [1 KiB, 64 MiB], got {cfg.log.chunk_size}")

@@ -1,0 +1,223 @@
+"""One episode of the integrated system (Fig. 9): plan, then at every
+controller period T0 sense, choose the mode, compute target velocities,
+torques, and advance the plant.
+
+The loop records every step into a structured numpy array (``STATE_DTYPE``)
+and hands blocks of it to an optional ``sink`` (the MCAP logger lives in the
+I/O layer, ``navexp.log``); this module does no file I/O of its own.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Optional
+
+import numpy as np
+
+from .config import MAX_STEPS, Config
+from .plant import Plant
+from .reference import Reference
+from .tracker import WheelPD, kanayama, limit, posture_error
+from .world import World
+
+__all__ = ["STATE_FIELDS", "STATE_DTYPE", "EpisodeResult", "run_episode", "STATUSES", "MODE_TRACK", "MODE_AVOID"]
+
+STATUSES = ("ok", "collision", "timeout", "diverged", "interrupted", "error")
+MODE_TRACK, MODE_AVOID = 0, 1
+
+#: Per-step record: (name, shape, unit/meaning). Shape () is a scalar. Signals
+#: of parts that a configuration does not use are NaN.
+STATE_FIELDS = [
+    ("t", (), "s, simulated time at the start of the step"),
+    ("x", (), "m, point C"), ("y", (), "m"), ("theta", (), "rad"),
+    ("v", (), "m/s, linear velocity"), ("omega", (), "rad/s, angular velocity"),
+    ("v_wheel", (2,), "m/s, wheel linear velocities (right, left)"),
+    ("tau", (2,), "N·m, applied wheel torques (right, left)"),
+    ("x_ref", (), "m, reference point"), ("y_ref", (), "m"), ("theta_ref", (), "rad"),
+    ("v_ref", (), "m/s"), ("ref_index", (), "reference sample index"),
+    ("e", (3,), "posture error e1, e2, e3, eq. (16)"),
+    ("v_t", (), "m/s, target linear velocity"), ("omega_t", (), "rad/s, target angular velocity"),
+    ("v_wheel_t", (2,), "m/s, target wheel velocities (right, left)"),
+    ("S", (5,), "obstacle sector readings S1..S5 (S1 leftmost)"),
+    ("G", (5,), "goal detector readings G1..G5"),
+    ("mode", (), "0 = tracking (Kanayama), 1 = avoiding"),
+    ("clearance", (), "m, gap between robot disk and nearest obstacle or wall"),
+    ("frustration", (), "amygdala frustration f, eq. (13)"),
+    ("gamma", (), "amygdala output γ, eq. (14)"),
+    ("nn1", (2,), "NN1 motor outputs (right, left)"), ("nn2", (2,), "NN2 motor outputs (right, left)"),
+    ("rbf_centers", (2,), "RBF centres per net (right, left)"),
+    ("rbf_lambda", (2,), "RLS forgetting factor λ per net"),
+    ("e_rbf", (2,), "RBF a-priori error per net"),
+    ("tau_n", (2,), "N·m, RBF feed-forward torque per wheel"),
+    ("tau_pd", (2,), "N·m, PD torque per wheel"),
+    ("mass", (), "kg, plant mass (changes in Fig. 13)"),
+    ("disturbance", (2,), "disturbance on the v and ω equations"),
+]
+STATE_DTYPE = np.dtype([(n, np.float64, s) for n, s, _ in STATE_FIELDS])
+
+RUNAWAY_SPEED = 10.0  # m/s; no physical wheel of this robot goes near it
+RUNAWAY_MARGIN = 1.0  # m outside the workspace
+
+
+@dataclass
+class EpisodeResult:
+    status: str
+    reason: str
+    steps: int
+    sim_time_s: float
+    metrics: dict
+    trace: np.ndarray  # STATE_DTYPE, one row per step
+    reference: Reference
+    plan: dict = field(default_factory=dict)
+    wall_time_s: float = 0.0
+
+
+class _Stop(Exception):
+    def __init__(self, status, reason):
+        self.status, self.reason = status, reason
+
+
+def _plan(cfg: Config):
+    env = cfg.env
+    start, goal = np.array(env.start[:2], float), np.array(env.goal, float)
+    return np.vstack([start, goal]), {"planner": "straight", "status": "ok"}
+
+
+def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
+                should_stop: Optional[Callable[[], bool]] = None) -> EpisodeResult:
+    """Simulate one episode. ``cfg`` must have passed :func:`navexp.config.validate`.
+
+    ``sink`` (optional) receives ``begin(scene)``, ``write(block)`` every
+    ``cfg.log.flush_every`` steps and ``end(result)``. ``should_stop`` is polled
+    at each flush; when it returns True the episode ends as ``interrupted``.
+    """
+    wall0 = time.perf_counter()
+    env, tc = cfg.env, cfg.tracker
+    T0 = env.T0
+    world = World(env.bounds, env.obstacles, env.robot.radius, env.sensors)
+    path, plan_info = _plan(cfg)
+    ref = Reference(path, tc.v_r, T0)
+    t_max = env.t_max_s if env.t_max_s is not None else 2.0 * ref.arrival_time + 10.0
+    n_max = min(int(math.ceil(t_max / T0)), MAX_STEPS)
+
+    plant = Plant(env.robot, env.friction, env.disturbance, env.mass_change, T0=T0, substeps=env.substeps)
+    plant.reset(np.array([env.start[0], env.start[1], env.start[2], 0.0, 0.0]), rng)
+    R = env.robot.R
+    pd_r, pd_l = WheelPD(tc.kP, tc.kD), WheelPD(tc.kP, tc.kD)
+    gx, gy = env.goal
+    if sink is not None:
+        sink.begin({"world": world, "reference": ref, "path": path, "plan": plan_info, "T0": T0})
+
+    B = cfg.log.flush_every
+    block = np.full(B, np.nan, dtype=STATE_DTYPE)
+    blocks = []
+    nb = 0
+    status, reason = "timeout", f"goal not reached within {t_max:.3g} s"
+    k = 0
+    x, y, th, v, w = plant.state
+    try:
+        for k in range(n_max):
+            t = k * T0
+            rec = block[nb]
+            # -- sense (Section 2.1) -------------------------------------------
+            S = world.sense(x, y, th, t)
+            mode = MODE_TRACK
+            # -- reference and kinematic controller, eqs. (15)-(17) ------------
+            x_r, y_r, th_r, v_ref, w_ref = ref.at(k)
+            e1, e2, e3 = posture_error(x, y, th, x_r, y_r, th_r)
+            G = world.goal(x, y, th, x_r, y_r)
+            v_t, w_t = kanayama(e1, e2, e3, v_ref, w_ref, tc.k1, tc.k2, tc.k3)
+            if tc.limiter:
+                v_t, w_t = limit(v_t, w_t, tc.v_lim, tc.omega_lim)
+            # -- velocity loop per wheel (CFC) ---------------------------------
+            vt_r, vt_l = v_t + R * w_t, v_t - R * w_t
+            vw_r, vw_l = v + R * w, v - R * w
+            tpd_r, tpd_l = pd_r(vt_r - vw_r), pd_l(vt_l - vw_l)
+            tau_r, tau_l = tpd_r, tpd_l
+            if tc.tau_max is not None:
+                tau_r = max(-tc.tau_max, min(tc.tau_max, tau_r))
+                tau_l = max(-tc.tau_max, min(tc.tau_max, tau_l))
+            # -- record the step --------------------------------------------------
+            rec["t"], rec["x"], rec["y"], rec["theta"], rec["v"], rec["omega"] = t, x, y, th, v, w
+            rec["v_wheel"] = (vw_r, vw_l)
+            rec["tau"] = (tau_r, tau_l)
+            rec["x_ref"], rec["y_ref"], rec["theta_ref"], rec["v_ref"] = x_r, y_r, th_r, v_ref
+            rec["ref_index"] = ref.index(k)
+            rec["e"] = (e1, e2, e3)
+            rec["v_t"], rec["omega_t"] = v_t, w_t
+            rec["v_wheel_t"] = (vt_r, vt_l)
+            rec["S"] = S
+            rec["G"] = G
+            rec["mode"] = mode
+            clr = world.clearance(x, y, t)
+            rec["clearance"] = clr
+            rec["tau_pd"] = (tpd_r, tpd_l)
+            rec["mass"] = plant.m
+            # -- advance the plant over one period -------------------------------
+            x, y, th, v, w = plant.step(tau_r, tau_l)
+            rec["disturbance"] = plant.disturbance
+            nb += 1
+            if nb == B:
+                blocks.append(block.copy())
+                if sink is not None:
+                    sink.write(blocks[-1])
+                block.fill(np.nan)
+                nb = 0
+                if should_stop is not None and should_stop():
+                    raise _Stop("interrupted", "stop requested (signal)")
+            # -- end conditions ------------------------------------------------
+            if not all(map(math.isfinite, (x, y, th, v, w))):
+                raise _Stop("diverged", f"non-finite plant state at t = {t + T0:.4f} s")
+            if abs(v) > RUNAWAY_SPEED or abs(w) * R > RUNAWAY_SPEED:
+                raise _Stop("diverged", f"runaway speed v = {v:.3g} m/s, omega = {w:.3g} rad/s at t = {t + T0:.4f} s")
+            xmin, xmax, ymin, ymax = env.bounds
+            if not (xmin - RUNAWAY_MARGIN < x < xmax + RUNAWAY_MARGIN and ymin - RUNAWAY_MARGIN < y < ymax + RUNAWAY_MARGIN):
+                raise _Stop("diverged", f"robot far outside the workspace at ({x:.3g}, {y:.3g})")
+            if env.stop_on_collision and world.collides(x, y, t + T0):
+                raise _Stop("collision", f"robot collided at t = {t + T0:.4f} s at ({x:.4f}, {y:.4f})")
+            if math.hypot(x - gx, y - gy) < env.goal_tolerance:
+                raise _Stop("ok", f"goal reached at t = {t + T0:.4f} s")
+        k = n_max
+    except _Stop as s:
+        status, reason = s.status, s.reason
+        k += 1
+    if nb:
+        blocks.append(block[:nb].copy())
+        if sink is not None:
+            sink.write(blocks[-1])
+    trace = np.concatenate(blocks) if blocks else np.zeros(0, dtype=STATE_DTYPE)
+    final = np.array([x, y, th, v, w])
+    metrics = compute_metrics(trace, final, status, env, ref, world)
+    result = EpisodeResult(status, reason, len(trace), len(trace) * T0, metrics, trace, ref, plan_info,
+                           time.perf_counter() - wall0)
+    if sink is not None:
+        sink.end(result)
+    return result
+
+
+def compute_metrics(trace, final, status, env, ref, world) -> dict:
+    """Episode metrics from the trace (every quantity from logged fields)."""
+    T0 = env.T0
+    n = len(trace)
+    reached = status == "ok"
+    pts = np.column_stack([trace["x"], trace["y"]]) if n else np.zeros((0, 2))
+    pts = np.vstack([pts, final[None, :2]])
+    steps = np.diff(pts, axis=0)
+    err = np.hypot(trace["x"] - trace["x_ref"], trace["y"] - trace["y_ref"]) if n else np.zeros(0)
+    clr = trace["clearance"] if n else np.zeros(0)
+    final_clr = world.clearance(final[0], final[1], n * T0)
+    all_clr = np.append(clr, final_clr)
+    colliding = all_clr < 0
+    collisions = int(np.count_nonzero(colliding[1:] & ~colliding[:-1]) + int(colliding[0])) if len(all_clr) else 0
+    return {
+        "reached_goal": bool(reached),
+        "time_to_goal_s": float(n * T0) if reached else None,
+        "reference_arrival_s": float(ref.arrival_time),
+        "path_length_m": float(np.hypot(steps[:, 0], steps[:, 1]).sum()),
+        "collisions": collisions,
+        "min_clearance_m": float(all_clr.min()) if len(all_clr) else None,
+        "rms_tracking_error_m": float(np.sqrt(np.mean(err ** 2))) if n else None,
+        "max_tracking_error_m": float(err.max()) if n else None,
+        "time_in_avoid_s": float(np.count_nonzero(trace["mode"] == MODE_AVOID) * T0),
+    }

@@ -1,0 +1,287 @@
+"""MCAP log of an episode (I/O layer).
+
+Channels
+--------
+``/state``            ``navexp.State`` (protobuf), one message per simulated step, every field of
+                      :data:`navexp.episode.STATE_FIELDS`.
+``/tf``               ``foxglove.FrameTransform`` world → robot (point C), every ``viz_every`` steps.
+``/reference/pose``   ``foxglove.PoseInFrame``, the time-indexed reference point, every ``viz_every`` steps.
+``/reference/path``   ``foxglove.PosesInFrame``, the planned polyline (once).
+``/robot``            ``foxglove.SceneUpdate``, the robot disk in the robot frame (once, frame-locked).
+``/obstacles``        ``foxglove.SceneUpdate``, known (grey) and unknown (orange) circles; once, and every
+                      ``viz_every`` steps when some move.
+``/sensors``          ``foxglove.SceneUpdate``, the five obstacle sectors, shaded by their readings.
+
+``log_time`` is simulated time in nanoseconds. The resolved config, the
+package versions and, at the end, the result are MCAP metadata records.
+
+The ``/state`` messages are encoded with a fixed-layout numpy record per
+message that is byte-for-byte valid protobuf wire format (every field is a
+``double`` or a packed ``repeated double`` of fixed length), so a block of
+steps is encoded in one vectorised operation; any protobuf reader decodes
+them with the schema embedded in the file.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+from typing import Optional
+
+import numpy as np
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+from mcap.writer import CompressionType, Writer
+
+from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
+from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
+from foxglove_schemas_protobuf.PosesInFrame_pb2 import PosesInFrame
+from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+from mcap_protobuf.schema import build_file_descriptor_set
+
+from .episode import STATE_FIELDS
+from .geometry import SECTOR_EDGES
+
+__all__ = ["McapSink", "STATE_MESSAGE", "state_file_descriptor_set", "encode_state_block"]
+
+STATE_TYPE = "navexp.State"
+
+
+def _state_file_descriptor() -> descriptor_pb2.FileDescriptorProto:
+    fd = descriptor_pb2.FileDescriptorProto(name="navexp/state.proto", package="navexp", syntax="proto3")
+    msg = fd.message_type.add(name="State")
+    for i, (name, shape, _doc) in enumerate(STATE_FIELDS, start=1):
+        f = msg.field.add(name=name, number=i, type=descriptor_pb2.FieldDescriptorProto.TYPE_DOUBLE)
+        f.label = (descriptor_pb2.FieldDescriptorProto.LABEL_REPEATED if shape
+                   else descriptor_pb2.FieldDescriptorProto.LABEL_OPTIONAL)
+    return fd
+
+
+def state_file_descriptor_set() -> descriptor_pb2.FileDescriptorSet:
+    fds = descriptor_pb2.FileDescriptorSet()
+    fds.file.append(_state_file_descriptor())
+    return fds
+
+
+_pool = descriptor_pool.DescriptorPool()
+_pool.Add(_state_file_descriptor())
+#: The protobuf class of ``/state`` messages (for readers and tests).
+STATE_MESSAGE = message_factory.GetMessageClass(_pool.FindMessageTypeByName(STATE_TYPE))
+
+
+def _varint(n: int) -> bytes:
+    out = bytearray()
+    while True:
+        b = n & 0x7F
+        n >>= 7
+        if n:
+            out.append(b | 0x80)
+        else:
+            out.append(b)
+            return bytes(out)
+
+
+def _wire_layout():
+    """numpy dtype of one encoded message and the constant bytes of its tags."""
+    fields, consts = [], {}
+    for i, (name, shape, _doc) in enumerate(STATE_FIELDS, start=1):
+        if shape:
+            n = int(np.prod(shape))
+            key = _varint((i << 3) | 2) + _varint(8 * n)  # length-delimited packed doubles
+            fields += [(f"_k{i}", "u1", (len(key),)), (name, "<f8", (n,))]
+        else:
+            key = _varint((i << 3) | 1)  # 64-bit
+            fields += [(f"_k{i}", "u1", (len(key),)), (name, "<f8")]
+        consts[f"_k{i}"] = np.frombuffer(key, dtype=np.uint8)
+    dt = np.dtype(fields)  # packed: no padding between fields
+    template = np.zeros(1, dtype=dt)
+    for k, v in consts.items():
+        template[k] = v
+    return dt, template
+
+
+_WIRE_DTYPE, _WIRE_TEMPLATE = _wire_layout()
+
+
+def encode_state_block(block: np.ndarray) -> list:
+    """Protobuf wire bytes of each row of a ``STATE_DTYPE`` block."""
+    n = len(block)
+    wire = np.repeat(_WIRE_TEMPLATE, n)
+    for name, shape, _doc in STATE_FIELDS:
+        wire[name] = block[name].reshape(n, -1) if shape else block[name]
+    raw = wire.tobytes()
+    size = _WIRE_DTYPE.itemsize
+    return [raw[i * size:(i + 1) * size] for i in range(n)]
+
+
+def _ns(t: float) -> int:
+    return int(round(t * 1e9))
+
+
+def _quat_z(theta: float):
+    return {"x": 0.0, "y": 0.0, "z": math.sin(theta / 2), "w": math.cos(theta / 2)}
+
+
+class McapSink:
+    """Episode sink writing ``run.mcap``; see the module docstring for channels."""
+
+    def __init__(self, path: str, config_yaml: str, metadata: dict, viz_every: int = 10,
+                 chunk_size: int = 16384):
+        self.path = path
+        self._fh = open(path, "wb")
+        self._w = Writer(self._fh, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self._w.start(profile="", library="navexp")
+        self._w.add_metadata("navexp.config", {"config_yaml": config_yaml})
+        self._w.add_metadata("navexp.run", {k: (v if isinstance(v, str) else json.dumps(v)) for k, v in metadata.items()})
+        self._channels = {}
+        self.viz_every = int(viz_every)
+        self.messages = {}
+        self._closed = False
+        fds = state_file_descriptor_set()
+        sid = self._w.register_schema(name=STATE_TYPE, encoding="protobuf", data=fds.SerializeToString())
+        self._state_ch = self._w.register_channel("/state", "protobuf", sid)
+        self._step = 0
+
+    # -- helpers ---------------------------------------------------------------
+    def _write(self, topic, msg, t):
+        ch = self._channels.get(topic)
+        if ch is None:
+            fds = build_file_descriptor_set(type(msg))
+            sid = self._w.register_schema(name=type(msg).DESCRIPTOR.full_name, encoding="protobuf",
+                                          data=fds.SerializeToString())
+            ch = self._channels[topic] = self._w.register_channel(topic, "protobuf", sid)
+        ns = _ns(t)
+        self._w.add_message(ch, log_time=ns, data=msg.SerializeToString(), publish_time=ns)
+        self.messages[topic] = self.messages.get(topic, 0) + 1
+
+    def _obstacles_msg(self, t):
+        world = self.world
+        circles = world.circles_at(t)
+        su = SceneUpdate()
+        ent = su.entities.add()
+        ent.timestamp.FromNanoseconds(_ns(t))
+        ent.frame_id = "world"
+        ent.id = "obstacles"
+        for (cx, cy, r), known in zip(circles, world.known):
+            cyl = ent.cylinders.add()
+            cyl.pose.position.x, cyl.pose.position.y, cyl.pose.position.z = cx, cy, 0.05
+            cyl.pose.orientation.w = 1.0
+            cyl.size.x = cyl.size.y = 2 * r
+            cyl.size.z = 0.1
+            cyl.bottom_scale = cyl.top_scale = 1.0
+            if known:
+                cyl.color.r, cyl.color.g, cyl.color.b, cyl.color.a = 0.5, 0.5, 0.5, 1.0
+            else:
+                cyl.color.r, cyl.color.g, cyl.color.b, cyl.color.a = 1.0, 0.55, 0.0, 1.0
+        # workspace walls
+        xmin, xmax, ymin, ymax = world.bounds
+        line = ent.lines.add()
+        line.type = 0  # LINE_STRIP
+        line.thickness = 0.01
+        for px, py in ((xmin, ymin), (xmax, ymin), (xmax, ymax), (xmin, ymax), (xmin, ymin)):
+            p = line.points.add()
+            p.x, p.y = px, py
+        line.color.r = line.color.g = line.color.b = 0.1
+        line.color.a = 1.0
+        return su
+
+    def _sensors_msg(self, t, S):
+        su = SceneUpdate()
+        ent = su.entities.add()
+        ent.timestamp.FromNanoseconds(_ns(t))
+        ent.frame_id = "robot"
+        ent.id = "sensors"
+        ent.frame_locked = True
+        rr, rng = self.world.robot_radius, self.world.range_m
+        for (lo, hi), s in zip(SECTOR_EDGES, S):
+            tri = ent.triangles.add()
+            tri.pose.orientation.w = 1.0
+            pts = [(rr * math.cos(lo), rr * math.sin(lo)), ((rr + rng) * math.cos(lo), (rr + rng) * math.sin(lo)),
+                   ((rr + rng) * math.cos(hi), (rr + rng) * math.sin(hi)), (rr * math.cos(hi), rr * math.sin(hi))]
+            for i0, i1, i2 in ((0, 1, 2), (0, 2, 3)):
+                for i in (i0, i1, i2):
+                    p = tri.points.add()
+                    p.x, p.y = pts[i]
+            s = 0.0 if not math.isfinite(s) else float(s)
+            tri.color.r, tri.color.g, tri.color.b, tri.color.a = 1.0, 0.0, 0.0, 0.1 + 0.7 * s
+        return su
+
+    # -- sink protocol -----------------------------------------------------------
+    def begin(self, scene):
+        self.world = scene["world"]
+        self.T0 = scene["T0"]
+        path = scene["path"]
+        pf = PosesInFrame(frame_id="world")
+        pf.timestamp.FromNanoseconds(0)
+        for (px, py) in np.asarray(path).reshape(-1, 2):
+            p = pf.poses.add()
+            p.position.x, p.position.y = float(px), float(py)
+            p.orientation.w = 1.0
+        self._write("/reference/path", pf, 0.0)
+        su = SceneUpdate()
+        ent = su.entities.add()
+        ent.frame_id = "robot"
+        ent.id = "robot"
+        ent.frame_locked = True
+        cyl = ent.cylinders.add()
+        cyl.pose.orientation.w = 1.0
+        cyl.pose.position.z = 0.03
+        cyl.size.x = cyl.size.y = 2 * self.world.robot_radius
+        cyl.size.z = 0.06
+        cyl.bottom_scale = cyl.top_scale = 1.0
+        cyl.color.b, cyl.color.a = 0.9, 0.8
+        arrow = ent.arrows.add()
+        arrow.pose.orientation.w = 1.0
+        arrow.shaft_length, arrow.shaft_diameter = self.world.robot_radius, 0.01
+        arrow.head_length, arrow.head_diameter = 0.02, 0.02
+        arrow.color.r = arrow.color.g = arrow.color.b = arrow.color.a = 1.0
+        self._write("/robot", su, 0.0)
+        self._write("/obstacles", self._obstacles_msg(0.0), 0.0)
+
+    def write(self, block):
+        msgs = encode_state_block(block)
+        add = self._w.add_message
+        ch = self._state_ch
+        t_ns = np.rint(block["t"] * 1e9).astype(np.int64)
+        for data, ns in zip(msgs, t_ns.tolist()):
+            add(ch, log_time=ns, data=data, publish_time=ns, sequence=self._step)
+            self._step += 1
+        self.messages["/state"] = self.messages.get("/state", 0) + len(msgs)
+        ve = self.viz_every
+        for rec in block:
+            k = int(round(rec["t"] / self.T0))
+            if k % ve:
+                continue
+            t = float(rec["t"])
+            tf = FrameTransform(parent_frame_id="world", child_frame_id="robot")
+            tf.timestamp.FromNanoseconds(_ns(t))
+            tf.translation.x, tf.translation.y = float(rec["x"]), float(rec["y"])
+            q = _quat_z(float(rec["theta"]))
+            tf.rotation.z, tf.rotation.w = q["z"], q["w"]
+            self._write("/tf", tf, t)
+            pf = PoseInFrame(frame_id="world")
+            pf.timestamp.FromNanoseconds(_ns(t))
+            pf.pose.position.x, pf.pose.position.y = float(rec["x_ref"]), float(rec["y_ref"])
+            q = _quat_z(float(rec["theta_ref"]))
+            pf.pose.orientation.z, pf.pose.orientation.w = q["z"], q["w"]
+            self._write("/reference/pose", pf, t)
+            self._write("/sensors", self._sensors_msg(t, rec["S"]), t)
+            if self.world.moving:
+                self._write("/obstacles", self._obstacles_msg(t), t)
+        # hand complete chunks to the OS so a killed process loses little
+        self._fh.flush()
+
+    def end(self, result):
+        self._w.add_metadata("navexp.result", {"status": result.status, "reason": result.reason,
+                                               "steps": str(result.steps)})
+
+    def close(self):
+        """Finish the file (index and footer); safe to call more than once."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._w.finish()
+        finally:
+            self._fh.flush()
+            os.fsync(self._fh.fileno())
+            self._fh.close()

@@ -1,0 +1,85 @@
+"""Trajectory tracking controller (Section 5.1, Fig. 7).
+
+Kinematic level: the posture error eq. (16) and Kanayama's law eq. (17) give
+the target velocities (v_t, ω_t), optionally bounded by the velocity limiter.
+Dynamic level: each wheel's linear velocity is held to its target by the
+conventional feedback controller (CFC), a discrete PD
+``τ_PD = k_P e(k) + k_D (e(k) − e(k−1))`` on the wheel-velocity error
+(PAPER-NOTES section 4 explains why the discrete reading). Adaptive variants
+add a feed-forward torque τ_n per wheel (see ``navexp.adaptive``).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Optional
+
+__all__ = ["TrackerConf", "posture_error", "kanayama", "limit", "WheelPD"]
+
+TRACKERS = ("pd",)
+
+
+@dataclass
+class TrackerConf:
+    """Tracker parameters (PAPER-NOTES section 4 defaults)."""
+
+    name: str = "pd"
+    v_r: float = 0.25  # reference speed along the path, m/s
+    k1: float = 10.0  # eq. (17), 1/s
+    k2: float = 64.0  # eq. (17), 1/m^2
+    k3: float = 16.0  # eq. (17), 1/m
+    limiter: bool = True  # velocity limiter on (v_t, ω_t) (Fig. 12)
+    v_lim: float = 0.4  # m/s
+    omega_lim: float = 1.57  # rad/s
+    kP: float = 1.0  # CFC proportional gain, N·m per m/s
+    kD: float = 0.5  # CFC derivative gain on the per-period error difference, N·m per m/s
+    tau_max: Optional[float] = None  # actuator torque bound per wheel, N·m (None = unbounded)
+
+    def validate(self):
+        if self.name not in TRACKERS:
+            raise ValueError(f"name: unknown tracker {self.name!r}; choose one of {', '.join(TRACKERS)}")
+        for f in ("v_r", "k1", "k2", "k3", "v_lim", "omega_lim", "kP"):
+            val = getattr(self, f)
+            if not (math.isfinite(val) and val > 0):
+                raise ValueError(f"{f}: must be a positive finite number, got {val}")
+        if not (math.isfinite(self.kD) and self.kD >= 0):
+            raise ValueError(f"kD: must be a non-negative finite number, got {self.kD}")
+        if self.tau_max is not None and not (math.isfinite(self.tau_max) and self.tau_max > 0):
+            raise ValueError(f"tau_max: must be positive, got {self.tau_max}")
+
+
+def posture_error(x, y, theta, x_r, y_r, theta_r):
+    """Tracking error in the robot frame, eq. (16); e3 wrapped to (−π, π]."""
+    dx, dy = x_r - x, y_r - y
+    c, s = math.cos(theta), math.sin(theta)
+    e3 = (theta_r - theta + math.pi) % (2.0 * math.pi) - math.pi
+    return c * dx + s * dy, -s * dx + c * dy, e3
+
+
+def kanayama(e1, e2, e3, v_r, omega_r, k1, k2, k3):
+    """Kanayama et al.'s target velocities, eq. (17)."""
+    v_t = v_r * math.cos(e3) + k1 * e1
+    omega_t = omega_r + k2 * v_r * e2 + k3 * v_r * math.sin(e3)
+    return v_t, omega_t
+
+
+def limit(v_t, omega_t, v_lim, omega_lim):
+    """Velocity limiter: clip |v_t| ≤ v_lim and |ω_t| ≤ ω_lim."""
+    return (max(-v_lim, min(v_lim, v_t)), max(-omega_lim, min(omega_lim, omega_t)))
+
+
+class WheelPD:
+    """Per-wheel discrete PD (the CFC of Fig. 7)."""
+
+    def __init__(self, kP: float, kD: float):
+        self.kP = float(kP)
+        self.kD = float(kD)
+        self.reset()
+
+    def reset(self):
+        self.e_prev = None
+
+    def __call__(self, e: float) -> float:
+        de = 0.0 if self.e_prev is None else e - self.e_prev
+        self.e_prev = e
+        return self.kP * e + self.kD * de
