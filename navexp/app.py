@@ -219,4 +219,6 @@ def run_task(cfg: DictConfig) -> dict | None:
     if summary["status"] == "error" and not multirun:
         print(summary.get("traceback", ""), file=sys.stderr)
         sys.exit(1)
+    if summary["status"] == "interrupted" and not multirun:
+        sys.exit(128 + int(signal.SIGTERM))  # as a process killed by SIGTERM would
     return {"status": summary["status"], "out_dir": str(out_dir)}
