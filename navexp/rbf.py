@@ -255,6 +255,14 @@ class RBFNet:
         """Copy of q (eq. 27), shape (N_r+1,)."""
         return self._q[: self.n_centers + 1].copy()
 
+    def kernel_buffers(self) -> tuple:
+        """(C, sig, b, Th, q, cnt, W, fs, ist, pf, pi): the live buffers, for
+        calling ``navexp._rbf_kernels.rbf_step(x, y, *buffers)`` from other
+        numba code (no Python dispatch per step).  After such a call, check
+        ``ist[IS_STATUS]`` yourself (non-zero means diverged)."""
+        return (self._C, self._sig, self._b, self._Th, self._q, self._cnt, self._W,
+                self._fs, self._ist, self._pf, self._pi)
+
     def state_dict(self) -> Dict[str, np.ndarray]:
         """All run-time state as plain numpy arrays (for exact replay)."""
         return {

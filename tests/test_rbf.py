@@ -305,6 +305,19 @@ def test_state_dict_replay_is_exact():
     assert np.array_equal(net.centers, clone.centers)
 
 
+def test_kernel_buffers_drive_the_same_state():
+    from navexp import _rbf_kernels as K
+    rng = np.random.default_rng(8)
+    p = RBFParams(**STABLE)
+    a, b = RBFNet(3, p), RBFNet(3, p)
+    bufs = b.kernel_buffers()
+    for x in rng.uniform(-1, 1, (300, 3)):
+        ea = a.update(x, f3(x))
+        eb = K.rbf_step(x, f3(x), *bufs)
+        assert ea == eb and bufs[8][K.IS_STATUS] == 0
+    assert np.array_equal(a.weights, b.weights) and a.n_centers == b.n_centers > 0
+
+
 def grid_rmse(net, f, xs):
     return math.sqrt(np.mean([(net.predict([v]) - f(v)) ** 2 for v in xs]))
 
