@@ -16,15 +16,16 @@ from typing import Callable, Optional
 import numpy as np
 
 from .config import MAX_STEPS, Config
+from .metrics import compute_metrics
 from .plant import Plant
 from .reference import Reference
-from .tracker import WheelPD, kanayama, limit, posture_error
+from .tracker import kanayama, limit, make_velocity_loop, posture_error
 from .world import World
 
 __all__ = ["STATE_FIELDS", "STATE_DTYPE", "EpisodeResult", "run_episode", "STATUSES", "MODE_TRACK", "MODE_AVOID"]
 
 STATUSES = ("ok", "collision", "timeout", "diverged", "interrupted", "error")
-MODE_TRACK, MODE_AVOID = 0, 1
+from .metrics import MODE_AVOID, MODE_TRACK  # noqa: E402
 
 #: Per-step record: (name, shape, unit/meaning). Shape () is a scalar. Signals
 #: of parts that a configuration does not use are NaN.
@@ -78,34 +79,62 @@ class _Stop(Exception):
         self.status, self.reason = status, reason
 
 
-def _plan(cfg: Config):
+def _plan(cfg: Config, world: World, cache_dir=None):
+    """The path the reference follows, and the planner's report."""
     env = cfg.env
     start, goal = np.array(env.start[:2], float), np.array(env.goal, float)
-    return np.vstack([start, goal]), {"planner": "straight", "status": "ok"}
+    if cfg.planner.name == "straight":
+        return np.vstack([start, goal]), {"planner": "straight", "status": "ok"}
+    from . import planner  # noqa: PLC0415
+
+    return planner.plan_for_episode(cfg.planner, world, start, goal, cache_dir)
+
+
+def _make_avoider(cfg: Config):
+    if cfg.avoider.name == "none":
+        return None
+    from .avoider import Avoider  # noqa: PLC0415
+
+    return Avoider(cfg.avoider)
 
 
 def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
-                should_stop: Optional[Callable[[], bool]] = None) -> EpisodeResult:
+                should_stop: Optional[Callable[[], bool]] = None, cache_dir=None) -> EpisodeResult:
     """Simulate one episode. ``cfg`` must have passed :func:`navexp.config.validate`.
 
     ``sink`` (optional) receives ``begin(scene)``, ``write(block)`` every
     ``cfg.log.flush_every`` steps and ``end(result)``. ``should_stop`` is polled
     at each flush; when it returns True the episode ends as ``interrupted``.
+    ``cache_dir`` is where the planner may cache its trained penalty.
     """
     wall0 = time.perf_counter()
     env, tc = cfg.env, cfg.tracker
     T0 = env.T0
     world = World(env.bounds, env.obstacles, env.robot.radius, env.sensors)
-    path, plan_info = _plan(cfg)
+    path, plan_info = _plan(cfg, world, cache_dir)
+    plant = Plant(env.robot, env.friction, env.disturbance, env.mass_change, T0=T0, substeps=env.substeps)
+    plant.reset(np.array([env.start[0], env.start[1], env.start[2], 0.0, 0.0]), rng)
+    if path is None:  # no path at all (e.g. the goal is walled in): nothing to track
+        ref = None
+        if sink is not None:
+            sink.begin({"world": world, "reference": None, "path": np.array([env.start[:2]]), "plan": plan_info,
+                        "T0": T0})
+        result = EpisodeResult("error", f"planner: {plan_info.get('reason', plan_info.get('status'))}", 0, 0.0,
+                               {"reached_goal": False, **_plan_metrics(plan_info)},
+                               np.zeros(0, dtype=STATE_DTYPE), None, plan_info, time.perf_counter() - wall0)
+        if sink is not None:
+            sink.end(result)
+        return result
     ref = Reference(path, tc.v_r, T0)
     t_max = env.t_max_s if env.t_max_s is not None else 2.0 * ref.arrival_time + 10.0
     n_max = min(int(math.ceil(t_max / T0)), MAX_STEPS)
 
-    plant = Plant(env.robot, env.friction, env.disturbance, env.mass_change, T0=T0, substeps=env.substeps)
-    plant.reset(np.array([env.start[0], env.start[1], env.start[2], 0.0, 0.0]), rng)
     R = env.robot.R
-    pd_r, pd_l = WheelPD(tc.kP, tc.kD), WheelPD(tc.kP, tc.kD)
+    loop = make_velocity_loop(tc, env, plant)
+    avoider = _make_avoider(cfg)
+    rule1_look = int(round(cfg.rule1_lookahead_s / T0))
     gx, gy = env.goal
+    xmin, xmax, ymin, ymax = env.bounds
     if sink is not None:
         sink.begin({"world": world, "reference": ref, "path": path, "plan": plan_info, "T0": T0})
 
@@ -116,25 +145,41 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
     status, reason = "timeout", f"goal not reached within {t_max:.3g} s"
     k = 0
     x, y, th, v, w = plant.state
+    prev_mode = MODE_TRACK
+    detour_from = 0  # reference index when the current detour began
     try:
         for k in range(n_max):
             t = k * T0
             rec = block[nb]
             # -- sense (Section 2.1) -------------------------------------------
             S = world.sense(x, y, th, t)
-            mode = MODE_TRACK
-            # -- reference and kinematic controller, eqs. (15)-(17) ------------
+            mode = MODE_AVOID if avoider is not None and S.max() > 0.0 else MODE_TRACK
+            if mode == MODE_AVOID and prev_mode == MODE_TRACK:
+                detour_from = ref.index(k)
+            elif mode == MODE_TRACK and prev_mode == MODE_AVOID and cfg.rule1:
+                ref.rule1(k, x, y, detour_from, rule1_look)  # Rule 1 (Section 5.3)
+            # -- reference and target velocities, eqs. (15)-(17) or the avoider --
             x_r, y_r, th_r, v_ref, w_ref = ref.at(k)
             e1, e2, e3 = posture_error(x, y, th, x_r, y_r, th_r)
-            G = world.goal(x, y, th, x_r, y_r)
-            v_t, w_t = kanayama(e1, e2, e3, v_ref, w_ref, tc.k1, tc.k2, tc.k3)
-            if tc.limiter:
-                v_t, w_t = limit(v_t, w_t, tc.v_lim, tc.omega_lim)
-            # -- velocity loop per wheel (CFC) ---------------------------------
+            G = world.goal(x, y, th, x_r, y_r)  # virtual goal: the current reference point
+            if mode == MODE_AVOID:
+                vt_r, vt_l = avoider.step(S, G, T0)  # Fig. 6: target wheel velocities
+                v_t, w_t = 0.5 * (vt_r + vt_l), (vt_r - vt_l) / (2.0 * R)
+                if tc.limit_in_avoid == "both":
+                    v_t, w_t = limit(v_t, w_t, tc.v_lim, tc.omega_lim)
+                elif tc.limit_in_avoid == "v":
+                    v_t = max(-tc.v_lim, min(tc.v_lim, v_t))
+            else:
+                if avoider is not None:
+                    avoider.update_amygdala(S, T0)  # frustration decays while no obstacle is seen
+                v_t, w_t = kanayama(e1, e2, e3, v_ref, w_ref, tc.k1, tc.k2, tc.k3)
+                if tc.limiter:
+                    v_t, w_t = limit(v_t, w_t, tc.v_lim, tc.omega_lim)
+            prev_mode = mode
+            # -- velocity loop per wheel (CFC + NNC) ------------------------------
             vt_r, vt_l = v_t + R * w_t, v_t - R * w_t
             vw_r, vw_l = v + R * w, v - R * w
-            tpd_r, tpd_l = pd_r(vt_r - vw_r), pd_l(vt_l - vw_l)
-            tau_r, tau_l = tpd_r, tpd_l
+            tau_r, tau_l = loop.torques(vt_r, vt_l, vw_r, vw_l)
             if tc.tau_max is not None:
                 tau_r = max(-tc.tau_max, min(tc.tau_max, tau_r))
                 tau_l = max(-tc.tau_max, min(tc.tau_max, tau_l))
@@ -150,9 +195,12 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
             rec["S"] = S
             rec["G"] = G
             rec["mode"] = mode
-            clr = world.clearance(x, y, t)
-            rec["clearance"] = clr
-            rec["tau_pd"] = (tpd_r, tpd_l)
+            rec["clearance"] = world.clearance(x, y, t)
+            if avoider is not None:
+                rec["frustration"], rec["gamma"] = avoider.frustration, avoider.gamma
+                if mode == MODE_AVOID:
+                    rec["nn1"], rec["nn2"] = avoider.nn1, avoider.nn2
+            loop.record(rec)
             rec["mass"] = plant.m
             # -- advance the plant over one period -------------------------------
             x, y, th, v, w = plant.step(tau_r, tau_l)
@@ -171,7 +219,6 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
                 raise _Stop("diverged", f"non-finite plant state at t = {t + T0:.4f} s")
             if abs(v) > RUNAWAY_SPEED or abs(w) * R > RUNAWAY_SPEED:
                 raise _Stop("diverged", f"runaway speed v = {v:.3g} m/s, omega = {w:.3g} rad/s at t = {t + T0:.4f} s")
-            xmin, xmax, ymin, ymax = env.bounds
             if not (xmin - RUNAWAY_MARGIN < x < xmax + RUNAWAY_MARGIN and ymin - RUNAWAY_MARGIN < y < ymax + RUNAWAY_MARGIN):
                 raise _Stop("diverged", f"robot far outside the workspace at ({x:.3g}, {y:.3g})")
             if env.stop_on_collision and world.collides(x, y, t + T0):
@@ -182,13 +229,19 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
     except _Stop as s:
         status, reason = s.status, s.reason
         k += 1
+    except Exception as e:  # a component's own divergence guard (e.g. the RLS factor)
+        if type(e).__name__ != "RBFDiverged":
+            raise
+        status, reason = "diverged", f"{e} at t = {k * T0:.4f} s"
+        nb += 1  # the step was recorded up to the failing component
     if nb:
         blocks.append(block[:nb].copy())
         if sink is not None:
             sink.write(blocks[-1])
     trace = np.concatenate(blocks) if blocks else np.zeros(0, dtype=STATE_DTYPE)
     final = np.array([x, y, th, v, w])
-    metrics = compute_metrics(trace, final, status, env, ref, world)
+    metrics = compute_metrics(trace, final, status, cfg, ref, world)
+    metrics.update(_plan_metrics(plan_info))
     result = EpisodeResult(status, reason, len(trace), len(trace) * T0, metrics, trace, ref, plan_info,
                            time.perf_counter() - wall0)
     if sink is not None:
@@ -196,28 +249,6 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
     return result
 
 
-def compute_metrics(trace, final, status, env, ref, world) -> dict:
-    """Episode metrics from the trace (every quantity from logged fields)."""
-    T0 = env.T0
-    n = len(trace)
-    reached = status == "ok"
-    pts = np.column_stack([trace["x"], trace["y"]]) if n else np.zeros((0, 2))
-    pts = np.vstack([pts, final[None, :2]])
-    steps = np.diff(pts, axis=0)
-    err = np.hypot(trace["x"] - trace["x_ref"], trace["y"] - trace["y_ref"]) if n else np.zeros(0)
-    clr = trace["clearance"] if n else np.zeros(0)
-    final_clr = world.clearance(final[0], final[1], n * T0)
-    all_clr = np.append(clr, final_clr)
-    colliding = all_clr < 0
-    collisions = int(np.count_nonzero(colliding[1:] & ~colliding[:-1]) + int(colliding[0])) if len(all_clr) else 0
-    return {
-        "reached_goal": bool(reached),
-        "time_to_goal_s": float(n * T0) if reached else None,
-        "reference_arrival_s": float(ref.arrival_time),
-        "path_length_m": float(np.hypot(steps[:, 0], steps[:, 1]).sum()),
-        "collisions": collisions,
-        "min_clearance_m": float(all_clr.min()) if len(all_clr) else None,
-        "rms_tracking_error_m": float(np.sqrt(np.mean(err ** 2))) if n else None,
-        "max_tracking_error_m": float(err.max()) if n else None,
-        "time_in_avoid_s": float(np.count_nonzero(trace["mode"] == MODE_AVOID) * T0),
-    }
+def _plan_metrics(plan_info: dict) -> dict:
+    return {f"plan_{k}": v for k, v in plan_info.items()
+            if k in ("collision_free", "length_m", "length_ratio", "iterations", "time_s", "status")}

@@ -34,6 +34,9 @@ class TrackerConf:
     kP: float = 1.0  # CFC proportional gain, N·m per m/s
     kD: float = 0.5  # CFC derivative gain on the per-period error difference, N·m per m/s
     tau_max: Optional[float] = None  # actuator torque bound per wheel, N·m (None = unbounded)
+    # Which bounds apply to the avoider's command in avoid mode: "both" (the limiter as in tracking),
+    # "v" (only |v_t| ≤ v_lim, steering kept; PAPER-NOTES §3 saw the ω bound double collisions), "none".
+    limit_in_avoid: str = "v"
 
     def validate(self):
         if self.name not in TRACKERS:
@@ -44,6 +47,8 @@ class TrackerConf:
                 raise ValueError(f"{f}: must be a positive finite number, got {val}")
         if not (math.isfinite(self.kD) and self.kD >= 0):
             raise ValueError(f"kD: must be a non-negative finite number, got {self.kD}")
+        if self.limit_in_avoid not in ("both", "v", "none"):
+            raise ValueError(f"limit_in_avoid: must be 'both', 'v' or 'none', got {self.limit_in_avoid!r}")
         if self.tau_max is not None and not (math.isfinite(self.tau_max) and self.tau_max > 0):
             raise ValueError(f"tau_max: must be positive, got {self.tau_max}")
 
@@ -83,3 +88,37 @@ class WheelPD:
         de = 0.0 if self.e_prev is None else e - self.e_prev
         self.e_prev = e
         return self.kP * e + self.kD * de
+
+
+class PDLoop:
+    """Velocity loop of the ``pd`` tracker: the CFC alone on each wheel (Fig. 7 without the NNC).
+
+    The episode calls :meth:`torques` once per period with the target and
+    measured wheel velocities, then :meth:`record` to log the loop's signals.
+    Adaptive variants (``navexp.adaptive``) keep this interface.
+    """
+
+    def __init__(self, conf: TrackerConf):
+        self.conf = conf
+        self.pd_r, self.pd_l = WheelPD(conf.kP, conf.kD), WheelPD(conf.kP, conf.kD)
+        self.tau_pd = (0.0, 0.0)
+
+    def torques(self, vt_r, vt_l, vw_r, vw_l):
+        self.tau_pd = (self.pd_r(vt_r - vw_r), self.pd_l(vt_l - vw_l))
+        return self.tau_pd
+
+    def record(self, rec):
+        rec["tau_pd"] = self.tau_pd
+
+
+def make_velocity_loop(conf: TrackerConf, env, plant):
+    """The per-wheel velocity loop named by ``conf.name``.
+
+    ``plant`` is passed only so that the ``oracle`` yardstick can read the
+    true parameters; learning variants must not touch it.
+    """
+    if conf.name == "pd":
+        return PDLoop(conf)
+    from . import adaptive  # noqa: PLC0415
+
+    return adaptive.make_loop(conf, env, plant)
