@@ -146,6 +146,7 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
     k = 0
     x, y, th, v, w = plant.state
     prev_mode = MODE_TRACK
+    clr = world.clearance(x, y, 0.0)  # clearance at the start of the current step
     detour_from = 0  # reference index when the current detour began
     try:
         for k in range(n_max):
@@ -195,7 +196,7 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
             rec["S"] = S
             rec["G"] = G
             rec["mode"] = mode
-            rec["clearance"] = world.clearance(x, y, t)
+            rec["clearance"] = clr
             if avoider is not None:
                 rec["frustration"], rec["gamma"] = avoider.frustration, avoider.gamma
                 if mode == MODE_AVOID:
@@ -221,7 +222,8 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
                 raise _Stop("diverged", f"runaway speed v = {v:.3g} m/s, omega = {w:.3g} rad/s at t = {t + T0:.4f} s")
             if not (xmin - RUNAWAY_MARGIN < x < xmax + RUNAWAY_MARGIN and ymin - RUNAWAY_MARGIN < y < ymax + RUNAWAY_MARGIN):
                 raise _Stop("diverged", f"robot far outside the workspace at ({x:.3g}, {y:.3g})")
-            if env.stop_on_collision and world.collides(x, y, t + T0):
+            clr = world.clearance(x, y, t + T0)
+            if env.stop_on_collision and clr < 0.0:
                 raise _Stop("collision", f"robot collided at t = {t + T0:.4f} s at ({x:.4f}, {y:.4f})")
             if math.hypot(x - gx, y - gy) < env.goal_tolerance:
                 raise _Stop("ok", f"goal reached at t = {t + T0:.4f} s")

@@ -110,7 +110,14 @@ class World:
 
     def clearance(self, x: float, y: float, t: float = 0.0, walls: bool = True) -> float:
         """Gap between the robot disk at (x, y) and the nearest obstacle or wall."""
-        return clearance((x, y), self.circles_at(t), self.bounds if walls else None, self.robot_radius)
+        gap = math.inf
+        if walls:
+            xmin, xmax, ymin, ymax = self.bounds
+            gap = min(x - xmin, xmax - x, y - ymin, ymax - y)
+        if len(self.circles0):
+            c = self.circles_at(t)
+            gap = min(gap, float((np.hypot(c[:, 0] - x, c[:, 1] - y) - c[:, 2]).min()))
+        return gap - self.robot_radius
 
     def collides(self, x: float, y: float, t: float = 0.0) -> bool:
         return self.clearance(x, y, t) < 0.0
