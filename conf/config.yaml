@@ -7,10 +7,12 @@ defaults:
   - avoider: none
   - tracker: pd
   - optional experiment: null
+  - override hydra/launcher: joblib   # -m sweeps run in parallel on all cores (hydra/launcher=basic: serial)
   - _self_
 
 seed: 0
 rule1: true   # Rule 1 (Section 5.3): after a detour re-index the reference at the point nearest the robot
+force: false  # rerun a job even if its folder already holds a finished summary with the same config hash
 
 hydra:
   run:
@@ -26,6 +28,7 @@ hydra:
         item_sep: ","
         exclude_keys:
           - hydra/launcher
+          - force
           - hydra.launcher.n_jobs
           - hydra.sweep.dir
           - hydra.run.dir

@@ -48,8 +48,9 @@ register_configs()
 
 
 def config_hash(cfg_container: dict) -> str:
-    """sha256 of the resolved config as canonical JSON."""
-    blob = json.dumps(cfg_container, sort_keys=True, separators=(",", ":"), default=str)
+    """sha256 of the resolved config as canonical JSON (without ``force``, which changes no result)."""
+    body = {k: v for k, v in cfg_container.items() if k != "force"}
+    blob = json.dumps(body, sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(blob.encode()).hexdigest()
 
 
@@ -198,6 +199,30 @@ def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None =
     return summary
 
 
+#: Statuses of a run that finished and would finish the same way again.
+COMPLETED = ("ok", "collision", "timeout", "diverged")
+
+
+def completed_summary(out_dir: Path, chash: str):
+    """The summary of a finished run in ``out_dir`` with config hash ``chash``, else None.
+
+    Runs that failed (``error``), were interrupted or never finished, or ran
+    another config, are not complete and are rerun.
+    """
+    try:
+        s = json.loads((Path(out_dir) / SUMMARY).read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(s, dict) or not s.get("finished") or s.get("status") not in COMPLETED:
+        return None
+    if s.get("config_hash") != chash:
+        return None
+    log_on = bool(((s.get("config") or {}).get("log") or {}).get("enabled", True))
+    if log_on and not (Path(out_dir) / MCAP).is_file():
+        return None
+    return s
+
+
 def run_task(cfg: DictConfig) -> dict | None:
     """Hydra task: compose → dataclasses → :func:`execute`."""
     hc = HydraConfig.get()
@@ -205,6 +230,11 @@ def run_task(cfg: DictConfig) -> dict | None:
     overrides = list(hc.overrides.task)
     multirun = hc.mode == RunMode.MULTIRUN
     resolved = OmegaConf.to_container(cfg, resolve=True)
+    if not cfg.force:
+        done = completed_summary(out_dir, config_hash(resolved))
+        if done is not None:
+            print(f"navexp: skipped, already finished ({done['status']}); run folder: {out_dir}")
+            return {"status": done["status"], "out_dir": str(out_dir), "skipped": True}
     cfg_dc = OmegaConf.to_object(cfg)
     try:
         summary = execute(cfg_dc, out_dir, overrides, resolved)

@@ -9,6 +9,7 @@ goal outside the workspace, ...) fails with one line naming the key.
 from __future__ import annotations
 
 import math
+import typing
 from dataclasses import dataclass, field, fields, is_dataclass
 from typing import List, Optional
 
@@ -19,6 +20,10 @@ from .world import ObstacleSpec, SensorParams
 __all__ = ["ConfigError", "EnvConf", "PlannerConf", "AvoiderConf", "LogConf", "Config", "validate"]
 
 MAX_STEPS = 50_000_000  # refuse episodes longer than this many controller periods
+MAX_CIRCLES = 10_000  # circles over all obstacles (each is sensed every step)
+MAX_OBSTACLE_SPEED = 10.0  # m/s; the paper's moving obstacles go at 0.15 m/s
+MAX_DISTURBANCE_BLOCK = 1_000_000  # periods of disturbance drawn at once (memory)
+MIN_T0 = 1e-6  # s; a shorter controller period is not a robot
 
 
 class ConfigError(ValueError):
@@ -44,6 +49,9 @@ class EnvConf:
     goal_tolerance: float = 0.03  # reached when C is this close to the goal, m
     t_max_s: Optional[float] = None  # episode cap; None = 2 × reference arrival time + 10 s
     stop_on_collision: bool = True
+    # Reference polyline override [[x, y], ...] (Fig. 12, Fig. 13 experiments): when set, the planner is
+    # bypassed and the reference follows these points; start and goal should be its ends.
+    path: Optional[List[List[float]]] = None
 
 
 @dataclass
@@ -82,6 +90,7 @@ class Config:
     rule1: bool = True  # Rule 1 (Section 5.3): re-index the reference after a detour
     rule1_lookahead_s: float = 1.0  # Rule 1 searches up to this far ahead of the current reference
     log: LogConf = field(default_factory=LogConf)
+    force: bool = False  # rerun even when the job folder holds a finished run with the same config hash
 
 
 def _finite(x) -> bool:
@@ -116,8 +125,53 @@ def _all_numbers_finite(obj, key):
         _check(math.isfinite(obj), key, f"must be finite, got {obj}")
 
 
+def _type_name(tp) -> str:
+    return getattr(tp, "__name__", None) or str(tp).replace("typing.", "")
+
+
+def _check_types(obj, tp, key):
+    """The value matches the field's annotation (float accepts int; bool is not a number).
+
+    Hydra enforces this at composition; this guards configs built in-process.
+    Annotations other than the project's simple types are not checked.
+    """
+    origin = typing.get_origin(tp)
+    if is_dataclass(tp) and isinstance(tp, type):
+        _check(isinstance(obj, tp), key, f"must be a {tp.__name__}, got {type(obj).__name__}")
+        hints = typing.get_type_hints(tp)
+        names = {f.name for f in fields(obj)}
+        extra = sorted(k for k in vars(obj) if k not in names and not k.startswith("_"))
+        if extra:  # e.g. `+env.extra=1` on the command line: Hydra adds it, the dataclass has no such field
+            sub = f"{key}.{extra[0]}" if key else extra[0]
+            raise ConfigError(f"{sub}: unknown key (not a field of {tp.__name__})")
+        for f in fields(obj):
+            _check_types(getattr(obj, f.name), hints.get(f.name), f"{key}.{f.name}" if key else f.name)
+    elif tp is float:
+        _check(isinstance(obj, (int, float)) and not isinstance(obj, bool), key,
+               f"must be a number, got {type(obj).__name__} {obj!r}")
+    elif tp is int:
+        _check(isinstance(obj, int) and not isinstance(obj, bool), key,
+               f"must be an integer, got {type(obj).__name__} {obj!r}")
+    elif tp is bool or tp is str:
+        _check(isinstance(obj, tp), key, f"must be a {tp.__name__}, got {type(obj).__name__} {obj!r}")
+    elif origin is typing.Union:
+        args = typing.get_args(tp)
+        if obj is None:
+            _check(type(None) in args, key, "must not be null")
+        else:
+            rest = [a for a in args if a is not type(None)]
+            if len(rest) == 1:
+                _check_types(obj, rest[0], key)
+    elif origin in (list, List):
+        _check(isinstance(obj, (list, tuple)), key, f"must be a list, got {type(obj).__name__} {obj!r}")
+        (item,) = typing.get_args(tp) or (None,)
+        for i, v in enumerate(obj):
+            _check_types(v, item, f"{key}[{i}]")
+
+
 def validate(cfg: Config) -> None:
     """Semantic checks before any simulation; raises :class:`ConfigError`."""
+    _check_types(cfg, type(cfg), "")
     _all_numbers_finite(cfg, "")
     env = cfg.env
     _check(len(env.bounds) == 4, "env.bounds", f"needs 4 numbers (xmin, xmax, ymin, ymax), got {len(env.bounds)}")
@@ -132,6 +186,9 @@ def validate(cfg: Config) -> None:
     rr = env.robot.radius
     _check(env.T0 > 0, "env.T0", f"must be positive, got {env.T0}")
     _check(env.T0 <= 1.0, "env.T0", f"controller period above 1 s, got {env.T0}")
+    _check(env.T0 >= MIN_T0, "env.T0", f"controller period below {MIN_T0} s, got {env.T0}")
+    _check(env.disturbance.block_size <= MAX_DISTURBANCE_BLOCK, "env.disturbance.block_size",
+           f"must be at most {MAX_DISTURBANCE_BLOCK}, got {env.disturbance.block_size}")
     _check(1 <= env.substeps <= 1000, "env.substeps", f"must be in [1, 1000], got {env.substeps}")
     _check(env.goal_tolerance > 0, "env.goal_tolerance", f"must be positive, got {env.goal_tolerance}")
     if env.t_max_s is not None:
@@ -145,10 +202,14 @@ def validate(cfg: Config) -> None:
     d_sg = math.hypot(env.goal[0] - env.start[0], env.goal[1] - env.start[1])
     _check(d_sg > env.goal_tolerance, "env.goal", f"coincides with the start (distance {d_sg:.4g} m)")
     _check(len(env.obstacles) <= 10_000, "env.obstacles", f"too many obstacles ({len(env.obstacles)})")
+    n_circles = sum(len(ob.circles) for ob in env.obstacles)
+    _check(n_circles <= MAX_CIRCLES, "env.obstacles", f"too many circles ({n_circles} > {MAX_CIRCLES})")
     for i, ob in enumerate(env.obstacles):
         key = f"env.obstacles[{i}]"
         _check(len(ob.circles) > 0, f"{key}.circles", "an obstacle needs at least one circle")
         _check(len(ob.velocity) == 2, f"{key}.velocity", f"needs vx, vy, got {list(ob.velocity)}")
+        speed = math.hypot(ob.velocity[0], ob.velocity[1])
+        _check(speed <= MAX_OBSTACLE_SPEED, f"{key}.velocity", f"speed {speed:.4g} m/s above {MAX_OBSTACLE_SPEED} m/s")
         for j, c in enumerate(ob.circles):
             _check(len(c) == 3, f"{key}.circles[{j}]", f"needs x, y, r, got {list(c)}")
             _check(c[2] > 0, f"{key}.circles[{j}]", f"radius must be positive, got {c[2]}")
@@ -156,7 +217,15 @@ def validate(cfg: Config) -> None:
                 if ob.velocity[0] == 0 and ob.velocity[1] == 0 or name == "env.start":
                     gap = math.hypot(p[0] - c[0], p[1] - c[1]) - c[2] - rr
                     _check(gap >= 0, name, f"({p[0]}, {p[1]}) is inside or touching {key} (gap {gap:.4g} m)")
+    if env.path is not None:
+        _check(len(env.path) >= 2 and all(len(p) == 2 for p in env.path), "env.path",
+               "needs at least two [x, y] points")
     _sub(cfg.tracker, "tracker")
+    # the reference is sampled every T0 at v_r (navexp.reference): bound its length in samples by the
+    # straight start-goal distance, the shortest any planned path can be
+    n_ref = d_sg / (cfg.tracker.v_r * env.T0)
+    _check(n_ref <= MAX_STEPS, "tracker.v_r", f"reference of more than {MAX_STEPS} samples "
+           f"(distance {d_sg:.4g} m at v_r = {cfg.tracker.v_r} m/s, env.T0 = {env.T0} s)")
     _sub(cfg.planner, "planner")
     _sub(cfg.avoider, "avoider")
     _check(cfg.seed >= 0, "seed", f"must be non-negative, got {cfg.seed}")

@@ -102,8 +102,7 @@ def test_bad_input_exits_nonzero_naming_the_key(cli, override, key):
 @pytest.mark.parametrize("launcher", ["basic", "joblib"])
 def test_sweep_folders_named_from_overrides(cli, launcher):
     args = ["-m", *SHORT, "seed=1,2", "tracker.limiter=true,false"]
-    if launcher == "joblib":
-        args.append("hydra/launcher=joblib")
+    args.append(f"hydra/launcher={launcher}")
     r = cli(*args)
     assert r.returncode == 0, r.stderr
     summaries = sorted(cli.cwd.glob("runs/multirun/*/*/*/summary.json"))
