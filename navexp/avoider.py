@@ -1,0 +1,202 @@
+"""Local obstacle avoider: Braitenberg's vehicle No.3c (NN1 + NN2) with and
+without the artificial amygdala (paper Section 4, Section 6.2; PAPER-NOTES section 3).
+
+Sensor order: S1 is the leftmost sector, S5 the rightmost (with this order
+Table 3 repels and Table 4 attracts). Both networks connect the five readings
+directly to one tanh motor neuron per wheel; the wheel command is
+
+    v_wheel = K · (tanh(NN1_wheel) + tanh(NN2_wheel))      (Fig. 6a; K in m/s)
+
+and in the emotional variant NN2's connection weights (not its biases) are
+multiplied by the amygdala's regulation output γ (Fig. 6b):
+
+    f_{k+1} = ξ1 ΣW_i S_i + (1 + ξ2 ΣW_i S_i − b) f_k,  f ∈ [0, 18]   (eq. 13)
+    γ = −tanh(f − b_γ)   ("corrected", PAPER-NOTES 3: γ(0) ≈ +1)
+    γ = −tanh(f + b_γ)   ("printed", eq. 14 as printed: γ(0) ≈ −1)
+
+The paper does not say how often eq. (13) runs: ``amygdala_period_s`` sets it
+(0 = on every call), with sample-and-hold of the current readings.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import List, Tuple
+
+__all__ = [
+    "NN1_LEFT_W", "NN1_LEFT_B", "NN1_RIGHT_W", "NN1_RIGHT_B",
+    "NN2_LEFT_W", "NN2_LEFT_B", "NN2_RIGHT_W", "NN2_RIGHT_B",
+    "AMYGDALA_W", "VARIANTS", "AvoiderParams", "Avoider", "gamma_of", "amygdala_update",
+    "wheels_to_unicycle",
+]
+
+# Table 3: NN1, obstacle avoidance (repulsive), inputs S1..S5 (S1 leftmost)
+NN1_LEFT_W = (0.2, 0.3, -0.4, -0.72, -0.33)
+NN1_LEFT_B = 0.3
+NN1_RIGHT_W = (-0.38, -0.77, -0.4, 0.3, 0.2)
+NN1_RIGHT_B = 0.3
+# Table 4: NN2, goal following (attractive), inputs G1..G5 (G1 leftmost)
+NN2_LEFT_W = (-0.2, -0.3, 0.35, 0.72, 0.33)
+NN2_LEFT_B = 0.1
+NN2_RIGHT_W = (0.38, 0.77, 0.35, -0.32, -0.2)
+NN2_RIGHT_B = -0.1
+# Section 6.2: amygdala weights W of eq. (13)
+AMYGDALA_W = (0.5, 0.75, 2.5, 0.75, 0.5)
+
+VARIANTS = ("none", "nn1", "nn2", "plain", "emotional")
+
+
+@dataclass
+class AvoiderParams:
+    """Avoider variant and parameters (paper defaults; Tables 3-4, Section 6.2)."""
+
+    name: str = "emotional"  # none | nn1 | nn2 | plain | emotional
+    K: float = 0.7  # wheel-speed scale, m/s per unit motor-neuron output (not in the paper)
+    # Table 3 (NN1) and Table 4 (NN2); override only for experiments
+    nn1_left_w: List[float] = field(default_factory=lambda: list(NN1_LEFT_W))
+    nn1_left_b: float = NN1_LEFT_B
+    nn1_right_w: List[float] = field(default_factory=lambda: list(NN1_RIGHT_W))
+    nn1_right_b: float = NN1_RIGHT_B
+    nn2_left_w: List[float] = field(default_factory=lambda: list(NN2_LEFT_W))
+    nn2_left_b: float = NN2_LEFT_B
+    nn2_right_w: List[float] = field(default_factory=lambda: list(NN2_RIGHT_W))
+    nn2_right_b: float = NN2_RIGHT_B
+    # amygdala, eq. (13)-(14), Section 6.2
+    xi1: float = 0.003  # ξ1
+    xi2: float = 0.3  # ξ2
+    b: float = 0.12  # threshold b (patience)
+    W: List[float] = field(default_factory=lambda: list(AMYGDALA_W))
+    f_min: float = 0.0
+    f_max: float = 18.0
+    b_gamma: float = 5.0  # b_γ
+    gamma_form: str = "corrected"  # corrected: -tanh(f - b_γ); printed: -tanh(f + b_γ) (eq. 14)
+    amygdala_period_s: float = 0.05  # how often eq. (13) runs; 0 = every call (paper silent)
+
+    def validate(self):
+        if self.name not in VARIANTS:
+            raise ValueError(f"name: must be one of {VARIANTS}, got {self.name!r}")
+        if not self.K > 0:
+            raise ValueError(f"K: must be positive, got {self.K}")
+        for fname in ("nn1_left_w", "nn1_right_w", "nn2_left_w", "nn2_right_w", "W"):
+            v = getattr(self, fname)
+            if len(v) != 5:
+                raise ValueError(f"{fname}: must have 5 entries (S1..S5), got {len(v)}")
+        if self.xi1 < 0:
+            raise ValueError(f"xi1: must be non-negative, got {self.xi1}")
+        if self.xi2 < 0:
+            raise ValueError(f"xi2: must be non-negative, got {self.xi2}")
+        if not 0 < self.b <= 1:
+            raise ValueError(f"b: must be in (0, 1], got {self.b}")
+        if any(w < 0 for w in self.W):
+            raise ValueError(f"W: must be non-negative, got {list(self.W)}")
+        if self.f_min < 0:
+            raise ValueError(f"f_min: must be non-negative, got {self.f_min}")
+        if not self.f_max > self.f_min:
+            raise ValueError(f"f_max: must exceed f_min = {self.f_min}, got {self.f_max}")
+        if self.gamma_form not in ("corrected", "printed"):
+            raise ValueError(f"gamma_form: must be 'corrected' or 'printed', got {self.gamma_form!r}")
+        if self.amygdala_period_s < 0:
+            raise ValueError(f"amygdala_period_s: must be non-negative, got {self.amygdala_period_s}")
+        return self
+
+
+def gamma_of(f: float, b_gamma: float = 5.0, form: str = "corrected") -> float:
+    """Regulation output γ(f) of the amygdala (eq. 14; sign per PAPER-NOTES 3)."""
+    return -math.tanh(f - b_gamma) if form == "corrected" else -math.tanh(f + b_gamma)
+
+
+def amygdala_update(f: float, S, xi1=0.003, xi2=0.3, b=0.12, W=AMYGDALA_W, f_min=0.0, f_max=18.0) -> float:
+    """One step of eq. (13), clipped to [f_min, f_max]."""
+    s = sum(w * x for w, x in zip(W, S))
+    f = xi1 * s + (1.0 + xi2 * s - b) * f
+    return min(f_max, max(f_min, f))
+
+
+def wheels_to_unicycle(v_right: float, v_left: float, R: float) -> Tuple[float, float]:
+    """Wheel linear velocities to (v, ω); R is half the wheel base (v_r,l = v ± R ω)."""
+    return 0.5 * (v_right + v_left), 0.5 * (v_right - v_left) / R
+
+
+class Avoider:
+    """Braitenberg No.3c vehicle; ``step`` maps readings to target wheel velocities.
+
+    Attributes of the last call: ``frustration`` (f), ``gamma`` (γ(f), computed
+    for every variant for logging but applied only by ``emotional``), ``nn1`` and
+    ``nn2`` (right, left) motor-neuron outputs (tanh, before the scale K; zeros
+    for a network the variant does not use), ``v_right``, ``v_left``.
+    """
+
+    def __init__(self, params: AvoiderParams | None = None):
+        self.params = p = (params or AvoiderParams()).validate()
+        self._use1 = p.name in ("nn1", "plain", "emotional")
+        self._use2 = p.name in ("nn2", "plain", "emotional")
+        self._emo = p.name == "emotional"
+        self._K = float(p.K)
+        self._w1l, self._w1r = tuple(map(float, p.nn1_left_w)), tuple(map(float, p.nn1_right_w))
+        self._w2l, self._w2r = tuple(map(float, p.nn2_left_w)), tuple(map(float, p.nn2_right_w))
+        self._b1l, self._b1r = float(p.nn1_left_b), float(p.nn1_right_b)
+        self._b2l, self._b2r = float(p.nn2_left_b), float(p.nn2_right_b)
+        self._W = tuple(map(float, p.W))
+        self._sign = -1.0 if p.gamma_form == "corrected" else 1.0  # γ = −tanh(f + sign·b_γ)
+        self._period = float(p.amygdala_period_s)
+        self.reset()
+
+    def reset(self):
+        p = self.params
+        self.frustration = float(p.f_min)
+        self.gamma = gamma_of(self.frustration, p.b_gamma, p.gamma_form)
+        self.nn1 = (0.0, 0.0)
+        self.nn2 = (0.0, 0.0)
+        self.v_right = 0.0
+        self.v_left = 0.0
+        self.amygdala_updates = 0
+        self._since = math.inf  # the first call updates the amygdala
+
+    def update_amygdala(self, S, dt: float) -> float:
+        """Advance eq. (13) by ``dt`` of time (runs once per ``amygdala_period_s``,
+        sample-and-hold of ``S``) and return f. ``step`` calls it; an integrating
+        loop may also call it while the avoider is inactive so that f decays."""
+        self._since += dt
+        if self._since >= self._period * (1.0 - 1e-9):
+            self._since = 0.0 if (self._period == 0.0 or math.isinf(self._since)) else self._since - self._period
+            p = self.params
+            W = self._W
+            s = W[0] * S[0] + W[1] * S[1] + W[2] * S[2] + W[3] * S[3] + W[4] * S[4]
+            f = p.xi1 * s + (1.0 + p.xi2 * s - p.b) * self.frustration  # eq. (13)
+            self.frustration = p.f_max if f > p.f_max else (p.f_min if f < p.f_min else f)
+            self.gamma = -math.tanh(self.frustration + self._sign * p.b_gamma)  # eq. (14)
+            self.amygdala_updates += 1
+        return self.frustration
+
+    def step(self, S, G, dt: float) -> Tuple[float, float]:
+        """Target wheel linear velocities ``(v_right, v_left)`` in m/s from the
+        obstacle readings ``S`` (5,) and goal readings ``G`` (5,)."""
+        if not (self._use1 or self._use2):
+            raise RuntimeError("avoider 'none' is never stepped: the tracker's Kanayama law stays in charge")
+        S = S.tolist() if hasattr(S, "tolist") else S
+        self.update_amygdala(S, dt)
+        s1, s2, s3, s4, s5 = S
+        if self._use1:
+            w, v = self._w1r, self._w1l
+            n1r = math.tanh(w[0] * s1 + w[1] * s2 + w[2] * s3 + w[3] * s4 + w[4] * s5 + self._b1r)
+            n1l = math.tanh(v[0] * s1 + v[1] * s2 + v[2] * s3 + v[3] * s4 + v[4] * s5 + self._b1l)
+        else:
+            n1r = n1l = 0.0
+        if self._use2:
+            g1, g2, g3, g4, g5 = G.tolist() if hasattr(G, "tolist") else G
+            w, v = self._w2r, self._w2l
+            ar = w[0] * g1 + w[1] * g2 + w[2] * g3 + w[3] * g4 + w[4] * g5
+            al = v[0] * g1 + v[1] * g2 + v[2] * g3 + v[3] * g4 + v[4] * g5
+            if self._emo:  # Fig. 6b: γ scales NN2's connection weights, not its biases
+                ar *= self.gamma
+                al *= self.gamma
+            n2r = math.tanh(ar + self._b2r)
+            n2l = math.tanh(al + self._b2l)
+        else:
+            n2r = n2l = 0.0
+        self.nn1 = (n1r, n1l)
+        self.nn2 = (n2r, n2l)
+        K = self._K
+        self.v_right = K * (n1r + n2r)  # Fig. 6a: sum of the motor neurons' outputs
+        self.v_left = K * (n1l + n2l)
+        return self.v_right, self.v_left
