@@ -29,6 +29,7 @@ hydra:
         exclude_keys:
           - hydra/launcher
           - force
+          - cache_dir
           - hydra.launcher.n_jobs
           - hydra.sweep.dir
           - hydra.run.dir

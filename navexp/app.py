@@ -24,13 +24,15 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
-from .config import AvoiderConf, Config, ConfigError, EnvConf, PlannerConf, validate
+from .config import AvoiderConf, Config, ConfigError, EnvConf, validate
+from .planner import PlannerParams
 from .tracker import TrackerConf
 
 __all__ = ["register_configs", "run_task", "execute", "config_hash", "write_json_atomic"]
 
 SUMMARY = "summary.json"
 MCAP = "run.mcap"
+PLAN = "plan.npz"  # the planner's path and trained penalty net (Fig. 10), when a planner trained one
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -39,7 +41,7 @@ def register_configs() -> None:
     cs = ConfigStore.instance()
     cs.store(name="base_config", node=Config)
     cs.store(group="env", name="base_env", node=EnvConf)
-    cs.store(group="planner", name="base_planner", node=PlannerConf)
+    cs.store(group="planner", name="base_planner", node=PlannerParams)
     cs.store(group="avoider", name="base_avoider", node=AvoiderConf)
     cs.store(group="tracker", name="base_tracker", node=TrackerConf)
 
@@ -48,8 +50,9 @@ register_configs()
 
 
 def config_hash(cfg_container: dict) -> str:
-    """sha256 of the resolved config as canonical JSON (without ``force``, which changes no result)."""
-    body = {k: v for k, v in cfg_container.items() if k != "force"}
+    """sha256 of the resolved config as canonical JSON (without ``force`` and ``cache_dir``, which change no
+    result)."""
+    body = {k: v for k, v in cfg_container.items() if k not in ("force", "cache_dir")}
     blob = json.dumps(body, sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(blob.encode()).hexdigest()
 
@@ -180,7 +183,9 @@ def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None =
                 sink = McapSink(str(out_dir / MCAP), OmegaConf.to_yaml(resolved), meta,
                                 viz_every=cfg_dc.log.viz_every, chunk_size=cfg_dc.log.chunk_size)
             rng = np.random.default_rng(cfg_dc.seed)
-            result = run_episode(cfg_dc, rng, sink=sink, should_stop=stop)
+            result = run_episode(cfg_dc, rng, sink=sink, should_stop=stop, cache_dir=cfg_dc.cache_dir)
+        if result.plan_arrays:
+            np.savez_compressed(out_dir / PLAN, **result.plan_arrays)
         summary.update(status=result.status, reason=result.reason, steps=result.steps,
                        sim_time_s=result.sim_time_s, metrics=result.metrics, plan=result.plan)
         if stop.signal is not None:

@@ -13,11 +13,12 @@ import typing
 from dataclasses import dataclass, field, fields, is_dataclass
 from typing import List, Optional
 
+from .planner import PlannerParams
 from .plant import DisturbanceParams, FrictionParams, MassChangeParams, RobotParams
 from .tracker import TrackerConf
 from .world import ObstacleSpec, SensorParams
 
-__all__ = ["ConfigError", "EnvConf", "PlannerConf", "AvoiderConf", "LogConf", "Config", "validate"]
+__all__ = ["ConfigError", "EnvConf", "AvoiderConf", "LogConf", "Config", "validate"]
 
 MAX_STEPS = 50_000_000  # refuse episodes longer than this many controller periods
 MAX_CIRCLES = 10_000  # circles over all obstacles (each is sensed every step)
@@ -55,15 +56,6 @@ class EnvConf:
 
 
 @dataclass
-class PlannerConf:
-    name: str = "straight"
-
-    def validate(self):
-        if self.name != "straight":
-            raise ValueError(f"name: unknown planner {self.name!r}; choose one of straight")
-
-
-@dataclass
 class AvoiderConf:
     name: str = "none"
 
@@ -83,7 +75,7 @@ class LogConf:
 @dataclass
 class Config:
     env: EnvConf = field(default_factory=EnvConf)
-    planner: PlannerConf = field(default_factory=PlannerConf)
+    planner: PlannerParams = field(default_factory=lambda: PlannerParams(name="straight"))
     avoider: AvoiderConf = field(default_factory=AvoiderConf)
     tracker: TrackerConf = field(default_factory=TrackerConf)
     seed: int = 0
@@ -91,6 +83,7 @@ class Config:
     rule1_lookahead_s: float = 1.0  # Rule 1 searches up to this far ahead of the current reference
     log: LogConf = field(default_factory=LogConf)
     force: bool = False  # rerun even when the job folder holds a finished run with the same config hash
+    cache_dir: Optional[str] = "runs/.cache"  # planner's trained-penalty cache (relative to the cwd); None = off
 
 
 def _finite(x) -> bool:

@@ -9,6 +9,7 @@ I/O layer, ``navexp.log``); this module does no file I/O of its own.
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass, field
 from typing import Callable, Optional
@@ -72,6 +73,7 @@ class EpisodeResult:
     reference: Reference
     plan: dict = field(default_factory=dict)
     wall_time_s: float = 0.0
+    plan_arrays: dict = field(default_factory=dict)  # planner's path and net (for Fig. 10 drawings)
 
 
 class _Stop(Exception):
@@ -80,14 +82,34 @@ class _Stop(Exception):
 
 
 def _plan(cfg: Config, world: World, cache_dir=None):
-    """The path the reference follows, and the planner's report."""
+    """The path the reference follows (None when there is none), its report and its arrays.
+
+    The planner sees only the known obstacles (at t = 0). Its path is measured
+    against the exact shortest path among the same obstacles (the yardstick).
+    """
+    from .planner import plan  # noqa: PLC0415
+    from .shortest_path import shortest_path  # noqa: PLC0415
+
     env = cfg.env
     start, goal = np.array(env.start[:2], float), np.array(env.goal, float)
-    if cfg.planner.name == "straight":
-        return np.vstack([start, goal]), {"planner": "straight", "status": "ok"}
-    from . import planner  # noqa: PLC0415
-
-    return planner.plan_for_episode(cfg.planner, world, start, goal, cache_dir)
+    if env.path is not None:  # reference polyline override (Fig. 12 / Fig. 13 experiments)
+        return np.array(env.path, float), {"planner": "env.path", "status": "ok"}, {}
+    known = world.known_circles()
+    if cache_dir is not None:
+        os.makedirs(cache_dir, exist_ok=True)
+    res = plan(cfg.planner, env.bounds, start, goal, known, env.robot.radius, cache_dir=cache_dir)
+    info = {"planner": cfg.planner.name, "status": res.status, "method": res.method,
+            "collision_free": bool(res.collision_free), "length_m": res.length_m, "iterations": res.iterations,
+            "time_s": res.time_s, "train_time_s": res.train_time_s, "cache_hit": bool(res.cache_hit),
+            "min_clearance_m": res.min_clearance_m, "train_epochs": res.train_epochs,
+            "train_mse": res.train_mse, "train_misclassified": res.train_misclassified}
+    if res.status == "no_path":
+        info["reason"] = "no collision-free path to the goal among the known obstacles"
+    yard = shortest_path(start, goal, known, env.bounds, env.robot.radius)
+    info["yardstick_length_m"] = yard.length_m if yard.found else None
+    info["length_ratio"] = (res.length_m / yard.length_m) if (yard.found and res.path is not None) else None
+    arrays = res.to_arrays() if res.net is not None else {}
+    return res.path, info, arrays
 
 
 def _make_avoider(cfg: Config):
@@ -111,7 +133,7 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
     env, tc = cfg.env, cfg.tracker
     T0 = env.T0
     world = World(env.bounds, env.obstacles, env.robot.radius, env.sensors)
-    path, plan_info = _plan(cfg, world, cache_dir)
+    path, plan_info, plan_arrays = _plan(cfg, world, cache_dir)
     plant = Plant(env.robot, env.friction, env.disturbance, env.mass_change, T0=T0, substeps=env.substeps)
     plant.reset(np.array([env.start[0], env.start[1], env.start[2], 0.0, 0.0]), rng)
     if path is None:  # no path at all (e.g. the goal is walled in): nothing to track
@@ -121,7 +143,8 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
                         "T0": T0})
         result = EpisodeResult("error", f"planner: {plan_info.get('reason', plan_info.get('status'))}", 0, 0.0,
                                {"reached_goal": False, **_plan_metrics(plan_info)},
-                               np.zeros(0, dtype=STATE_DTYPE), None, plan_info, time.perf_counter() - wall0)
+                               np.zeros(0, dtype=STATE_DTYPE), None, plan_info, time.perf_counter() - wall0,
+                               plan_arrays)
         if sink is not None:
             sink.end(result)
         return result
@@ -245,7 +268,7 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
     metrics = compute_metrics(trace, final, status, cfg, ref, world)
     metrics.update(_plan_metrics(plan_info))
     result = EpisodeResult(status, reason, len(trace), len(trace) * T0, metrics, trace, ref, plan_info,
-                           time.perf_counter() - wall0)
+                           time.perf_counter() - wall0, plan_arrays)
     if sink is not None:
         sink.end(result)
     return result
@@ -253,4 +276,4 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
 
 def _plan_metrics(plan_info: dict) -> dict:
     return {f"plan_{k}": v for k, v in plan_info.items()
-            if k in ("collision_free", "length_m", "length_ratio", "iterations", "time_s", "status")}
+            if k in ("collision_free", "length_m", "length_ratio", "iterations", "time_s", "status", "cache_hit")}
