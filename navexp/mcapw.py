@@ -1,0 +1,429 @@
+"""A fast, minimal MCAP writer for navexp's per-step log (I/O layer; navexp issue 7).
+
+The reference ``mcap.writer.Writer`` costs ~40 µs per ``add_message`` call in
+Python. navexp's ``/state`` messages are fixed-size byte strings produced a
+block at a time (``navexp.log.encode_state_block``), so :class:`FastWriter`
+builds all Message records of a block in one numpy structured-array operation
+(:meth:`FastWriter.add_fixed_messages`) and writes one Chunk per
+:meth:`FastWriter.flush_chunk` call.
+
+File layout (MCAP format version 0, https://mcap.dev/spec, little-endian)::
+
+    <Magic><Header>
+    (Schema | Channel | Metadata | Chunk <Message Index>*)*      data section
+    <Data End>
+    Schema* Channel* Statistics Chunk-Index* Metadata-Index*     summary section
+    Summary-Offset*                                              summary offset section
+    <Footer><Magic>
+
+* Schema and Channel records are written to the data section (outside chunks)
+  as soon as they are registered, so a file truncated anywhere after a complete
+  chunk still holds every Schema/Channel its messages need (non-seeking readers
+  and ``navexp.salvage`` rely on this). They are repeated in the summary.
+* Metadata records are written to the data section immediately (the spec does
+  not allow them inside chunks); a Metadata Index for each is in the summary.
+* Messages (also the occasional :meth:`FastWriter.add_message`) are buffered
+  into the current chunk; a chunk is written by :meth:`flush_chunk`, or
+  automatically once the buffer exceeds ``chunk_size`` bytes. Each Chunk carries
+  the CRC32 of its uncompressed records and is followed by one Message Index
+  per channel it contains (entries sorted by log time, offsets relative to the
+  start of the uncompressed records).
+* The Data End record carries the CRC32 of every byte before it (magic
+  included); the Footer carries the CRC32 of the summary and summary offset
+  sections plus the Footer's own leading fields.
+
+This module imports no Hydra, MCAP or matplotlib; only numpy, zlib and the
+compressor (``zstandard`` or ``lz4``, imported when chosen).
+"""
+from __future__ import annotations
+
+import struct
+import zlib
+from typing import Dict, List, Optional
+
+import numpy as np
+
+__all__ = ["FastWriter", "MAGIC", "COMPRESSIONS", "message_record_dtype"]
+
+MAGIC = b"\x89MCAP0\r\n"
+COMPRESSIONS = ("zstd", "lz4", "")
+
+# opcodes (MCAP spec, "Records")
+OP_HEADER = 0x01
+OP_FOOTER = 0x02
+OP_SCHEMA = 0x03
+OP_CHANNEL = 0x04
+OP_MESSAGE = 0x05
+OP_CHUNK = 0x06
+OP_MESSAGE_INDEX = 0x07
+OP_CHUNK_INDEX = 0x08
+OP_STATISTICS = 0x0B
+OP_METADATA = 0x0C
+OP_METADATA_INDEX = 0x0D
+OP_SUMMARY_OFFSET = 0x0E
+OP_DATA_END = 0x0F
+
+_MSG_HEAD = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log_time, publish_time
+_MSG_FIXED = 2 + 4 + 8 + 8  # content bytes of a Message before its data
+_U64_MAX = 2**64 - 1
+_U32 = 2**32
+
+_msg_dtypes: Dict[int, np.dtype] = {}
+
+
+def message_record_dtype(size: int) -> np.dtype:
+    """numpy dtype of one complete Message record (opcode and length prefix included) with
+    ``size`` bytes of data; packed, little-endian, 31 + ``size`` bytes."""
+    dt = _msg_dtypes.get(size)
+    if dt is None:
+        dt = np.dtype([("opcode", "u1"), ("length", "<u8"), ("channel_id", "<u2"), ("sequence", "<u4"),
+                       ("log_time", "<u8"), ("publish_time", "<u8"), ("data", f"V{size}")])
+        assert dt.itemsize == 9 + _MSG_FIXED + size
+        _msg_dtypes[size] = dt
+    return dt
+
+
+def _str(s: str) -> bytes:
+    b = s.encode("utf-8")
+    return struct.pack("<I", len(b)) + b
+
+
+def _strmap(d: Dict[str, str]) -> bytes:
+    body = b"".join(_str(k) + _str(v) for k, v in d.items())
+    return struct.pack("<I", len(body)) + body
+
+
+def _record(opcode: int, content: bytes) -> bytes:
+    return struct.pack("<BQ", opcode, len(content)) + content
+
+
+def _check_map(what: str, d) -> Dict[str, str]:
+    if d is None:
+        return {}
+    if not isinstance(d, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in d.items()):
+        raise ValueError(f"{what}: must be a dict of str to str, got {d!r}")
+    return dict(d)
+
+
+def _check_time(what: str, t) -> int:
+    t = int(t)
+    if not 0 <= t <= _U64_MAX:
+        raise ValueError(f"{what}: must be in [0, 2**64), got {t}")
+    return t
+
+
+class FastWriter:
+    """Write an MCAP file to the binary, writable ``fileobj`` (not closed by the writer).
+
+    ``compression`` is ``"zstd"``, ``"lz4"`` (LZ4 frame) or ``""`` (none); ``chunk_size`` is the
+    buffered size (bytes of uncompressed records) at which a chunk is written without waiting for
+    :meth:`flush_chunk`; ``zstd_level`` is the zstd compression level. The Header is written
+    immediately. Offsets in the file are counted from the writer's first byte, so ``fileobj``
+    must be positioned at the start of the file.
+    """
+
+    def __init__(self, fileobj, profile: str = "", library: str = "navexp", compression: str = "zstd",
+                 chunk_size: int = 1 << 20, zstd_level: int = 3):
+        if compression not in COMPRESSIONS:
+            raise ValueError(f"compression: must be one of 'zstd', 'lz4', '', got {compression!r}")
+        if not isinstance(profile, str):
+            raise ValueError(f"profile: must be a str, got {profile!r}")
+        if not isinstance(library, str):
+            raise ValueError(f"library: must be a str, got {library!r}")
+        if int(chunk_size) < 1:
+            raise ValueError(f"chunk_size: must be positive, got {chunk_size}")
+        self.compression = compression
+        self.chunk_size = int(chunk_size)
+        if compression == "zstd":
+            import zstandard
+            self._compress = zstandard.ZstdCompressor(level=int(zstd_level)).compress
+        elif compression == "lz4":
+            import lz4.frame
+            self._compress = lz4.frame.compress
+        else:
+            self._compress = None
+        self._fh = fileobj
+        self._pos = 0  # bytes written so far = offset of the next record
+        self._data_crc = 0  # CRC32 of everything written before Data End
+        self._finished = False
+        self._schemas: Dict[int, bytes] = {}  # id -> complete Schema record
+        self._channels: Dict[int, bytes] = {}  # id -> complete Channel record
+        self._metadata_index: List[bytes] = []
+        self._chunk_index: List[bytes] = []
+        self._channel_counts: Dict[int, int] = {}
+        self._message_count = 0
+        self._metadata_count = 0
+        self._start_time: Optional[int] = None
+        self._end_time: Optional[int] = None
+        self._reset_chunk()
+        self._fh.write(MAGIC)
+        self._pos += len(MAGIC)
+        self._data_crc = zlib.crc32(MAGIC)
+        self._write(_record(OP_HEADER, _str(profile) + _str(library)))
+
+    # -- low level ---------------------------------------------------------------------------
+    def _write(self, b) -> None:
+        self._fh.write(b)
+        self._pos += len(b)
+        self._data_crc = zlib.crc32(b, self._data_crc)
+
+    def _reset_chunk(self) -> None:
+        self._parts: List[bytes] = []
+        self._buf_len = 0
+        # per add: (channel id, log times u8 array, offsets u8 array)
+        self._idx_blocks: List[tuple] = []
+        # single messages: parallel lists, flushed to _idx_blocks lazily
+        self._one_ch: List[int] = []
+        self._one_t: List[int] = []
+        self._one_off: List[int] = []
+        self._chunk_msgs = 0
+        self._chunk_start: Optional[int] = None
+        self._chunk_end: Optional[int] = None
+
+    def _check_open(self) -> None:
+        if self._finished:
+            raise RuntimeError("FastWriter: finish() was called; the file is closed for writing")
+
+    def _note_times(self, t_min: int, t_max: int) -> None:
+        if self._chunk_start is None or t_min < self._chunk_start:
+            self._chunk_start = t_min
+        if self._chunk_end is None or t_max > self._chunk_end:
+            self._chunk_end = t_max
+
+    # -- registration ------------------------------------------------------------------------
+    def register_schema(self, name: str, encoding: str, data: bytes) -> int:
+        """Write a Schema record; returns its id (1, 2, ...)."""
+        self._check_open()
+        sid = len(self._schemas) + 1
+        if sid > 0xFFFF:
+            raise ValueError("name: too many schemas (ids are uint16)")
+        data = bytes(data)
+        rec = _record(OP_SCHEMA, struct.pack("<H", sid) + _str(name) + _str(encoding)
+                      + struct.pack("<I", len(data)) + data)
+        self._schemas[sid] = rec
+        self._write(rec)
+        return sid
+
+    def register_channel(self, topic: str, message_encoding: str, schema_id: int,
+                         metadata: Optional[Dict[str, str]] = None) -> int:
+        """Write a Channel record; returns its id (1, 2, ...). ``schema_id`` 0 means no schema."""
+        self._check_open()
+        schema_id = int(schema_id)
+        if schema_id != 0 and schema_id not in self._schemas:
+            raise ValueError(f"schema_id: {schema_id} is not a registered schema")
+        meta = _check_map("metadata", metadata)
+        cid = len(self._channels) + 1
+        if cid > 0xFFFF:
+            raise ValueError("topic: too many channels (ids are uint16)")
+        rec = _record(OP_CHANNEL, struct.pack("<HH", cid, schema_id) + _str(topic) + _str(message_encoding)
+                      + _strmap(meta))
+        self._channels[cid] = rec
+        self._write(rec)
+        return cid
+
+    def add_metadata(self, name: str, data: Dict[str, str]) -> None:
+        """Write a Metadata record (data section, outside chunks) and remember its index."""
+        self._check_open()
+        rec = _record(OP_METADATA, _str(name) + _strmap(_check_map("data", data)))
+        self._metadata_index.append(_record(OP_METADATA_INDEX, struct.pack("<QQ", self._pos, len(rec)) + _str(name)))
+        self._write(rec)
+        self._metadata_count += 1
+
+    # -- messages ----------------------------------------------------------------------------
+    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: Optional[int] = None,
+                    sequence: int = 0) -> None:
+        """Buffer one Message into the current chunk (``publish_time`` defaults to ``log_time``)."""
+        self._check_open()
+        if channel_id not in self._channels:
+            raise ValueError(f"channel_id: {channel_id} is not a registered channel")
+        log_time = _check_time("log_time", log_time)
+        publish_time = log_time if publish_time is None else _check_time("publish_time", publish_time)
+        rec = _MSG_HEAD.pack(OP_MESSAGE, _MSG_FIXED + len(data), channel_id, int(sequence) % _U32,
+                             log_time, publish_time) + bytes(data)
+        self._one_ch.append(channel_id)
+        self._one_t.append(log_time)
+        self._one_off.append(self._buf_len)
+        self._parts.append(rec)
+        self._buf_len += len(rec)
+        self._chunk_msgs += 1
+        self._note_times(log_time, log_time)
+        self._channel_counts[channel_id] = self._channel_counts.get(channel_id, 0) + 1
+        self._message_count += 1
+        if self._buf_len >= self.chunk_size:
+            self._write_chunk()
+
+    def add_fixed_messages(self, channel_id: int, log_times, payload: bytes, first_sequence: int = 0,
+                           publish_times=None) -> None:
+        """Buffer n Messages on ``channel_id`` whose data are the n equal slices of ``payload``.
+
+        ``log_times`` (int array, ns) gives n; message i has sequence ``first_sequence + i``
+        (mod 2**32) and publish time ``publish_times[i]`` (default: its log time). All n
+        records are built in one numpy structured-array operation.
+        """
+        self._check_open()
+        if channel_id not in self._channels:
+            raise ValueError(f"channel_id: {channel_id} is not a registered channel")
+        t = np.asarray(log_times)
+        if t.ndim != 1 or (t.size and t.dtype.kind not in "iu"):
+            raise ValueError(f"log_times: must be a 1-d integer array, got shape {t.shape} dtype {t.dtype}")
+        n = t.size
+        if n == 0:
+            if len(payload):
+                raise ValueError(f"payload: {len(payload)} bytes for 0 messages")
+            return
+        if t.dtype.kind == "i" and t.min() < 0:
+            raise ValueError(f"log_times: must be non-negative, got {t.min()}")
+        size, rem = divmod(len(payload), n)
+        if rem:
+            raise ValueError(f"payload: {len(payload)} bytes is not a multiple of {n} messages")
+        if publish_times is None:
+            p = t
+        else:
+            p = np.asarray(publish_times)
+            if p.shape != t.shape or p.dtype.kind not in "iu":
+                raise ValueError(f"publish_times: must be an integer array of shape {t.shape}")
+            if p.dtype.kind == "i" and p.min() < 0:
+                raise ValueError(f"publish_times: must be non-negative, got {p.min()}")
+        rec = np.empty(n, dtype=message_record_dtype(size))
+        rec["opcode"] = OP_MESSAGE
+        rec["length"] = _MSG_FIXED + size
+        rec["channel_id"] = channel_id
+        rec["sequence"] = (np.arange(n, dtype=np.uint64) + np.uint64(int(first_sequence) % _U32)) % np.uint64(_U32)
+        rec["log_time"] = t
+        rec["publish_time"] = p
+        if size:
+            rec["data"] = np.frombuffer(payload, dtype=f"V{size}", count=n)
+        itemsize = rec.dtype.itemsize
+        tu = t.astype(np.uint64)
+        off = np.uint64(self._buf_len) + np.arange(n, dtype=np.uint64) * np.uint64(itemsize)
+        self._idx_blocks.append((channel_id, tu, off))
+        self._parts.append(rec.tobytes())
+        self._buf_len += n * itemsize
+        self._chunk_msgs += n
+        self._note_times(int(tu.min()), int(tu.max()))
+        self._channel_counts[channel_id] = self._channel_counts.get(channel_id, 0) + n
+        self._message_count += n
+        if self._buf_len >= self.chunk_size:
+            self._write_chunk()
+
+    # -- chunks ------------------------------------------------------------------------------
+    def _write_chunk(self) -> None:
+        if self._chunk_msgs == 0:
+            return
+        records = b"".join(self._parts)
+        crc = zlib.crc32(records)
+        data = self._compress(records) if self._compress is not None else records
+        start, end = self._chunk_start, self._chunk_end
+        comp = _str(self.compression)
+        content_len = 8 + 8 + 8 + 4 + len(comp) + 8 + len(data)
+        chunk_offset = self._pos
+        self._write(struct.pack("<BQQQQI", OP_CHUNK, content_len, start, end, len(records), crc)
+                    + comp + struct.pack("<Q", len(data)))
+        self._write(data)
+        chunk_length = 9 + content_len
+
+        # Message Index records, one per channel, entries sorted by log time (stable)
+        blocks = self._idx_blocks
+        if self._one_ch:
+            blocks = blocks + [(None, np.array(self._one_t, dtype=np.uint64),
+                                np.array(self._one_off, dtype=np.uint64), np.array(self._one_ch, dtype=np.uint16))]
+        ch_all = np.concatenate([np.full(b[1].size, b[0], dtype=np.uint16) if b[0] is not None else b[3]
+                                 for b in blocks])
+        t_all = np.concatenate([b[1] for b in blocks])
+        off_all = np.concatenate([b[2] for b in blocks])
+        # sort by (channel, log_time, offset): offsets are increasing in file order, so the
+        # lexsort keeps file order among equal log times
+        order = np.lexsort((off_all, t_all, ch_all))
+        ch_s, t_s, off_s = ch_all[order], t_all[order], off_all[order]
+        ids, starts = np.unique(ch_s, return_index=True)
+        bounds = list(starts) + [ch_s.size]
+        pairs = np.empty((ch_s.size, 2), dtype="<u8")
+        pairs[:, 0] = t_s
+        pairs[:, 1] = off_s
+        index_start = self._pos
+        idx_parts = []
+        offsets_map = []
+        rel = 0
+        for k, cid in enumerate(ids.tolist()):
+            a, b = bounds[k], bounds[k + 1]
+            body = pairs[a:b].tobytes()
+            rec = struct.pack("<BQHI", OP_MESSAGE_INDEX, 6 + len(body), cid, len(body)) + body
+            offsets_map.append(struct.pack("<HQ", cid, index_start + rel))
+            idx_parts.append(rec)
+            rel += len(rec)
+        self._write(b"".join(idx_parts))
+        offsets_blob = b"".join(offsets_map)
+        self._chunk_index.append(_record(OP_CHUNK_INDEX, struct.pack(
+            "<QQQQI", start, end, chunk_offset, chunk_length, len(offsets_blob)) + offsets_blob
+            + struct.pack("<Q", rel) + comp + struct.pack("<QQ", len(data), len(records))))
+        if self._start_time is None or start < self._start_time:
+            self._start_time = start
+        if self._end_time is None or end > self._end_time:
+            self._end_time = end
+        self._reset_chunk()
+
+    def flush_chunk(self) -> None:
+        """Write the buffered messages as one Chunk plus its Message Index records (nothing if
+        no message is buffered), then ``fileobj.flush()``."""
+        self._check_open()
+        self._write_chunk()
+        self._fh.flush()
+
+    # -- end ---------------------------------------------------------------------------------
+    def finish(self) -> None:
+        """Write the last chunk, Data End, the summary, the summary offsets, the Footer and the
+        closing magic, then ``fileobj.flush()``; a second call does nothing. The file object is
+        not closed."""
+        if self._finished:
+            return
+        self._write_chunk()
+        self._write(_record(OP_DATA_END, struct.pack("<I", self._data_crc)))
+        self._finished = True
+
+        summary_start = self._pos
+        parts: List[bytes] = []
+        offsets: List[bytes] = []
+        pos = summary_start
+
+        def group(opcode: int, records: List[bytes]):
+            nonlocal pos
+            if not records:
+                return
+            blob = b"".join(records)
+            parts.append(blob)
+            offsets.append(_record(OP_SUMMARY_OFFSET, struct.pack("<BQQ", opcode, pos, len(blob))))
+            pos += len(blob)
+
+        counts = b"".join(struct.pack("<HQ", cid, n) for cid, n in self._channel_counts.items())
+        stats = _record(OP_STATISTICS, struct.pack(
+            "<QHIIIIQQI", self._message_count, len(self._schemas), len(self._channels), 0,
+            self._metadata_count, len(self._chunk_index),
+            self._start_time or 0, self._end_time or 0, len(counts)) + counts)
+        group(OP_SCHEMA, list(self._schemas.values()))
+        group(OP_CHANNEL, list(self._channels.values()))
+        group(OP_STATISTICS, [stats])
+        group(OP_CHUNK_INDEX, self._chunk_index)
+        group(OP_METADATA_INDEX, self._metadata_index)
+        summary_offset_start = pos
+        tail = b"".join(parts) + b"".join(offsets)
+        footer_head = struct.pack("<BQQQ", OP_FOOTER, 20, summary_start, summary_offset_start)
+        summary_crc = zlib.crc32(footer_head, zlib.crc32(tail))
+        self._fh.write(tail + footer_head + struct.pack("<I", summary_crc) + MAGIC)
+        self._pos += len(tail) + len(footer_head) + 4 + len(MAGIC)
+        self._fh.flush()
+
+    # -- conveniences ------------------------------------------------------------------------
+    @property
+    def message_count(self) -> int:
+        return self._message_count
+
+    @property
+    def finished(self) -> bool:
+        return self._finished
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.finish()
+        return False
