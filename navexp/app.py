@@ -24,7 +24,8 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
-from .config import AvoiderConf, Config, ConfigError, EnvConf, validate
+from .avoider import AvoiderParams
+from .config import Config, ConfigError, EnvConf, validate
 from .planner import PlannerParams
 from .tracker import TrackerConf
 
@@ -42,7 +43,7 @@ def register_configs() -> None:
     cs.store(name="base_config", node=Config)
     cs.store(group="env", name="base_env", node=EnvConf)
     cs.store(group="planner", name="base_planner", node=PlannerParams)
-    cs.store(group="avoider", name="base_avoider", node=AvoiderConf)
+    cs.store(group="avoider", name="base_avoider", node=AvoiderParams)
     cs.store(group="tracker", name="base_tracker", node=TrackerConf)
 
 
@@ -188,6 +189,9 @@ def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None =
             np.savez_compressed(out_dir / PLAN, **result.plan_arrays)
         summary.update(status=result.status, reason=result.reason, steps=result.steps,
                        sim_time_s=result.sim_time_s, metrics=result.metrics, plan=result.plan)
+        if result.layout:
+            summary["layout"] = [{"circles": ob.circles, "velocity": ob.velocity, "name": ob.name}
+                                 for ob in result.layout]
         if stop.signal is not None:
             summary["reason"] = f"{result.reason}: signal {signal.Signals(stop.signal).name}"
     except Exception as e:  # noqa: BLE001 - a failed run is recorded, never hidden

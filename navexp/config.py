@@ -13,12 +13,14 @@ import typing
 from dataclasses import dataclass, field, fields, is_dataclass
 from typing import List, Optional
 
+from .avoider import AvoiderParams
+from .layouts import KINDS as LAYOUT_KINDS
 from .planner import PlannerParams
 from .plant import DisturbanceParams, FrictionParams, MassChangeParams, RobotParams
 from .tracker import TrackerConf
 from .world import ObstacleSpec, SensorParams
 
-__all__ = ["ConfigError", "EnvConf", "AvoiderConf", "LogConf", "Config", "validate"]
+__all__ = ["ConfigError", "EnvConf", "LayoutConf", "LogConf", "Config", "validate"]
 
 MAX_STEPS = 50_000_000  # refuse episodes longer than this many controller periods
 MAX_CIRCLES = 10_000  # circles over all obstacles (each is sensed every step)
@@ -32,6 +34,22 @@ class ConfigError(ValueError):
 
 
 @dataclass
+class LayoutConf:
+    """A seeded random layout of UNKNOWN obstacles placed across the planned path
+    (``navexp.layouts.random_layout``), added to ``env.obstacles``. Its seed is
+    its own, so ``env.layout.seed=range(5) seed=range(10)`` is 5 layouts × 10 runs."""
+
+    kind: Optional[str] = None  # None | field | dead_end | large | small
+    seed: int = 0
+
+    def validate(self):
+        if self.kind is not None and self.kind not in LAYOUT_KINDS:
+            raise ValueError(f"kind: must be null or one of {', '.join(LAYOUT_KINDS)}, got {self.kind!r}")
+        if self.seed < 0:
+            raise ValueError(f"seed: must be non-negative, got {self.seed}")
+
+
+@dataclass
 class EnvConf:
     """Workspace, scene and plant (PAPER-NOTES sections 1 and 3)."""
 
@@ -40,6 +58,7 @@ class EnvConf:
     start: List[float] = field(default_factory=lambda: [0.0, 2.0, -math.pi / 4])  # x, y, θ of point C
     goal: List[float] = field(default_factory=lambda: [2.0, 0.0])
     obstacles: List[ObstacleSpec] = field(default_factory=list)
+    layout: LayoutConf = field(default_factory=LayoutConf)
     robot: RobotParams = field(default_factory=RobotParams)
     friction: FrictionParams = field(default_factory=FrictionParams)
     disturbance: DisturbanceParams = field(default_factory=DisturbanceParams)
@@ -56,15 +75,6 @@ class EnvConf:
 
 
 @dataclass
-class AvoiderConf:
-    name: str = "none"
-
-    def validate(self):
-        if self.name != "none":
-            raise ValueError(f"name: unknown avoider {self.name!r}; choose one of none")
-
-
-@dataclass
 class LogConf:
     enabled: bool = True
     viz_every: int = 10  # Foxglove scene topics every N steps (/state is every step)
@@ -76,11 +86,14 @@ class LogConf:
 class Config:
     env: EnvConf = field(default_factory=EnvConf)
     planner: PlannerParams = field(default_factory=lambda: PlannerParams(name="straight"))
-    avoider: AvoiderConf = field(default_factory=AvoiderConf)
+    avoider: AvoiderParams = field(default_factory=lambda: AvoiderParams(name="none"))
     tracker: TrackerConf = field(default_factory=TrackerConf)
     seed: int = 0
     rule1: bool = True  # Rule 1 (Section 5.3): re-index the reference after a detour
     rule1_lookahead_s: float = 1.0  # Rule 1 searches up to this far ahead of the current reference
+    # Fig. 11: the Braitenberg vehicle alone drives all the time toward the fixed goal (no Kanayama law,
+    # no reference point as virtual goal); its wheel commands still go through the tracker's velocity loop.
+    avoider_only: bool = False
     log: LogConf = field(default_factory=LogConf)
     force: bool = False  # rerun even when the job folder holds a finished run with the same config hash
     cache_dir: Optional[str] = "runs/.cache"  # planner's trained-penalty cache (relative to the cwd); None = off
@@ -176,6 +189,7 @@ def validate(cfg: Config) -> None:
     _sub(env.disturbance, "env.disturbance")
     _sub(env.mass_change, "env.mass_change")
     _sub(env.sensors, "env.sensors")
+    _sub(env.layout, "env.layout")
     rr = env.robot.radius
     _check(env.T0 > 0, "env.T0", f"must be positive, got {env.T0}")
     _check(env.T0 <= 1.0, "env.T0", f"controller period above 1 s, got {env.T0}")
@@ -221,6 +235,8 @@ def validate(cfg: Config) -> None:
            f"(distance {d_sg:.4g} m at v_r = {cfg.tracker.v_r} m/s, env.T0 = {env.T0} s)")
     _sub(cfg.planner, "planner")
     _sub(cfg.avoider, "avoider")
+    _check(not (cfg.avoider_only and cfg.avoider.name == "none"), "avoider_only",
+           "needs an avoider (avoider=nn1|nn2|plain|emotional), got avoider=none")
     _check(cfg.seed >= 0, "seed", f"must be non-negative, got {cfg.seed}")
     _check(cfg.rule1_lookahead_s >= 0, "rule1_lookahead_s", f"must be non-negative, got {cfg.rule1_lookahead_s}")
     _check(cfg.log.viz_every >= 1, "log.viz_every", f"must be >= 1, got {cfg.log.viz_every}")

@@ -74,6 +74,7 @@ class EpisodeResult:
     plan: dict = field(default_factory=dict)
     wall_time_s: float = 0.0
     plan_arrays: dict = field(default_factory=dict)  # planner's path and net (for Fig. 10 drawings)
+    layout: list = field(default_factory=list)  # unknown obstacles added by env.layout (ObstacleSpec)
 
 
 class _Stop(Exception):
@@ -134,6 +135,13 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
     T0 = env.T0
     world = World(env.bounds, env.obstacles, env.robot.radius, env.sensors)
     path, plan_info, plan_arrays = _plan(cfg, world, cache_dir)
+    layout = []
+    if env.layout.kind is not None and path is not None:
+        from .layouts import random_layout  # noqa: PLC0415
+
+        layout = random_layout(np.random.default_rng(env.layout.seed), env.layout.kind, path, env.bounds,
+                               env.robot.radius)
+        world = World(env.bounds, list(env.obstacles) + layout, env.robot.radius, env.sensors)
     plant = Plant(env.robot, env.friction, env.disturbance, env.mass_change, T0=T0, substeps=env.substeps)
     plant.reset(np.array([env.start[0], env.start[1], env.start[2], 0.0, 0.0]), rng)
     if path is None:  # no path at all (e.g. the goal is walled in): nothing to track
@@ -156,6 +164,8 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
     loop = make_velocity_loop(tc, env, plant)
     avoider = _make_avoider(cfg)
     rule1_look = int(round(cfg.rule1_lookahead_s / T0))
+    avoider_only = cfg.avoider_only
+    rule1 = cfg.rule1 and not avoider_only
     gx, gy = env.goal
     xmin, xmax, ymin, ymax = env.bounds
     if sink is not None:
@@ -177,15 +187,18 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
             rec = block[nb]
             # -- sense (Section 2.1) -------------------------------------------
             S = world.sense(x, y, th, t)
-            mode = MODE_AVOID if avoider is not None and S.max() > 0.0 else MODE_TRACK
+            mode = MODE_AVOID if avoider is not None and (avoider_only or S.max() > 0.0) else MODE_TRACK
             if mode == MODE_AVOID and prev_mode == MODE_TRACK:
                 detour_from = ref.index(k)
-            elif mode == MODE_TRACK and prev_mode == MODE_AVOID and cfg.rule1:
+            elif mode == MODE_TRACK and prev_mode == MODE_AVOID and rule1:
                 ref.rule1(k, x, y, detour_from, rule1_look)  # Rule 1 (Section 5.3)
             # -- reference and target velocities, eqs. (15)-(17) or the avoider --
             x_r, y_r, th_r, v_ref, w_ref = ref.at(k)
             e1, e2, e3 = posture_error(x, y, th, x_r, y_r, th_r)
-            G = world.goal(x, y, th, x_r, y_r)  # virtual goal: the current reference point
+            if avoider_only:
+                G = world.goal(x, y, th, gx, gy)  # Fig. 11: the fixed goal
+            else:
+                G = world.goal(x, y, th, x_r, y_r)  # virtual goal: the current reference point (Fig. 9)
             if mode == MODE_AVOID:
                 vt_r, vt_l = avoider.step(S, G, T0)  # Fig. 6: target wheel velocities
                 v_t, w_t = 0.5 * (vt_r + vt_l), (vt_r - vt_l) / (2.0 * R)
@@ -268,7 +281,7 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
     metrics = compute_metrics(trace, final, status, cfg, ref, world)
     metrics.update(_plan_metrics(plan_info))
     result = EpisodeResult(status, reason, len(trace), len(trace) * T0, metrics, trace, ref, plan_info,
-                           time.perf_counter() - wall0, plan_arrays)
+                           time.perf_counter() - wall0, plan_arrays, layout)
     if sink is not None:
         sink.end(result)
     return result

@@ -1,0 +1,5 @@
+# No.3c with the artificial amygdala (Fig. 6b): frustration eq. (13), gamma = -tanh(f - b_gamma)
+# (eq. (14) with the sign PAPER-NOTES corrects) multiplies NN2's connection weights.
+defaults:
+  - base_avoider
+name: emotional
