@@ -2,9 +2,9 @@
 # Groups: env (scene + plant), planner, avoider, tracker; experiment bundles override them.
 defaults:
   - base_config
-  - env: empty
-  - planner: straight
-  - avoider: none
+  - env: partially_known
+  - planner: nn_penalty
+  - avoider: emotional
   - tracker: pd
   - optional experiment: null
   - override hydra/launcher: joblib   # -m sweeps run in parallel on all cores (hydra/launcher=basic: serial)
