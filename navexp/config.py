@@ -72,6 +72,9 @@ class EnvConf:
     # Reference polyline override [[x, y], ...] (Fig. 12, Fig. 13 experiments): when set, the planner is
     # bypassed and the reference follows these points; start and goal should be its ends.
     path: Optional[List[List[float]]] = None
+    # Reference polyline override [[x, y], ...] (Fig. 12, Fig. 13 experiments): when set, the planner is
+    # bypassed and the reference follows these points; start and goal should be its ends.
+    path: Optional[List[List[float]]] = None
 
 
 @dataclass
@@ -224,6 +227,9 @@ def validate(cfg: Config) -> None:
                 if ob.velocity[0] == 0 and ob.velocity[1] == 0 or name == "env.start":
                     gap = math.hypot(p[0] - c[0], p[1] - c[1]) - c[2] - rr
                     _check(gap >= 0, name, f"({p[0]}, {p[1]}) is inside or touching {key} (gap {gap:.4g} m)")
+    if env.path is not None:
+        _check(len(env.path) >= 2 and all(len(p) == 2 for p in env.path), "env.path",
+               "needs at least two [x, y] points")
     if env.path is not None:
         _check(len(env.path) >= 2 and all(len(p) == 2 for p in env.path), "env.path",
                "needs at least two [x, y] points")

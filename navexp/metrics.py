@@ -42,6 +42,7 @@ def compute_metrics(trace, final, status, cfg, ref, world) -> dict:
         "delay_s": (t_goal - float(ref.arrival_time)) if reached else None,
     }
     out.update(avoider_metrics(trace, T0))
+    out.update(adaptive_metrics(trace, T0, cfg, ref))
     return out
 
 
@@ -62,3 +63,92 @@ def avoider_metrics(trace, T0) -> dict:
         "lag_after_detour_m": lag,
         "peak_frustration": float(np.nanmax(f)) if len(f) and np.any(np.isfinite(f)) else None,
     }
+
+
+# --- adaptive tracker (Fig. 12, Fig. 13) ------------------------------------------------------------
+ADAPT_LEARN_S = 2.0  # initial learning period excluded before the mass change (learning on a line takes < 2 s)
+RECOVERY_WINDOW_S = 0.5  # rolling-RMS window for the recovery / learning times
+SETTLE_BAND_M = 0.005  # Fig. 12 settling: position error stays below this band
+JUMP_MIN_RAD = 0.1  # reference vertices with a smaller heading change are not "jumps"
+LEARNED_ERROR_M = 5e-4  # time_to_learned_error_s: rolling RMS error first stays below this before the change
+
+
+def _rolling_rms(e, w):
+    if len(e) == 0:
+        return e
+    c = np.concatenate([[0.0], np.cumsum(e * e)])
+    k = np.arange(1, len(e) + 1)
+    lo = np.maximum(k - w, 0)
+    return np.sqrt((c[k] - c[lo]) / (k - lo))
+
+
+def _stays_below(x, band):
+    """Index from which x stays below band to the end (len(x) if it ends above; 0 if always below)."""
+    above = np.flatnonzero(~(x < band))
+    return 0 if len(above) == 0 else int(above[-1]) + 1
+
+
+def adaptive_metrics(trace, T0, cfg, ref) -> dict:
+    """RBF and Fig. 12 / Fig. 13 metrics (position error |C − reference point|).
+
+    * ``rbf_centers_final_r/_l``: centres per net at the last step (None for non-RBF trackers).
+    * Mass change at t_c (``env.mass_change.time_s``): learning period L = min(ADAPT_LEARN_S, t_c/2);
+      ``rms_error_before_change_m`` over [L, t_c), ``rms_error_after_change_m`` over [t_c, 2 t_c − L)
+      (equal windows, the second clipped to the run); ``recovery_time_s``: time after t_c from which the
+      rolling RMS error (RECOVERY_WINDOW_S) stays below max(1.2 × before, before + 0.1 mm) up to the end of
+      the after window (None if it never does); ``time_to_learned_error_s``: first time from which the rolling
+      RMS stays below LEARNED_ERROR_M until t_c (None if never).
+    * Heading jumps of the reference (vertices turning by more than JUMP_MIN_RAD): for each, the time after
+      the reference passes the vertex until the error stays below SETTLE_BAND_M (until the next vertex or
+      the end; None if it never settles) in ``jump_settling_times_s``, the largest in ``settling_time_s``.
+    * ``peak_wheel_speed_mps``: max |wheel linear velocity|.
+    """
+    out = {}
+    n = len(trace)
+    for i, s in enumerate(("r", "l")):
+        c = trace["rbf_centers"][:, i] if n else np.zeros(0)
+        out[f"rbf_centers_final_{s}"] = int(c[-1]) if n and np.isfinite(c[-1]) else None
+    out["peak_wheel_speed_mps"] = float(np.nanmax(np.abs(trace["v_wheel"]))) if n else None
+    if n == 0:
+        return out
+    t = trace["t"]
+    err = np.hypot(trace["x"] - trace["x_ref"], trace["y"] - trace["y_ref"])
+    tc = cfg.env.mass_change.time_s
+    if tc is not None:
+        L = min(ADAPT_LEARN_S, 0.5 * tc)
+        before = (t >= L) & (t < tc)
+        after = (t >= tc) & (t < 2.0 * tc - L)
+        rb = float(np.sqrt(np.mean(err[before] ** 2))) if before.any() else None
+        ra = float(np.sqrt(np.mean(err[after] ** 2))) if after.any() else None
+        out["rms_error_before_change_m"], out["rms_error_after_change_m"] = rb, ra
+        w = max(1, int(round(RECOVERY_WINDOW_S / T0)))
+        roll = _rolling_rms(err, w)
+        rec = None
+        if rb is not None and after.any():
+            band = max(1.2 * rb, rb + 1e-4)
+            idx = np.flatnonzero(after)
+            j = _stays_below(roll[idx], band)
+            rec = float(t[idx[j]] - tc) if j < len(idx) else None
+        out["recovery_time_s"] = rec
+        pre = np.flatnonzero(t < tc)
+        j = _stays_below(roll[pre], LEARNED_ERROR_M) if len(pre) else 0
+        out["time_to_learned_error_s"] = float(t[pre[j]]) if len(pre) and j < len(pre) else None
+    # heading jumps of the reference polyline (Fig. 12)
+    p = np.asarray(ref.path, float)
+    seg = np.diff(p, axis=0)
+    head = np.arctan2(seg[:, 1], seg[:, 0])
+    turn = np.abs((np.diff(head) + np.pi) % (2 * np.pi) - np.pi)
+    cum = np.concatenate([[0.0], np.cumsum(np.hypot(seg[:, 0], seg[:, 1]))])
+    tv = cum[1:-1] / ref.v_r  # when the (unshifted) reference passes each interior vertex
+    settle = []
+    for i in np.flatnonzero(turn > JUMP_MIN_RAD):
+        t_end = tv[i + 1] if i + 1 < len(tv) else np.inf
+        idx = np.flatnonzero((t >= tv[i]) & (t < t_end))
+        if len(idx) == 0:
+            continue
+        j = _stays_below(err[idx], SETTLE_BAND_M)
+        settle.append(float(t[idx[j]] - tv[i]) if j < len(idx) else None)
+    out["jump_settling_times_s"] = settle
+    done = [s for s in settle if s is not None]
+    out["settling_time_s"] = (max(done) if len(done) == len(settle) else None) if settle else None
+    return out

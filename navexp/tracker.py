@@ -11,12 +11,14 @@ add a feed-forward torque τ_n per wheel (see ``navexp.adaptive``).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Optional
+
+from .rbf import RBFParams
 
 __all__ = ["TrackerConf", "posture_error", "kanayama", "limit", "WheelPD"]
 
-TRACKERS = ("pd",)
+TRACKERS = ("pd", "rbf_rls", "rbf_rls_paper", "rbf_lms", "oracle")  # conf/tracker/*.yaml
 
 
 @dataclass
@@ -37,6 +39,12 @@ class TrackerConf:
     # Which bounds apply to the avoider's command in avoid mode: "both" (the limiter as in tracking),
     # "v" (only |v_t| ≤ v_lim, steering kept; PAPER-NOTES §3 saw the ω bound double collisions), "none".
     limit_in_avoid: str = "v"
+    # Adaptive variants (navexp.adaptive). Defaults are the paper's; conf/tracker/rbf_rls.yaml deviates.
+    rbf: RBFParams = field(default_factory=RBFParams)  # NNC learner, Section 5.2, Tables 1-2
+    v_scale: float = 1.0  # NNC inputs v/v_scale, v_t/v_scale (m/s; the paper does not scale)
+    vdot_scale: float = 1.0  # NNC input v̇/vdot_scale (m/s²)
+    vdot_filter_s: float = 0.0  # time constant of the low pass on the v̇ estimate, s (0 = raw difference)
+    tau_n_max: Optional[float] = None  # |τ_n| cap per wheel, N·m (None = no cap)
 
     def validate(self):
         if self.name not in TRACKERS:
@@ -51,6 +59,18 @@ class TrackerConf:
             raise ValueError(f"limit_in_avoid: must be 'both', 'v' or 'none', got {self.limit_in_avoid!r}")
         if self.tau_max is not None and not (math.isfinite(self.tau_max) and self.tau_max > 0):
             raise ValueError(f"tau_max: must be positive, got {self.tau_max}")
+        for f in ("v_scale", "vdot_scale"):
+            val = getattr(self, f)
+            if not (math.isfinite(val) and val > 0):
+                raise ValueError(f"{f}: must be a positive finite number, got {val}")
+        if not (math.isfinite(self.vdot_filter_s) and self.vdot_filter_s >= 0):
+            raise ValueError(f"vdot_filter_s: must be non-negative, got {self.vdot_filter_s}")
+        if self.tau_n_max is not None and not (math.isfinite(self.tau_n_max) and self.tau_n_max > 0):
+            raise ValueError(f"tau_n_max: must be positive, got {self.tau_n_max}")
+        try:
+            self.rbf.validate()
+        except ValueError as e:
+            raise ValueError(f"rbf.{e}") from None
 
 
 def posture_error(x, y, theta, x_r, y_r, theta_r):

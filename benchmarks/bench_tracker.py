@@ -1,0 +1,101 @@
+"""Benchmark of the velocity loops (navexp.tracker / navexp.adaptive) and the Fig. 13 episode.
+
+    python benchmarks/bench_tracker.py [--steps N] [--profile]
+
+Prints µs per velocity-loop update (``loop.torques`` + ``loop.record``) for each tracker variant on a
+synthetic stream of wheel velocities around the cruise speed, then the Fig. 13 episode's simulated
+steps per second with the MCAP log on (``navexp.app.execute`` into a temporary folder), and with
+``--profile`` the top of a cProfile of that episode.
+"""
+import argparse
+import cProfile
+import io
+import pstats
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+VARIANTS = ("pd", "rbf_rls", "rbf_rls_paper", "rbf_lms", "oracle")
+
+
+def compose(overrides):
+    from hydra import compose as hcompose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from navexp import app  # noqa: F401
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        return OmegaConf.to_object(hcompose("config", overrides=list(overrides)))
+
+
+def time_loop(name, n):
+    from navexp.episode import STATE_DTYPE
+    from navexp.plant import Plant
+    from navexp.rbf import RBFDiverged
+    from navexp.tracker import make_velocity_loop
+
+    cfg = compose([f"tracker={name}", "experiment=fig13_mass_change"])
+    env = cfg.env
+    plant = Plant(env.robot, env.friction, env.disturbance, env.mass_change, T0=env.T0, substeps=env.substeps)
+    plant.reset(np.zeros(5), np.random.default_rng(0))
+    loop = make_velocity_loop(cfg.tracker, env, plant)
+    rng = np.random.default_rng(0)
+    vt = 0.25 + 0.02 * np.sin(np.arange(n) * 0.01)
+    vw = vt - 0.002 + 0.001 * rng.standard_normal(n)
+    rec = np.zeros(1, dtype=STATE_DTYPE)[0]
+    done = 0
+    t0 = time.perf_counter()
+    try:
+        for k in range(n):
+            loop.torques(vt[k], vt[k], vw[k], vw[k])
+            loop.record(rec)
+            done += 1
+    except RBFDiverged:
+        pass
+    dt = time.perf_counter() - t0
+    centres = getattr(getattr(loop, "net_r", None), "n_centers", None)
+    return dt / max(done, 1) * 1e6, done, centres
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=20000)
+    ap.add_argument("--profile", action="store_true")
+    a = ap.parse_args()
+    print("== velocity loop, µs per update (torques + record), both wheels ==")
+    for name in VARIANTS:
+        time_loop(name, 50)  # warm up / compile
+        us, done, N = time_loop(name, a.steps)
+        print(f"{name:>14}: {us:7.2f} µs/update over {done} updates" + (f"  (centres per net at end: {N})" if N is not None else ""))
+
+    from navexp import app
+    print("\n== fig13_mass_change episode, MCAP log on ==")
+    for name in ("pd", "rbf_rls", "oracle"):
+        ov = ["experiment=fig13_mass_change", f"tracker={name}"]
+        best = None
+        for _ in range(2):
+            cfg = compose(ov)
+            with tempfile.TemporaryDirectory() as tmp:
+                t0 = time.perf_counter()
+                s = app.execute(cfg, Path(tmp), ov)
+                rate = s["steps"] / (time.perf_counter() - t0)
+            best = rate if best is None or rate > best else best
+        print(f"{name:>14}: {s['steps']} steps, status {s['status']}, {best:8.0f} steps/s (best of 2)")
+    if a.profile:
+        ov = ["experiment=fig13_mass_change", "tracker=rbf_rls"]
+        cfg = compose(ov)
+        pr = cProfile.Profile()
+        with tempfile.TemporaryDirectory() as tmp:
+            pr.enable()
+            app.execute(cfg, Path(tmp), ov)
+            pr.disable()
+        out = io.StringIO()
+        pstats.Stats(pr, stream=out).sort_stats("tottime").print_stats(15)
+        print("\n== cProfile of the rbf_rls fig13 episode (tottime) ==")
+        print("\n".join(out.getvalue().splitlines()[:40]))
+
+
+if __name__ == "__main__":
+    main()

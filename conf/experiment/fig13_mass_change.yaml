@@ -1,0 +1,23 @@
+# @package _global_
+# Fig. 13: the robot picks up an unknown load, mass 0.5 -> 0.75 kg in the middle of the run; no controller
+# is told (only the plant changes; the oracle yardstick reads it). Run it per tracker:
+#   python -m navexp.run -m experiment=fig13_mass_change tracker=pd,rbf_rls,oracle seed='range(10)'
+# Reference: the longest straight line in the workspace, the diagonal (-0.15, -0.15) -> (2.15, 2.15),
+# 3.25 m, 13 s at v_r = 0.25 m/s; the change at 6.5 s (its middle). Why a straight line: on every circuit
+# with corners tried (square spiral with 90° corners, 10°-step spiral) the Kanayama transient after a corner
+# (lateral error > 1 mm for about 5 s, tens of mm at the corner) dominates the error for every tracker,
+# the oracle included, and hides the dynamic lag the NNC removes (about 2 mm for PD). Learning on the line
+# takes under 2 s (measured), so 13 s is enough; metrics.rms_error_before/after_change_m use the windows
+# [2 s, 6.5 s) and [6.5 s, 11 s) (navexp.metrics.adaptive_metrics, learning period 2 s).
+env:
+  start: [-0.15, -0.15, 0.7853981633974483]
+  goal: [2.15, 2.15]
+  path: [[-0.15, -0.15], [2.15, 2.15]]
+  mass_change:
+    time_s: 6.5
+    m_new: 0.75
+defaults:
+  - override /env: empty
+  - override /planner: straight
+  - override /avoider: none
+  - override /tracker: rbf_rls
