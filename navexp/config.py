@@ -72,9 +72,6 @@ class EnvConf:
     # Reference polyline override [[x, y], ...] (Fig. 12, Fig. 13 experiments): when set, the planner is
     # bypassed and the reference follows these points; start and goal should be its ends.
     path: Optional[List[List[float]]] = None
-    # Reference polyline override [[x, y], ...] (Fig. 12, Fig. 13 experiments): when set, the planner is
-    # bypassed and the reference follows these points; start and goal should be its ends.
-    path: Optional[List[List[float]]] = None
 
 
 @dataclass
@@ -94,6 +91,9 @@ class Config:
     seed: int = 0
     rule1: bool = True  # Rule 1 (Section 5.3): re-index the reference after a detour
     rule1_lookahead_s: float = 1.0  # Rule 1 searches up to this far ahead of the current reference
+    # Integration choices the paper leaves open (Fig. 9; measured in benchmarks/study_integrated.py):
+    avoid_hold_s: float = 0.0  # the avoider keeps control this long after the last reading > 0 (0 = paper)
+    track_no_reverse: bool = False  # with an avoider, clamp the Kanayama v_t >= 0 (false = paper, eq. 17)
     # Fig. 11: the Braitenberg vehicle alone drives all the time toward the fixed goal (no Kanayama law,
     # no reference point as virtual goal); its wheel commands still go through the tracker's velocity loop.
     avoider_only: bool = False
@@ -230,9 +230,6 @@ def validate(cfg: Config) -> None:
     if env.path is not None:
         _check(len(env.path) >= 2 and all(len(p) == 2 for p in env.path), "env.path",
                "needs at least two [x, y] points")
-    if env.path is not None:
-        _check(len(env.path) >= 2 and all(len(p) == 2 for p in env.path), "env.path",
-               "needs at least two [x, y] points")
     _sub(cfg.tracker, "tracker")
     # the reference is sampled every T0 at v_r (navexp.reference): bound its length in samples by the
     # straight start-goal distance, the shortest any planned path can be
@@ -244,6 +241,8 @@ def validate(cfg: Config) -> None:
     _check(not (cfg.avoider_only and cfg.avoider.name == "none"), "avoider_only",
            "needs an avoider (avoider=nn1|nn2|plain|emotional), got avoider=none")
     _check(cfg.seed >= 0, "seed", f"must be non-negative, got {cfg.seed}")
+    _check(cfg.avoid_hold_s >= 0, "avoid_hold_s", f"must be non-negative, got {cfg.avoid_hold_s}")
+    _check(cfg.avoid_hold_s / env.T0 <= MAX_STEPS, "avoid_hold_s", f"more than {MAX_STEPS} steps")
     _check(cfg.rule1_lookahead_s >= 0, "rule1_lookahead_s", f"must be non-negative, got {cfg.rule1_lookahead_s}")
     _check(cfg.log.viz_every >= 1, "log.viz_every", f"must be >= 1, got {cfg.log.viz_every}")
     _check(1 <= cfg.log.flush_every <= 10_000, "log.flush_every", f"must be in [1, 10000], got {cfg.log.flush_every}")
