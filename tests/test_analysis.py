@@ -1,0 +1,189 @@
+"""Aggregation of sweep summaries, claims against known data, and the report on a tiny real sweep."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from omegaconf import OmegaConf
+from scipy import stats
+
+from analysis.aggregate import failures, group_stats, load_runs, main as aggregate_main, write_tables
+from analysis.report import CLAIMS, build_report, evaluate_claim, main as report_main
+from analysis.report import _derived  # noqa: PLC2701 - the derived success/collided columns
+from navexp.app import execute
+from navexp.config import Config
+
+
+def _summary(status="ok", finished=True, seed=0, overrides=(), **metrics):
+    return {"status": status, "reason": f"test {status}", "finished": finished, "seed": seed, "steps": 10,
+            "sim_time_s": 0.05, "wall_time_s": 0.01, "overrides": list(overrides) + [f"seed={seed}"],
+            "config_hash": f"h{seed}", "config": {"seed": seed, "tracker": {"name": "pd", "limiter": True}},
+            "metrics": metrics}
+
+
+def _write(folder: Path, name: str, summary) -> Path:
+    d = folder / name
+    (d / ".hydra").mkdir(parents=True)
+    if summary is not None:
+        (d / "summary.json").write_text(summary if isinstance(summary, str) else json.dumps(summary))
+    return d
+
+
+@pytest.fixture
+def synthetic(tmp_path):
+    """Two groups (k1 = 5, 10) × 6 seeds with known metric values, plus four broken jobs."""
+    rng = np.random.default_rng(42)
+    truth = {}
+    sweep = tmp_path / "sweep"
+    for k1 in (5, 10):
+        vals = rng.normal(1.0 if k1 == 5 else 2.0, 0.3, size=6)
+        truth[k1] = vals
+        for seed, v in enumerate(vals):
+            _write(sweep, f"seed={seed},tracker.k1={k1}",
+                   _summary(seed=seed, overrides=[f"tracker.k1={k1}"], rms_tracking_error_m=float(v),
+                            reached_goal=bool(seed % 2), nested={"a": seed}))
+    _write(sweep, "seed=90,tracker.k1=5", _summary("diverged", seed=90, overrides=["tracker.k1=5"],
+                                                   rms_tracking_error_m=1e6))
+    _write(sweep, "seed=91,tracker.k1=5", _summary("interrupted", finished=False, seed=91,
+                                                   overrides=["tracker.k1=5"], rms_tracking_error_m=1e6))
+    _write(sweep, "seed=92,tracker.k1=10", None)  # Hydra created the job, no summary
+    _write(sweep, "seed=93,tracker.k1=10", '{"status": "ok", "metrics": {')  # corrupt JSON
+    return sweep, truth
+
+
+def test_table_one_row_per_run(synthetic):
+    sweep, truth = synthetic
+    df = load_runs([sweep], progress=False)
+    assert len(df) == 16
+    assert set(df["tracker.k1"].dropna()) == {5, 10} and df["tracker.k1"].dtype.kind in "if"
+    assert {"metrics.rms_tracking_error_m", "metrics.nested.a", "config.tracker.limiter", "seed", "config_hash",
+            "status", "reason", "run_dir"} <= set(df.columns)
+    st = df.set_index("job")["status"]
+    assert st["seed=92,tracker.k1=10"] == "missing" and st["seed=93,tracker.k1=10"] == "unreadable"
+    bad = failures(df)
+    assert len(bad) == 4 and set(bad["status"]) == {"diverged", "interrupted", "missing", "unreadable"}
+    written = write_tables(df)
+    back = pd.read_parquet(sweep / "runs.parquet")
+    assert len(back) == 16 and len(pd.read_csv(sweep / "runs.csv")) == 16
+    assert sweep / "runs.csv" in written
+
+
+def test_group_stats_against_scipy(synthetic):
+    sweep, truth = synthetic
+    df = load_runs([sweep], progress=False)
+    st = group_stats(df, ["tracker.k1"], ["metrics.rms_tracking_error_m", "metrics.reached_goal"])
+    for k1, vals in truth.items():
+        r = st[(st["tracker.k1"] == k1) & (st["metric"] == "metrics.rms_tracking_error_m")].iloc[0]
+        lo, hi = stats.t.interval(0.95, len(vals) - 1, loc=vals.mean(), scale=stats.sem(vals))
+        assert r["count"] == 6  # the failed runs (value 1e6) are not in the statistics
+        assert r["mean"] == pytest.approx(vals.mean(), rel=1e-12)
+        assert r["std"] == pytest.approx(vals.std(ddof=1), rel=1e-12)
+        assert (r["ci_lo"], r["ci_hi"]) == pytest.approx((lo, hi), rel=1e-10)
+        g = st[(st["tracker.k1"] == k1) & (st["metric"] == "metrics.reached_goal")].iloc[0]
+        assert g["mean"] == pytest.approx(0.5)  # seeds 1, 3, 5 of 0..5
+
+
+def test_aggregate_cli(synthetic, capsys):
+    sweep, _ = synthetic
+    assert aggregate_main([str(sweep), "--by", "tracker.k1", "--metrics", "rms_tracking_error_m", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "16 runs, 12 valid, 4 failed" in out and out.count("FAILED") == 4
+    assert aggregate_main([str(sweep / "nope")]) == 2
+
+
+def _avoider_sweep(tmp_path, success_rates, n=20, seed=0):
+    rng = np.random.default_rng(seed)
+    sweep = tmp_path / f"fig11_{seed}"
+    for name, p in success_rates.items():
+        ok = rng.permutation(np.arange(n) < round(p * n))
+        for s in range(n):
+            _write(sweep, f"avoider={name},experiment=fig11,seed={s}",
+                   _summary("ok" if ok[s] else "timeout", seed=s, overrides=["experiment=fig11", f"avoider={name}"],
+                            collisions=0, peak_frustration=5.0))
+    return sweep
+
+
+def _claim(figure, metric):
+    return next(c for c in CLAIMS if c.figure == figure and c.metric == metric)
+
+
+def test_claim_verdicts_follow_the_data(tmp_path):
+    """Emotional vs NN1+NN2 success: 18/20 vs 6/20 supported, 6/20 vs 18/20 not supported, equal inconclusive;
+    the verdict agrees with Fisher's exact test computed here."""
+    claim = _claim("fig11", "success") if _claim("fig11", "success").kind == "compare" else None
+    claim = next(c for c in CLAIMS if c.figure == "fig11" and c.metric == "success" and c.kind == "compare")
+    cases = {"supported": (0.9, 0.3), "not supported": (0.3, 0.9), "inconclusive": (0.5, 0.5)}
+    for i, (expect, (pe, pp)) in enumerate(cases.items()):
+        df = _derived(load_runs([_avoider_sweep(tmp_path, {"emotional": pe, "nn1_nn2": pp}, seed=i)],
+                                progress=False))
+        (v,) = evaluate_claim(claim, df)
+        a, b = round(pe * 20), round(pp * 20)
+        p = stats.fisher_exact([[a, 20 - a], [b, 20 - b]])[1]
+        assert v["verdict"] == expect, v["detail"]
+        assert (p < 0.05) == (expect != "inconclusive")
+        assert f"n = 20" in v["detail"]
+
+
+def test_bound_and_ratio_claims(tmp_path):
+    sweep = tmp_path / "fig13"
+    rng = np.random.default_rng(3)
+    for tracker, ratio in (("rbf_rls", 1.02), ("pd", 1.6)):
+        for s in range(8):
+            before = 0.002 + 1e-4 * rng.standard_normal()
+            _write(sweep, f"tracker={tracker},seed={s}",
+                   _summary(seed=s, overrides=[f"tracker={tracker}", "experiment=fig13"],
+                            rms_error_before_change_m=before,
+                            rms_error_after_change_m=before * (ratio + 0.01 * rng.standard_normal())))
+    df = _derived(load_runs([sweep], progress=False))
+    (ratio_v,) = evaluate_claim(_claim("fig13", "rms_error_after_change_m"), df)
+    assert ratio_v["verdict"] == "supported", ratio_v["detail"]  # RBF runs only: ratio ≈ 1.02 < 1.25
+    cmp = next(c for c in CLAIMS if c.figure == "fig13" and c.kind == "compare")
+    (cmp_v,) = evaluate_claim(cmp, df)
+    assert cmp_v["verdict"] == "supported", cmp_v["detail"]
+    # a claim whose metric is absent is reported as not evaluated, never as supported
+    (na,) = evaluate_claim(_claim("fig14", "lag_after_detour_m"), df)
+    assert na["verdict"] == "not evaluated"
+
+
+@pytest.fixture(scope="module")
+def real_sweep(tmp_path_factory):
+    """Three ~2 s episodes: two seeds with the limiter, one without."""
+    sweep = tmp_path_factory.mktemp("real") / "sweep"
+    for seed, lim in ((0, True), (1, True), (0, False)):
+        ov = [f"seed={seed}", "env.start=[0.0,2.0,0.0]", "env.goal=[0.5,2.0]", f"tracker.limiter={str(lim).lower()}"]
+        cfg = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(Config), OmegaConf.from_dotlist(ov)))
+        s = execute(cfg, sweep / ",".join(sorted(ov)), ov)
+        assert s["status"] == "ok"
+    return sweep
+
+
+def test_report_on_a_real_sweep(real_sweep, tmp_path, capsys):
+    out = tmp_path / "rep"
+    assert report_main([str(real_sweep), "-o", str(out)]) == 0
+    text = (out / "report.md").read_text()
+    assert "3 runs, 3 valid" in text and "tracker.limiter" in text
+    assert "| true | 2 | 2 | 0 |" in text and "| false | 1 | 1 | 0 |" in text  # n runs per row
+    pngs = sorted(p.name for p in out.glob("*.png"))
+    # the section depends on which metrics the episode reports (generic, or fig12 once settling times exist)
+    assert any(p.endswith("_metrics.png") for p in pngs) and any(p.endswith("_trajectories.png") for p in pngs)
+    for p in pngs:
+        assert f"]({p})" in text
+    assert (real_sweep / "runs.parquet").exists()
+    err = capsys.readouterr().err
+    assert "runs read 3/3" in err
+
+
+def test_report_survives_a_corrupt_log_and_summary(real_sweep, tmp_path):
+    import shutil
+
+    sweep = tmp_path / "copy"
+    shutil.copytree(real_sweep, sweep)
+    jobs = sorted(p for p in sweep.iterdir() if p.is_dir())
+    (jobs[0] / "run.mcap").write_bytes(b"\x89MCAP0\r\n" + b"\x00" * 100)
+    (jobs[1] / "summary.json").write_text("{not json")
+    rep = build_report([sweep], tmp_path / "rep", progress=False)
+    text = rep.read_text()
+    assert "unreadable" in text and "log not used" in text
