@@ -5,7 +5,7 @@ defaults:
   - env: partially_known
   - planner: nn_penalty
   - avoider: emotional
-  - tracker: pd
+  - tracker: rbf_rls
   - optional experiment: null
   - override hydra/launcher: joblib   # -m sweeps run in parallel on all cores (hydra/launcher=basic: serial)
   - _self_
