@@ -70,7 +70,7 @@ class AvoiderParams:
     f_max: float = 18.0
     b_gamma: float = 5.0  # b_γ
     gamma_form: str = "corrected"  # corrected: -tanh(f - b_γ); printed: -tanh(f + b_γ) (eq. 14)
-    amygdala_period_s: float = 0.05  # how often eq. (13) runs; 0 = every call (paper silent)
+    amygdala_period_s: float = 0.1  # how often eq. (13) runs; 0 = every call (paper silent; measured, see report)
 
     def validate(self):
         if self.name not in VARIANTS:

@@ -1,0 +1,323 @@
+"""Local obstacle avoider (Braitenberg No.3c + amygdala) and obstacle layouts.
+
+Checked against independent facts: the turning direction a repulsive or
+attractive vehicle must show (geometry of the sensor order), closed-form
+solutions of the linear recursion eq. (13), the printed limits of γ, and
+geometric properties of the generated layouts.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from navexp.avoider import (NN1_LEFT_B, NN1_RIGHT_B, Avoider, AvoiderParams, amygdala_update, gamma_of,
+                            wheels_to_unicycle)
+from navexp.geometry import clearance, polyline_clearance
+from navexp.layouts import (KINDS, SMALL_RADIUS, fig11_layout, fig14_layout, fig15_layout, point_at,
+                            random_layout)
+from navexp.world import ObstacleSpec, World
+
+R_HALF_BASE = 0.036
+ROBOT_R = 0.04
+DT = 0.005
+
+
+def unicycle_run(av, world, start, goal, t_max, dt=DT):
+    """Kinematic unicycle at the robot centre driven by the avoider's wheel commands.
+    Returns the arrays t, x, y, theta, omega, the readings' sums and the minimum clearance."""
+    x, y, th = start
+    out = []
+    min_clear = np.inf
+    for k in range(int(round(t_max / dt))):
+        t = k * dt
+        min_clear = min(min_clear, world.clearance(x, y, t))
+        S = world.sense(x, y, th, t)
+        G = world.goal(x, y, th, *goal)
+        vr, vl = av.step(S, G, dt)
+        v, w = wheels_to_unicycle(vr, vl, R_HALF_BASE)
+        out.append((t, x, y, th, w, S.sum(), av.frustration))
+        x += v * math.cos(th) * dt
+        y += v * math.sin(th) * dt
+        th += w * dt
+    return np.array(out), min_clear
+
+
+# -- the networks ------------------------------------------------------------------
+def test_nn1_obstacle_on_right_turns_left_on_readings():
+    rng = np.random.default_rng(0)
+    av = Avoider(AvoiderParams(name="nn1"))
+    for _ in range(200):
+        S = np.zeros(5)
+        S[3:] = rng.uniform(0, 1, 2)  # S4, S5: right side
+        if S.sum() < 1e-3:
+            continue
+        vr, vl = av.step(S, np.zeros(5), DT)
+        assert vr > vl
+        vr, vl = av.step(S[::-1].copy(), np.zeros(5), DT)  # mirrored: obstacle on the left
+        assert vr < vl
+
+
+def test_nn1_closed_loop_turns_away_from_obstacle_on_right():
+    # robot at the origin facing +x; an r = 0.04 circle ahead and to the right
+    world = World((-1, 1, -1, 1), [ObstacleSpec(circles=[[0.12, -0.06, 0.04]])], robot_radius=ROBOT_R)
+    S0 = world.sense(0.0, 0.0, 0.0)
+    assert S0[3] + S0[4] > 0 and S0[0] + S0[1] == 0  # it is seen on the right only
+    log, min_clear = unicycle_run(Avoider(AvoiderParams(name="nn1")), world, (0.0, 0.0, 0.0), (5.0, 0.0), 1.5)
+    seen = log[:, 5] > 0
+    assert seen.any()
+    assert np.all(log[seen, 4] >= 0)  # ω ≥ 0 (counter-clockwise, left) whenever it senses the obstacle
+    assert log[-1, 3] > 0.3  # heading has turned left
+    assert min_clear > 0  # and no contact
+
+
+def test_nn2_goal_on_right_turns_right():
+    av = Avoider(AvoiderParams(name="nn2"))
+    world = World((-5, 5, -5, 5), [], robot_radius=ROBOT_R)
+    for ang in np.radians([-30, -45, -60, -80]):  # goal to the right of a robot facing +x
+        G = world.goal(0.0, 0.0, 0.0, math.cos(ang), math.sin(ang))
+        assert G[3] + G[4] > 0
+        vr, vl = av.step(np.zeros(5), G, DT)
+        assert vl > vr
+        # mirrored: goal on the left turns it left
+        G = world.goal(0.0, 0.0, 0.0, math.cos(ang), -math.sin(ang))
+        vr, vl = av.step(np.zeros(5), G, DT)
+        assert vr > vl
+
+
+def test_nn2_alone_reaches_goal_in_open_space_even_from_behind():
+    world = World((-3, 3, -3, 3), [], robot_radius=ROBOT_R)
+    for goal in [(1.0, -1.0), (-1.2, 0.3)]:  # to the right; behind (biases must turn it)
+        log, _ = unicycle_run(Avoider(AvoiderParams(name="nn2")), world, (0.0, 0.0, 0.0), goal, 20.0)
+        d = np.hypot(log[:, 1] - goal[0], log[:, 2] - goal[1])
+        assert d.min() < 0.05
+
+
+def test_cruise_without_obstacles_follows_table3_bias():
+    # no obstacle, goal behind (G = 0): NN1 alone drives straight at K tanh(0.3)
+    p = AvoiderParams(name="nn1", K=0.6)
+    vr, vl = Avoider(p).step(np.zeros(5), np.zeros(5), DT)
+    assert vr == pytest.approx(0.6 * math.tanh(NN1_RIGHT_B)) and vl == pytest.approx(0.6 * math.tanh(NN1_LEFT_B))
+    # plain with the goal behind: Table 4's biases of opposite sign turn it on the spot-ish
+    vr, vl = Avoider(replace_name(p, "plain")).step(np.zeros(5), np.zeros(5), DT)
+    assert vl - vr == pytest.approx(2 * 0.6 * math.tanh(0.1))
+
+
+def replace_name(p, name):
+    from dataclasses import replace
+    return replace(p, name=name)
+
+
+def test_sum_of_networks_fig6a():
+    rng = np.random.default_rng(3)
+    a1, a2, a12 = (Avoider(AvoiderParams(name=n)) for n in ("nn1", "nn2", "plain"))
+    for _ in range(50):
+        S, G = rng.uniform(0, 1, 5), np.zeros(5)
+        G[rng.integers(5)] = rng.uniform()
+        r1, l1 = a1.step(S, G, DT)
+        r2, l2 = a2.step(S, G, DT)
+        r12, l12 = a12.step(S, G, DT)
+        assert r12 == pytest.approx(r1 + r2) and l12 == pytest.approx(l1 + l2)
+        assert a12.nn1 == pytest.approx(a1.nn1) and a12.nn2 == pytest.approx(a2.nn2)
+
+
+# -- amygdala ------------------------------------------------------------------------
+def test_gamma_limits():
+    assert gamma_of(0.0) == pytest.approx(1.0, abs=1e-3)
+    assert gamma_of(5.0) == pytest.approx(0.0, abs=1e-12)
+    assert gamma_of(18.0) == pytest.approx(-1.0, abs=1e-9)
+    assert gamma_of(0.0, form="printed") == pytest.approx(-1.0, abs=1e-3)  # eq. (14) as printed
+    f = np.linspace(0, 18, 100)
+    g = [gamma_of(v) for v in f]
+    assert np.all(np.diff(g) < 0)
+    assert Avoider(AvoiderParams()).gamma == pytest.approx(1.0, abs=1e-3)
+
+
+def test_frustration_rises_then_decays_analytically():
+    p = AvoiderParams(name="emotional", amygdala_period_s=0.0)
+    av = Avoider(p)
+    S = np.array([0.0, 0.0, 0.6, 0.0, 0.0])  # obstacle ahead
+    s = 2.5 * 0.6
+    a, c = p.xi1 * s, 1 + p.xi2 * s - p.b  # f_{k+1} = a + c f_k, f_0 = 0
+    G = np.zeros(5)
+    fs = []
+    for k in range(1, 40):
+        av.step(S, G, DT)
+        fs.append(av.frustration)
+        closed = a * (c ** k - 1) / (c - 1)
+        if closed < p.f_max:
+            assert av.frustration == pytest.approx(closed, rel=1e-12)
+        else:
+            assert av.frustration == p.f_max
+    assert np.all(np.diff(fs) >= 0) and fs[-1] == p.f_max
+    f0 = av.frustration
+    for n in range(1, 30):  # obstacle gone: decay by (1 - b) per update
+        av.step(np.zeros(5), G, DT)
+        assert av.frustration == pytest.approx(f0 * (1 - p.b) ** n, rel=1e-12)
+
+
+def test_frustration_stays_zero_below_threshold_of_growth():
+    # with ΣW·S < b/ξ2 = 0.4 the fixed point is ξ1 s / (b - ξ2 s), small
+    p = AvoiderParams(amygdala_period_s=0.0)
+    f = 0.0
+    S = [0.0, 0.0, 0.1, 0.0, 0.0]  # s = 0.25
+    for _ in range(500):
+        f = amygdala_update(f, S)
+    s = 0.25
+    assert f == pytest.approx(p.xi1 * s / (p.b - p.xi2 * s), rel=1e-6)
+
+
+def test_amygdala_period_sample_and_hold():
+    P, dt = 0.05, 0.005
+    av = Avoider(AvoiderParams(amygdala_period_s=P))
+    S = np.array([0.0, 0.0, 1.0, 0.0, 0.0])
+    for _ in range(100):  # 0.5 s
+        av.step(S, np.zeros(5), dt)
+    assert av.amygdala_updates == 10  # at t = 0, 0.05, ..., 0.45
+    f_high = av.frustration
+    for _ in range(200):  # 1.0 s clear: 20 updates, decay (1 - b)^20
+        av.step(np.zeros(5), np.zeros(5), dt)
+    assert av.frustration == pytest.approx(f_high * (1 - 0.12) ** 20, rel=1e-12)
+
+
+def test_emotional_equals_plain_at_zero_frustration():
+    rng = np.random.default_rng(5)
+    p = AvoiderParams(name="plain", K=0.7)
+    for _ in range(50):
+        S, G = rng.uniform(0, 1, 5), np.zeros(5)
+        G[rng.integers(5)] = rng.uniform()
+        plain, emo = Avoider(p), Avoider(replace_name(p, "emotional"))
+        vp = plain.step(S, G, DT)
+        ve = emo.step(S, G, DT)
+        # first update from f = 0: f = ξ1 ΣWS ≤ 0.015, so γ ≥ tanh(4.985); tanh is 1-Lipschitz
+        bound = p.K * (1 - math.tanh(5 - 0.003 * 5)) * 0.77 * G.max()
+        assert abs(ve[0] - vp[0]) <= bound + 1e-15 and abs(ve[1] - vp[1]) <= bound + 1e-15
+    # and a whole obstacle-free run gives the same trajectory
+    world = World((-3, 3, -3, 3), [], robot_radius=ROBOT_R)
+    lp, _ = unicycle_run(Avoider(p), world, (0, 0, 0.3), (1.5, -1.0), 6.0)
+    le, _ = unicycle_run(Avoider(replace_name(p, "emotional")), world, (0, 0, 0.3), (1.5, -1.0), 6.0)
+    assert np.max(np.hypot(lp[:, 1] - le[:, 1], lp[:, 2] - le[:, 2])) < 1e-3
+
+
+def test_high_frustration_mirrors_the_goal():
+    # γ ≈ -1: NN2's weights flip sign, a goal on the right now turns the robot left (a "mirror goal")
+    av = Avoider(AvoiderParams(name="emotional", amygdala_period_s=0.0))
+    av.frustration = 18.0
+    G = np.array([0.0, 0.0, 0.0, 0.8, 0.0])
+    av.step(np.zeros(5), G, DT)
+    assert av.gamma < -0.99
+    assert av.nn2[0] > av.nn2[1]  # right motor neuron above left: turns left, away from the goal
+    # biases are not modulated: with G = 0 the NN2 outputs are the biases' tanh whatever γ
+    av.frustration = 18.0
+    av.step(np.zeros(5), np.zeros(5), DT)
+    assert av.nn2 == pytest.approx((math.tanh(-0.1), math.tanh(0.1)))
+
+
+def test_none_constructs_but_is_not_stepped():
+    av = Avoider(AvoiderParams(name="none"))
+    with pytest.raises(RuntimeError):
+        av.step(np.zeros(5), np.zeros(5), DT)
+
+
+@pytest.mark.parametrize("field,value", [("name", "nn3"), ("K", 0.0), ("b", 0.0), ("W", [1.0, 2.0]),
+                                         ("gamma_form", "x"), ("amygdala_period_s", -1.0), ("f_max", -1.0),
+                                         ("nn1_left_w", [0.1])])
+def test_validate_messages_start_with_field(field, value):
+    with pytest.raises(ValueError, match=f"^{field}:"):
+        AvoiderParams(**{field: value}).validate()
+
+
+def test_emotional_escapes_dead_end_more_often_than_plain():
+    """The paper's claim (Section 6.2), measured over seeded U-shaped dead ends with a fixed goal behind."""
+    bounds = (0.0, 2.0, 0.0, 2.0)
+    reached = {"plain": 0, "emotional": 0}
+    collisions = {"plain": 0, "emotional": 0}
+    n = 16  # measured at the defaults: plain 4/16, emotional 11/16 within 15 s, no collisions
+    for seed in range(n):
+        rng = np.random.default_rng(seed)
+        path = np.array([[0.25, 1.0], [1.75, 1.0]])
+        obs = random_layout(rng, "dead_end", path, bounds, ROBOT_R)
+        world = World(bounds, obs, robot_radius=ROBOT_R)
+        for name in reached:
+            log, mc = unicycle_run(Avoider(AvoiderParams(name=name)), world, (0.25, 1.0, 0.0), (1.75, 1.0), 15.0)
+            d = np.hypot(log[:, 1] - 1.75, log[:, 2] - 1.0)
+            reached[name] += bool(np.any(d < 0.05))
+            collisions[name] += bool(mc < 0)
+    assert reached["emotional"] >= reached["plain"] + n // 4, (reached, collisions)
+    assert collisions["emotional"] <= 1, (reached, collisions)
+
+
+# -- layouts -------------------------------------------------------------------------
+@pytest.mark.parametrize("kind", KINDS)
+def test_layouts_keep_ends_clear_inside_bounds_across_path_and_reproducible(kind):
+    bounds = (0.0, 2.0, 0.0, 2.0)
+    for seed in range(15):
+        rng = np.random.default_rng(seed)
+        a, b = rng.uniform(0.2, 0.5, 2), rng.uniform(1.5, 1.8, 2)
+        path = np.array([a, [a[0], b[1]], b]) if seed % 2 else np.array([a, b])
+        obs = random_layout(np.random.default_rng(seed), kind, path, bounds, ROBOT_R)
+        c = np.array([ci for o in obs for ci in o.circles])
+        assert all(not o.known for o in obs)
+        for end in (path[0], path[-1]):
+            assert clearance(end, c, None, ROBOT_R) >= 3 * ROBOT_R - 1e-12
+        assert np.all(c[:, 0] - c[:, 2] >= 0) and np.all(c[:, 0] + c[:, 2] <= 2)
+        assert np.all(c[:, 1] - c[:, 2] >= 0) and np.all(c[:, 1] + c[:, 2] <= 2)
+        assert polyline_clearance(path, c, None, ROBOT_R) < 0  # the robot meets it on the path
+        again = random_layout(np.random.default_rng(seed), kind, path, bounds, ROBOT_R)
+        assert [o.circles for o in again] == [o.circles for o in obs]
+    other = random_layout(np.random.default_rng(99), kind, path, bounds, ROBOT_R)
+    assert [o.circles for o in other] != [o.circles for o in obs]
+
+
+def test_dead_end_opens_toward_the_robot():
+    bounds = (0.0, 2.0, 0.0, 2.0)
+    path = np.array([[0.2, 1.0], [1.8, 1.0]])
+    for seed in range(20):
+        obs = random_layout(np.random.default_rng(seed), "dead_end", path, bounds, ROBOT_R)
+        c = np.array(obs[0].circles)
+        # the straight path enters the U: walking along it from the start, the first circle
+        # reached from inside the opening is the base; just before the base there are circles on both sides
+        along = c[:, 0]
+        base_x = along.max()
+        tip_x = along.min()
+        assert base_x - tip_x > 0.1
+        mid = (base_x + tip_x) / 2
+        assert np.any((c[:, 1] > 1.0 + ROBOT_R) & (along < base_x - 0.05))  # left arm
+        assert np.any((c[:, 1] < 1.0 - ROBOT_R) & (along < base_x - 0.05))  # right arm
+        # the path point midway inside the U is free (the robot can drive in) and enclosed on three sides
+        assert clearance((mid, 1.0), c, None, 0.0) > 0
+        world = World(bounds, obs, robot_radius=ROBOT_R)
+        from navexp.geometry import wedge_distances
+        d = wedge_distances((mid, 1.0), 0.0, c, None, np.array([[-0.01, 0.01], [1.56, 1.58], [-1.58, -1.56]]))
+        assert np.all(np.isfinite(d))  # wall ahead (base), to the left and to the right (arms)
+        assert world.collides(tip_x - 0.2, 1.0) is False
+
+
+def test_fixed_layouts():
+    s = fig14_layout("small")
+    assert len(s.obstacles) == 1 and s.obstacles[0].circles[0][2] == SMALL_RADIUS
+    assert polyline_clearance(s.path, np.array(s.obstacles[0].circles), None, 0.0) <= 0
+    lg = fig14_layout("large")
+    c = np.array(lg.obstacles[0].circles)
+    assert len(c) > 1 and np.all(c[:, 2] == SMALL_RADIUS)
+    assert c[:, 1].max() - c[:, 1].min() + 2 * SMALL_RADIUS == pytest.approx(0.32)
+    # fig15: each obstacle is on the reference point when the reference (0.25 m/s from t = 0) gets there
+    m = fig15_layout()
+    world = World(m.bounds, m.obstacles, robot_radius=ROBOT_R)
+    assert world.moving and all(math.hypot(*o.velocity) == pytest.approx(0.15) for o in m.obstacles)
+    for frac in (0.3, 0.7):
+        t = frac * 1.6 / 0.25
+        ref = np.array([0.2 + 0.25 * t, 1.0])
+        circ = world.circles_at(t)
+        assert np.min(np.hypot(circ[:, 0] - ref[0], circ[:, 1] - ref[1])) < 1e-9
+    for which in ("field", "dead_end"):
+        f = fig11_layout(which)
+        c = np.array([ci for o in f.obstacles for ci in o.circles])
+        assert clearance(f.start[:2], c, f.bounds, ROBOT_R) > 0.08
+        assert clearance(f.goal, c, f.bounds, ROBOT_R) > 0.08
+        assert polyline_clearance(f.path, c, None, ROBOT_R) < 0
+
+
+def test_point_at_polyline():
+    path = np.array([[0, 0], [1, 0], [1, 2]], float)
+    p, t = point_at(path, 1.5)
+    assert p == pytest.approx([1.0, 0.5]) and t == pytest.approx([0.0, 1.0])
