@@ -29,7 +29,7 @@ File layout (MCAP format version 0, https://mcap.dev/spec, little-endian)::
   per channel it contains (entries sorted by log time, offsets relative to the
   start of the uncompressed records).
 * The Data End record carries the CRC32 of every byte before it (magic
-  included); the Footer carries the CRC32 of the summary and summary offset
+  included) when ``data_crc=True``, else 0 (allowed by the spec); the Footer carries the CRC32 of the summary and summary offset
   sections plus the Footer's own leading fields.
 
 This module imports no Hydra, MCAP or matplotlib; only numpy, zlib and the
@@ -117,13 +117,16 @@ class FastWriter:
 
     ``compression`` is ``"zstd"``, ``"lz4"`` (LZ4 frame) or ``""`` (none); ``chunk_size`` is the
     buffered size (bytes of uncompressed records) at which a chunk is written without waiting for
-    :meth:`flush_chunk`; ``zstd_level`` is the zstd compression level. The Header is written
-    immediately. Offsets in the file are counted from the writer's first byte, so ``fileobj``
+    :meth:`flush_chunk`; ``zstd_level`` is the zstd compression level (default 1: on navexp /state
+    blocks of 40 it compresses to 39 % vs 38 % at level 3 for ~30 % less CPU); ``data_crc`` asks
+    for the data-section CRC in Data End (the spec allows 0 = not computed; it costs a second
+    CRC pass over every written byte, ~4-10 µs per 20 kB block). Chunk CRCs are always written.
+    The Header is written immediately. Offsets in the file are counted from the writer's first byte, so ``fileobj``
     must be positioned at the start of the file.
     """
 
     def __init__(self, fileobj, profile: str = "", library: str = "navexp", compression: str = "zstd",
-                 chunk_size: int = 1 << 20, zstd_level: int = 3):
+                 chunk_size: int = 1 << 20, zstd_level: int = 1, data_crc: bool = False):
         if compression not in COMPRESSIONS:
             raise ValueError(f"compression: must be one of 'zstd', 'lz4', '', got {compression!r}")
         if not isinstance(profile, str):
@@ -144,7 +147,8 @@ class FastWriter:
             self._compress = None
         self._fh = fileobj
         self._pos = 0  # bytes written so far = offset of the next record
-        self._data_crc = 0  # CRC32 of everything written before Data End
+        self._crc_on = bool(data_crc)
+        self._data_crc = 0  # CRC32 of everything written before Data End (if _crc_on)
         self._finished = False
         self._schemas: Dict[int, bytes] = {}  # id -> complete Schema record
         self._channels: Dict[int, bytes] = {}  # id -> complete Channel record
@@ -158,27 +162,35 @@ class FastWriter:
         self._reset_chunk()
         self._fh.write(MAGIC)
         self._pos += len(MAGIC)
-        self._data_crc = zlib.crc32(MAGIC)
+        if self._crc_on:
+            self._data_crc = zlib.crc32(MAGIC)
         self._write(_record(OP_HEADER, _str(profile) + _str(library)))
 
     # -- low level ---------------------------------------------------------------------------
     def _write(self, b) -> None:
         self._fh.write(b)
-        self._pos += len(b)
-        self._data_crc = zlib.crc32(b, self._data_crc)
+        self._pos += b.nbytes if isinstance(b, np.ndarray) else len(b)
+        if self._crc_on:
+            self._data_crc = zlib.crc32(b, self._data_crc)
 
     def _reset_chunk(self) -> None:
-        self._parts: List[bytes] = []
+        self._parts: list = []  # bytes / contiguous uint8-viewable buffers of Message records
         self._buf_len = 0
-        # per add: (channel id, log times u8 array, offsets u8 array)
-        self._idx_blocks: List[tuple] = []
-        # single messages: parallel lists, flushed to _idx_blocks lazily
-        self._one_ch: List[int] = []
-        self._one_t: List[int] = []
-        self._one_off: List[int] = []
+        # per channel: [list of (k, 2) uint64 (log_time, offset) arrays, list of (t, off) tuples of
+        # single messages, entries in log-time order so far?, last log time]
+        self._idx: Dict[int, list] = {}
         self._chunk_msgs = 0
         self._chunk_start: Optional[int] = None
         self._chunk_end: Optional[int] = None
+
+    def _index_entry(self, channel_id: int, t_first: int, t_last: int, ordered: bool):
+        e = self._idx.get(channel_id)
+        if e is None:
+            e = self._idx[channel_id] = [[], [], ordered, t_last]
+        else:
+            e[2] = e[2] and ordered and t_first >= e[3]
+            e[3] = max(e[3], t_last)
+        return e
 
     def _check_open(self) -> None:
         if self._finished:
@@ -240,9 +252,7 @@ class FastWriter:
         publish_time = log_time if publish_time is None else _check_time("publish_time", publish_time)
         rec = _MSG_HEAD.pack(OP_MESSAGE, _MSG_FIXED + len(data), channel_id, int(sequence) % _U32,
                              log_time, publish_time) + bytes(data)
-        self._one_ch.append(channel_id)
-        self._one_t.append(log_time)
-        self._one_off.append(self._buf_len)
+        self._index_entry(channel_id, log_time, log_time, True)[1].append((log_time, self._buf_len))
         self._parts.append(rec)
         self._buf_len += len(rec)
         self._chunk_msgs += 1
@@ -252,9 +262,11 @@ class FastWriter:
         if self._buf_len >= self.chunk_size:
             self._write_chunk()
 
-    def add_fixed_messages(self, channel_id: int, log_times, payload: bytes, first_sequence: int = 0,
+    def add_fixed_messages(self, channel_id: int, log_times, payload, first_sequence: int = 0,
                            publish_times=None) -> None:
-        """Buffer n Messages on ``channel_id`` whose data are the n equal slices of ``payload``.
+        """Buffer n Messages on ``channel_id`` whose data are the n equal slices of ``payload``
+        (bytes-like: bytes, bytearray, memoryview or a C-contiguous numpy array such as the wire
+        rows of ``navexp.log``, passed without ``tobytes()``).
 
         ``log_times`` (int array, ns) gives n; message i has sequence ``first_sequence + i``
         (mod 2**32) and publish time ``publish_times[i]`` (default: its log time). All n
@@ -267,15 +279,24 @@ class FastWriter:
         if t.ndim != 1 or (t.size and t.dtype.kind not in "iu"):
             raise ValueError(f"log_times: must be a 1-d integer array, got shape {t.shape} dtype {t.dtype}")
         n = t.size
+        buf = memoryview(payload)  # bytes, bytearray or a C-contiguous numpy array (e.g. wire rows)
+        if not buf.c_contiguous:
+            raise ValueError("payload: must be a C-contiguous buffer")
+        nbytes = buf.nbytes
         if n == 0:
-            if len(payload):
-                raise ValueError(f"payload: {len(payload)} bytes for 0 messages")
+            if nbytes:
+                raise ValueError(f"payload: {nbytes} bytes for 0 messages")
             return
-        if t.dtype.kind == "i" and t.min() < 0:
-            raise ValueError(f"log_times: must be non-negative, got {t.min()}")
-        size, rem = divmod(len(payload), n)
+        ordered = n < 2 or bool((t[1:] >= t[:-1]).all())
+        if ordered:
+            t_min, t_max = int(t[0]), int(t[-1])
+        else:
+            t_min, t_max = int(t.min()), int(t.max())
+        if t_min < 0:
+            raise ValueError(f"log_times: must be non-negative, got {t_min}")
+        size, rem = divmod(nbytes, n)
         if rem:
-            raise ValueError(f"payload: {len(payload)} bytes is not a multiple of {n} messages")
+            raise ValueError(f"payload: {nbytes} bytes is not a multiple of {n} messages")
         if publish_times is None:
             p = t
         else:
@@ -288,19 +309,24 @@ class FastWriter:
         rec["opcode"] = OP_MESSAGE
         rec["length"] = _MSG_FIXED + size
         rec["channel_id"] = channel_id
-        rec["sequence"] = (np.arange(n, dtype=np.uint64) + np.uint64(int(first_sequence) % _U32)) % np.uint64(_U32)
+        s0 = int(first_sequence) % _U32
+        seq = np.arange(s0, s0 + n, dtype=np.uint64)
+        if s0 + n > _U32:
+            seq %= np.uint64(_U32)
+        rec["sequence"] = seq
         rec["log_time"] = t
         rec["publish_time"] = p
         if size:
-            rec["data"] = np.frombuffer(payload, dtype=f"V{size}", count=n)
+            rec["data"] = np.frombuffer(buf, dtype=f"V{size}", count=n)
         itemsize = rec.dtype.itemsize
-        tu = t.astype(np.uint64)
-        off = np.uint64(self._buf_len) + np.arange(n, dtype=np.uint64) * np.uint64(itemsize)
-        self._idx_blocks.append((channel_id, tu, off))
-        self._parts.append(rec.tobytes())
+        pairs = np.empty((n, 2), dtype="<u8")  # Message Index entries (log_time, offset)
+        pairs[:, 0] = t
+        pairs[:, 1] = np.arange(self._buf_len, self._buf_len + n * itemsize, itemsize, dtype=np.uint64)
+        self._index_entry(channel_id, t_min, t_max, ordered)[0].append(pairs)
+        self._parts.append(rec)
         self._buf_len += n * itemsize
         self._chunk_msgs += n
-        self._note_times(int(tu.min()), int(tu.max()))
+        self._note_times(t_min, t_max)
         self._channel_counts[channel_id] = self._channel_counts.get(channel_id, 0) + n
         self._message_count += n
         if self._buf_len >= self.chunk_size:
@@ -310,52 +336,44 @@ class FastWriter:
     def _write_chunk(self) -> None:
         if self._chunk_msgs == 0:
             return
-        records = b"".join(self._parts)
+        parts = self._parts
+        records = parts[0] if len(parts) == 1 else b"".join(parts)  # numpy rows: no copy for one block
         crc = zlib.crc32(records)
         data = self._compress(records) if self._compress is not None else records
+        n_raw, n_data = self._buf_len, memoryview(data).nbytes
         start, end = self._chunk_start, self._chunk_end
         comp = _str(self.compression)
-        content_len = 8 + 8 + 8 + 4 + len(comp) + 8 + len(data)
+        content_len = 8 + 8 + 8 + 4 + len(comp) + 8 + n_data
         chunk_offset = self._pos
-        self._write(struct.pack("<BQQQQI", OP_CHUNK, content_len, start, end, len(records), crc)
-                    + comp + struct.pack("<Q", len(data)))
+        self._write(struct.pack("<BQQQQI", OP_CHUNK, content_len, start, end, n_raw, crc)
+                    + comp + struct.pack("<Q", n_data))
         self._write(data)
         chunk_length = 9 + content_len
 
-        # Message Index records, one per channel, entries sorted by log time (stable)
-        blocks = self._idx_blocks
-        if self._one_ch:
-            blocks = blocks + [(None, np.array(self._one_t, dtype=np.uint64),
-                                np.array(self._one_off, dtype=np.uint64), np.array(self._one_ch, dtype=np.uint16))]
-        ch_all = np.concatenate([np.full(b[1].size, b[0], dtype=np.uint16) if b[0] is not None else b[3]
-                                 for b in blocks])
-        t_all = np.concatenate([b[1] for b in blocks])
-        off_all = np.concatenate([b[2] for b in blocks])
-        # sort by (channel, log_time, offset): offsets are increasing in file order, so the
-        # lexsort keeps file order among equal log times
-        order = np.lexsort((off_all, t_all, ch_all))
-        ch_s, t_s, off_s = ch_all[order], t_all[order], off_all[order]
-        ids, starts = np.unique(ch_s, return_index=True)
-        bounds = list(starts) + [ch_s.size]
-        pairs = np.empty((ch_s.size, 2), dtype="<u8")
-        pairs[:, 0] = t_s
-        pairs[:, 1] = off_s
+        # one Message Index per channel (ascending id), entries in log-time order, ties in file order
         index_start = self._pos
-        idx_parts = []
-        offsets_map = []
+        idx_parts: list = []
+        offsets_map: list = []
         rel = 0
-        for k, cid in enumerate(ids.tolist()):
-            a, b = bounds[k], bounds[k + 1]
-            body = pairs[a:b].tobytes()
-            rec = struct.pack("<BQHI", OP_MESSAGE_INDEX, 6 + len(body), cid, len(body)) + body
+        for cid in sorted(self._idx):
+            arrays, singles, ordered, _ = self._idx[cid]
+            if singles:
+                arrays = arrays + [np.array(singles, dtype="<u8").reshape(-1, 2)]
+            pairs = arrays[0] if len(arrays) == 1 else np.concatenate(arrays)
+            if singles and len(arrays) > 1:  # blocks then singles: back to file order
+                pairs = pairs[np.argsort(pairs[:, 1], kind="stable")]
+            if not ordered:  # by log time, ties in file order
+                pairs = pairs[np.argsort(pairs[:, 0], kind="stable")]
+            nb = pairs.nbytes
+            head = struct.pack("<BQHI", OP_MESSAGE_INDEX, 6 + nb, cid, nb)
             offsets_map.append(struct.pack("<HQ", cid, index_start + rel))
-            idx_parts.append(rec)
-            rel += len(rec)
+            idx_parts += (head, pairs)
+            rel += 15 + nb
         self._write(b"".join(idx_parts))
         offsets_blob = b"".join(offsets_map)
         self._chunk_index.append(_record(OP_CHUNK_INDEX, struct.pack(
             "<QQQQI", start, end, chunk_offset, chunk_length, len(offsets_blob)) + offsets_blob
-            + struct.pack("<Q", rel) + comp + struct.pack("<QQ", len(data), len(records))))
+            + struct.pack("<Q", rel) + comp + struct.pack("<QQ", n_data, n_raw)))
         if self._start_time is None or start < self._start_time:
             self._start_time = start
         if self._end_time is None or end > self._end_time:

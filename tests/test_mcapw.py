@@ -224,6 +224,12 @@ def test_chunk_and_message_indexes_point_at_the_right_bytes(compression):
     rng = np.random.default_rng(3)
     ops = make_script(rng, n_blocks=5, flush_every=2)
     fast = write_fast(ops, compression)
+    assert check_chunk_indexes(fast, compression) == len(expected_messages(ops))
+
+
+def check_chunk_indexes(fast, compression):
+    """Verify every Chunk Index and Message Index of ``fast`` byte by byte; returns the number of
+    messages found in the chunks."""
     summary = seeking(fast).get_summary()
     seen = []
     prev_end = 0
@@ -269,12 +275,37 @@ def test_chunk_and_message_indexes_point_at_the_right_bytes(compression):
         assert (ci.message_start_time, ci.message_end_time) == (min(times), max(times))
         seen.append(n_msgs)
         prev_end = end
-    assert sum(seen) == len(expected_messages(ops))
+    return sum(seen)
+
+
+def test_message_index_is_in_log_time_order_across_blocks_and_single_messages():
+    """Blocks sorted in themselves but overlapping in time, plus single messages, in one chunk."""
+    buf = io.BytesIO()
+    w = FastWriter(buf, compression="")
+    a, b = w.register_channel("/a", "raw", 0), w.register_channel("/b", "raw", 0)
+    w.add_fixed_messages(a, np.arange(10, 20), bytes(30), 0)
+    w.add_message(a, 15, b"s1")
+    w.add_message(b, 3, b"s2")
+    w.add_fixed_messages(a, np.arange(0, 10) * 2, bytes(30), 10)  # 0..18: overlaps the first block
+    w.add_message(a, 12, b"s3")
+    w.add_fixed_messages(b, np.array([1, 2]), bytes(4), 0)
+    c = w.register_channel("/c", "raw", 0)  # in time order: block, single, block
+    w.add_fixed_messages(c, np.arange(0, 5), bytes(5), 0)
+    w.add_message(c, 5, b"s4")
+    w.add_fixed_messages(c, np.arange(6, 10), bytes(4), 6)
+    w.finish()
+    data = buf.getvalue()
+    assert check_chunk_indexes(data, "") == 10 + 1 + 1 + 10 + 1 + 2 + 10
+    assert len(seeking(data).get_summary().chunk_indexes) == 1
+    got = [(c.topic, m.log_time, m.data) for _, c, m in seeking(data).iter_messages(starting_at=12, ending_before=16)]
+    want = sorted([("/a", t, bytes(3)) for t in (12, 13, 14, 15)] + [("/a", 15, b"s1"), ("/a", 12, b"s3")]
+                  + [("/a", t, bytes(3)) for t in (12, 14)], key=lambda r: r[1])
+    assert sorted(got, key=lambda r: (r[1], r[2])) == sorted(want, key=lambda r: (r[1], r[2]))
 
 
 def test_footer_summary_crc_and_offsets():
     rng = np.random.default_rng(4)
-    fast = write_fast(make_script(rng, n_blocks=3), "zstd")
+    fast = write_fast(make_script(rng, n_blocks=3), "zstd", data_crc=True)
     assert fast[:8] == fast[-8:] == b"\x89MCAP0\r\n"
     op, length = struct.unpack_from("<BQ", fast, len(fast) - 8 - 29)
     assert (op, length) == (0x02, 20)
@@ -457,3 +488,24 @@ def test_bad_arguments():
         w.add_message(ch, -5, b"")
     with pytest.raises(ValueError, match="^metadata"):
         w.register_channel("/b", "raw", 0, {"k": 1})
+
+
+def test_numpy_payload_gives_the_same_file_as_bytes():
+    """A C-contiguous numpy array of wire rows is accepted without tobytes(); the file is the same."""
+    rng = np.random.default_rng(8)
+    blk = random_block(rng, 40, 0)
+    payload = b"".join(encode_state_block(blk))
+    t_ns = np.rint(blk["t"] * 1e9).astype(np.int64)
+    files = []
+    for p in (payload, np.frombuffer(payload, dtype=np.uint8).reshape(40, -1), bytearray(payload)):
+        buf = io.BytesIO()
+        w = FastWriter(buf, compression="lz4")
+        w.add_fixed_messages(w.register_channel("/raw", "raw", 0), t_ns, p, 0)
+        w.finish()
+        files.append(buf.getvalue())
+    assert files[0] == files[1] == files[2]
+    assert [m.data for _, _, m in seeking(files[0]).iter_messages()] == encode_state_block(blk)
+    w = FastWriter(io.BytesIO())
+    ch = w.register_channel("/raw", "raw", 0)
+    with pytest.raises(ValueError, match="^payload"):
+        w.add_fixed_messages(ch, t_ns, np.zeros((40, 80))[:, ::2], 0)
