@@ -29,12 +29,20 @@ from .config import Config, ConfigError, EnvConf, validate
 from .planner import PlannerParams
 from .tracker import TrackerConf
 
-__all__ = ["register_configs", "run_task", "execute", "config_hash", "write_json_atomic"]
+__all__ = ["register_configs", "run_task", "execute", "config_hash", "write_json_atomic", "RunFolderError"]
 
 SUMMARY = "summary.json"
 MCAP = "run.mcap"
 PLAN = "plan.npz"  # the planner's path and trained penalty net (Fig. 10), when a planner trained one
 REPO_ROOT = Path(__file__).resolve().parent.parent
+
+
+class RunFolderError(OSError):
+    """The run folder cannot be created or written (read-only, not a directory, disk full...)."""
+
+
+def _folder_error(out_dir, what, e: OSError) -> RunFolderError:
+    return RunFolderError(e.errno, f"cannot {what} in the run folder {out_dir}: {e.strerror or e}")
 
 
 def register_configs() -> None:
@@ -155,7 +163,10 @@ def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None =
     from .log import McapSink
 
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise _folder_error(out_dir, "create the folder", e) from e
     if resolved is None:
         resolved = OmegaConf.to_container(OmegaConf.structured(cfg_dc), resolve=True)
     summary = {
@@ -169,11 +180,17 @@ def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None =
         validate(cfg_dc)
     except ConfigError as e:
         summary.update(reason=f"invalid config: {e}", finished=True)
-        write_json_atomic(out_dir / SUMMARY, _clean(summary))
+        try:
+            write_json_atomic(out_dir / SUMMARY, _clean(summary))
+        except OSError as oe:
+            raise _folder_error(out_dir, "write the summary", oe) from e
         raise
     # mark the run as started-but-unfinished, so a killed process is recognisable
     summary["status"], summary["reason"] = "interrupted", "run started and did not finish"
-    write_json_atomic(out_dir / SUMMARY, _clean(summary))
+    try:
+        write_json_atomic(out_dir / SUMMARY, _clean(summary))
+    except OSError as e:  # nothing simulated yet: refuse to run what cannot be recorded
+        raise _folder_error(out_dir, "write the summary", e) from e
     sink = None
     try:
         with _StopFlag() as stop:
@@ -201,10 +218,17 @@ def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None =
             try:
                 sink.close()
             except Exception as e:  # noqa: BLE001
-                summary.update(status="error", reason=f"closing the log failed: {e}")
+                if summary["status"] == "error":  # keep the first cause (e.g. the write that hit a full disk)
+                    summary["reason"] += f"; closing the log failed too: {e}"
+                else:
+                    summary.update(status="error", reason=f"closing the log failed: {e}")
     summary["wall_time_s"] = time.perf_counter() - wall0
     summary["finished"] = True
-    write_json_atomic(out_dir / SUMMARY, _clean(summary))
+    try:
+        write_json_atomic(out_dir / SUMMARY, _clean(summary))
+    except OSError as e:
+        raise _folder_error(out_dir, f"write the summary (run ended {summary['status']}: {summary['reason']})",
+                            e) from e
     return summary
 
 
@@ -252,6 +276,11 @@ def run_task(cfg: DictConfig) -> dict | None:
         if multirun:
             return {"status": "error", "reason": str(e)}
         sys.exit(2)
+    except RunFolderError as e:
+        print(f"navexp: error: {e.strerror}", file=sys.stderr)
+        if multirun:
+            return {"status": "error", "reason": e.strerror}
+        sys.exit(1)
     line = (f"navexp: {summary['status']} ({summary['reason']}); {summary['steps']} steps, "
             f"{summary['wall_time_s']:.2f} s wall; run folder: {out_dir}")
     print(line, file=sys.stderr if summary["status"] == "error" else sys.stdout)

@@ -1,0 +1,198 @@
+"""Salvage a truncated ``run.mcap`` (a killed run) into a valid, indexed MCAP file.
+
+``python -m navexp.salvage <run.mcap> [-o out.mcap]``
+
+A process killed with SIGKILL leaves an MCAP file without summary section,
+footer or closing magic, usually ending in the middle of a chunk. This
+command reads the file front to back with the non-seeking stream reader
+(CRCs checked), keeps every record up to the last complete, intact chunk,
+and writes them into a new file with the same schemas, channels (topic,
+encoding, metadata), metadata records and messages (log/publish time,
+sequence, payload bytes unchanged). A ``navexp.salvage`` metadata record says
+where the source ended and why; the source file is never modified.
+
+Payloads are copied as bytes and never decoded, so nothing from the file is
+executed or interpreted beyond the MCAP record framing.
+
+Exit status: 0 when a file was written (possibly with zero messages, if the
+run was killed before its first chunk), 2 when the input is not an MCAP file
+or cannot be read, the output would overwrite the input, or writing fails.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Dict, List, Optional
+
+from mcap.exceptions import McapError
+from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema
+from mcap.stream_reader import CRCValidationError, StreamReader
+from mcap.writer import CompressionType, Writer
+
+__all__ = ["SalvageReport", "salvage", "main"]
+
+RECORD_SIZE_LIMIT = 256 * 2**20  # bytes; a larger record in a navexp log means a corrupt or hostile file
+
+
+@dataclass
+class SalvageReport:
+    source: str
+    output: str
+    messages: int = 0
+    messages_per_topic: Dict[str, int] = field(default_factory=dict)
+    schemas: int = 0
+    channels: int = 0
+    metadata: List[str] = field(default_factory=list)
+    last_log_time_ns: Optional[int] = None
+    complete: bool = False  # the source had a footer (it was not truncated)
+    stopped: str = ""  # why reading stopped
+
+
+class _Counting:
+    """Read-only wrapper counting the bytes consumed (for the report)."""
+
+    def __init__(self, fh):
+        self._fh = fh
+        self.pos = 0
+
+    def read(self, n=-1):
+        b = self._fh.read(n)
+        self.pos += len(b)
+        return b
+
+    def readable(self):
+        return True
+
+    def seekable(self):
+        return False
+
+
+def salvage(src: str | os.PathLike, dst: str | os.PathLike | None = None, chunk_size: int = 1 << 20) -> SalvageReport:
+    """Copy every readable record of ``src`` into a new, complete MCAP file ``dst``.
+
+    Raises ``ValueError`` if ``src`` is not an MCAP file (bad magic, empty) or
+    ``dst`` is ``src``; ``OSError`` if a file cannot be read or written.
+    """
+    src = Path(src)
+    dst = Path(dst) if dst is not None else src.with_name(src.stem + ".salvaged.mcap")
+    if dst.resolve() == src.resolve():
+        raise ValueError(f"output: {dst} is the input file; choose another path")
+    rep = SalvageReport(source=str(src), output=str(dst))
+    schemas: Dict[int, Schema] = {}
+    channels: Dict[int, Channel] = {}
+    items: list = []  # Schema / Channel / Metadata / Message in file order
+    with open(src, "rb") as raw:
+        fh = _Counting(raw)
+        reader = StreamReader(fh, validate_crcs=True, record_size_limit=RECORD_SIZE_LIMIT)
+        it = reader.records
+        first = True
+        while True:
+            try:
+                rec = next(it)
+            except StopIteration:
+                rep.stopped = rep.stopped or "end of file"
+                break
+            except McapError as e:
+                if first:
+                    raise ValueError(f"input: {src} is not an MCAP file ({type(e).__name__}: {e})") from None
+                rep.stopped = f"incomplete or invalid record after byte {fh.pos} ({type(e).__name__})"
+                break
+            except CRCValidationError as e:
+                rep.stopped = f"chunk failed its CRC check after byte {fh.pos} ({e})"
+                break
+            except Exception as e:  # noqa: BLE001 - any parse failure of an untrusted tail ends the salvage
+                if first:
+                    raise ValueError(f"input: {src} is not an MCAP file ({type(e).__name__}: {e})") from None
+                rep.stopped = f"unreadable record after byte {fh.pos} ({type(e).__name__}: {e})"
+                break
+            first = False
+            if isinstance(rec, Schema):
+                if rec.id not in schemas:
+                    schemas[rec.id] = rec
+                    items.append(rec)
+            elif isinstance(rec, Channel):
+                if rec.id not in channels:
+                    channels[rec.id] = rec
+                    items.append(rec)
+            elif isinstance(rec, (Metadata, Message)):
+                items.append(rec)
+            elif isinstance(rec, Footer):
+                rep.complete = True
+            elif isinstance(rec, Chunk):  # not emitted with emit_chunks=False; kept for safety
+                continue
+    _write(items, schemas, channels, rep, dst, chunk_size)
+    return rep
+
+
+def _write(items, schemas, channels, rep: SalvageReport, dst: Path, chunk_size: int) -> None:
+    tmp = dst.with_name(f".{dst.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "wb") as out:
+            w = Writer(out, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+            w.start(profile="", library="navexp.salvage")
+            sid_map: Dict[int, int] = {0: 0}
+            cid_map: Dict[int, int] = {}
+            for rec in items:
+                if isinstance(rec, Schema):
+                    sid_map[rec.id] = w.register_schema(rec.name, rec.encoding, rec.data)
+                    rep.schemas += 1
+                elif isinstance(rec, Channel):
+                    if rec.schema_id not in sid_map:  # schema lost: keep the channel schemaless
+                        sid = 0
+                    else:
+                        sid = sid_map[rec.schema_id]
+                    cid_map[rec.id] = w.register_channel(rec.topic, rec.message_encoding, sid, dict(rec.metadata))
+                    rep.channels += 1
+                elif isinstance(rec, Metadata):
+                    w.add_metadata(rec.name, dict(rec.metadata))
+                    rep.metadata.append(rec.name)
+                elif isinstance(rec, Message):
+                    cid = cid_map.get(rec.channel_id)
+                    if cid is None:  # a message whose channel was never seen cannot be placed
+                        continue
+                    w.add_message(cid, log_time=rec.log_time, data=rec.data, publish_time=rec.publish_time,
+                                  sequence=rec.sequence)
+                    rep.messages += 1
+                    topic = channels[rec.channel_id].topic
+                    rep.messages_per_topic[topic] = rep.messages_per_topic.get(topic, 0) + 1
+                    if rep.last_log_time_ns is None or rec.log_time > rep.last_log_time_ns:
+                        rep.last_log_time_ns = rec.log_time
+            w.add_metadata("navexp.salvage", {
+                "source": rep.source, "complete_source": str(rep.complete).lower(), "stopped": rep.stopped,
+                "messages": str(rep.messages),
+                "last_log_time_ns": "" if rep.last_log_time_ns is None else str(rep.last_log_time_ns)})
+            w.finish()
+            out.flush()
+            os.fsync(out.fileno())
+        os.replace(tmp, dst)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m navexp.salvage",
+                                 description="Recover a truncated MCAP log up to its last complete chunk.")
+    ap.add_argument("mcap", help="the (possibly truncated) run.mcap")
+    ap.add_argument("-o", "--output", help="output file (default: <name>.salvaged.mcap next to the input)")
+    a = ap.parse_args(argv)
+    try:
+        rep = salvage(a.mcap, a.output)
+    except (ValueError, OSError) as e:
+        print(f"navexp.salvage: error: {e}", file=sys.stderr)
+        return 2
+    t = "none" if rep.last_log_time_ns is None else f"{rep.last_log_time_ns / 1e9:.4f} s"
+    state = "complete file" if rep.complete else "truncated file"
+    print(f"navexp.salvage: {state}; recovered {rep.messages} messages on {rep.channels} channels "
+          f"(last log time {t}; stopped: {rep.stopped}) -> {rep.output}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

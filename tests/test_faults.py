@@ -1,0 +1,331 @@
+"""Faults survived (issue 8, part 1): SIGKILL in a sweep + salvage, SIGTERM, unwritable folder, full disk."""
+from __future__ import annotations
+
+import errno
+import hashlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+
+from conftest import REPO, SHORT, run_cli
+
+import navexp.app
+import navexp.log
+from navexp.app import RunFolderError, execute
+from navexp.config import Config
+from navexp.log import STATE_MESSAGE
+
+
+# -- helpers --------------------------------------------------------------------------------------
+def tree_digest(root: Path) -> dict:
+    """{relative path: sha256} of every file below root."""
+    return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def pids_writing(path: Path):
+    """Processes that hold ``path`` open (scan of /proc/*/fd)."""
+    target = str(path.resolve())
+    out = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            for fd in (d / "fd").iterdir():
+                if os.readlink(fd) == target:
+                    out.append(int(d.name))
+                    break
+        except OSError:
+            continue
+    return out
+
+
+def wait_for(cond, timeout, what):
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        v = cond()
+        if v:
+            return v
+        time.sleep(0.1)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def summary(run: Path) -> dict:
+    return json.loads((run / "summary.json").read_text())
+
+
+class _NonSeekable:
+    def __init__(self, fh):
+        self._fh = fh
+
+    def read(self, n=-1):
+        return self._fh.read(n)
+
+    def seekable(self):
+        return False
+
+
+def stream_read(path: Path):
+    """Read every message with the standard reader on a non-seeking stream: [(topic, msg)], metadata."""
+    with open(path, "rb") as fh:
+        reader = make_reader(_NonSeekable(fh))
+        msgs = [(ch.topic, m) for _s, ch, m in reader.iter_messages()]
+    with open(path, "rb") as fh:
+        meta = {m.name: dict(m.metadata) for m in make_reader(_NonSeekable(fh)).iter_metadata()}
+    return msgs, meta
+
+
+def indexed_summary(path: Path):
+    """The seeking reader's summary section (None or an exception for a file without one)."""
+    with open(path, "rb") as fh:
+        return make_reader(fh).get_summary()
+
+
+LONG = "tracker.v_r=0.002"  # 0.5 m at 2 mm/s: minutes of simulated time, a run that is still going when killed
+
+
+# -- (a) SIGKILL of a joblib worker -----------------------------------------------------------------
+@pytest.mark.slow
+def test_sigkill_worker_in_sweep_then_salvage(tmp_path):
+    sweep = tmp_path / "sweep"
+    cmd = [sys.executable, "-m", "navexp.run", "-m", *SHORT, "env.t_max_s=2000", "hydra/launcher=joblib",
+           "hydra.launcher.n_jobs=2", f"hydra.sweep.dir={sweep}", "tracker.v_r=0.002,0.25,0.24,0.23"]
+    p = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        # the three short jobs run on the second worker while the long one runs on the first
+        wait_for(lambda: len([s for s in sweep.glob("*/summary.json") if summary(s.parent)["finished"]]) == 3,
+                 120, "the three short runs")
+        killed = next(d for d in sweep.iterdir() if d.name.endswith("tracker.v_r=0.002"))
+        mcap = killed / "run.mcap"
+        wait_for(lambda: mcap.exists() and mcap.stat().st_size > 200_000, 120, "the long run to log")
+        pids = wait_for(lambda: pids_writing(mcap), 10, "the worker holding run.mcap")
+        assert len(pids) == 1 and pids[0] != p.pid
+        os.kill(pids[0], signal.SIGKILL)
+        _out, err = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    # loky reports the dead worker and the sweep exits non-zero (a crash is not hidden)
+    assert p.returncode != 0 and "SIGKILL" in err
+    runs = sorted(d for d in sweep.iterdir() if (d / "summary.json").exists())
+    assert len(runs) == 4
+    for d in runs:
+        s = summary(d)
+        if d == killed:
+            assert s["finished"] is False and s["status"] == "interrupted"  # recognisably not finished
+        else:
+            assert s["finished"] is True and s["status"] == "ok"
+            assert indexed_summary(d / "run.mcap").statistics.channel_message_counts  # complete, indexed
+    # the killed run's MCAP has no summary section: the seeking reader cannot index it
+    try:
+        broken = indexed_summary(mcap)
+    except Exception:  # noqa: BLE001 - any refusal is fine
+        broken = None
+    assert broken is None
+
+    out = tmp_path / "salvaged.mcap"
+    size_before = mcap.stat().st_size
+    r = subprocess.run([sys.executable, "-m", "navexp.salvage", str(mcap), "-o", str(out)], capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "truncated file" in r.stdout
+    assert mcap.stat().st_size == size_before  # the source is left alone
+    # the salvaged file is complete: both the seeking reader (summary, index) and a stream reader open it
+    summ = indexed_summary(out)
+    msgs, meta = stream_read(out)
+    assert summ.statistics.message_count == len(msgs)
+    assert {"navexp.config", "navexp.run", "navexp.salvage"} <= set(meta)
+    assert "navexp.result" not in meta  # a killed run never looks finished
+    assert meta["navexp.salvage"]["complete_source"] == "false"
+    states = [m for t, m in msgs if t == "/state"]
+    n = len(states)
+    assert n > 500  # > 200 kB of log, about 30 steps per 16 KiB chunk... at least several chunks
+    assert [m.sequence for m in states] == list(range(n))  # every step up to the last complete chunk
+    # the schema went along: decode with the file's own embedded descriptor and check the time axis
+    T0 = 0.005
+    decoded = [STATE_MESSAGE.FromString(m.data) for m in states]
+    assert [round(d.t / T0) for d in decoded] == list(range(n))
+    # independent check: a fresh run of the same config and seed logs the same bytes for those steps
+    r = run_cli([*SHORT, "tracker.v_r=0.002", f"env.t_max_s={(n + 5) * T0}", f"hydra.run.dir={tmp_path / 'rerun'}"],
+                tmp_path, timeout=120)
+    assert r.returncode == 0, r.stderr
+    with open(tmp_path / "rerun" / "run.mcap", "rb") as fh:
+        ref = [bytes(m.data) for _s, ch, m in make_reader(fh).iter_messages() if ch.topic == "/state"]
+    assert [bytes(m.data) for m in states] == ref[:n]
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="loky marks its executor broken when one worker dies: the concurrently "
+                   "running job is killed too and pending jobs never start (open item, see the report)")
+def test_sigkill_worker_others_still_finish(tmp_path):
+    sweep = tmp_path / "sweep"
+    cmd = [sys.executable, "-m", "navexp.run", "-m", *SHORT, "env.t_max_s=2000", "hydra/launcher=joblib",
+           "hydra.launcher.n_jobs=2", f"hydra.sweep.dir={sweep}", "tracker.v_r=0.002,0.01,0.25,0.24"]
+    p = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        mcap = wait_for(lambda: next((d / "run.mcap" for d in sweep.glob("*tracker.v_r=0.002")
+                                      if (d / "run.mcap").exists() and (d / "run.mcap").stat().st_size > 100_000),
+                                     None), 120, "the long run to log")
+        os.kill(wait_for(lambda: pids_writing(mcap), 10, "its worker")[0], signal.SIGKILL)
+        p.communicate(timeout=300)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    others = [d for d in sweep.iterdir() if d.is_dir() and not d.name.endswith("tracker.v_r=0.002")]
+    assert len(others) == 3 and all(summary(d)["status"] == "ok" for d in others)
+
+
+# -- (b) SIGTERM ---------------------------------------------------------------------------------------
+def test_sigterm_single_run_log_complete_and_salvage_is_lossless(tmp_path):
+    run = tmp_path / "run"
+    p = subprocess.Popen([sys.executable, "-m", "navexp.run", *SHORT, LONG, "env.t_max_s=2000",
+                          f"hydra.run.dir={run}"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         text=True)
+    try:
+        wait_for(lambda: (run / "run.mcap").exists() and (run / "run.mcap").stat().st_size > 50_000, 120, "logging")
+        p.send_signal(signal.SIGTERM)
+        p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 128 + signal.SIGTERM
+    s = summary(run)
+    assert s["finished"] is True and s["status"] == "interrupted" and "SIGTERM" in s["reason"]
+    summ = indexed_summary(run / "run.mcap")
+    assert summ.statistics.channel_message_counts[1] == s["steps"]  # channel 1 is /state
+    # salvage of a complete file loses nothing
+    r = subprocess.run([sys.executable, "-m", "navexp.salvage", str(run / "run.mcap")], capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 0 and "complete file" in r.stdout, r.stderr
+    a, _ = stream_read(run / "run.mcap")
+    b, meta = stream_read(run / "run.salvaged.mcap")
+    assert [(t, m.log_time, bytes(m.data)) for t, m in a] == [(t, m.log_time, bytes(m.data)) for t, m in b]
+    assert meta["navexp.result"]["status"] == "interrupted"
+
+
+def test_salvage_refuses_what_is_not_mcap(tmp_path):
+    junk = tmp_path / "junk.mcap"
+    junk.write_bytes(b"not an mcap file at all")
+    r = subprocess.run([sys.executable, "-m", "navexp.salvage", str(junk)], capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 2 and "not an MCAP file" in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "junk.salvaged.mcap").exists()
+
+
+# -- (c) folders that cannot be written, full disk ------------------------------------------------
+@pytest.fixture
+def earlier_run(tmp_path):
+    """A finished run whose folder must stay byte-identical whatever happens later."""
+    d = tmp_path / "runs" / "earlier"
+    cfg = Config()
+    cfg.env.start, cfg.env.goal = [0.0, 2.0, 0.0], [0.3, 2.0]
+    assert execute(cfg, d)["status"] == "ok"
+    return d, tree_digest(d)
+
+
+def test_run_folder_under_a_regular_file(tmp_path, earlier_run):
+    d, digest = earlier_run
+    blocker = tmp_path / "runs" / "not_a_dir"
+    blocker.write_text("x")
+    r = run_cli([*SHORT, f"hydra.run.dir={blocker / 'run'}"], tmp_path, timeout=120)
+    assert r.returncode != 0
+    assert "Not a directory" in r.stderr and str(blocker) in r.stderr
+    assert tree_digest(d) == digest
+
+
+def test_execute_refuses_unwritable_folder_in_process(tmp_path, monkeypatch, earlier_run):
+    d, digest = earlier_run
+
+    def denied(*_a, **_k):
+        raise PermissionError(errno.EACCES, "Permission denied")
+
+    monkeypatch.setattr(navexp.app, "open", denied, raising=False)  # every file the run layer opens
+    with pytest.raises(RunFolderError) as ei:
+        execute(Config(), tmp_path / "runs" / "new")
+    msg = str(ei.value)
+    assert "cannot write the summary" in msg and "Permission denied" in msg and "runs/new" in msg
+    monkeypatch.undo()
+    assert not (tmp_path / "runs" / "new" / "run.mcap").exists()
+    assert tree_digest(d) == digest
+
+
+def test_disk_full_during_mcap_write_in_process(tmp_path, monkeypatch, earlier_run):
+    d, digest = earlier_run
+    real_open = open
+
+    class FullDisk:
+        """A file whose writes fail with ENOSPC once 100 kB have been written."""
+
+        def __init__(self, fh):
+            self._fh, self.n = fh, 0
+
+        def write(self, b):
+            if self.n + len(b) > 100_000:
+                raise OSError(errno.ENOSPC, "No space left on device")
+            self.n += len(b)
+            return self._fh.write(b)
+
+        def __getattr__(self, name):
+            return getattr(self._fh, name)
+
+    monkeypatch.setattr(navexp.log, "open", lambda *a, **k: FullDisk(real_open(*a, **k)), raising=False)
+    cfg = Config()
+    cfg.tracker.v_r = 0.05  # long enough to produce far more than 100 kB of log
+    s = execute(cfg, tmp_path / "runs" / "full")
+    assert s["status"] == "error" and s["finished"] is True
+    assert "No space left on device" in s["reason"].split(";")[0]  # the first cause is kept
+    assert summary(tmp_path / "runs" / "full")["status"] == "error"  # on disk too: never looks successful
+    assert tree_digest(d) == digest
+
+
+def _mount_tmpfs(path: Path, size: str) -> bool:
+    path.mkdir(parents=True, exist_ok=True)
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)], capture_output=True)
+    return r.returncode == 0
+
+
+@pytest.fixture
+def small_tmpfs(tmp_path):
+    mnt = tmp_path / "small"
+    if os.geteuid() != 0 or not _mount_tmpfs(mnt, "1m"):
+        pytest.skip("cannot mount a tmpfs here (needs root/CAP_SYS_ADMIN)")
+    yield mnt
+    subprocess.run(["umount", "-l", str(mnt)], check=False)
+
+
+def test_full_disk_cli(tmp_path, small_tmpfs):
+    before = small_tmpfs / "earlier"
+    cfg = Config()
+    cfg.env.start, cfg.env.goal = [0.0, 2.0, 0.0], [0.3, 2.0]
+    assert execute(cfg, before)["status"] == "ok"
+    digest = tree_digest(before)
+    # 0.5 m at 1 cm/s: 50 s simulated, about 2.5 MB of log for a 1 MiB filesystem
+    r = run_cli([*SHORT, "tracker.v_r=0.01", f"hydra.run.dir={small_tmpfs / 'new'}"], tmp_path, timeout=180)
+    assert r.returncode != 0
+    assert "No space left on device" in r.stderr
+    assert r.stderr.lstrip().startswith("navexp:") or "navexp: error" in r.stderr  # our line, not only a traceback
+    assert tree_digest(before) == digest
+    s = small_tmpfs / "new" / "summary.json"
+    if s.exists():  # written if there was room: it must say error
+        assert json.loads(s.read_text())["status"] in ("error", "interrupted")
+
+
+def test_read_only_filesystem_cli(tmp_path, small_tmpfs):
+    before = small_tmpfs / "earlier"
+    cfg = Config()
+    cfg.env.start, cfg.env.goal = [0.0, 2.0, 0.0], [0.3, 2.0]
+    assert execute(cfg, before)["status"] == "ok"
+    digest = tree_digest(before)
+    r = subprocess.run(["mount", "-o", "remount,ro", str(small_tmpfs)], capture_output=True)
+    if r.returncode != 0:
+        pytest.skip("cannot remount read-only")
+    res = run_cli([*SHORT, f"hydra.run.dir={small_tmpfs / 'new'}"], tmp_path, timeout=120)
+    assert res.returncode != 0 and "Read-only file system" in res.stderr
+    assert tree_digest(before) == digest
