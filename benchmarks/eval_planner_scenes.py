@@ -65,7 +65,9 @@ def main(argv=None):
             r = plan(p, DEFAULT_BOUNDS, DEFAULT_START, DEFAULT_GOAL, circles, a.robot_radius, cache_dir=cache)
             ratio = r.length_m / ref.length_m if (ref.found and r.collision_free) else np.nan
             rows[name].append(dict(solvable=ref.found, status=r.status, ok=r.collision_free, ratio=ratio,
-                                   time=r.time_s, train=r.train_time_s, hit=r.cache_hit, it=r.iterations))
+                                   time=r.time_s, train=r.train_time_s, hit=r.cache_hit, it=r.iterations,
+                                   cands={k: (v[0], v[1] / ref.length_m if ref.found else np.nan)
+                                          for k, v in r.candidates.items()}))
             methods[name][r.method] += 1
             if a.verbose:
                 print(f"scene {i:3d} k={k} {name:10s} {r.status:9s} ratio={ratio:6.3f} "
@@ -93,6 +95,17 @@ def main(argv=None):
               f"{np.median(its):11.0f}")
     for name in names:
         print(f"  {name}: path from {dict(methods[name])}")
+    # nn_escape's candidates alone (an ablation from the same runs)
+    for name in names:
+        sol = [r for r in rows[name] if r["solvable"]]
+        cnames = sorted({c for r in sol for c in r["cands"]})
+        if len(cnames) < 2:
+            continue
+        print(f"  {name} candidates alone (over {len(sol)} solvable scenes):")
+        for c in cnames:
+            ok = [r["cands"][c][1] for r in sol if c in r["cands"] and r["cands"][c][0]]
+            print(f"    {c:18s} tried {sum(c in r['cands'] for r in sol):3d}  collision-free {len(ok):3d} "
+                  f"({len(ok) / max(1, len(sol)):.1%})  median ratio {np.median(ok) if ok else np.nan:.3f}")
 
 
 if __name__ == "__main__":

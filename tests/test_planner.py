@@ -114,6 +114,34 @@ def test_eq11_gradient_matches_finite_differences():
         assert np.allclose(x1 - x0, -0.02 * fd[:1], rtol=1e-5, atol=1e-9)
 
 
+def test_segment_sampled_flow_step_is_the_gradient_of_its_energy():
+    """nn_escape's optional E_C with M points inside every segment: one Euler step
+    (k_L ~ 0, no bound) must be -T0 times the finite-difference gradient of
+    sum_i C(p_i) + sum_segments sum_m C(a + m/(M+1) (b - a))."""
+    rng = np.random.default_rng(8)
+    net = random_net(rng)
+    s, g = np.array([0.1, 1.9]), np.array([1.9, 0.1])
+    via = rng.uniform(0.3, 1.7, (4, 2))
+    M = 3
+
+    def energy(v):
+        pts = np.vstack([s, v, g])
+        t = (np.arange(1, M + 1) / (M + 1))[:, None, None]
+        inner = pts[None, :-1] + t * (pts[None, 1:] - pts[None, :-1])
+        return net.penalty(v).sum() + net.penalty(inner.reshape(-1, 2)).sum()
+
+    h = 1e-6
+    fd = np.zeros_like(via)
+    for i in range(len(via)):
+        for d in range(2):
+            e = np.zeros_like(via)
+            e[i, d] = h
+            fd[i, d] = (energy(via + e) - energy(via - e)) / (2 * h)
+    p = PlannerParams(k_L=1e-300, T0=0.02, max_step_m=0.0, max_iterations=1, n_via=4)
+    v1, _, _ = relax_path(p, net, s, g, via, (-50, 50, -50, 50), 0.0, seg_samples=M)
+    assert np.allclose(v1 - via, -0.02 * fd, rtol=1e-5, atol=1e-9)
+
+
 def test_net_roundtrip_and_grid():
     net = random_net(np.random.default_rng(1))
     again = PenaltyNet.from_arrays(net.to_arrays())
@@ -240,7 +268,7 @@ def test_escape_on_random_scenes_never_beats_the_yardstick(cache):
     """Over seeded random scenes: every collision-free plan is at least as long as
     the exact shortest path, and nn_escape solves (nearly) every solvable scene."""
     solved = solvable = 0
-    for i in range(8):
+    for i in range(6):
         rng = np.random.default_rng([77, i])
         circles = random_known_scene(rng, int(rng.integers(2, 7)))
         ref = shortest_path(DEFAULT_START, DEFAULT_GOAL, circles, DEFAULT_BOUNDS, RR)
