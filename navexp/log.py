@@ -30,7 +30,6 @@ from typing import Optional
 
 import numpy as np
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
-from mcap.writer import CompressionType, Writer
 
 from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
@@ -39,9 +38,10 @@ from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from mcap_protobuf.schema import build_file_descriptor_set
 
 from .episode import STATE_FIELDS
+from .mcapw import FastWriter
 from .geometry import SECTOR_EDGES
 
-__all__ = ["McapSink", "STATE_MESSAGE", "state_file_descriptor_set", "encode_state_block"]
+__all__ = ["McapSink", "STATE_MESSAGE", "state_file_descriptor_set", "encode_state_block", "encode_state_wire"]
 
 STATE_TYPE = "navexp.State"
 
@@ -102,15 +102,21 @@ def _wire_layout():
 _WIRE_DTYPE, _WIRE_TEMPLATE = _wire_layout()
 
 
-def encode_state_block(block: np.ndarray) -> list:
-    """Protobuf wire bytes of each row of a ``STATE_DTYPE`` block."""
+def encode_state_wire(block: np.ndarray) -> np.ndarray:
+    """The ``/state`` messages of a ``STATE_DTYPE`` block as one array of fixed-size
+    records, each row the protobuf wire bytes of one message."""
     n = len(block)
     wire = np.repeat(_WIRE_TEMPLATE, n)
     for name, shape, _doc in STATE_FIELDS:
         wire[name] = block[name].reshape(n, -1) if shape else block[name]
-    raw = wire.tobytes()
+    return wire
+
+
+def encode_state_block(block: np.ndarray) -> list:
+    """Protobuf wire bytes of each row of a ``STATE_DTYPE`` block."""
+    raw = encode_state_wire(block).tobytes()
     size = _WIRE_DTYPE.itemsize
-    return [raw[i * size:(i + 1) * size] for i in range(n)]
+    return [raw[i * size:(i + 1) * size] for i in range(len(block))]
 
 
 def _ns(t: float) -> int:
@@ -128,8 +134,7 @@ class McapSink:
                  chunk_size: int = 16384):
         self.path = path
         self._fh = open(path, "wb")
-        self._w = Writer(self._fh, chunk_size=chunk_size, compression=CompressionType.ZSTD)
-        self._w.start(profile="", library="navexp")
+        self._w = FastWriter(self._fh, profile="", library="navexp", compression="zstd", chunk_size=chunk_size)
         self._w.add_metadata("navexp.config", {"config_yaml": config_yaml})
         self._w.add_metadata("navexp.run", {k: (v if isinstance(v, str) else json.dumps(v)) for k, v in metadata.items()})
         self._channels = {}
@@ -238,19 +243,14 @@ class McapSink:
         self._write("/obstacles", self._obstacles_msg(0.0), 0.0)
 
     def write(self, block):
-        msgs = encode_state_block(block)
-        add = self._w.add_message
-        ch = self._state_ch
+        """One block of steps: its ``/state`` messages, the scene topics at the viz
+        rate, then one chunk handed to the OS (a killed run loses at most a block)."""
         t_ns = np.rint(block["t"] * 1e9).astype(np.int64)
-        for data, ns in zip(msgs, t_ns.tolist()):
-            add(ch, log_time=ns, data=data, publish_time=ns, sequence=self._step)
-            self._step += 1
-        self.messages["/state"] = self.messages.get("/state", 0) + len(msgs)
-        ve = self.viz_every
-        for rec in block:
-            k = int(round(rec["t"] / self.T0))
-            if k % ve:
-                continue
+        self._w.add_fixed_messages(self._state_ch, t_ns, encode_state_wire(block), first_sequence=self._step)
+        self._step += len(block)
+        self.messages["/state"] = self.messages.get("/state", 0) + len(block)
+        k = np.rint(block["t"] / self.T0).astype(np.int64)
+        for rec in block[k % self.viz_every == 0]:
             t = float(rec["t"])
             tf = FrameTransform(parent_frame_id="world", child_frame_id="robot")
             tf.timestamp.FromNanoseconds(_ns(t))
@@ -267,8 +267,7 @@ class McapSink:
             self._write("/sensors", self._sensors_msg(t, rec["S"]), t)
             if self.world.moving:
                 self._write("/obstacles", self._obstacles_msg(t), t)
-        # hand complete chunks to the OS so a killed process loses little
-        self._fh.flush()
+        self._w.flush_chunk()
 
     def end(self, result):
         self._w.add_metadata("navexp.result", {"status": result.status, "reason": result.reason,

@@ -1,0 +1,76 @@
+"""Benchmark: a paper-scale ablation sweep, parallel efficiency and aggregation time.
+
+    python benchmarks/bench_sweep.py                 # the full 600-run sweep (issue 7), then efficiency
+    python benchmarks/bench_sweep.py --quick         # a 24-run version for a smoke test
+
+The sweep is 2 avoiders × 3 trackers × Rule 1 on/off × 5 layouts × 10 seeds
+on the fig14 scene (a straight reference with a random unknown obstacle
+layout across it). It runs through the real CLI (`python -m navexp.run -m`)
+with the joblib launcher. Parallel efficiency compares the same subset on 1
+and on 2 workers: efficiency = t(1 worker) / (2 × t(2 workers)).
+Aggregation time is that of `analysis.aggregate` over the sweep's summaries.
+"""
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def sweep(dir_, grid, n_jobs, extra=()):
+    cmd = [sys.executable, "-m", "navexp.run", "-m", *grid, f"hydra.sweep.dir={dir_}", "hydra/launcher=joblib",
+           f"hydra.launcher.n_jobs={n_jobs}", *extra]
+    t0 = time.perf_counter()
+    r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
+    dt = time.perf_counter() - t0
+    if r.returncode != 0:
+        sys.stderr.write(r.stderr[-3000:])
+        raise SystemExit(f"sweep failed ({r.returncode})")
+    n = len(list(Path(dir_).glob("*/summary.json")))
+    return dt, n
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="24 runs instead of 600")
+    ap.add_argument("--base", nargs="*", default=["experiment=fig14_rule1", "env.layout.kind=field"],
+                    help="overrides shared by every run")
+    ap.add_argument("--trackers", default="pd,rbf_rls,oracle")
+    ap.add_argument("--efficiency-runs", type=int, default=40, help="runs in the 1-vs-2-worker comparison")
+    a = ap.parse_args()
+    seeds = "range(2)" if a.quick else "range(10)"
+    layouts = "range(1)" if a.quick else "range(5)"
+    grid = [*a.base, "avoider=plain,emotional", f"tracker={a.trackers}", "rule1=true,false",
+            f"env.layout.seed={layouts}", f"seed={seeds}"]
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(tmp) / "sweep"
+        wall, n = sweep(d, grid, 2)
+        print(f"sweep: {n} runs on 2 workers in {wall:.1f} s  ({n / wall:.2f} runs/s)")
+        rerun, _ = sweep(d, grid, 2)
+        print(f"rerun of the finished sweep (all skipped): {rerun:.1f} s")
+        try:
+            from analysis.aggregate import aggregate  # noqa: PLC0415
+        except ImportError:
+            aggregate = None
+        if aggregate is not None:
+            t0 = time.perf_counter()
+            df = aggregate([d])
+            df = df[0] if isinstance(df, tuple) else df
+            print(f"aggregation: {len(df)} rows in {time.perf_counter() - t0:.2f} s")
+        # parallel efficiency on a subset
+        k = a.efficiency_runs
+        sub = [*a.base, "avoider=emotional", "tracker=pd", "rule1=true,false", f"env.layout.seed=range({max(1, k // 20)})",
+               "seed=range(10)"]
+        t1, n1 = sweep(Path(tmp) / "one", sub, 1)
+        t2, n2 = sweep(Path(tmp) / "two", sub, 2)
+        print(f"efficiency subset: {n1} runs; 1 worker {t1:.1f} s, 2 workers {t2:.1f} s; "
+              f"parallel efficiency {t1 / (2 * t2):.2f}")
+
+
+if __name__ == "__main__":
+    os.environ.setdefault("HYDRA_FULL_ERROR", "1")
+    main()
