@@ -86,7 +86,7 @@ class PlannerParams:
     escape_straight: bool = True  # candidate: straight line relaxed on the snapshot net, then the final one
     escape_seed: bool = True  # candidate: coarse-grid shortest path relaxed on the final net
     escape_gaps: int = 0  # extra candidates: grid shortest paths through other gaps (0 = none)
-    escape_segments: int = 0  # candidates relaxed again with E_C counting this many points per segment (0 = off)
+    escape_segments: int = 4  # failed candidates relaxed again with E_C counting this many points per segment (0 = off)
     escape_fallback: bool = True  # when no relaxed candidate is collision-free, keep the (safe) grid path
 
     def validate(self) -> "PlannerParams":
