@@ -77,8 +77,8 @@ class EnvConf:
 @dataclass
 class LogConf:
     enabled: bool = True
-    viz_every: int = 10  # Foxglove scene topics every N steps (/state is every step)
-    flush_every: int = 40  # steps buffered before they are handed to the MCAP writer
+    viz_every: int = 20  # Foxglove scene topics every N steps = 10 Hz simulated (/state is every step)
+    flush_every: int = 80  # steps per MCAP chunk (0.4 s simulated: what a killed run can lose at most)
     chunk_size: int = 16384  # MCAP chunk size in bytes (bounds what a killed run loses)
 
 
@@ -92,8 +92,8 @@ class Config:
     rule1: bool = True  # Rule 1 (Section 5.3): re-index the reference after a detour
     rule1_lookahead_s: float = 1.0  # Rule 1 searches up to this far ahead of the current reference
     # Integration choices the paper leaves open (Fig. 9; measured in benchmarks/study_integrated.py):
-    avoid_hold_s: float = 0.0  # the avoider keeps control this long after the last reading > 0 (0 = paper)
-    track_no_reverse: bool = False  # with an avoider, clamp the Kanayama v_t >= 0 (false = paper, eq. 17)
+    avoid_hold_s: float = 0.5  # the avoider keeps control this long after the last reading > 0 (0 = paper)
+    track_no_reverse: bool = True  # with an avoider, clamp the Kanayama v_t >= 0 (false = paper, eq. 17)
     # Fig. 11: the Braitenberg vehicle alone drives all the time toward the fixed goal (no Kanayama law,
     # no reference point as virtual goal); its wheel commands still go through the tracker's velocity loop.
     avoider_only: bool = False

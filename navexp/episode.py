@@ -166,6 +166,9 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
     rule1_look = int(round(cfg.rule1_lookahead_s / T0))
     avoider_only = cfg.avoider_only
     rule1 = cfg.rule1 and not avoider_only
+    hold_steps = int(round(cfg.avoid_hold_s / T0))
+    no_reverse = cfg.track_no_reverse and avoider is not None
+    last_seen = -1
     gx, gy = env.goal
     xmin, xmax, ymin, ymax = env.bounds
     if sink is not None:
@@ -187,7 +190,14 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
             rec = block[nb]
             # -- sense (Section 2.1) -------------------------------------------
             S = world.sense(x, y, th, t)
-            mode = MODE_AVOID if avoider is not None and (avoider_only or S.max() > 0.0) else MODE_TRACK
+            # Mode (Section 4, Fig. 9): the avoider is in charge while any sector reads > 0 and, with
+            # avoid_hold_s > 0, until no sector has read > 0 for that long (hysteresis; 0 = the paper).
+            if avoider is not None and (avoider_only or S.max() > 0.0):
+                mode, last_seen = MODE_AVOID, k
+            elif prev_mode == MODE_AVOID and k - last_seen < hold_steps:
+                mode = MODE_AVOID
+            else:
+                mode = MODE_TRACK
             if mode == MODE_AVOID and prev_mode == MODE_TRACK:
                 detour_from = ref.index(k)
             elif mode == MODE_TRACK and prev_mode == MODE_AVOID and rule1:
@@ -210,6 +220,8 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
                 if avoider is not None:
                     avoider.update_amygdala(S, T0)  # frustration decays while no obstacle is seen
                 v_t, w_t = kanayama(e1, e2, e3, v_ref, w_ref, tc.k1, tc.k2, tc.k3)
+                if no_reverse and v_t < 0.0:  # the sensors cover only the front half-plane: never back up blind
+                    v_t = 0.0
                 if tc.limiter:
                     v_t, w_t = limit(v_t, w_t, tc.v_lim, tc.omega_lim)
             prev_mode = mode
