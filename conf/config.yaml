@@ -7,7 +7,7 @@ defaults:
   - avoider: emotional
   - tracker: rbf_rls
   - optional experiment: null
-  - override hydra/launcher: joblib   # -m sweeps run in parallel on all cores (hydra/launcher=basic: serial)
+  - override hydra/launcher: navexp_joblib  # -m: joblib on all cores, survives a killed worker (basic: serial)
   - _self_
 
 seed: 0

@@ -53,6 +53,8 @@ def register_configs() -> None:
     cs.store(group="planner", name="base_planner", node=PlannerParams)
     cs.store(group="avoider", name="base_avoider", node=AvoiderParams)
     cs.store(group="tracker", name="base_tracker", node=TrackerConf)
+    from .launcher import NavexpJoblibLauncherConf  # noqa: PLC0415 - the -m launcher surviving a killed worker
+    cs.store(group="hydra/launcher", name="navexp_joblib", node=NavexpJoblibLauncherConf, provider="navexp")
 
 
 register_configs()

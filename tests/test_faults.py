@@ -162,24 +162,69 @@ def test_sigkill_worker_in_sweep_then_salvage(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="loky marks its executor broken when one worker dies: the concurrently "
-                   "running job is killed too and pending jobs never start (open item, see the report)")
 def test_sigkill_worker_others_still_finish(tmp_path):
+    """hydra/launcher=navexp_joblib (the default): the pool breaks, the other jobs are rerun, the sweep exits 0."""
     sweep = tmp_path / "sweep"
-    cmd = [sys.executable, "-m", "navexp.run", "-m", *SHORT, "env.t_max_s=2000", "hydra/launcher=joblib",
+    cmd = [sys.executable, "-m", "navexp.run", "-m", *SHORT, "env.t_max_s=2000", "hydra/launcher=navexp_joblib",
            "hydra.launcher.n_jobs=2", f"hydra.sweep.dir={sweep}", "tracker.v_r=0.002,0.01,0.25,0.24"]
     p = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        mcap = wait_for(lambda: next((d / "run.mcap" for d in sweep.glob("*tracker.v_r=0.002")
-                                      if (d / "run.mcap").exists() and (d / "run.mcap").stat().st_size > 100_000),
-                                     None), 120, "the long run to log")
-        os.kill(wait_for(lambda: pids_writing(mcap), 10, "its worker")[0], signal.SIGKILL)
-        p.communicate(timeout=300)
+        # the other worker is busy too: its job is a collateral victim of loky's shutdown, not a bystander
+        killed_dir, busy, pid = _kill_long_run_when_other_busy(sweep)
+        out, err = p.communicate(timeout=300)
     finally:
         if p.poll() is None:
             p.kill()
     others = [d for d in sweep.iterdir() if d.is_dir() and not d.name.endswith("tracker.v_r=0.002")]
     assert len(others) == 3 and all(summary(d)["status"] == "ok" for d in others)
+    assert all(summary(d)["finished"] is True for d in others)
+    assert busy in others  # the job killed alongside was rerun to completion
+    killed = summary(killed_dir)
+    assert killed["finished"] is False and killed["status"] == "interrupted"  # recognisably not finished
+    assert p.returncode == 0, err  # every job returned a result: the caller aggregates
+    warning = next(ln for ln in (out + err).splitlines() if "worker died" in ln)
+    assert f"pid {pid} killed by SIGKILL" in warning and "tracker.v_r=0.002" in warning
+    assert "1 killed by loky" in warning and "rerunning 3 jobs" in warning
+
+
+def _kill_long_run_when_other_busy(sweep: Path):
+    """SIGKILL the worker of the ``tracker.v_r=0.002`` job once it logs and the other worker runs a job too."""
+    mcap = wait_for(lambda: next((d / "run.mcap" for d in sweep.glob("*tracker.v_r=0.002")
+                                  if (d / "run.mcap").exists() and (d / "run.mcap").stat().st_size > 100_000),
+                                 None), 120, "the long run to log")
+    busy = wait_for(lambda: [d.parent for d in sweep.glob("*/summary.json") if d.parent != mcap.parent
+                             and not summary(d.parent)["finished"]], 60, "a job running in the other worker")
+    pid = wait_for(lambda: pids_writing(mcap), 10, "its worker")[0]
+    os.kill(pid, signal.SIGKILL)
+    return mcap.parent, busy[0], pid
+
+
+@pytest.mark.slow
+def test_sigkill_worker_max_relaunches_zero_gives_up_without_raising(tmp_path):
+    sweep = tmp_path / "sweep"
+    cmd = [sys.executable, "-m", "navexp.run", "-m", *SHORT, "env.t_max_s=2000", "hydra.launcher.n_jobs=2",
+           "hydra.launcher.max_relaunches=0", f"hydra.sweep.dir={sweep}", "tracker.v_r=0.002,0.01,0.25,0.24"]
+    p = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        killed, busy, _pid = _kill_long_run_when_other_busy(sweep)  # default launcher: navexp_joblib
+        out, err = p.communicate(timeout=300)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 0, err  # error results, not an exception
+    assert "giving up on 3 jobs" in out + err
+    assert summary(killed)["finished"] is False and summary(busy)["finished"] is False  # neither rerun
+    assert not [d for d in sweep.iterdir() if d.is_dir() and (d / "summary.json").exists()
+                and summary(d)["status"] == "ok"]  # nothing else ran
+
+
+def test_navexp_joblib_conf_validates():
+    from navexp.launcher import NavexpJoblibLauncher, NavexpJoblibLauncherConf
+    NavexpJoblibLauncherConf().validate()
+    with pytest.raises(ValueError, match=r"^max_relaunches: "):
+        NavexpJoblibLauncherConf(max_relaunches=-1).validate()
+    with pytest.raises(ValueError, match=r"^max_relaunches: "):
+        NavexpJoblibLauncher(max_relaunches=-2, n_jobs=2)
 
 
 # -- (b) SIGTERM ---------------------------------------------------------------------------------------
