@@ -10,7 +10,8 @@ Channels
 ``/robot``            ``foxglove.SceneUpdate``, the robot disk in the robot frame (once, frame-locked).
 ``/obstacles``        ``foxglove.SceneUpdate``, known (grey) and unknown (orange) circles; once, and every
                       ``viz_every`` steps when some move.
-``/sensors``          ``foxglove.SceneUpdate``, the five obstacle sectors, shaded by their readings.
+``/sensors``          ``foxglove.SceneUpdate``, the five obstacle sectors, shaded by their readings (at the viz
+                      rate, only when the shading changes).
 
 ``log_time`` is simulated time in nanoseconds. The resolved config, the
 package versions and, at the end, the result are MCAP metadata records.
@@ -145,6 +146,8 @@ class McapSink:
         sid = self._w.register_schema(name=STATE_TYPE, encoding="protobuf", data=fds.SerializeToString())
         self._state_ch = self._w.register_channel("/state", "protobuf", sid)
         self._step = 0
+        self._sector_pts = None
+        self._last_shade = None
 
     # -- helpers ---------------------------------------------------------------
     def _write(self, topic, msg, t):
@@ -190,22 +193,25 @@ class McapSink:
         return su
 
     def _sensors_msg(self, t, S):
+        if self._sector_pts is None:
+            rr, rng = self.world.robot_radius, self.world.range_m
+            self._sector_pts = []
+            for lo, hi in SECTOR_EDGES:
+                pts = [(rr * math.cos(lo), rr * math.sin(lo)), ((rr + rng) * math.cos(lo), (rr + rng) * math.sin(lo)),
+                       ((rr + rng) * math.cos(hi), (rr + rng) * math.sin(hi)), (rr * math.cos(hi), rr * math.sin(hi))]
+                self._sector_pts.append([pts[i] for i in (0, 1, 2, 0, 2, 3)])
         su = SceneUpdate()
         ent = su.entities.add()
         ent.timestamp.FromNanoseconds(_ns(t))
         ent.frame_id = "robot"
         ent.id = "sensors"
         ent.frame_locked = True
-        rr, rng = self.world.robot_radius, self.world.range_m
-        for (lo, hi), s in zip(SECTOR_EDGES, S):
+        for pts, s in zip(self._sector_pts, S):
             tri = ent.triangles.add()
             tri.pose.orientation.w = 1.0
-            pts = [(rr * math.cos(lo), rr * math.sin(lo)), ((rr + rng) * math.cos(lo), (rr + rng) * math.sin(lo)),
-                   ((rr + rng) * math.cos(hi), (rr + rng) * math.sin(hi)), (rr * math.cos(hi), rr * math.sin(hi))]
-            for i0, i1, i2 in ((0, 1, 2), (0, 2, 3)):
-                for i in (i0, i1, i2):
-                    p = tri.points.add()
-                    p.x, p.y = pts[i]
+            for px, py in pts:
+                p = tri.points.add()
+                p.x, p.y = px, py
             s = 0.0 if not math.isfinite(s) else float(s)
             tri.color.r, tri.color.g, tri.color.b, tri.color.a = 1.0, 0.0, 0.0, 0.1 + 0.7 * s
         return su
@@ -264,7 +270,11 @@ class McapSink:
             q = _quat_z(float(rec["theta_ref"]))
             pf.pose.orientation.z, pf.pose.orientation.w = q["z"], q["w"]
             self._write("/reference/pose", pf, t)
-            self._write("/sensors", self._sensors_msg(t, rec["S"]), t)
+            # the sector wedges only when their shading changes (the entity persists in Foxglove)
+            shade = tuple(np.round(np.nan_to_num(rec["S"]) * 20).astype(int).tolist())
+            if shade != self._last_shade:
+                self._last_shade = shade
+                self._write("/sensors", self._sensors_msg(t, rec["S"]), t)
             if self.world.moving:
                 self._write("/obstacles", self._obstacles_msg(t), t)
         self._w.flush_chunk()
