@@ -41,12 +41,21 @@ print(f"[{label}] runs done {done}/{total or '?'}, failures {fail}, elapsed {el:
 PY
 }
 
-# The factors each bundle is swept over besides the seed (from the bundles' own comments); tune as they land.
+# The factors each bundle is swept over, and what varies across repetitions (SEEDARG: the run seed, which
+# changes the disturbance, or the layout seed, which moves the unknown obstacles), from the bundles' headers.
 sweep_args() {
+  SEEDARG="seed=range($SEEDS)"
   case "$1" in
+    fig10_planner) ARGS=(planner=nn_penalty,nn_escape) ;;
+    fig11_avoider) ARGS=(avoider=nn1,nn2,plain,emotional env.layout.kind=dead_end,field)
+        SEEDARG="env.layout.seed=range($((SEEDS * 5)))" ;;
+    fig11_dead_end|fig11_field) ARGS=(avoider=nn1,nn2,plain,emotional) ;;
     fig12_discontinuity) ARGS=(tracker.limiter=true,false
         "env.path=[[0.2,1.0],[1.2,1.0],[1.7657,1.5657]],[[0.2,1.0],[1.2,1.0],[1.2,1.8]],[[0.2,1.0],[1.2,1.0],[0.6343,1.5657]]") ;;
-    fig13_mass_change) ARGS=(tracker=pd,rbf_rls,oracle) ;;
+    fig13_mass_change) ARGS=(tracker=pd,rbf_rls,rbf_rls_paper,rbf_lms,oracle) ;;
+    fig14_rule1) ARGS=(rule1=true,false env.layout.kind=small,large)
+        SEEDARG="env.layout.seed=range($SEEDS)" ;;
+    fig15_moving) ARGS=(avoider=none,plain,emotional) ;;
     *) ARGS=() ;;
   esac
 }
@@ -68,9 +77,9 @@ for e in "${BUNDLES[@]}"; do
   sweep_args "$e"
   sweep="$OUT/$e"
   log="$OUT/$e.log"
-  echo "reproduce_paper: $e -> $sweep (seeds 0..$((SEEDS - 1)))"
+  echo "reproduce_paper: $e -> $sweep ($SEEDARG ${ARGS[*]})"
   # shellcheck disable=SC2086
-  "$PYTHON" -m navexp.run -m "experiment=$e" "seed=range($SEEDS)" hydra/launcher=joblib \
+  "$PYTHON" -m navexp.run -m "experiment=$e" "$SEEDARG" \
       "hydra.launcher.n_jobs=$JOBS" "hydra.sweep.dir=$sweep" "${ARGS[@]}" $EXTRA >"$log" 2>&1 &
   pid=$!
   while kill -0 "$pid" 2>/dev/null; do
