@@ -139,14 +139,18 @@ def part_switch(pool, seeds, skip_default=False):
     table("fig11 dead-end layouts, integrated (avoider_only=false)", run_jobs(pool, groups))
 
 
-def part_deadend(pool, seeds, sets=None):
+def part_deadend(pool, seeds, sets=None, full=False):
     sets = sets or {}
     groups = []
-    for kind in ("dead_end", "field"):
-        for only in ("true", "false"):
-            for av in ("none", "nn1", "nn2", "plain", "emotional"):
-                if av == "none" and only == "true":
-                    continue
+    combos = [("dead_end", only, av) for only in ("true", "false") for av in ("plain", "emotional")]
+    combos += [("field", "true", av) for av in ("nn1", "nn2", "plain", "emotional")]
+    if full:
+        combos += [(k, o, a) for k in ("dead_end", "field") for o in ("true", "false")
+                   for a in ("none", "nn1", "nn2", "plain", "emotional")
+                   if (k, o, a) not in combos and not (a == "none" and o == "true")]
+    if True:
+        for kind, only, av in combos:
+            if True:
                 groups.append((f"{kind} avoider_only={only} {av}",
                                [(("experiment=fig11_avoider", "avoider=" + av, "avoider_only=" + only,
                                   "env.layout.kind=" + kind), dict(sets, **{"env.layout.seed": s}), {})
