@@ -27,7 +27,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["rbf_step", "rbf_predict", "rbf_remove_unit", "rbf_backsolve"]
+__all__ = ["rbf_step", "rbf_predict", "rbf_remove_unit", "rbf_backsolve", "fel_torques"]
 
 # float parameter indices
 PF_DELTA_MAX = 0
@@ -308,3 +308,83 @@ def rbf_step(x, y, C, sig, b, Th, q, cnt, W, fs, ist, pf, pi):
 
     ist[IS_STATUS] = rbf_check(Th, b, N + 1, pf[PF_COND_LIMIT], rls)
     return e
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _pymin(a, b):
+    """Python's ``min(a, b)`` (keeps ``a`` unless ``b < a``, also for NaN)."""
+    return b if b < a else a
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _pymax(a, b):
+    """Python's ``max(a, b)`` (keeps ``a`` unless ``b > a``, also for NaN)."""
+    return b if b > a else a
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _fel_wheel(x, tau_pd, clip, cap, C, sig, b, Th, q, cnt, W, fs, ist, pf, pi):
+    # RBFNet.predict, then FELLoop's cap, then RBFNet.update on τ = τ_n + τ_PD
+    tn = rbf_predict(x, C, sig, b, ist[IS_N])
+    if not math.isnan(clip):
+        tn = _pymin(_pymax(tn, -clip), clip)
+    if not math.isnan(cap):
+        tn = _pymax(-cap, _pymin(cap, tn))
+    e = rbf_step(x, tn + tau_pd, C, sig, b, Th, q, cnt, W, fs, ist, pf, pi)
+    return tn, e
+
+
+@numba.njit(cache=True, error_model="numpy")
+def fel_torques(vt_r, vt_l, vw_r, vw_l, st, par, xr, xl,
+                C_r, sig_r, b_r, Th_r, q_r, cnt_r, W_r, fs_r, ist_r,
+                C_l, sig_l, b_l, Th_l, q_l, cnt_l, W_l, fs_l, ist_l, pf, pi):
+    """One period of the feedback-error-learning loop for both wheels, fused
+    (the same operations in the same order as ``FELLoop.torques_reference``).
+
+    ``st`` state: [has_prev, e_prev_r, e_prev_l, v_prev_r, v_prev_l, vdot_r, vdot_l]
+    (has_prev: 0 before the first call, when the PD difference and the v̇
+    backward difference are 0). ``par``: [kP, kD, unused, a, 1/v_scale,
+    1/vdot_scale, output_clip (NaN: none), tau_n_max (NaN: none), T0].
+    Returns (status, which, τ_PD,r, τ_PD,l, τ_n,r, τ_n,l, e_r, e_l): status is
+    the failing net's ``IS_STATUS`` (0 ok) and ``which`` 0 for the right net, 1 for
+    the left (the left net is not stepped when the right one fails).
+    """
+    kP = par[0]
+    kD = par[1]
+    T0 = par[8]
+    first = st[0] == 0.0
+    # CFC (WheelPD): τ_PD = kP e + kD (e − e_prev)
+    er_ = vt_r - vw_r
+    el_ = vt_l - vw_l
+    de_r = 0.0 if first else er_ - st[1]
+    de_l = 0.0 if first else el_ - st[2]
+    pr = kP * er_ + kD * de_r
+    pl = kP * el_ + kD * de_l
+    st[1] = er_
+    st[2] = el_
+    # NNC inputs (v, v̇, v_t) per wheel, v̇ low-pass filtered
+    a = par[3]
+    iv = par[4]
+    ia = par[5]
+    raw = 0.0 if first else (vw_r - st[3]) / T0
+    st[3] = vw_r
+    st[5] += a * (raw - st[5])
+    xr[0] = vw_r * iv
+    xr[1] = st[5] * ia
+    xr[2] = vt_r * iv
+    raw = 0.0 if first else (vw_l - st[4]) / T0
+    st[4] = vw_l
+    st[6] += a * (raw - st[6])
+    xl[0] = vw_l * iv
+    xl[1] = st[6] * ia
+    xl[2] = vt_l * iv
+    st[0] = 1.0
+    clip = par[6]
+    cap = par[7]
+    tnr, e_r = _fel_wheel(xr, pr, clip, cap, C_r, sig_r, b_r, Th_r, q_r, cnt_r, W_r, fs_r, ist_r, pf, pi)
+    if ist_r[IS_STATUS] != 0:
+        return ist_r[IS_STATUS], 0, pr, pl, tnr, math.nan, e_r, math.nan
+    tnl, e_l = _fel_wheel(xl, pl, clip, cap, C_l, sig_l, b_l, Th_l, q_l, cnt_l, W_l, fs_l, ist_l, pf, pi)
+    if ist_l[IS_STATUS] != 0:
+        return ist_l[IS_STATUS], 1, pr, pl, tnr, tnl, e_r, e_l
+    return 0, 0, pr, pl, tnr, tnl, e_r, e_l

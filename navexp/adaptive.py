@@ -29,7 +29,8 @@ import math
 
 import numpy as np
 
-from .rbf import RBFNet
+from . import _rbf_kernels as K
+from .rbf import _STATUS, RBFDiverged, RBFNet
 from .tracker import TrackerConf, WheelPD
 
 __all__ = ["FELLoop", "OracleLoop", "make_loop", "LEARNING_TRACKERS"]
@@ -54,9 +55,16 @@ class FELLoop:
     ``torques(vt_r, vt_l, vw_r, vw_l)`` once per period T0; ``record(rec)``
     fills ``tau_pd``, ``tau_n``, ``rbf_centers``, ``rbf_lambda``, ``e_rbf``.
     :class:`navexp.rbf.RBFDiverged` propagates (the episode ends ``diverged``).
+
+    With ``fused=True`` (default, numba nets) ``torques`` is one call of
+    :func:`navexp._rbf_kernels.fel_torques` for both wheels; ``fused=False``
+    runs :meth:`torques_reference`, the per-net calls (PD objects, ``predict``,
+    ``update``) with the same floating-point operations in the same order
+    (``tests/test_speed_equivalence.py`` checks that both give identical bits).
+    Do not mix the two paths on one loop.
     """
 
-    def __init__(self, conf: TrackerConf, T0: float):
+    def __init__(self, conf: TrackerConf, T0: float, fused: bool = True):
         self.conf = conf
         self.T0 = float(T0)
         self.pd_r, self.pd_l = WheelPD(conf.kP, conf.kD), WheelPD(conf.kP, conf.kD)
@@ -71,6 +79,18 @@ class FELLoop:
         self.tau_pd = (0.0, 0.0)
         self.tau_n = (0.0, 0.0)
         self.e_rbf = (math.nan, math.nan)
+        self.fused = bool(fused) and self.net_r.backend == "numba"
+        if self.fused:
+            clip = conf.rbf.output_clip
+            self._st = np.zeros(7)  # fel_torques state
+            self._par = np.array([float(conf.kP), float(conf.kD), 0.0, self._a, self._iv, self._ia,
+                                  math.nan if clip is None else float(clip),
+                                  math.nan if self._cap is None else float(self._cap), self.T0])
+            br, bl = self.net_r.kernel_buffers(), self.net_l.kernel_buffers()
+            self._args = (self._st, self._par, self._xr, self._xl) + br[:9] + bl[:9] + br[9:]
+            self._ist_r, self._ist_l = br[8], bl[8]
+            self._fs_r, self._fs_l = br[7], bl[7]
+            self.torques = self._torques_fused  # instance attribute: no method lookup per step
 
     def _inputs(self, wh: _Wheel, x: np.ndarray, v: float, vt: float) -> None:
         raw = 0.0 if wh.v_prev is None else (v - wh.v_prev) / self.T0
@@ -88,7 +108,19 @@ class FELLoop:
         e = net.update(x, tn + tau_pd)  # FEL: target τ = τ_n + τ_PD
         return tn, e
 
+    def _torques_fused(self, vt_r, vt_l, vw_r, vw_l):
+        st, _w, pr, pl, tnr, tnl, er, el = K.fel_torques(vt_r, vt_l, vw_r, vw_l, *self._args)
+        if st:
+            net = self.net_l if _w else self.net_r
+            raise RBFDiverged(_STATUS[int(st)], f"step {net.step_count - 1}, N={net.n_centers}")
+        self.tau_pd, self.tau_n, self.e_rbf = (pr, pl), (tnr, tnl), (er, el)
+        return pr + tnr, pl + tnl
+
     def torques(self, vt_r, vt_l, vw_r, vw_l):
+        """Wheel torques (τ_r, τ_l) = τ_PD + τ_n of this period (the reference path; see the class)."""
+        return self.torques_reference(vt_r, vt_l, vw_r, vw_l)
+
+    def torques_reference(self, vt_r, vt_l, vw_r, vw_l):
         pr, pl = self.pd_r(vt_r - vw_r), self.pd_l(vt_l - vw_l)
         self._inputs(self._w_r, self._xr, vw_r, vt_r)
         self._inputs(self._w_l, self._xl, vw_l, vt_l)
@@ -103,6 +135,15 @@ class FELLoop:
         rec["e_rbf"] = self.e_rbf
         rec["rbf_centers"] = (self.net_r.n_centers, self.net_l.n_centers)
         rec["rbf_lambda"] = (math.nan, math.nan) if self._lms else (self.net_r.lam, self.net_l.lam)
+
+    def record_values(self) -> tuple:
+        """What :meth:`record` writes, in ``STATE_FIELDS`` order: rbf_centers (2),
+        rbf_lambda (2), e_rbf (2), tau_n (2), tau_pd (2)."""
+        if self.fused:
+            lr, ll = (math.nan, math.nan) if self._lms else (float(self._fs_r[0]), float(self._fs_l[0]))
+            return (int(self._ist_r[K.IS_N]), int(self._ist_l[K.IS_N]), lr, ll) + self.e_rbf + self.tau_n + self.tau_pd
+        lam = (math.nan, math.nan) if self._lms else (self.net_r.lam, self.net_l.lam)
+        return (self.net_r.n_centers, self.net_l.n_centers) + lam + self.e_rbf + self.tau_n + self.tau_pd
 
 
 class OracleLoop:
@@ -162,6 +203,11 @@ class OracleLoop:
     def record(self, rec):
         rec["tau_pd"] = self.tau_pd
         rec["tau_n"] = self.tau_n
+
+    def record_values(self) -> tuple:
+        """rbf_centers, rbf_lambda, e_rbf (NaN: no net), tau_n, tau_pd in ``STATE_FIELDS`` order."""
+        nan = math.nan
+        return (nan, nan, nan, nan, nan, nan) + self.tau_n + self.tau_pd
 
 
 def make_loop(conf: TrackerConf, env, plant):

@@ -20,7 +20,7 @@ from .config import MAX_STEPS, Config
 from .metrics import compute_metrics
 from .plant import Plant
 from .reference import Reference
-from .tracker import kanayama, limit, make_velocity_loop, posture_error
+from .tracker import PDLoop, kanayama, limit, make_velocity_loop, posture_error
 from .world import World
 
 __all__ = ["STATE_FIELDS", "STATE_DTYPE", "EpisodeResult", "run_episode", "STATUSES", "MODE_TRACK", "MODE_AVOID"]
@@ -176,6 +176,8 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
 
     B = cfg.log.flush_every
     block = np.full(B, np.nan, dtype=STATE_DTYPE)
+    flat = block.view(np.float64).reshape(B, -1)  # one row of floats per step, STATE_FIELDS order
+    rows = []  # this block's rows as tuples (written into ``flat`` once per block)
     blocks = []
     nb = 0
     status, reason = "timeout", f"goal not reached within {t_max:.3g} s"
@@ -184,96 +186,99 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
     prev_mode = MODE_TRACK
     clr = world.clearance(x, y, 0.0)  # clearance at the start of the current step
     detour_from = 0  # reference index when the current detour began
+    nan = math.nan
+    nan2, nan4 = (nan, nan), (nan, nan, nan, nan)
+    isfinite = math.isfinite
+    loop_values = _loop_values(loop)
+    sense, goal, clearance_fast = world.sense_list, world.goal_list, world.clearance_fast
+    ref_at, ref_index = ref.at, ref.index
+    torques, plant_step = loop.torques, plant.step
+    k1, k2, k3 = tc.k1, tc.k2, tc.k3
+    limiter, v_lim, omega_lim, tau_max = tc.limiter, tc.v_lim, tc.omega_lim, tc.tau_max
+    limit_in_avoid = tc.limit_in_avoid
+    stop_on_collision, goal_tol = env.stop_on_collision, env.goal_tolerance
+    has_avoider = avoider is not None
     try:
         for k in range(n_max):
             t = k * T0
-            rec = block[nb]
             # -- sense (Section 2.1) -------------------------------------------
-            S = world.sense(x, y, th, t)
+            S = sense(x, y, th, t)
             # Mode (Section 4, Fig. 9): the avoider is in charge while any sector reads > 0 and, with
             # avoid_hold_s > 0, until no sector has read > 0 for that long (hysteresis; 0 = the paper).
-            if avoider is not None and (avoider_only or S.max() > 0.0):
+            if has_avoider and (avoider_only or max(S) > 0.0):
                 mode, last_seen = MODE_AVOID, k
             elif prev_mode == MODE_AVOID and k - last_seen < hold_steps:
                 mode = MODE_AVOID
             else:
                 mode = MODE_TRACK
             if mode == MODE_AVOID and prev_mode == MODE_TRACK:
-                detour_from = ref.index(k)
+                detour_from = ref_index(k)
             elif mode == MODE_TRACK and prev_mode == MODE_AVOID and rule1:
                 ref.rule1(k, x, y, detour_from, rule1_look)  # Rule 1 (Section 5.3)
             # -- reference and target velocities, eqs. (15)-(17) or the avoider --
-            x_r, y_r, th_r, v_ref, w_ref = ref.at(k)
+            x_r, y_r, th_r, v_ref, w_ref = ref_at(k)
             e1, e2, e3 = posture_error(x, y, th, x_r, y_r, th_r)
             if avoider_only:
-                G = world.goal(x, y, th, gx, gy)  # Fig. 11: the fixed goal
+                G = goal(x, y, th, gx, gy)  # Fig. 11: the fixed goal
             else:
-                G = world.goal(x, y, th, x_r, y_r)  # virtual goal: the current reference point (Fig. 9)
+                G = goal(x, y, th, x_r, y_r)  # virtual goal: the current reference point (Fig. 9)
             if mode == MODE_AVOID:
                 vt_r, vt_l = avoider.step(S, G, T0)  # Fig. 6: target wheel velocities
                 v_t, w_t = 0.5 * (vt_r + vt_l), (vt_r - vt_l) / (2.0 * R)
-                if tc.limit_in_avoid == "both":
-                    v_t, w_t = limit(v_t, w_t, tc.v_lim, tc.omega_lim)
-                elif tc.limit_in_avoid == "v":
-                    v_t = max(-tc.v_lim, min(tc.v_lim, v_t))
+                if limit_in_avoid == "both":
+                    v_t, w_t = limit(v_t, w_t, v_lim, omega_lim)
+                elif limit_in_avoid == "v":
+                    v_t = max(-v_lim, min(v_lim, v_t))
             else:
-                if avoider is not None:
+                if has_avoider:
                     avoider.update_amygdala(S, T0)  # frustration decays while no obstacle is seen
-                v_t, w_t = kanayama(e1, e2, e3, v_ref, w_ref, tc.k1, tc.k2, tc.k3)
+                v_t, w_t = kanayama(e1, e2, e3, v_ref, w_ref, k1, k2, k3)
                 if no_reverse and v_t < 0.0:  # the sensors cover only the front half-plane: never back up blind
                     v_t = 0.0
-                if tc.limiter:
-                    v_t, w_t = limit(v_t, w_t, tc.v_lim, tc.omega_lim)
+                if limiter:
+                    v_t, w_t = limit(v_t, w_t, v_lim, omega_lim)
             prev_mode = mode
             # -- velocity loop per wheel (CFC + NNC) ------------------------------
             vt_r, vt_l = v_t + R * w_t, v_t - R * w_t
             vw_r, vw_l = v + R * w, v - R * w
-            tau_r, tau_l = loop.torques(vt_r, vt_l, vw_r, vw_l)
-            if tc.tau_max is not None:
-                tau_r = max(-tc.tau_max, min(tc.tau_max, tau_r))
-                tau_l = max(-tc.tau_max, min(tc.tau_max, tau_l))
-            # -- record the step --------------------------------------------------
-            rec["t"], rec["x"], rec["y"], rec["theta"], rec["v"], rec["omega"] = t, x, y, th, v, w
-            rec["v_wheel"] = (vw_r, vw_l)
-            rec["tau"] = (tau_r, tau_l)
-            rec["x_ref"], rec["y_ref"], rec["theta_ref"], rec["v_ref"] = x_r, y_r, th_r, v_ref
-            rec["ref_index"] = ref.index(k)
-            rec["e"] = (e1, e2, e3)
-            rec["v_t"], rec["omega_t"] = v_t, w_t
-            rec["v_wheel_t"] = (vt_r, vt_l)
-            rec["S"] = S
-            rec["G"] = G
-            rec["mode"] = mode
-            rec["clearance"] = clr
-            if avoider is not None:
-                rec["frustration"], rec["gamma"] = avoider.frustration, avoider.gamma
-                if mode == MODE_AVOID:
-                    rec["nn1"], rec["nn2"] = avoider.nn1, avoider.nn2
-            loop.record(rec)
-            rec["mass"] = plant.m
+            tau_r, tau_l = torques(vt_r, vt_l, vw_r, vw_l)
+            if tau_max is not None:
+                tau_r = max(-tau_max, min(tau_max, tau_r))
+                tau_l = max(-tau_max, min(tau_max, tau_l))
+            if has_avoider:
+                amy = (avoider.frustration, avoider.gamma)
+                nn = (*avoider.nn1, *avoider.nn2) if mode == MODE_AVOID else nan4
+            else:
+                amy, nn = nan2, nan4
+            m_now = plant.m
             # -- advance the plant over one period -------------------------------
-            x, y, th, v, w = plant.step(tau_r, tau_l)
-            rec["disturbance"] = plant.disturbance
+            s_old = (t, x, y, th, v, w)
+            x, y, th, v, w = plant_step(tau_r, tau_l)
+            # -- record the step (one row, STATE_FIELDS order) --------------------
+            rows.append((*s_old, vw_r, vw_l, tau_r, tau_l, x_r, y_r, th_r, v_ref, ref_index(k), e1, e2, e3,
+                         v_t, w_t, vt_r, vt_l, *S, *G, mode, clr, *amy, *nn, *loop_values(), m_now,
+                         *plant.disturbance))
             nb += 1
             if nb == B:
+                flat[:] = rows
+                rows.clear()
                 blocks.append(block.copy())
                 if sink is not None:
                     sink.write(blocks[-1])
-                block.fill(np.nan)
                 nb = 0
                 if should_stop is not None and should_stop():
                     raise _Stop("interrupted", "stop requested (signal)")
             # -- end conditions ------------------------------------------------
-            if not all(map(math.isfinite, (x, y, th, v, w))):
+            if not (isfinite(x) and isfinite(y) and isfinite(th) and isfinite(v) and isfinite(w)):
                 raise _Stop("diverged", f"non-finite plant state at t = {t + T0:.4f} s")
             if abs(v) > RUNAWAY_SPEED or abs(w) * R > RUNAWAY_SPEED:
                 raise _Stop("diverged", f"runaway speed v = {v:.3g} m/s, omega = {w:.3g} rad/s at t = {t + T0:.4f} s")
             if not (xmin - RUNAWAY_MARGIN < x < xmax + RUNAWAY_MARGIN and ymin - RUNAWAY_MARGIN < y < ymax + RUNAWAY_MARGIN):
                 raise _Stop("diverged", f"robot far outside the workspace at ({x:.3g}, {y:.3g})")
-            clr = world.clearance(x, y, t + T0)
-            if env.stop_on_collision and clr < 0.0:
+            clr = clearance_fast(x, y, t + T0)
+            if stop_on_collision and clr < 0.0:
                 raise _Stop("collision", f"robot collided at t = {t + T0:.4f} s at ({x:.4f}, {y:.4f})")
-            if math.hypot(x - gx, y - gy) < env.goal_tolerance:
+            if math.hypot(x - gx, y - gy) < goal_tol:
                 raise _Stop("ok", f"goal reached at t = {t + T0:.4f} s")
         k = n_max
     except _Stop as s:
@@ -283,8 +288,10 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
         if type(e).__name__ != "RBFDiverged":
             raise
         status, reason = "diverged", f"{e} at t = {k * T0:.4f} s"
-        nb += 1  # the step was recorded up to the failing component
+        rows.append((nan,) * flat.shape[1])  # the failing step: nothing of it was recorded
+        nb += 1
     if nb:
+        flat[:nb] = rows
         blocks.append(block[:nb].copy())
         if sink is not None:
             sink.write(blocks[-1])
@@ -297,6 +304,25 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
     if sink is not None:
         sink.end(result)
     return result
+
+
+def _loop_values(loop):
+    """A function returning the velocity loop's record fields (rbf_centers, rbf_lambda, e_rbf, tau_n,
+    tau_pd, in STATE_FIELDS order, NaN where the loop has none) after its ``torques`` call."""
+    fast = getattr(loop, "record_values", None)
+    if fast is not None:
+        return fast
+    if type(loop) is PDLoop:  # writes only tau_pd
+        nan8 = (math.nan,) * 8
+        return lambda: nan8 + loop.tau_pd
+    names = ("rbf_centers", "rbf_lambda", "e_rbf", "tau_n", "tau_pd")
+    rec = np.full(1, np.nan, dtype=STATE_DTYPE)
+
+    def values():  # any loop with only ``record(rec)``, e.g. the PD loop
+        rec.fill(np.nan)
+        loop.record(rec[0])
+        return tuple(float(val) for n in names for val in rec[0][n])
+    return values
 
 
 def _plan_metrics(plan_info: dict) -> dict:

@@ -147,3 +147,45 @@ def wedge_distances(origin, heading, circles, bounds=None, edges=SECTOR_EDGES):
                 t = np.where(cosang > 1e-12, h / np.where(cosang > 1e-12, cosang, 1.0), np.inf)
                 out = np.minimum(out, t)
     return out
+
+
+try:  # scalar kernels for the per-step queries of navexp.world (same operations as the numpy code)
+    import numba as _numba
+except ImportError:  # pragma: no cover
+    _numba = None
+
+
+def _near_count_py(c0, vel, moving, t, x, y, reach):
+    """How many circles (moved to time t) have ``hypot(c - p) - r < reach``."""
+    n = 0
+    for i in range(c0.shape[0]):
+        cx, cy = c0[i, 0], c0[i, 1]
+        if moving:
+            cx = cx + vel[i, 0] * t
+            cy = cy + vel[i, 1] * t
+        if np.hypot(cx - x, cy - y) - c0[i, 2] < reach:
+            n += 1
+    return n
+
+
+def _min_surface_distance_py(c0, vel, moving, t, x, y):
+    """``min(hypot(c - p) - r)`` over the circles moved to time t (NaN if any is NaN, as ``ndarray.min``)."""
+    m = np.inf
+    for i in range(c0.shape[0]):
+        cx, cy = c0[i, 0], c0[i, 1]
+        if moving:
+            cx = cx + vel[i, 0] * t
+            cy = cy + vel[i, 1] * t
+        d = np.hypot(cx - x, cy - y) - c0[i, 2]
+        if d != d:
+            return d
+        if d < m:
+            m = d
+    return m
+
+
+if _numba is not None:
+    near_count = _numba.njit(cache=True)(_near_count_py)
+    min_surface_distance = _numba.njit(cache=True)(_min_surface_distance_py)
+else:  # pragma: no cover
+    near_count, min_surface_distance = _near_count_py, _min_surface_distance_py

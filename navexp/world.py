@@ -13,7 +13,7 @@ from typing import List, Optional, Sequence
 
 import numpy as np
 
-from .geometry import SECTOR_EDGES, clearance, wedge_distances
+from .geometry import SECTOR_EDGES, clearance, min_surface_distance, near_count, wedge_distances
 
 __all__ = ["ObstacleSpec", "SensorParams", "World", "goal_detector", "obstacle_readings"]
 
@@ -94,6 +94,8 @@ class World:
         self.range_m = self.sensors.range_m or 2.0 * self.robot_radius
         self.goal_range_m = self.sensors.goal_range_m or math.hypot(xmax - xmin, ymax - ymin)
         self._wall_bounds = self.bounds if self.sensors.sense_walls else None
+        self._n_circles = len(self.circles0)
+        self._reach = self.range_m + (self.robot_radius if self.sensors.from_surface else 0.0)
 
     # -- geometry at time t ----------------------------------------------------
     def circles_at(self, t: float) -> np.ndarray:
@@ -119,6 +121,14 @@ class World:
             gap = min(gap, float((np.hypot(c[:, 0] - x, c[:, 1] - y) - c[:, 2]).min()))
         return gap - self.robot_radius
 
+    def clearance_fast(self, x: float, y: float, t: float = 0.0) -> float:
+        """:meth:`clearance` with walls, bit-identical, by a compiled scalar loop over the circles."""
+        xmin, xmax, ymin, ymax = self.bounds
+        gap = min(x - xmin, xmax - x, y - ymin, ymax - y)
+        if self._n_circles:
+            gap = min(gap, float(min_surface_distance(self.circles0, self.velocities, self.moving, t, x, y)))
+        return gap - self.robot_radius
+
     def collides(self, x: float, y: float, t: float = 0.0) -> bool:
         return self.clearance(x, y, t) < 0.0
 
@@ -139,6 +149,34 @@ class World:
             return np.zeros(5)
         dist = wedge_distances((x, y), theta, circles, walls, SECTOR_EDGES)
         return obstacle_readings(dist, self.robot_radius, self.range_m, self.sensors.from_surface)
+
+    def sense_list(self, x: float, y: float, theta: float, t: float = 0.0) -> list:
+        """:meth:`sense` as a list of 5 floats, bit-identical; nothing within reach (the
+        common case) is decided by a compiled scalar loop without numpy calls."""
+        reach = self._reach
+        walls = self._wall_bounds
+        if walls is not None:
+            xmin, xmax, ymin, ymax = walls
+            if min(x - xmin, xmax - x, y - ymin, ymax - y) < reach:
+                return self.sense(x, y, theta, t).tolist()
+        if self._n_circles and near_count(self.circles0, self.velocities, self.moving, t, x, y, reach):
+            return self.sense(x, y, theta, t).tolist()
+        return [0.0, 0.0, 0.0, 0.0, 0.0]
+
+    def goal_list(self, x: float, y: float, theta: float, gx: float, gy: float) -> list:
+        """:meth:`goal` as a list of 5 floats (the same arithmetic)."""
+        g = [0.0, 0.0, 0.0, 0.0, 0.0]
+        dx, dy = gx - x, gy - y
+        dist = math.hypot(dx, dy)
+        if dist == 0.0:
+            g[2] = 1.0
+            return g
+        rel = math.atan2(dy, dx) - theta
+        rel = (rel + math.pi) % (2 * math.pi) - math.pi
+        if -math.pi / 2 <= rel <= math.pi / 2:
+            i = min(4, int((math.pi / 2 - rel) // (math.pi / 5)))
+            g[i] = max(0.0, min(1.0, 1.0 - dist / self.goal_range_m))
+        return g
 
     def goal(self, x: float, y: float, theta: float, gx: float, gy: float) -> np.ndarray:
         """Goal detector readings G1..G5 for the (virtual) goal (gx, gy)."""
