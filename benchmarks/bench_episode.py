@@ -12,9 +12,20 @@ core. It separates
 * the fixed cost of one run through ``navexp.app.execute`` (validation,
   planning with a warm cache, summary, MCAP open/close) beyond the step loop.
 
+Then (unless ``--no-components``) a per-component breakdown on the inputs the
+episode itself saw (its trace): steps/s of the plant (``Plant.step``), the
+sensors (``World.sense_list`` + ``goal_list`` + ``clearance_fast``), the avoider
+(``Avoider.step``, every step as if avoiding), the tracker with the RBF loop
+(``posture_error`` + ``kanayama`` + the velocity loop's ``torques``) and the
+logger (``McapSink.write`` per block), against the integrated loop; and how
+cost grows: the sensors against the number of obstacles (1..100 circles,
+r = 0.04 m, in a 2 m x 2 m workspace, robot crossing it) and the fused RBF
+tracker step against the number of centres per net (10..200, fixed).
+
 Best of ``--repeat`` runs each (the machine may be shared).
 """
 import argparse
+import math
 import os
 import sys
 import tempfile
@@ -27,6 +38,7 @@ REPO = Path(__file__).resolve().parent.parent
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--no-components", action="store_true", help="skip the breakdown and the scaling tables")
     ap.add_argument("overrides", nargs="*")
     a = ap.parse_args()
     import numpy as np
@@ -84,6 +96,147 @@ def main():
     print(f"set-up before the loop : {1e3 * best['setup_off']:10.1f} ms  (planning with warm cache, layout, plant)")
     print(f"whole run via execute  : {1e3 * min(t_exec):10.1f} ms  (fixed cost beyond the loop: "
           f"{1e3 * (min(t_exec) - loop_on):.1f} ms)")
+    if not a.no_components:
+        components(fresh(), res, a.repeat, loop_on, loop_off)
+        scaling(fresh(), a.repeat)
+
+
+def _best(fn, repeat):
+    best = math.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def components(cfg, res, repeat, loop_on, loop_off):
+    import numpy as np
+
+    from navexp.avoider import Avoider, AvoiderParams
+    from navexp.log import McapSink
+    from navexp.plant import Plant
+    from navexp.tracker import kanayama, make_velocity_loop, posture_error
+    from navexp.world import World
+
+    env, tr = cfg.env, res.trace
+    n = len(tr)
+    world = World(env.bounds, list(env.obstacles) + list(res.layout), env.robot.radius, env.sensors)
+    X, Y, TH, T = (tr[k].tolist() for k in ("x", "y", "theta", "t"))
+    XR, YR, THR, VR = (tr[k].tolist() for k in ("x_ref", "y_ref", "theta_ref", "v_ref"))
+    TAU, VW, VWT = tr["tau"].tolist(), tr["v_wheel"].tolist(), tr["v_wheel_t"].tolist()
+    S, G = tr["S"].tolist(), tr["G"].tolist()
+    tc = cfg.tracker
+
+    def plant():
+        p = Plant(env.robot, env.friction, env.disturbance, env.mass_change, T0=env.T0, substeps=env.substeps)
+        p.reset(np.array([env.start[0], env.start[1], env.start[2], 0.0, 0.0]), np.random.default_rng(0))
+        step = p.step
+        for tr_, tl_ in TAU:
+            step(tr_, tl_)
+
+    def sensors():
+        sense, goal, clr = world.sense_list, world.goal_list, world.clearance_fast
+        for i in range(n):
+            sense(X[i], Y[i], TH[i], T[i])
+            goal(X[i], Y[i], TH[i], XR[i], YR[i])
+            clr(X[i], Y[i], T[i])
+
+    def avoider():
+        av = Avoider(cfg.avoider if cfg.avoider.name != "none" else AvoiderParams())
+        step = av.step
+        for i in range(n):
+            step(S[i], G[i], env.T0)
+
+    def tracker():
+        p = Plant(env.robot, env.friction, env.disturbance, env.mass_change, T0=env.T0, substeps=env.substeps)
+        torques = make_velocity_loop(tc, env, p).torques
+        k1, k2, k3 = tc.k1, tc.k2, tc.k3
+        for i in range(n):
+            e1, e2, e3 = posture_error(X[i], Y[i], TH[i], XR[i], YR[i], THR[i])
+            kanayama(e1, e2, e3, VR[i], 0.0, k1, k2, k3)
+            torques(VWT[i][0], VWT[i][1], VW[i][0], VW[i][1])
+
+    B = cfg.log.flush_every
+
+    def logger():
+        with tempfile.TemporaryDirectory() as tmp:
+            sink = McapSink(os.path.join(tmp, "run.mcap"), "x: 1\n", {}, cfg.log.viz_every, cfg.log.chunk_size)
+            sink.begin({"world": world, "reference": res.reference, "path": res.reference.path, "plan": {},
+                        "T0": env.T0})
+            for i in range(0, n, B):
+                sink.write(tr[i:i + B].copy())
+            sink.close()
+
+    tracker()  # warm-up (numba)
+    rows = [("plant (Plant.step, RK4)", plant), ("sensors (sense + goal + clearance)", sensors),
+            ("avoider (Avoider.step)", avoider), ("tracker with RBF (Kanayama + velocity loop)", tracker),
+            ("logger (McapSink.write, 80-step blocks)", logger)]
+    print(f"\nper component, on this episode's {n} steps (best of {repeat}):")
+    total = 0.0
+    for name, fn in rows:
+        dt = _best(fn, repeat)
+        if not name.startswith("logger"):
+            total += dt
+        print(f"  {name:45s} {n / dt:10.0f} steps/s  ({1e6 * dt / n:6.2f} µs/step)")
+    print(f"  {'sum of components without logger':45s} {n / total:10.0f} steps/s  ({1e6 * total / n:6.2f} µs/step)")
+    print(f"  {'integrated loop, logging off':45s} {n / loop_off:10.0f} steps/s  ({1e6 * loop_off / n:6.2f} µs/step)")
+    print(f"  {'integrated loop, logging on':45s} {n / loop_on:10.0f} steps/s  ({1e6 * loop_on / n:6.2f} µs/step)")
+
+
+def scaling(cfg, repeat):
+    import numpy as np
+
+    from navexp.adaptive import FELLoop
+    from navexp.world import ObstacleSpec, World
+
+    steps = 2000
+    xs = np.linspace(0.05, 1.95, steps).tolist()
+    print(f"\nsensors (sense + clearance) against the number of obstacles ({steps} poses across the workspace):")
+    print("  obstacles   steps/s   µs/step   poses with something in reach")
+    for k in (1, 2, 5, 10, 20, 50, 100):
+        rng = np.random.default_rng(k)
+        obs = [ObstacleSpec(circles=[[*rng.uniform(0.1, 1.9, 2), 0.04]]) for _ in range(k)]
+        w = World((0.0, 2.0, 0.0, 2.0), obs, cfg.env.robot.radius, cfg.env.sensors)
+        ys = (1.0 + 0.5 * np.sin(np.linspace(0, 6, steps))).tolist()
+        reach = sum(max(w.sense_list(x, y, 0.3, 0.0)) > 0 for x, y in zip(xs, ys))
+
+        def run():
+            for x, y in zip(xs, ys):
+                w.sense_list(x, y, 0.3, 0.0)
+                w.clearance_fast(x, y, 0.0)
+        dt = _best(run, repeat)
+        print(f"  {k:9d} {steps / dt:9.0f} {1e6 * dt / steps:9.2f}   {reach / steps:6.1%}")
+
+    tc = cfg.tracker
+    if tc.name not in ("rbf_rls", "rbf_rls_paper", "rbf_lms"):
+        import dataclasses
+
+        from navexp.tracker import TrackerConf
+        tc = dataclasses.replace(TrackerConf(name="rbf_rls"), v_scale=0.5, vdot_scale=10.0, tau_n_max=0.1)
+    print(f"\nfused RBF tracker step (both wheels, {tc.rbf.weights}) against the number of centres per net:")
+    print("  centres   steps/s   µs/step")
+    n = 2000
+    for N in (10, 20, 50, 100, 200):
+        import dataclasses
+        rbf = dataclasses.replace(tc.rbf, grow=False, prune=False, max_centers=N)
+        conf = dataclasses.replace(tc, rbf=rbf)
+        rng = np.random.default_rng(N)
+        vt = (0.25 + 0.1 * np.sin(np.arange(n) * 0.01)).tolist()
+        vw = (np.array(vt) + 0.01 * rng.standard_normal(n)).tolist()
+
+        def run():
+            lp = FELLoop(conf, cfg.env.T0)
+            for net in (lp.net_r, lp.net_l):
+                for c in rng.uniform(-1, 1, (N, 3)):
+                    net.add_center(c, 0.5, 0.0, prior=1e-2)
+            t0 = time.perf_counter()
+            for i in range(n):
+                lp.torques(vt[i], vt[i], vw[i], vw[i])
+            return time.perf_counter() - t0
+        run()
+        dt = min(run() for _ in range(repeat))
+        print(f"  {N:7d} {n / dt:9.0f} {1e6 * dt / n:9.2f}")
 
 
 if __name__ == "__main__":
