@@ -256,26 +256,34 @@ class McapSink:
         self._step += len(block)
         self.messages["/state"] = self.messages.get("/state", 0) + len(block)
         k = np.rint(block["t"] / self.T0).astype(np.int64)
-        for rec in block[k % self.viz_every == 0]:
-            t = float(rec["t"])
+        viz = block[k % self.viz_every == 0]
+        if len(viz):  # columns as Python floats once per block (the same values as per-record reads)
+            cols = zip(viz["t"].tolist(), viz["x"].tolist(), viz["y"].tolist(), viz["theta"].tolist(),
+                       viz["x_ref"].tolist(), viz["y_ref"].tolist(), viz["theta_ref"].tolist(),
+                       viz["S"].tolist(), np.round(np.nan_to_num(viz["S"]) * 20).astype(int).tolist())
+        else:
+            cols = ()
+        moving = self.world.moving
+        for t, x, y, th, x_ref, y_ref, th_ref, S, shade in cols:
+            ns = _ns(t)
             tf = FrameTransform(parent_frame_id="world", child_frame_id="robot")
-            tf.timestamp.FromNanoseconds(_ns(t))
-            tf.translation.x, tf.translation.y = float(rec["x"]), float(rec["y"])
-            q = _quat_z(float(rec["theta"]))
+            tf.timestamp.FromNanoseconds(ns)
+            tf.translation.x, tf.translation.y = x, y
+            q = _quat_z(th)
             tf.rotation.z, tf.rotation.w = q["z"], q["w"]
             self._write("/tf", tf, t)
             pf = PoseInFrame(frame_id="world")
-            pf.timestamp.FromNanoseconds(_ns(t))
-            pf.pose.position.x, pf.pose.position.y = float(rec["x_ref"]), float(rec["y_ref"])
-            q = _quat_z(float(rec["theta_ref"]))
+            pf.timestamp.FromNanoseconds(ns)
+            pf.pose.position.x, pf.pose.position.y = x_ref, y_ref
+            q = _quat_z(th_ref)
             pf.pose.orientation.z, pf.pose.orientation.w = q["z"], q["w"]
             self._write("/reference/pose", pf, t)
             # the sector wedges only when their shading changes (the entity persists in Foxglove)
-            shade = tuple(np.round(np.nan_to_num(rec["S"]) * 20).astype(int).tolist())
+            shade = tuple(shade)
             if shade != self._last_shade:
                 self._last_shade = shade
-                self._write("/sensors", self._sensors_msg(t, rec["S"]), t)
-            if self.world.moving:
+                self._write("/sensors", self._sensors_msg(t, S), t)
+            if moving:
                 self._write("/obstacles", self._obstacles_msg(t), t)
         self._w.flush_chunk()
 
