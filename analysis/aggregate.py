@@ -206,10 +206,20 @@ def _numeric(s: pd.Series) -> pd.Series:
     return pd.to_numeric(s, errors="coerce")
 
 
+def as_text(obj):
+    """Values as plain Python strings, missing ones included ('nan', 'None').
+
+    ``astype(str)`` does not do that under pandas 3 (its string dtype keeps NaN
+    missing, which breaks string joins and makes groupby drop those rows)."""
+    if isinstance(obj, pd.DataFrame):
+        return obj.apply(lambda col: col.map(str)).astype(object)
+    return obj.map(str).astype(object)
+
+
 def varying_columns(df: pd.DataFrame, candidates: Optional[Iterable[str]] = None) -> List[str]:
     """Columns among ``candidates`` (default: override columns) that take more than one value."""
     cands = list(candidates) if candidates is not None else override_columns(df)
-    return [c for c in cands if c in df.columns and df[c].astype(str).nunique(dropna=False) > 1]
+    return [c for c in cands if c in df.columns and as_text(df[c]).nunique(dropna=False) > 1]
 
 
 def t_ci(values, level: float = 0.95):
@@ -240,7 +250,7 @@ def group_stats(df: pd.DataFrame, by: Sequence[str], metrics: Optional[Sequence[
     metrics = list(metrics) if metrics is not None else metric_columns(d)
     rows = []
     if by:
-        keyed = d.assign(**{f"__k{i}": d[b].astype(str) for i, b in enumerate(by)})
+        keyed = d.assign(**{f"__k{i}": as_text(d[b]) for i, b in enumerate(by)})
         groups = keyed.groupby([f"__k{i}" for i in range(len(by))], sort=True, dropna=False)
     else:
         groups = [((), d)]

@@ -25,7 +25,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import numpy as np
 import pandas as pd
 
-from .aggregate import _numeric, _progress, load_runs, override_columns, t_ci, write_tables
+from .aggregate import _numeric, _progress, as_text, load_runs, override_columns, t_ci, write_tables
 
 __all__ = ["Claim", "CLAIMS", "FIGURES", "evaluate_claim", "assign_sections", "build_report", "main"]
 
@@ -63,7 +63,8 @@ _AVOIDER = ("avoider", "avoider.name", "config.avoider.name", "config.avoider.va
 _TRACKER = ("tracker", "tracker.name", "config.tracker.name", "experiment")
 _LIMITER = ("tracker.limiter", "config.tracker.limiter", "experiment")
 _RULE1 = ("rule1", "config.rule1", "experiment")
-_SIZE = ("env", "env.name", "config.env.name", "obstacle_size", "experiment")
+_SIZE = ("env.layout.kind", "config.env.layout.kind", "env", "env.name", "config.env.name", "obstacle_size",
+         "experiment")
 
 #: The paper's claims (Section 6), as data.
 CLAIMS: List[Claim] = [
@@ -82,7 +83,8 @@ CLAIMS: List[Claim] = [
     Claim("fig11", "The emotionally affected vehicle reaches the goal more often than NN1+NN2 (Fig. 11d).",
           "compare", "success", "higher", _AVOIDER, r"emot|amygdala", r"nn1.?\+?.?nn2|sum|braitenberg|plain|both"),
     Claim("fig12", "With the velocity limiter the responses are slower (settling takes longer, Fig. 12b).",
-          "compare", "~settl", "higher", _LIMITER, r"^true$|with.?limit|limiter$", r"^false$|no.?limit|without"),
+          "compare", "settling_time_lb_s", "higher", _LIMITER, r"^true$|with.?limit|limiter$",
+          r"^false$|no.?limit|without"),
     Claim("fig12", "The limiter lowers the peak wheel speed (target velocities bounded by 0.4 m/s, 1.57 rad/s).",
           "compare", "~peak_wheel_speed", "lower", _LIMITER, r"^true$|with.?limit|limiter$",
           r"^false$|no.?limit|without"),
@@ -99,10 +101,11 @@ CLAIMS: List[Claim] = [
     Claim("fig14", "Without Rule 1, large obstacles make failure more likely than small ones (Fig. 14a vs c).",
           "compare", "success", "higher", _SIZE, r"small", r"large|big",
           within=(_RULE1, r"^false$|no.?rule|rule1.?(off|false|no)")),
-    Claim("fig15", "The robot passes moving obstacles without collision (Fig. 15): collision rate below 5 %.",
-          "bound", "collided", "lower", threshold=0.05),
-    Claim("fig15", "The robot reaches the goal among moving obstacles in most runs (above 50 %).", "bound",
-          "success", "higher", threshold=0.5),
+    Claim("fig15", "The robot with the emotional avoider passes moving obstacles without collision (Fig. 15): "
+          "collision rate below 5 %.", "bound", "collided", "lower", threshold=0.05,
+          within=(_AVOIDER, r"emot")),
+    Claim("fig15", "The robot with the emotional avoider reaches the goal among moving obstacles in most runs "
+          "(above 50 %).", "bound", "success", "higher", threshold=0.5, within=(_AVOIDER, r"emot")),
 ]
 
 
@@ -202,11 +205,11 @@ def _factor_columns(d: pd.DataFrame) -> List[str]:
     for c in cands:
         if c not in d.columns or c == "config.seed":
             continue
-        s = d[c].astype(str)
+        s = as_text(d[c])
         if s.nunique() < 2:
             continue
         if chosen:  # skip a column that does not split the groups already chosen any further
-            combo = d[chosen].astype(str).agg("\x1f".join, axis=1)
+            combo = as_text(d[chosen]).agg("\x1f".join, axis=1)
             if pd.Series(list(zip(combo, s))).nunique() == combo.nunique():
                 continue
         chosen.append(c)
@@ -254,8 +257,8 @@ def _md_table(header: List[str], rows: List[List[str]]) -> str:
 def _groups(d: pd.DataFrame, factors: List[str]):
     if not factors:
         return [("all runs", d)]
-    keyed = d.assign(__key=d[factors].astype(str).agg(", ".join, axis=1) if len(factors) > 1
-                     else d[factors[0]].astype(str))
+    keyed = d.assign(__key=as_text(d[factors]).agg(", ".join, axis=1) if len(factors) > 1
+                     else as_text(d[factors[0]]))
     return [(k, g) for k, g in keyed.groupby("__key", sort=True)]
 
 

@@ -100,7 +100,10 @@ def adaptive_metrics(trace, T0, cfg, ref) -> dict:
       RMS stays below LEARNED_ERROR_M until t_c (None if never).
     * Heading jumps of the reference (vertices turning by more than JUMP_MIN_RAD): for each, the time after
       the reference passes the vertex until the error stays below SETTLE_BAND_M (until the next vertex or
-      the end; None if it never settles) in ``jump_settling_times_s``, the largest in ``settling_time_s``.
+      the end; None if it never settles) in ``jump_settling_times_s``, the largest in ``settling_time_s``
+      (None if some jump never settles); ``settling_time_lb_s`` counts a jump that never settles as
+      settling at the end of its window (a lower bound, defined for every run with a jump) and
+      ``jumps_not_settled`` counts those jumps.
     * ``peak_wheel_speed_mps``: max |wheel linear velocity|.
     """
     out = {}
@@ -140,7 +143,7 @@ def adaptive_metrics(trace, T0, cfg, ref) -> dict:
     turn = np.abs((np.diff(head) + np.pi) % (2 * np.pi) - np.pi)
     cum = np.concatenate([[0.0], np.cumsum(np.hypot(seg[:, 0], seg[:, 1]))])
     tv = cum[1:-1] / ref.v_r  # when the (unshifted) reference passes each interior vertex
-    settle = []
+    settle, bound = [], []
     for i in np.flatnonzero(turn > JUMP_MIN_RAD):
         t_end = tv[i + 1] if i + 1 < len(tv) else np.inf
         idx = np.flatnonzero((t >= tv[i]) & (t < t_end))
@@ -148,7 +151,12 @@ def adaptive_metrics(trace, T0, cfg, ref) -> dict:
             continue
         j = _stays_below(err[idx], SETTLE_BAND_M)
         settle.append(float(t[idx[j]] - tv[i]) if j < len(idx) else None)
+        # never settled: it takes at least until the end of the window (a lower bound)
+        bound.append(settle[-1] if settle[-1] is not None else float(t[idx[-1]] + T0 - tv[i]))
     out["jump_settling_times_s"] = settle
     done = [s for s in settle if s is not None]
     out["settling_time_s"] = (max(done) if len(done) == len(settle) else None) if settle else None
+    # defined for every run with a jump, so runs that never settle are not dropped from comparisons
+    out["settling_time_lb_s"] = max(bound) if bound else None
+    out["jumps_not_settled"] = len(settle) - len(done) if settle else None
     return out

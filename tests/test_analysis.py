@@ -187,3 +187,18 @@ def test_report_survives_a_corrupt_log_and_summary(real_sweep, tmp_path):
     rep = build_report([sweep], tmp_path / "rep", progress=False)
     text = rep.read_text()
     assert "unreadable" in text and "log not used" in text
+
+
+def test_missing_override_values_form_their_own_group_not_dropped():
+    """A factor column with missing values (e.g. a key only some runs override) must keep those rows:
+    under pandas 3 ``astype(str)`` keeps NaN missing and groupby would drop them."""
+    import pandas as pd
+
+    from analysis.aggregate import as_text, group_stats
+
+    df = pd.DataFrame({"tracker": pd.Series(["pd", "pd", None, None, float("nan")], dtype=object),
+                       "metrics.x": [1.0, 3.0, 5.0, 7.0, 9.0], "valid": [True] * 5})
+    assert list(as_text(df["tracker"])) == ["pd", "pd", "None", "None", "nan"]
+    st = group_stats(df, ["tracker"], metrics=["metrics.x"])
+    assert int(st["count"].sum()) == 5  # every run counted in some group
+    assert len(st) == 3
