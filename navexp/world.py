@@ -51,21 +51,28 @@ def obstacle_readings(dist, robot_radius, range_m, from_surface=True):
     return np.clip(1.0 - d / range_m, 0.0, 1.0)
 
 
-def goal_detector(x, y, theta, gx, gy, goal_range_m):
-    """Goal detector G1..G5: only the sector containing the goal direction
-    lights, with ``clip(1 - distance / D, 0, 1)``; none when the goal is behind."""
-    g = np.zeros(5)
+def _goal_sector(x, y, theta, gx, gy, goal_range_m):
+    """(sector index, reading) of the goal detector, or None when the goal is behind."""
     dx, dy = gx - x, gy - y
     dist = math.hypot(dx, dy)
     if dist == 0.0:
-        g[2] = 1.0
-        return g
+        return 2, 1.0
     rel = math.atan2(dy, dx) - theta
     rel = (rel + math.pi) % (2 * math.pi) - math.pi
     if -math.pi / 2 <= rel <= math.pi / 2:
         # S1 is leftmost: sector index grows as the angle decreases from +90°
         i = min(4, int((math.pi / 2 - rel) // (math.pi / 5)))
-        g[i] = max(0.0, min(1.0, 1.0 - dist / goal_range_m))
+        return i, max(0.0, min(1.0, 1.0 - dist / goal_range_m))
+    return None
+
+
+def goal_detector(x, y, theta, gx, gy, goal_range_m):
+    """Goal detector G1..G5: only the sector containing the goal direction
+    lights, with ``clip(1 - distance / D, 0, 1)``; none when the goal is behind."""
+    g = np.zeros(5)
+    hit = _goal_sector(x, y, theta, gx, gy, goal_range_m)
+    if hit is not None:
+        g[hit[0]] = hit[1]
     return g
 
 
@@ -166,11 +173,10 @@ class World:
     def goal_list(self, x: float, y: float, theta: float, gx: float, gy: float) -> list:
         """:meth:`goal` as a list of 5 floats (the same arithmetic)."""
         g = [0.0, 0.0, 0.0, 0.0, 0.0]
-        dx, dy = gx - x, gy - y
-        dist = math.hypot(dx, dy)
-        if dist == 0.0:
-            g[2] = 1.0
-            return g
+        hit = _goal_sector(x, y, theta, gx, gy, self.goal_range_m)
+        if hit is not None:
+            g[hit[0]] = hit[1]
+        return g
         rel = math.atan2(dy, dx) - theta
         rel = (rel + math.pi) % (2 * math.pi) - math.pi
         if -math.pi / 2 <= rel <= math.pi / 2:
