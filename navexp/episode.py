@@ -288,7 +288,8 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
         if type(e).__name__ != "RBFDiverged":
             raise
         status, reason = "diverged", f"{e} at t = {k * T0:.4f} s"
-        rows.append((nan,) * flat.shape[1])  # the failing step: nothing of it was recorded
+        # the failing step: its time and the state it started from, the signals it never produced NaN
+        rows.append((k * T0, x, y, th, v, w) + (nan,) * (flat.shape[1] - 6))
         nb += 1
     if nb:
         flat[:nb] = rows

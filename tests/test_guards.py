@@ -36,6 +36,10 @@ def test_ill_conditioned_rls_factor_ends_the_run_diverged():
     res = run_episode(cfg, np.random.default_rng(0))
     assert res.status == "diverged"
     assert "ill_conditioned" in res.reason
+    # the failing step is logged with its time and starting state (a valid log time), signals NaN
+    last = res.trace[-1]
+    assert np.all(np.diff(res.trace["t"]) > 0) and np.isfinite(last["x"])
+    assert np.isnan(last["tau"]).all()
 
 
 def test_diverged_run_in_a_sweep_is_recorded_and_the_sweep_goes_on(cli):
