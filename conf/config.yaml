@@ -7,6 +7,7 @@ defaults:
   - avoider: emotional
   - tracker: rbf_rls
   - optional experiment: null
+  - override hydra/sweeper: navexp_basic    # the basic sweeper, checking a covering subset of jobs up front
   - override hydra/launcher: navexp_joblib  # -m: joblib on all cores, survives a killed worker (basic: serial)
   - _self_
 

@@ -55,6 +55,8 @@ def register_configs() -> None:
     cs.store(group="tracker", name="base_tracker", node=TrackerConf)
     from .launcher import NavexpJoblibLauncherConf  # noqa: PLC0415 - the -m launcher surviving a killed worker
     cs.store(group="hydra/launcher", name="navexp_joblib", node=NavexpJoblibLauncherConf, provider="navexp")
+    from .sweeper import NavexpBasicSweeperConf  # noqa: PLC0415 - a cheaper up-front check of a sweep's configs
+    cs.store(group="hydra/sweeper", name="navexp_basic", node=NavexpBasicSweeperConf, provider="navexp")
 
 
 register_configs()

@@ -37,7 +37,7 @@ from joblib import Parallel, delayed
 from joblib.externals.loky import process_executor as _loky_pe
 from omegaconf import open_dict
 
-__all__ = ["NavexpJoblibLauncherConf", "NavexpJoblibLauncher", "LokyKillSpy", "register_plugin"]
+__all__ = ["NavexpJoblibLauncherConf", "NavexpJoblibLauncher", "LokyKillSpy", "register_plugin_alias"]
 
 log = logging.getLogger(__name__)
 
@@ -46,7 +46,7 @@ log = logging.getLogger(__name__)
 class NavexpJoblibLauncherConf(JobLibLauncherConf):
     """The joblib plugin's parameters plus how many broken pools one launch survives."""
 
-    _target_: str = "hydra_plugins.navexp_joblib_launcher.NavexpJoblibLauncher"  # see register_plugin()
+    _target_: str = "hydra_plugins.navexp_joblib_launcher.NavexpJoblibLauncher"  # see register_plugin_alias()
     # times the loky pool may break (a worker died) in one launch before the remaining jobs are given up
     max_relaunches: int = 10
 
@@ -242,23 +242,23 @@ class NavexpJoblibLauncher(JoblibLauncher):
 PLUGIN_MODULE = "hydra_plugins.navexp_joblib_launcher"
 
 
-def register_plugin() -> None:
-    """Make ``hydra_plugins.navexp_joblib_launcher.NavexpJoblibLauncher`` known to Hydra.
+def register_plugin_alias(cls, module_name: str) -> None:
+    """Make ``<module_name>.<cls.__name__>`` known to Hydra as a plugin.
 
-    Hydra instantiates a launcher only if its ``_target_`` starts with ``hydra_plugins.`` and names a class in
-    its plugin registry; plugins are normally found by scanning the installed ``hydra_plugins`` namespace
-    package, which the navexp distribution does not ship (its package list is ``navexp*``, ``analysis*``). The
-    class stays in this module (so it pickles by reference into workers); the ``hydra_plugins`` name is an
-    alias registered here, in the process that composes the config.
+    Hydra instantiates a launcher or sweeper only if its ``_target_`` starts with ``hydra_plugins.`` and names
+    a class in its plugin registry; plugins are normally found by scanning the installed ``hydra_plugins``
+    namespace package, which the navexp distribution does not ship (its package list is ``navexp*``,
+    ``analysis*``). The class stays in its navexp module (so it pickles by reference into workers); the
+    ``hydra_plugins`` name is an alias registered here, in the process that composes the config.
     """
-    mod = sys.modules.get(PLUGIN_MODULE)
+    mod = sys.modules.get(module_name)
     if mod is None:
-        mod = types.ModuleType(PLUGIN_MODULE, "alias of navexp.launcher (see navexp.launcher.register_plugin)")
-        sys.modules[PLUGIN_MODULE] = mod
-    mod.NavexpJoblibLauncher = NavexpJoblibLauncher
+        mod = types.ModuleType(module_name, f"alias of {cls.__module__} (see navexp.launcher.register_plugin_alias)")
+        sys.modules[module_name] = mod
+    setattr(mod, cls.__name__, cls)
     plugins = Plugins.instance()
-    plugins.register(NavexpJoblibLauncher)
-    plugins.class_name_to_class[f"{PLUGIN_MODULE}.NavexpJoblibLauncher"] = NavexpJoblibLauncher
+    plugins.register(cls)
+    plugins.class_name_to_class[f"{module_name}.{cls.__name__}"] = cls
 
 
-register_plugin()
+register_plugin_alias(NavexpJoblibLauncher, PLUGIN_MODULE)

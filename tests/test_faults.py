@@ -88,21 +88,21 @@ def indexed_summary(path: Path):
         return make_reader(fh).get_summary()
 
 
-LONG = "tracker.v_r=0.002"  # 0.5 m at 2 mm/s: minutes of simulated time, a run that is still going when killed
+LONG = "tracker.v_r=0.0002"  # 0.5 m at 0.2 mm/s: 2500 s simulated (the loop runs ~50k steps/s), a run that is still going when killed
 
 
 # -- (a) SIGKILL of a joblib worker -----------------------------------------------------------------
 @pytest.mark.slow
 def test_sigkill_worker_in_sweep_then_salvage(tmp_path):
     sweep = tmp_path / "sweep"
-    cmd = [sys.executable, "-m", "navexp.run", "-m", *SHORT, "env.t_max_s=2000", "hydra/launcher=joblib",
-           "hydra.launcher.n_jobs=2", f"hydra.sweep.dir={sweep}", "tracker.v_r=0.002,0.25,0.24,0.23"]
+    cmd = [sys.executable, "-m", "navexp.run", "-m", *SHORT, "env.t_max_s=5000", "hydra/launcher=joblib",
+           "hydra.launcher.n_jobs=2", f"hydra.sweep.dir={sweep}", "tracker.v_r=0.0002,0.25,0.24,0.23"]
     p = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         # the three short jobs run on the second worker while the long one runs on the first
         wait_for(lambda: len([s for s in sweep.glob("*/summary.json") if summary(s.parent)["finished"]]) == 3,
                  120, "the three short runs")
-        killed = next(d for d in sweep.iterdir() if d.name.endswith("tracker.v_r=0.002"))
+        killed = next(d for d in sweep.iterdir() if d.name.endswith("tracker.v_r=0.0002"))
         mcap = killed / "run.mcap"
         wait_for(lambda: mcap.exists() and mcap.stat().st_size > 200_000, 120, "the long run to log")
         pids = wait_for(lambda: pids_writing(mcap), 10, "the worker holding run.mcap")
@@ -153,7 +153,7 @@ def test_sigkill_worker_in_sweep_then_salvage(tmp_path):
     decoded = [STATE_MESSAGE.FromString(m.data) for m in states]
     assert [round(d.t / T0) for d in decoded] == list(range(n))
     # independent check: a fresh run of the same config and seed logs the same bytes for those steps
-    r = run_cli([*SHORT, "tracker.v_r=0.002", f"env.t_max_s={(n + 5) * T0}", f"hydra.run.dir={tmp_path / 'rerun'}"],
+    r = run_cli([*SHORT, "tracker.v_r=0.0002", f"env.t_max_s={(n + 5) * T0}", f"hydra.run.dir={tmp_path / 'rerun'}"],
                 tmp_path, timeout=120)
     assert r.returncode == 0, r.stderr
     with open(tmp_path / "rerun" / "run.mcap", "rb") as fh:
@@ -165,8 +165,8 @@ def test_sigkill_worker_in_sweep_then_salvage(tmp_path):
 def test_sigkill_worker_others_still_finish(tmp_path):
     """hydra/launcher=navexp_joblib (the default): the pool breaks, the other jobs are rerun, the sweep exits 0."""
     sweep = tmp_path / "sweep"
-    cmd = [sys.executable, "-m", "navexp.run", "-m", *SHORT, "env.t_max_s=2000", "hydra/launcher=navexp_joblib",
-           "hydra.launcher.n_jobs=2", f"hydra.sweep.dir={sweep}", "tracker.v_r=0.002,0.01,0.25,0.24"]
+    cmd = [sys.executable, "-m", "navexp.run", "-m", *SHORT, "env.t_max_s=5000", "hydra/launcher=navexp_joblib",
+           "hydra.launcher.n_jobs=2", f"hydra.sweep.dir={sweep}", "tracker.v_r=0.0002,0.001,0.25,0.24"]
     p = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         # the other worker is busy too: its job is a collateral victim of loky's shutdown, not a bystander
@@ -175,7 +175,7 @@ def test_sigkill_worker_others_still_finish(tmp_path):
     finally:
         if p.poll() is None:
             p.kill()
-    others = [d for d in sweep.iterdir() if d.is_dir() and not d.name.endswith("tracker.v_r=0.002")]
+    others = [d for d in sweep.iterdir() if d.is_dir() and not d.name.endswith("tracker.v_r=0.0002")]
     assert len(others) == 3 and all(summary(d)["status"] == "ok" for d in others)
     assert all(summary(d)["finished"] is True for d in others)
     assert busy in others  # the job killed alongside was rerun to completion
@@ -183,13 +183,13 @@ def test_sigkill_worker_others_still_finish(tmp_path):
     assert killed["finished"] is False and killed["status"] == "interrupted"  # recognisably not finished
     assert p.returncode == 0, err  # every job returned a result: the caller aggregates
     warning = next(ln for ln in (out + err).splitlines() if "worker died" in ln)
-    assert f"pid {pid} killed by SIGKILL" in warning and "tracker.v_r=0.002" in warning
+    assert f"pid {pid} killed by SIGKILL" in warning and "tracker.v_r=0.0002" in warning
     assert "1 killed by loky" in warning and "rerunning 3 jobs" in warning
 
 
 def _kill_long_run_when_other_busy(sweep: Path):
-    """SIGKILL the worker of the ``tracker.v_r=0.002`` job once it logs and the other worker runs a job too."""
-    mcap = wait_for(lambda: next((d / "run.mcap" for d in sweep.glob("*tracker.v_r=0.002")
+    """SIGKILL the worker of the ``tracker.v_r=0.0002`` job once it logs and the other worker runs a job too."""
+    mcap = wait_for(lambda: next((d / "run.mcap" for d in sweep.glob("*tracker.v_r=0.0002")
                                   if (d / "run.mcap").exists() and (d / "run.mcap").stat().st_size > 100_000),
                                  None), 120, "the long run to log")
     busy = wait_for(lambda: [d.parent for d in sweep.glob("*/summary.json") if d.parent != mcap.parent
@@ -202,8 +202,8 @@ def _kill_long_run_when_other_busy(sweep: Path):
 @pytest.mark.slow
 def test_sigkill_worker_max_relaunches_zero_gives_up_without_raising(tmp_path):
     sweep = tmp_path / "sweep"
-    cmd = [sys.executable, "-m", "navexp.run", "-m", *SHORT, "env.t_max_s=2000", "hydra.launcher.n_jobs=2",
-           "hydra.launcher.max_relaunches=0", f"hydra.sweep.dir={sweep}", "tracker.v_r=0.002,0.01,0.25,0.24"]
+    cmd = [sys.executable, "-m", "navexp.run", "-m", *SHORT, "env.t_max_s=5000", "hydra.launcher.n_jobs=2",
+           "hydra.launcher.max_relaunches=0", f"hydra.sweep.dir={sweep}", "tracker.v_r=0.0002,0.001,0.25,0.24"]
     p = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         killed, busy, _pid = _kill_long_run_when_other_busy(sweep)  # default launcher: navexp_joblib
@@ -230,7 +230,7 @@ def test_navexp_joblib_conf_validates():
 # -- (b) SIGTERM ---------------------------------------------------------------------------------------
 def test_sigterm_single_run_log_complete_and_salvage_is_lossless(tmp_path):
     run = tmp_path / "run"
-    p = subprocess.Popen([sys.executable, "-m", "navexp.run", *SHORT, LONG, "env.t_max_s=2000",
+    p = subprocess.Popen([sys.executable, "-m", "navexp.run", *SHORT, LONG, "env.t_max_s=5000",
                           f"hydra.run.dir={run}"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          text=True)
     try:

@@ -51,3 +51,20 @@ def test_submitit_local_launcher_runs_the_cluster_path(cli):
     got = summaries(sweep)
     assert len(got) == 2 and all(s["status"] == "ok" for s in got.values())
     assert (sweep / ".submitit").is_dir()
+
+
+def test_covering_subset_checks_every_override_value_once():
+    from navexp.sweeper import covering_subset
+
+    batch = [[f"a={a}", f"b={b}", f"seed={s}"] for a in (1, 2) for b in ("x", "y", "z") for s in range(10)]
+    sub = covering_subset(batch)
+    assert {o for job in sub for o in job} == {o for job in batch for o in job}  # every value composed
+    assert len(sub) <= 2 + 3 + 10  # not the whole grid of 60
+    assert sub[0] == batch[0]
+
+
+def test_a_bad_value_anywhere_in_a_sweep_fails_before_any_job_runs(cli):
+    sweep = cli.cwd / "runs" / "bad"
+    r = cli("-m", *SHORT, "seed=range(6)", "tracker.k1=1,2,abc", f"hydra.sweep.dir={sweep}")
+    assert r.returncode != 0 and "tracker.k1" in r.stderr
+    assert not list(sweep.glob("*/summary.json"))  # nothing ran
