@@ -5,6 +5,7 @@ testable is here, so the joblib launcher pickles this task by reference.
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -107,17 +108,25 @@ _VERSION_PKGS = ("navexp", "numpy", "scipy", "hydra-core", "omegaconf", "mcap", 
                  "protobuf", "numba")
 
 
-def versions() -> dict:
+@functools.lru_cache(maxsize=1)
+def _versions() -> tuple:
     out = {"python": platform.python_version()}
     for p in _VERSION_PKGS:
         try:
             out[p] = importlib_metadata.version(p)
         except importlib_metadata.PackageNotFoundError:
             out[p] = None
-    return out
+    return tuple(out.items())
 
 
+def versions() -> dict:
+    """Package versions (looked up once per process: sweep workers are reused)."""
+    return dict(_versions())
+
+
+@functools.lru_cache(maxsize=1)
 def git_commit():
+    """The repository's HEAD (``-dirty`` with uncommitted changes), once per process; None outside git."""
     try:
         r = subprocess.run(["git", "-C", str(REPO_ROOT), "rev-parse", "HEAD"], capture_output=True, text=True,
                            timeout=5)
