@@ -223,7 +223,11 @@ def varying_columns(df: pd.DataFrame, candidates: Optional[Iterable[str]] = None
 
 
 def t_ci(values, level: float = 0.95):
-    """(mean, std, n, lo, hi) with a Student-t interval; lo = hi = NaN below two values."""
+    """(mean, std, n, lo, hi) with a Student-t interval; lo = hi = NaN below two values.
+
+    For 0/1 values (rates: reached the goal, collided) the interval is Wilson's score interval for a
+    proportion, which stays inside [0, 1] and is not degenerate at 0 % or 100 %.
+    """
     from scipy import stats
 
     a = np.asarray(values, dtype=float)
@@ -235,6 +239,13 @@ def t_ci(values, level: float = 0.95):
     if n < 2:
         return m, math.nan, 1, math.nan, math.nan
     sd = float(a.std(ddof=1))
+    if np.all((a == 0.0) | (a == 1.0)):
+        z = float(stats.norm.ppf(0.5 + level / 2))
+        den = 1.0 + z * z / n
+        centre = (m + z * z / (2 * n)) / den
+        half = z * math.sqrt(m * (1 - m) / n + z * z / (4 * n * n)) / den
+        # (the interval contains the observed rate; min/max only remove rounding at 0 % and 100 %)
+        return m, sd, n, min(m, max(0.0, centre - half)), max(m, min(1.0, centre + half))
     h = float(stats.t.ppf(0.5 + level / 2, n - 1) * sd / math.sqrt(n))
     return m, sd, n, m - h, m + h
 

@@ -63,6 +63,7 @@ _AVOIDER = ("avoider", "avoider.name", "config.avoider.name", "config.avoider.va
 _TRACKER = ("tracker", "tracker.name", "config.tracker.name", "experiment")
 _LIMITER = ("tracker.limiter", "config.tracker.limiter", "experiment")
 _RULE1 = ("rule1", "config.rule1", "experiment")
+_LAYOUT = ("env.layout.kind", "config.env.layout.kind")
 _SIZE = ("env.layout.kind", "config.env.layout.kind", "env", "env.name", "config.env.name", "obstacle_size",
          "experiment")
 
@@ -80,8 +81,12 @@ CLAIMS: List[Claim] = [
     Claim("fig11", "NN1+NN2 does not always reach the goal (\"in some cases the robot did not reach the goal\").",
           "bound", "success", "lower", threshold=1.0,
           within=(_AVOIDER, r"nn1.?\+?.?nn2|sum|braitenberg|plain|both")),
-    Claim("fig11", "The emotionally affected vehicle reaches the goal more often than NN1+NN2 (Fig. 11d).",
-          "compare", "success", "higher", _AVOIDER, r"emot|amygdala", r"nn1.?\+?.?nn2|sum|braitenberg|plain|both"),
+    Claim("fig11", "The emotionally affected vehicle reaches the goal more often than NN1+NN2 (Fig. 11d), "
+          "all fig11 scenes pooled.", "compare", "success", "higher", _AVOIDER, r"emot|amygdala",
+          r"nn1.?\+?.?nn2|sum|braitenberg|plain|both"),
+    Claim("fig11", "In dead ends (the seeded random U shapes) the emotional vehicle gets out where NN1+NN2 does "
+          "not: it reaches the goal more often (Sec. 4, 6.2).", "compare", "success", "higher", _AVOIDER,
+          r"emot|amygdala", r"nn1.?\+?.?nn2|sum|braitenberg|plain|both", within=(_LAYOUT, r"dead_end")),
     Claim("fig12", "With the velocity limiter the responses are slower (settling takes longer, Fig. 12b).",
           "compare", "settling_time_lb_s", "higher", _LIMITER, r"^true$|with.?limit|limiter$",
           r"^false$|no.?limit|without"),
@@ -98,6 +103,9 @@ CLAIMS: List[Claim] = [
           r"^false$|no.?rule|rule1.?(off|false|no)"),
     Claim("fig14", "Rule 1 makes the tracking task finish successfully more often (Fig. 14).", "compare", "success",
           "higher", _RULE1, r"^true$|rule1(?!.?(off|false|no))", r"^false$|no.?rule|rule1.?(off|false|no)"),
+    Claim("fig14", "Rule 1 rescues runs with large obstacles: they reach the goal more often with it (Fig. 14c, d).",
+          "compare", "success", "higher", _RULE1, r"^true$|rule1(?!.?(off|false|no))",
+          r"^false$|no.?rule|rule1.?(off|false|no)", within=(_LAYOUT, r"large")),
     Claim("fig14", "Without Rule 1, large obstacles make failure more likely than small ones (Fig. 14a vs c).",
           "compare", "success", "higher", _SIZE, r"small", r"large|big",
           within=(_RULE1, r"^false$|no.?rule|rule1.?(off|false|no)")),
@@ -194,16 +202,20 @@ def assign_sections(df: pd.DataFrame) -> pd.Series:
     return out
 
 
+REPETITION_COLUMNS = ("seed", "env.layout.seed")
+
+
 def _factor_columns(d: pd.DataFrame) -> List[str]:
     """Columns that distinguish the runs of a section: varying overrides (not seed), then varying group names
     and booleans of the config, skipping any that only repeat a partition already chosen."""
-    cands = [c for c in override_columns(d) if c != "seed"]
+    # repetitions, not factors: the run seed (disturbance) and the layout seed (where the unknown obstacles are)
+    cands = [c for c in override_columns(d) if c not in REPETITION_COLUMNS]
     cands += sorted(c for c in d.columns if c.startswith("config.") and (
         c.endswith(".name") or c in ("config.rule1", "config.tracker.limiter")
         or (d[c].dropna().map(lambda v: isinstance(v, (bool, np.bool_))).all() and d[c].notna().any())))
     chosen: List[str] = []
     for c in cands:
-        if c not in d.columns or c == "config.seed":
+        if c not in d.columns or c in ("config.seed", "config.env.layout.seed"):
             continue
         s = as_text(d[c])
         if s.nunique() < 2:

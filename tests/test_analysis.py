@@ -202,3 +202,18 @@ def test_missing_override_values_form_their_own_group_not_dropped():
     st = group_stats(df, ["tracker"], metrics=["metrics.x"])
     assert int(st["count"].sum()) == 5  # every run counted in some group
     assert len(st) == 3
+
+
+def test_rate_intervals_are_wilson_and_stay_in_unit_interval():
+    from scipy import stats
+
+    from analysis.aggregate import t_ci
+
+    m, _sd, n, lo, hi = t_ci([1] * 9 + [0])  # 90 % of 10
+    z = stats.norm.ppf(0.975)
+    centre = (0.9 + z * z / 20) / (1 + z * z / 10)
+    half = z * ((0.9 * 0.1 / 10 + z * z / 400) ** 0.5) / (1 + z * z / 10)
+    assert (m, n) == (0.9, 10) and lo == pytest.approx(centre - half) and hi == pytest.approx(centre + half)
+    assert 0.0 <= lo < 0.9 < hi <= 1.0
+    _m, _sd, _n, lo, hi = t_ci([0] * 10)  # 0 %: not a zero-width interval
+    assert lo == 0.0 and 0.2 < hi < 0.35
