@@ -6,8 +6,8 @@
 The sweep is 2 avoiders × 3 trackers × Rule 1 on/off × 5 layouts × 10 seeds
 on the fig14 scene (a straight reference with a random unknown obstacle
 layout across it). It runs through the real CLI (`python -m navexp.run -m`)
-with the joblib launcher. Parallel efficiency compares the same subset on 1
-and on 2 workers: efficiency = t(1 worker) / (2 × t(2 workers)).
+with the joblib launcher. Parallel efficiency compares the same runs on 1
+and on 2 workers (by default the whole sweep): efficiency = t(1 worker) / (2 × t(2 workers)).
 Aggregation time is that of `analysis.aggregate` over the sweep's summaries.
 """
 import argparse
@@ -76,7 +76,8 @@ def main():
     ap.add_argument("--base", nargs="*", default=["experiment=fig14_rule1", "env.layout.kind=field"],
                     help="overrides shared by every run")
     ap.add_argument("--trackers", default="pd,rbf_rls,oracle")
-    ap.add_argument("--efficiency-runs", type=int, default=100, help="runs in the 1-vs-2-worker comparison")
+    ap.add_argument("--efficiency-runs", type=int, default=0,
+                    help="runs in the 1-vs-2-worker comparison (0: the whole sweep)")
     a = ap.parse_args()
     seeds = "range(2)" if a.quick else "range(10)"
     layouts = "range(1)" if a.quick else "range(5)"
@@ -95,14 +96,17 @@ def main():
         write_tables(df, d)
         print(f"aggregation (summaries -> table -> parquet + csv): {len(df)} rows in "
               f"{time.perf_counter() - t0:.2f} s")
-        # parallel efficiency on a subset
+        # parallel efficiency: the same sweep on 1 worker (default: the whole paper-scale sweep)
         k = a.efficiency_runs
-        sub = [*a.base, "avoider=emotional", "tracker=pd", "rule1=true,false", f"env.layout.seed=range({max(1, k // 20)})",
-               "seed=range(10)"]
+        if k:
+            sub = [*a.base, "avoider=emotional", "tracker=pd", "rule1=true,false",
+                   f"env.layout.seed=range({max(1, k // 20)})", "seed=range(10)"]
+            t2, n2 = sweep(Path(tmp) / "two", sub, 2)
+        else:
+            sub, t2, n2 = grid, wall, n
         t1, n1 = sweep(Path(tmp) / "one", sub, 1)
-        t2, n2 = sweep(Path(tmp) / "two", sub, 2)
-        print(f"efficiency subset: {n1} runs; 1 worker {t1:.1f} s, 2 workers {t2:.1f} s; "
-              f"parallel efficiency {t1 / (2 * t2):.2f}")
+        print(f"parallel efficiency on {n1} runs: 1 worker {t1:.1f} s, 2 workers {t2:.1f} s; "
+              f"efficiency t1 / (2 t2) = {t1 / (2 * t2):.2f}")
         interrupted_then_resumed(Path(tmp) / "resumed", grid, n)
 
 
