@@ -31,7 +31,6 @@ def compose(overrides):
 
 
 def time_loop(name, n):
-    from navexp.episode import STATE_DTYPE
     from navexp.plant import Plant
     from navexp.rbf import RBFDiverged
     from navexp.tracker import make_velocity_loop
@@ -44,13 +43,12 @@ def time_loop(name, n):
     rng = np.random.default_rng(0)
     vt = 0.25 + 0.02 * np.sin(np.arange(n) * 0.01)
     vw = vt - 0.002 + 0.001 * rng.standard_normal(n)
-    rec = np.zeros(1, dtype=STATE_DTYPE)[0]
     done = 0
     t0 = time.perf_counter()
     try:
         for k in range(n):
             loop.torques(vt[k], vt[k], vw[k], vw[k])
-            loop.record(rec)
+            loop.record_values()
             done += 1
     except RBFDiverged:
         pass
@@ -64,7 +62,7 @@ def main():
     ap.add_argument("--steps", type=int, default=20000)
     ap.add_argument("--profile", action="store_true")
     a = ap.parse_args()
-    print("== velocity loop, µs per update (torques + record), both wheels ==")
+    print("== velocity loop, µs per update (torques + record_values), both wheels ==")
     for name in VARIANTS:
         time_loop(name, 50)  # warm up / compile
         us, done, N = time_loop(name, a.steps)

@@ -52,8 +52,8 @@ class _Wheel:
 class FELLoop:
     """Per-wheel CFC + RBF NNC trained by feedback-error learning (Fig. 7).
 
-    ``torques(vt_r, vt_l, vw_r, vw_l)`` once per period T0; ``record(rec)``
-    fills ``tau_pd``, ``tau_n``, ``rbf_centers``, ``rbf_lambda``, ``e_rbf``.
+    ``torques(vt_r, vt_l, vw_r, vw_l)`` once per period T0; ``record_values()``
+    returns ``rbf_centers``, ``rbf_lambda``, ``e_rbf``, ``tau_n``, ``tau_pd`` for the log.
     :class:`navexp.rbf.RBFDiverged` propagates (the episode ends ``diverged``).
 
     With ``fused=True`` (default, numba nets) ``torques`` is one call of
@@ -129,15 +129,8 @@ class FELLoop:
         self.tau_pd, self.tau_n, self.e_rbf = (pr, pl), (tnr, tnl), (er, el)
         return pr + tnr, pl + tnl
 
-    def record(self, rec):
-        rec["tau_pd"] = self.tau_pd
-        rec["tau_n"] = self.tau_n
-        rec["e_rbf"] = self.e_rbf
-        rec["rbf_centers"] = (self.net_r.n_centers, self.net_l.n_centers)
-        rec["rbf_lambda"] = (math.nan, math.nan) if self._lms else (self.net_r.lam, self.net_l.lam)
-
     def record_values(self) -> tuple:
-        """What :meth:`record` writes, in ``STATE_FIELDS`` order: rbf_centers (2),
+        """The loop's logged signals in ``STATE_FIELDS`` order: rbf_centers (2),
         rbf_lambda (2), e_rbf (2), tau_n (2), tau_pd (2)."""
         if self.fused:
             lr, ll = (math.nan, math.nan) if self._lms else (float(self._fs_r[0]), float(self._fs_l[0]))
@@ -199,10 +192,6 @@ class OracleLoop:
         pr, pl = self.pd_r(vt_r - vw_r), self.pd_l(vt_l - vw_l)
         self.tau_pd, self.tau_n = (pr, pl), (ff_r, ff_l)
         return pr + ff_r, pl + ff_l
-
-    def record(self, rec):
-        rec["tau_pd"] = self.tau_pd
-        rec["tau_n"] = self.tau_n
 
     def record_values(self) -> tuple:
         """rbf_centers, rbf_lambda, e_rbf (NaN: no net), tau_n, tau_pd in ``STATE_FIELDS`` order."""

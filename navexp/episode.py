@@ -20,7 +20,7 @@ from .config import MAX_STEPS, Config
 from .metrics import compute_metrics
 from .plant import Plant
 from .reference import Reference
-from .tracker import PDLoop, kanayama, limit, make_velocity_loop, posture_error
+from .tracker import kanayama, limit, make_velocity_loop, posture_error
 from .world import World
 
 __all__ = ["STATE_FIELDS", "STATE_DTYPE", "EpisodeResult", "run_episode", "STATUSES", "MODE_TRACK", "MODE_AVOID"]
@@ -189,7 +189,7 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
     nan = math.nan
     nan2, nan4 = (nan, nan), (nan, nan, nan, nan)
     isfinite = math.isfinite
-    loop_values = _loop_values(loop)
+    loop_values = loop.record_values  # rbf_centers, rbf_lambda, e_rbf, tau_n, tau_pd
     sense, goal, clearance_fast = world.sense_list, world.goal_list, world.clearance_fast
     ref_at, ref_index = ref.at, ref.index
     torques, plant_step = loop.torques, plant.step
@@ -305,25 +305,6 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
     if sink is not None:
         sink.end(result)
     return result
-
-
-def _loop_values(loop):
-    """A function returning the velocity loop's record fields (rbf_centers, rbf_lambda, e_rbf, tau_n,
-    tau_pd, in STATE_FIELDS order, NaN where the loop has none) after its ``torques`` call."""
-    fast = getattr(loop, "record_values", None)
-    if fast is not None:
-        return fast
-    if type(loop) is PDLoop:  # writes only tau_pd
-        nan8 = (math.nan,) * 8
-        return lambda: nan8 + loop.tau_pd
-    names = ("rbf_centers", "rbf_lambda", "e_rbf", "tau_n", "tau_pd")
-    rec = np.full(1, np.nan, dtype=STATE_DTYPE)
-
-    def values():  # any loop with only ``record(rec)``, e.g. the PD loop
-        rec.fill(np.nan)
-        loop.record(rec[0])
-        return tuple(float(val) for n in names for val in rec[0][n])
-    return values
 
 
 def _plan_metrics(plan_info: dict) -> dict:

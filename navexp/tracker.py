@@ -114,8 +114,8 @@ class PDLoop:
     """Velocity loop of the ``pd`` tracker: the CFC alone on each wheel (Fig. 7 without the NNC).
 
     The episode calls :meth:`torques` once per period with the target and
-    measured wheel velocities, then :meth:`record` to log the loop's signals.
-    Adaptive variants (``navexp.adaptive``) keep this interface.
+    measured wheel velocities, then :meth:`record_values` to log the loop's
+    signals. Adaptive variants (``navexp.adaptive``) keep this interface.
     """
 
     def __init__(self, conf: TrackerConf):
@@ -127,8 +127,12 @@ class PDLoop:
         self.tau_pd = (self.pd_r(vt_r - vw_r), self.pd_l(vt_l - vw_l))
         return self.tau_pd
 
-    def record(self, rec):
-        rec["tau_pd"] = self.tau_pd
+    def record_values(self) -> tuple:
+        """rbf_centers, rbf_lambda, e_rbf, tau_n (NaN: no net), tau_pd, in ``STATE_FIELDS`` order."""
+        return _NO_NET + self.tau_pd
+
+
+_NO_NET = (math.nan,) * 8  # rbf_centers, rbf_lambda, e_rbf, tau_n of a loop without an RBF net
 
 
 def make_velocity_loop(conf: TrackerConf, env, plant):
