@@ -177,12 +177,6 @@ class World:
         if hit is not None:
             g[hit[0]] = hit[1]
         return g
-        rel = math.atan2(dy, dx) - theta
-        rel = (rel + math.pi) % (2 * math.pi) - math.pi
-        if -math.pi / 2 <= rel <= math.pi / 2:
-            i = min(4, int((math.pi / 2 - rel) // (math.pi / 5)))
-            g[i] = max(0.0, min(1.0, 1.0 - dist / self.goal_range_m))
-        return g
 
     def goal(self, x: float, y: float, theta: float, gx: float, gy: float) -> np.ndarray:
         """Goal detector readings G1..G5 for the (virtual) goal (gx, gy)."""
