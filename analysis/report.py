@@ -20,7 +20,7 @@ import re
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 import pandas as pd
@@ -348,7 +348,7 @@ def evaluate_claim(claim: Claim, d: pd.DataFrame) -> List[dict]:
     """Judge ``claim`` on the valid runs in ``d``; one verdict dict per matching metric."""
     d = d[d["valid"]] if "valid" in d.columns else d
     if claim.within[0]:
-        col, sel, _ = None, None, None
+        col = None
         for c in claim.within[0]:
             if c in d.columns and _match(d[c], claim.within[1]).any():
                 col = c

@@ -101,9 +101,9 @@ def main():
         if k:
             sub = [*a.base, "avoider=emotional", "tracker=pd", "rule1=true,false",
                    f"env.layout.seed=range({max(1, k // 20)})", "seed=range(10)"]
-            t2, n2 = sweep(Path(tmp) / "two", sub, 2)
+            t2, _ = sweep(Path(tmp) / "two", sub, 2)
         else:
-            sub, t2, n2 = grid, wall, n
+            sub, t2 = grid, wall
         t1, n1 = sweep(Path(tmp) / "one", sub, 1)
         print(f"parallel efficiency on {n1} runs: 1 worker {t1:.1f} s, 2 workers {t2:.1f} s; "
               f"efficiency t1 / (2 t2) = {t1 / (2 * t2):.2f}")

@@ -25,7 +25,6 @@ from __future__ import annotations
 import math
 
 import numba
-import numpy as np
 
 __all__ = ["rbf_step", "rbf_predict", "rbf_remove_unit", "rbf_backsolve", "fel_torques"]
 

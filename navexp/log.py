@@ -27,8 +27,6 @@ from __future__ import annotations
 import json
 import math
 import os
-from typing import Optional
-
 import numpy as np
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 

@@ -33,7 +33,7 @@ Choices where the paper is silent or inconsistent (see PAPER-NOTES §4):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Dict, Optional
 
 import numpy as np

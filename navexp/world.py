@@ -13,7 +13,7 @@ from typing import List, Optional, Sequence
 
 import numpy as np
 
-from .geometry import SECTOR_EDGES, clearance, min_surface_distance, near_count, wedge_distances
+from .geometry import SECTOR_EDGES, min_surface_distance, near_count, wedge_distances
 
 __all__ = ["ObstacleSpec", "SensorParams", "World", "goal_detector", "obstacle_readings"]
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
-from conftest import REPO, SHORT, run_cli
+from conftest import SHORT, run_cli
 
 import navexp.app
 import navexp.log

@@ -3,7 +3,6 @@ with the reason in the summary and the log, and a sweep goes on."""
 import json
 
 import numpy as np
-import pytest
 
 from conftest import SHORT
 from navexp.config import Config, validate
