@@ -164,17 +164,8 @@ def test_sigkill_worker_in_sweep_then_salvage(tmp_path):
 @pytest.mark.slow
 def test_sigkill_worker_others_still_finish(tmp_path):
     """hydra/launcher=navexp_joblib (the default): the pool breaks, the other jobs are rerun, the sweep exits 0."""
-    sweep = tmp_path / "sweep"
-    cmd = [sys.executable, "-m", "navexp.run", "-m", *SHORT, "env.t_max_s=5000", "hydra/launcher=navexp_joblib",
-           "hydra.launcher.n_jobs=2", f"hydra.sweep.dir={sweep}", "tracker.v_r=0.0002,0.001,0.25,0.24"]
-    p = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        # the other worker is busy too: its job is a collateral victim of loky's shutdown, not a bystander
-        killed_dir, busy, pid = _kill_long_run_when_other_busy(sweep)
-        out, err = p.communicate(timeout=300)
-    finally:
-        if p.poll() is None:
-            p.kill()
+    # the other worker is busy too: its job is a collateral victim of loky's shutdown, not a bystander
+    sweep, p, out, err, killed_dir, busy, pid = _sweep_killing_long_run(tmp_path, "hydra/launcher=navexp_joblib")
     others = [d for d in sweep.iterdir() if d.is_dir() and not d.name.endswith("tracker.v_r=0.0002")]
     assert len(others) == 3 and all(summary(d)["status"] == "ok" for d in others)
     assert all(summary(d)["finished"] is True for d in others)
@@ -185,6 +176,22 @@ def test_sigkill_worker_others_still_finish(tmp_path):
     warning = next(ln for ln in (out + err).splitlines() if "worker died" in ln)
     assert f"pid {pid} killed by SIGKILL" in warning and "tracker.v_r=0.0002" in warning
     assert "1 killed by loky" in warning and "rerunning 3 jobs" in warning
+
+
+def _sweep_killing_long_run(tmp_path: Path, *extra):
+    """Run a 4-job sweep (one long job) on 2 workers, SIGKILL the long job's worker while the other worker is
+    busy, wait for the sweep to end: (sweep, process, stdout, stderr, killed run, busy run, killed pid)."""
+    sweep = tmp_path / "sweep"
+    cmd = [sys.executable, "-m", "navexp.run", "-m", *SHORT, "env.t_max_s=5000", "hydra.launcher.n_jobs=2", *extra,
+           f"hydra.sweep.dir={sweep}", "tracker.v_r=0.0002,0.001,0.25,0.24"]
+    p = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        killed, busy, pid = _kill_long_run_when_other_busy(sweep)
+        out, err = p.communicate(timeout=300)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    return sweep, p, out, err, killed, busy, pid
 
 
 def _kill_long_run_when_other_busy(sweep: Path):
@@ -201,16 +208,8 @@ def _kill_long_run_when_other_busy(sweep: Path):
 
 @pytest.mark.slow
 def test_sigkill_worker_max_relaunches_zero_gives_up_without_raising(tmp_path):
-    sweep = tmp_path / "sweep"
-    cmd = [sys.executable, "-m", "navexp.run", "-m", *SHORT, "env.t_max_s=5000", "hydra.launcher.n_jobs=2",
-           "hydra.launcher.max_relaunches=0", f"hydra.sweep.dir={sweep}", "tracker.v_r=0.0002,0.001,0.25,0.24"]
-    p = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        killed, busy, _pid = _kill_long_run_when_other_busy(sweep)  # default launcher: navexp_joblib
-        out, err = p.communicate(timeout=300)
-    finally:
-        if p.poll() is None:
-            p.kill()
+    # default launcher: navexp_joblib
+    sweep, p, out, err, killed, busy, _pid = _sweep_killing_long_run(tmp_path, "hydra.launcher.max_relaunches=0")
     assert p.returncode == 0, err  # error results, not an exception
     assert "giving up on 3 jobs" in out + err
     assert summary(killed)["finished"] is False and summary(busy)["finished"] is False  # neither rerun
