@@ -223,10 +223,12 @@ def validate(cfg: Config) -> None:
         for j, c in enumerate(ob.circles):
             _check(len(c) == 3, f"{key}.circles[{j}]", f"needs x, y, r, got {list(c)}")
             _check(c[2] > 0, f"{key}.circles[{j}]", f"radius must be positive, got {c[2]}")
-            for name, p in (("env.start", env.start), ("env.goal", env.goal)):
-                if ob.velocity[0] == 0 and ob.velocity[1] == 0 or name == "env.start":
-                    gap = math.hypot(p[0] - c[0], p[1] - c[1]) - c[2] - rr
-                    _check(gap >= 0, name, f"({p[0]}, {p[1]}) is inside or touching {key} (gap {gap:.4g} m)")
+            # the start must be clear at t = 0; the goal only of static obstacles (a moving one may pass it)
+            moving = ob.velocity[0] != 0 or ob.velocity[1] != 0
+            checked = (("env.start", env.start),) if moving else (("env.start", env.start), ("env.goal", env.goal))
+            for name, p in checked:
+                gap = math.hypot(p[0] - c[0], p[1] - c[1]) - c[2] - rr
+                _check(gap >= 0, name, f"({p[0]}, {p[1]}) is inside or touching {key} (gap {gap:.4g} m)")
     if env.path is not None:
         _check(len(env.path) >= 2 and all(len(p) == 2 for p in env.path), "env.path",
                "needs at least two [x, y] points")
