@@ -6,7 +6,7 @@ defaults:
   - planner: nn_penalty
   - avoider: emotional
   - tracker: rbf_rls
-  - optional experiment: null
+  - experiment: none                        # a bundle of conf/experiment/ (none: the plain default run)
   - override hydra/sweeper: navexp_basic    # the basic sweeper, checking a covering subset of jobs up front
   - override hydra/launcher: navexp_joblib  # -m: joblib on all cores, survives a killed worker (basic: serial)
   - _self_

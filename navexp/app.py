@@ -5,6 +5,7 @@ testable is here, so the joblib launcher pickles this task by reference.
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
 import hashlib
 import json
@@ -16,6 +17,7 @@ import sys
 import threading
 import time
 import traceback
+import typing
 from importlib import metadata as importlib_metadata
 from pathlib import Path
 
@@ -30,12 +32,15 @@ from .config import Config, ConfigError, EnvConf, validate
 from .planner import PlannerParams
 from .tracker import TrackerConf
 
-__all__ = ["register_configs", "run_task", "execute", "config_hash", "write_json_atomic", "RunFolderError"]
+__all__ = ["register_configs", "run_task", "execute", "config_hash", "write_json_atomic", "RunFolderError", "cli",
+           "input_error_message", "check_overrides"]
 
 SUMMARY = "summary.json"
 MCAP = "run.mcap"
 PLAN = "plan.npz"  # the planner's path and trained penalty net (Fig. 10), when a planner trained one
 REPO_ROOT = Path(__file__).resolve().parent.parent
+#: group -> the dataclass schema that every option of the group extends
+SCHEMAS = {"env": EnvConf, "planner": PlannerParams, "avoider": AvoiderParams, "tracker": TrackerConf}
 
 
 class RunFolderError(OSError):
@@ -50,10 +55,11 @@ def register_configs() -> None:
     """Register the dataclass schemas with Hydra's ConfigStore."""
     cs = ConfigStore.instance()
     cs.store(name="base_config", node=Config)
-    cs.store(group="env", name="base_env", node=EnvConf)
-    cs.store(group="planner", name="base_planner", node=PlannerParams)
-    cs.store(group="avoider", name="base_avoider", node=AvoiderParams)
-    cs.store(group="tracker", name="base_tracker", node=TrackerConf)
+    # The group schemas live at the root, outside their groups, so they are never offered as options
+    # (`avoider=navexp_schema_avoider` is "not found"); each option file extends its schema with
+    # `defaults: [/navexp_schema_<group>@_here_]`.
+    for group, node in SCHEMAS.items():
+        cs.store(name=f"navexp_schema_{group}", node=node)
     from .launcher import NavexpJoblibLauncherConf  # noqa: PLC0415 - the -m launcher surviving a killed worker
     cs.store(group="hydra/launcher", name="navexp_joblib", node=NavexpJoblibLauncherConf, provider="navexp")
     from .sweeper import NavexpBasicSweeperConf  # noqa: PLC0415 - a cheaper up-front check of a sweep's configs
@@ -165,7 +171,8 @@ class _StopFlag:
         return False
 
 
-def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None = None) -> dict:
+def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None = None,
+            experiment: str | None = None) -> dict:
     """Validate, simulate and log one episode into ``out_dir``; return the summary.
 
     Never raises for a failed run: the summary says ``error`` with the reason.
@@ -183,6 +190,7 @@ def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None =
     if resolved is None:
         resolved = OmegaConf.to_container(OmegaConf.structured(cfg_dc), resolve=True)
     summary = {
+        "experiment": None if experiment in (None, "none") else str(experiment),
         "status": "error", "reason": "", "steps": 0, "sim_time_s": 0.0, "wall_time_s": 0.0,
         "seed": cfg_dc.seed, "overrides": list(overrides), "config": resolved,
         "config_hash": config_hash(resolved), "versions": versions(), "git_commit": git_commit(),
@@ -269,31 +277,169 @@ def completed_summary(out_dir: Path, chash: str):
     return s
 
 
+# -- invalid input: one line, exit 2 ---------------------------------------------------------------------------
+_TASK_STARTED = False  # set when run_task begins: an OSError before it is about the run folder Hydra creates
+
+
+def _first_line(s: str) -> str:
+    for line in str(s).splitlines():
+        if line.strip():
+            return line.strip()
+    return ""
+
+
+def input_error_message(e: BaseException, task_started: bool | None = None) -> str | None:
+    """One line naming the key for an exception caused by the user's input (composition, override syntax,
+    type, value, interpolation, run folder); None for anything else (a crash)."""
+    from hydra.errors import (ConfigCompositionException, MissingConfigException,  # noqa: PLC0415
+                              OverrideParseException)
+    from omegaconf.errors import OmegaConfBaseException  # noqa: PLC0415
+
+    started = _TASK_STARTED if task_started is None else task_started
+    if isinstance(e, ConfigError):
+        return str(e)
+    if isinstance(e, RunFolderError):
+        return e.strerror
+    if isinstance(e, MissingConfigException) and e.options:
+        missing = str(e.missing_cfg_file or "")
+        group, _, name = missing.rpartition("/")
+        if group:
+            return f"{group}={name}: no such option; choose one of {', '.join(sorted(e.options))}"
+        return f"{_first_line(e)}; choose one of {', '.join(sorted(e.options))}"
+    if isinstance(e, OverrideParseException):
+        return f"cannot parse the override {e.override!r}: {_first_line(e.message)}"
+    om = e if isinstance(e, OmegaConfBaseException) else None
+    cause = e.__cause__ if e.__cause__ is not None else e.__context__
+    if om is None and isinstance(cause, OmegaConfBaseException):
+        om = cause
+    if isinstance(e, ConfigCompositionException) or om is not None:
+        head = _first_line(e)
+        if om is not None:
+            key = getattr(om, "full_key", None) or ""
+            what = _first_line(str(om).split("\n    full_key:")[0])
+            if om is not e:
+                return f"{key + ': ' if key else ''}{what} ({head})"
+            return f"{key + ': ' if key else ''}{what}"
+        lines = [ln.strip() for ln in str(e).splitlines() if ln.strip()]
+        return "; ".join(lines[:2])[:400]
+    if isinstance(e, OSError) and not started:
+        return f"cannot create or write the run folder: {e}"
+    return None
+
+
+def _empty_dir_override(argv) -> str | None:
+    for a in argv:
+        k, eq, v = str(a).partition("=")
+        if eq and k.lstrip("+") in ("hydra.run.dir", "hydra.sweep.dir") and not v.strip().strip("'\"").strip():
+            return k.lstrip("+")
+    return None
+
+
+def cli(hydra_main) -> None:
+    """Run a ``@hydra.main`` function as the command line does: invalid input (a wrong option, key, type,
+    value, interpolation or run folder) prints ONE line naming the key and exits 2; a crash prints its
+    traceback and exits 1. ``HYDRA_FULL_ERROR=1`` set by the user keeps Hydra's full traces."""
+    user_full = os.environ.get("HYDRA_FULL_ERROR", "") not in ("", "0")
+    bad = _empty_dir_override(sys.argv[1:])
+    if bad:
+        print(f"navexp: invalid input: {bad}: must not be empty (the run would be written into the working "
+              "folder)", file=sys.stderr)
+        sys.exit(2)
+    os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra re-raises; the decision below is ours
+    try:
+        hydra_main()
+    except SystemExit:
+        raise
+    except KeyboardInterrupt:
+        print("navexp: interrupted", file=sys.stderr)
+        sys.exit(128 + int(signal.SIGINT))
+    except Exception as e:  # noqa: BLE001
+        msg = input_error_message(e)
+        if msg is None or user_full:
+            traceback.print_exc()
+            sys.exit(1 if msg is None else 2)
+        print(f"navexp: invalid input: {msg}", file=sys.stderr)
+        sys.exit(2)
+
+
+def _bool_fields(tp, prefix="", out=None) -> set:
+    """Dotted keys of every boolean field of the schema ``tp``."""
+    out = set() if out is None else out
+    hints = typing.get_type_hints(tp)
+    for f in dataclasses.fields(tp):
+        h = hints.get(f.name)
+        key = f"{prefix}{f.name}"
+        args = [a for a in typing.get_args(h) if a is not type(None)]
+        if h is bool or (typing.get_origin(h) is typing.Union and args == [bool]):
+            out.add(key)
+        elif dataclasses.is_dataclass(h):
+            _bool_fields(h, key + ".", out)
+    return out
+
+
+@functools.lru_cache(maxsize=1)
+def _all_bool_keys() -> frozenset:
+    return frozenset(_bool_fields(Config))
+
+
+def check_overrides(overrides) -> None:
+    """Refuse command-line values that OmegaConf would silently coerce to a boolean (``yes``, ``on``, ``1``,
+    ``-5``, ...): a boolean key takes ``true``, ``false`` or ``null`` only. Raises ConfigError."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser  # noqa: PLC0415
+
+    bools = _all_bool_keys()
+    parsed = OverridesParser.create().parse_overrides([str(o) for o in overrides])
+    for o in parsed:
+        key = o.key_or_group
+        if key not in bools or o.is_delete():
+            continue
+        vals = list(o.sweep_iterator()) if o.is_sweep_override() else [o.value()]
+        for v in vals:
+            if v is not None and not isinstance(v, bool):
+                raise ConfigError(f"{key}: must be true or false, got {v!r}")
+
+
 def run_task(cfg: DictConfig) -> dict | None:
     """Hydra task: compose → dataclasses → :func:`execute`."""
+    global _TASK_STARTED
+    _TASK_STARTED = True
     hc = HydraConfig.get()
     out_dir = Path(hc.runtime.output_dir)
-    overrides = list(hc.overrides.task)
+    overrides = [str(o) for o in OmegaConf.to_container(hc.overrides.task, resolve=False)]  # as typed
     multirun = hc.mode == RunMode.MULTIRUN
-    resolved = OmegaConf.to_container(cfg, resolve=True)
+    experiment = hc.runtime.choices.get("experiment")
+    try:
+        if not str(hc.run.dir if not multirun else hc.sweep.dir).strip():
+            raise ConfigError(f"hydra.{'sweep' if multirun else 'run'}.dir: must not be empty")
+        check_overrides(overrides)
+        resolved = OmegaConf.to_container(cfg, resolve=True)
+        cfg_dc = None
+    except Exception as e:  # noqa: BLE001 - only input errors are reported as such; the rest is re-raised
+        msg = input_error_message(e, task_started=False)
+        if msg is None:
+            raise
+        print(f"navexp: invalid input: {msg}", file=sys.stderr)
+        if multirun:
+            return {"status": "error", "reason": msg}
+        sys.exit(2)
     if not cfg.force:
         done = completed_summary(out_dir, config_hash(resolved))
         if done is not None:
             print(f"navexp: skipped, already finished ({done['status']}); run folder: {out_dir}")
             return {"status": done["status"], "out_dir": str(out_dir), "skipped": True}
-    cfg_dc = OmegaConf.to_object(cfg)
     try:
-        summary = execute(cfg_dc, out_dir, overrides, resolved)
+        cfg_dc = OmegaConf.to_object(cfg)
+        summary = execute(cfg_dc, out_dir, overrides, resolved, experiment=experiment)
     except ConfigError as e:
         print(f"navexp: invalid config: {e}", file=sys.stderr)
         if multirun:
             return {"status": "error", "reason": str(e)}
         sys.exit(2)
     except RunFolderError as e:
-        print(f"navexp: error: {e.strerror}", file=sys.stderr)
+        print(f"navexp: invalid input: {e.strerror}", file=sys.stderr)
         if multirun:
             return {"status": "error", "reason": e.strerror}
-        sys.exit(1)
+        sys.exit(2)
     line = (f"navexp: {summary['status']} ({summary['reason']}); {summary['steps']} steps, "
             f"{summary['wall_time_s']:.2f} s wall; run folder: {out_dir}")
     print(line, file=sys.stderr if summary["status"] == "error" else sys.stdout)

@@ -278,14 +278,14 @@ YAML_FILES = {
         """,
     "env/start_in_obstacle.yaml": """\
         defaults:
-          - base_env
+          - /navexp_schema_env@_here_
         name: start_in_obstacle
         obstacles:  # around the start (0, 2) of the SHORT overrides
           - circles: [[0.0, 2.02, 0.05]]
         """,
     "env/empty_composite.yaml": """\
         defaults:
-          - base_env
+          - /navexp_schema_env@_here_
         name: empty_composite
         obstacles:
           - circles: [[1.0, 1.0, 0.05]]

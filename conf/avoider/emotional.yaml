@@ -1,5 +1,5 @@
 # No.3c with the artificial amygdala (Fig. 6b): frustration eq. (13), gamma = -tanh(f - b_gamma)
 # (eq. (14) with the sign PAPER-NOTES corrects) multiplies NN2's connection weights.
 defaults:
-  - base_avoider
+  - /navexp_schema_avoider@_here_
 name: emotional

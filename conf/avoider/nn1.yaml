@@ -1,4 +1,4 @@
 # NN1 alone (Table 3, Fig. 5a): obstacle avoidance, repulsive.
 defaults:
-  - base_avoider
+  - /navexp_schema_avoider@_here_
 name: nn1

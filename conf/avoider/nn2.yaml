@@ -1,4 +1,4 @@
 # NN2 alone (Table 4, Fig. 5b): goal following, attractive.
 defaults:
-  - base_avoider
+  - /navexp_schema_avoider@_here_
 name: nn2

@@ -1,4 +1,4 @@
 # Braitenberg No.3c: NN1 + NN2 summed (Fig. 6a).
 defaults:
-  - base_avoider
+  - /navexp_schema_avoider@_here_
 name: plain

@@ -4,7 +4,7 @@
 # planner finds: a small one (r = 0.04 m, Section 6.4) on its first leg and a large one (a row of four
 # r = 0.04 m circles, a composite) across its middle.
 defaults:
-  - base_env
+  - /navexp_schema_env@_here_
 name: partially_known
 obstacles:
   - {name: known_1, known: true, circles: [[0.60, 1.30, 0.25]]}

@@ -2,5 +2,5 @@
 # eq. (12) -- the straight line on an early snapshot then the final net, and a coarse-grid shortest path --
 # shortest collision-free kept (navexp/planner.py).
 defaults:
-  - base_planner
+  - /navexp_schema_planner@_here_
 name: nn_escape

@@ -1,4 +1,4 @@
 # The segment from start to goal (no planning).
 defaults:
-  - base_planner
+  - /navexp_schema_planner@_here_
 name: straight

@@ -1,4 +1,4 @@
 # Conventional tracker: Kanayama law eq. (17), velocity limiter, per-wheel discrete PD (the CFC).
 defaults:
-  - base_tracker
+  - /navexp_schema_tracker@_here_
 name: pd

@@ -1,7 +1,7 @@
 # The rbf_rls tracker with gradient-descent (LMS) output weights b += lms_rate·e_RBF·φ instead of the
 # Givens-QR RLS: the yardstick for the paper's claim that RLS learns faster. Everything else as rbf_rls.yaml.
 defaults:
-  - base_tracker
+  - /navexp_schema_tracker@_here_
 name: rbf_lms
 v_scale: 0.5
 vdot_scale: 10.0

@@ -12,7 +12,7 @@
 #     shrinks δ to δ_min within 30 ms; σ = 7 d² gives widths of 1e-4..0.07 (needle-like units).
 #   pruning off: with M = 10 steps it removes every unit away from the current operating point.
 defaults:
-  - base_tracker
+  - /navexp_schema_tracker@_here_
 name: rbf_rls
 v_scale: 0.5
 vdot_scale: 10.0

@@ -4,7 +4,7 @@
 # v̇ the unfiltered backward difference, no cap on τ_n. It is a preset whose behaviour is reported as it is:
 # it learns on a straight line and diverges at sharp corners (see the README).
 defaults:
-  - base_tracker
+  - /navexp_schema_tracker@_here_
 name: rbf_rls_paper
 v_scale: 1.0
 vdot_scale: 1.0
