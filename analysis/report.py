@@ -490,7 +490,7 @@ def _plan_figure(d: pd.DataFrame, out: Path) -> Tuple[Optional[Path], str]:
                 return None, f"plan.npz unreadable in {run}: {e}"
             if "net_W1" in arrays:  # the planner's trained penalty net: evaluate C(x, y) on a grid
                 try:
-                    from navexp.planner import PenaltyNet
+                    from navexp.planner.penalty import PenaltyNet
 
                     row0 = d[d["run_dir"] == run].iloc[0]
                     b0 = json.loads(row0.get("config.env.bounds", "[-0.2,2.2,-0.2,2.2]"))
@@ -552,7 +552,7 @@ def _plan_figure(d: pd.DataFrame, out: Path) -> Tuple[Optional[Path], str]:
 
 
 def _read_logs(runs: List[str], label: str):
-    from navexp.mcap_read import LogError, read_log
+    from navexp.log.reader import LogError, read_log
 
     logs, notes = [], []
     for k, r in enumerate(runs, start=1):

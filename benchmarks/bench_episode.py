@@ -48,7 +48,7 @@ def main():
     from navexp import app
     from navexp.config import validate
     from navexp.episode import run_episode
-    from navexp.log import McapSink
+    from navexp.log.sink import McapSink
 
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
         cfg = compose("config", overrides=a.overrides)
@@ -114,9 +114,10 @@ def components(cfg, res, repeat, loop_on, loop_off):
     import numpy as np
 
     from navexp.avoider import Avoider, AvoiderParams
-    from navexp.log import McapSink
+    from navexp.log.sink import McapSink
     from navexp.plant import Plant
-    from navexp.tracker import kanayama, make_velocity_loop, posture_error
+    from navexp.tracker.kinematics import kanayama, posture_error
+    from navexp.tracker.loops import make_velocity_loop
     from navexp.world import World
 
     env, tr = cfg.env, res.trace
@@ -187,7 +188,7 @@ def components(cfg, res, repeat, loop_on, loop_off):
 def scaling(cfg, repeat):
     import numpy as np
 
-    from navexp.adaptive import FELLoop
+    from navexp.tracker.loops import FELLoop
     from navexp.world import ObstacleSpec, World
 
     steps = 2000
@@ -212,7 +213,7 @@ def scaling(cfg, repeat):
     if tc.name not in ("rbf_rls", "rbf_rls_paper", "rbf_lms"):
         import dataclasses
 
-        from navexp.tracker import TrackerConf
+        from navexp.tracker.kinematics import TrackerConf
         tc = dataclasses.replace(TrackerConf(name="rbf_rls"), v_scale=0.5, vdot_scale=10.0, tau_n_max=0.1)
     print(f"\nfused RBF tracker step (both wheels, {tc.rbf.weights}) against the number of centres per net:")
     print("  centres   steps/s   µs/step")

@@ -1,4 +1,4 @@
-"""µs per message: navexp.mcapw.FastWriter vs mcap.writer.Writer.add_message (navexp issue 7).
+"""µs per message: navexp.log.writer.FastWriter vs mcap.writer.Writer.add_message (navexp issue 7).
 
 500-byte fixed-size messages in blocks of 40 (navexp's /state log: ``log.flush_every = 40``),
 written to a real file in a temporary directory, zstd / lz4 / no compression.
@@ -8,7 +8,7 @@ written to a real file in a temporary directory, zstd / lz4 / no compression.
   message indexes and the file write.
 * ``fast_nf``: the same without ``flush_chunk`` per block (chunks cut at ``chunk_size`` = 1 MiB).
 * ``ref``: ``Writer(chunk_size=16384)`` with one ``add_message`` per message and ``fh.flush()``
-  per block (what navexp.log.McapSink does today).
+  per block (what navexp.log.sink.McapSink does today).
 
 The payload is smooth (trajectory-like) doubles by default; ``--random`` uses incompressible
 bytes, ``--state-mcap run.mcap`` the real /state payloads of a navexp log (cycled; their size
@@ -27,7 +27,7 @@ import time
 import numpy as np
 from mcap.writer import CompressionType, Writer
 
-from navexp.mcapw import FastWriter
+from navexp.log.writer import FastWriter
 
 SIZE, BLOCK = 500, 40
 REF_COMP = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "": CompressionType.NONE}

@@ -1,4 +1,4 @@
-"""Benchmark of the velocity loops (navexp.tracker / navexp.adaptive) and the Fig. 13 episode.
+"""Benchmark of the velocity loops (navexp.tracker.loops) and the Fig. 13 episode.
 
     python benchmarks/bench_tracker.py [--steps N] [--profile]
 
@@ -32,8 +32,8 @@ def compose(overrides):
 
 def time_loop(name, n):
     from navexp.plant import Plant
-    from navexp.rbf import RBFDiverged
-    from navexp.tracker import make_velocity_loop
+    from navexp.rbf.net import RBFDiverged
+    from navexp.tracker.loops import make_velocity_loop
 
     cfg = compose([f"tracker={name}", "experiment=fig13_mass_change"])
     env = cfg.env

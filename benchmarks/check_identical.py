@@ -89,7 +89,7 @@ def fingerprint(overrides, cache_dir) -> dict:
     import navexp.app  # noqa: F401 - registers the config schemas
     from navexp.config import validate
     from navexp.episode import run_episode
-    from navexp.log import McapSink, encode_state_wire
+    from navexp.log.sink import McapSink, encode_state_wire
 
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
         cfg = OmegaConf.to_object(compose("config", overrides=list(overrides)))

@@ -23,9 +23,10 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from navexp.planner import PlannerParams, plan  # noqa: E402
+from navexp.planner.params import PlannerParams  # noqa: E402
+from navexp.planner.plan import plan  # noqa: E402
 from navexp.scenes import DEFAULT_BOUNDS, DEFAULT_GOAL, DEFAULT_START, random_known_scene  # noqa: E402
-from navexp.shortest_path import shortest_path  # noqa: E402
+from navexp.planner.yardstick import shortest_path  # noqa: E402
 
 
 def main(argv=None):

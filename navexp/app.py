@@ -27,8 +27,8 @@ from omegaconf import DictConfig, OmegaConf
 
 from .avoider import AvoiderParams
 from .config import Config, ConfigError, EnvConf, validate
-from .planner import PlannerParams
-from .tracker import TrackerConf
+from .planner.params import PlannerParams
+from .tracker.kinematics import TrackerConf
 
 __all__ = ["register_configs", "run_task", "execute", "config_hash", "write_json_atomic", "RunFolderError"]
 
@@ -173,7 +173,7 @@ def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None =
     caller can exit non-zero before any simulation happened.
     """
     from .episode import run_episode  # noqa: PLC0415 - keeps `--help` and composition fast
-    from .log import McapSink
+    from .log.sink import McapSink
 
     out_dir = Path(out_dir)
     try:

@@ -15,9 +15,9 @@ from typing import List, Optional
 
 from .avoider import AvoiderParams
 from .layouts import KINDS as LAYOUT_KINDS
-from .planner import PlannerParams
+from .planner.params import PlannerParams
 from .plant import DisturbanceParams, FrictionParams, MassChangeParams, RobotParams
-from .tracker import TrackerConf
+from .tracker.kinematics import TrackerConf
 from .world import ObstacleSpec, SensorParams
 
 __all__ = ["ConfigError", "EnvConf", "LayoutConf", "LogConf", "Config", "validate"]

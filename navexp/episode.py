@@ -20,7 +20,8 @@ from .config import MAX_STEPS, Config
 from .metrics import compute_metrics
 from .plant import Plant
 from .reference import Reference
-from .tracker import kanayama, limit, make_velocity_loop, posture_error
+from .tracker.kinematics import kanayama, limit, posture_error
+from .tracker.loops import make_velocity_loop
 from .world import World
 
 __all__ = ["STATE_FIELDS", "STATE_DTYPE", "EpisodeResult", "run_episode", "STATUSES", "MODE_TRACK", "MODE_AVOID"]
@@ -88,8 +89,8 @@ def _plan(cfg: Config, world: World, cache_dir=None):
     The planner sees only the known obstacles (at t = 0). Its path is measured
     against the exact shortest path among the same obstacles (the yardstick).
     """
-    from .planner import plan  # noqa: PLC0415
-    from .shortest_path import shortest_path  # noqa: PLC0415
+    from .planner.plan import plan  # noqa: PLC0415
+    from .planner.yardstick import shortest_path  # noqa: PLC0415
 
     env = cfg.env
     start, goal = np.array(env.start[:2], float), np.array(env.goal, float)

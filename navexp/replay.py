@@ -7,7 +7,7 @@ trajectory) and ``signals.png`` (posture errors, velocities against their
 targets, torques, mode, clearance, avoider and RBF signals where logged);
 ``--animate`` writes ``replay.gif`` (Pillow; ``replay.mp4`` too when ffmpeg is
 on PATH). ``--verify`` re-simulates the run from the config stored in the log
-(parsed safely, see :mod:`navexp.mcap_read`) through :func:`navexp.app.execute`
+(parsed safely, see :mod:`navexp.log.reader`) through :func:`navexp.app.execute`
 into a temporary folder and compares every ``/state`` payload byte for byte.
 
 Exit status: 0 done / exact match, 1 mismatch, 2 bad input (unreadable,
@@ -26,7 +26,7 @@ from typing import List, Optional
 
 import numpy as np
 
-from .mcap_read import LogError, NavexpLog, decode_state, read_log
+from .log.reader import LogError, NavexpLog, decode_state, read_log
 
 __all__ = ["main", "draw_figures", "animate", "verify", "VerifyResult"]
 

@@ -1,4 +1,4 @@
-"""Adaptive trackers (navexp.adaptive): oracle, feedback-error learning, Fig. 12 limiter, composition."""
+"""Adaptive trackers (navexp.tracker.loops): oracle, feedback-error learning, Fig. 12 limiter, composition."""
 import math
 
 import numpy as np

@@ -17,10 +17,10 @@ from mcap.reader import make_reader
 from conftest import SHORT, run_cli
 
 import navexp.app
-import navexp.log
+import navexp.log.sink
 from navexp.app import RunFolderError, execute
 from navexp.config import Config
-from navexp.log import STATE_MESSAGE
+from navexp.log.sink import STATE_MESSAGE
 
 
 # -- helpers --------------------------------------------------------------------------------------
@@ -132,7 +132,7 @@ def test_sigkill_worker_in_sweep_then_salvage(tmp_path):
 
     out = tmp_path / "salvaged.mcap"
     size_before = mcap.stat().st_size
-    r = subprocess.run([sys.executable, "-m", "navexp.salvage", str(mcap), "-o", str(out)], capture_output=True,
+    r = subprocess.run([sys.executable, "-m", "navexp.log.salvage", str(mcap), "-o", str(out)], capture_output=True,
                        text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert "truncated file" in r.stdout
@@ -245,7 +245,7 @@ def test_sigterm_single_run_log_complete_and_salvage_is_lossless(tmp_path):
     summ = indexed_summary(run / "run.mcap")
     assert summ.statistics.channel_message_counts[1] == s["steps"]  # channel 1 is /state
     # salvage of a complete file loses nothing
-    r = subprocess.run([sys.executable, "-m", "navexp.salvage", str(run / "run.mcap")], capture_output=True,
+    r = subprocess.run([sys.executable, "-m", "navexp.log.salvage", str(run / "run.mcap")], capture_output=True,
                        text=True, timeout=120)
     assert r.returncode == 0 and "complete file" in r.stdout, r.stderr
     a, _ = stream_read(run / "run.mcap")
@@ -257,7 +257,7 @@ def test_sigterm_single_run_log_complete_and_salvage_is_lossless(tmp_path):
 def test_salvage_refuses_what_is_not_mcap(tmp_path):
     junk = tmp_path / "junk.mcap"
     junk.write_bytes(b"not an mcap file at all")
-    r = subprocess.run([sys.executable, "-m", "navexp.salvage", str(junk)], capture_output=True, text=True,
+    r = subprocess.run([sys.executable, "-m", "navexp.log.salvage", str(junk)], capture_output=True, text=True,
                        timeout=60)
     assert r.returncode == 2 and "not an MCAP file" in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "junk.salvaged.mcap").exists()
@@ -319,7 +319,7 @@ def test_disk_full_during_mcap_write_in_process(tmp_path, monkeypatch, earlier_r
         def __getattr__(self, name):
             return getattr(self._fh, name)
 
-    monkeypatch.setattr(navexp.log, "open", lambda *a, **k: FullDisk(real_open(*a, **k)), raising=False)
+    monkeypatch.setattr(navexp.log.sink, "open", lambda *a, **k: FullDisk(real_open(*a, **k)), raising=False)
     cfg = Config()
     cfg.tracker.v_r = 0.05  # long enough to produce far more than 100 kB of log
     s = execute(cfg, tmp_path / "runs" / "full")

@@ -7,7 +7,7 @@ import numpy as np
 from conftest import SHORT
 from navexp.config import Config, validate
 from navexp.episode import run_episode
-from navexp.mcap_read import read_log
+from navexp.log.reader import read_log
 
 
 def short_cfg(**tracker):

@@ -25,8 +25,8 @@ from mcap_protobuf.decoder import DecoderFactory
 from mcap_protobuf.schema import build_file_descriptor_set
 
 from navexp.episode import STATE_DTYPE, STATE_FIELDS
-from navexp.log import STATE_MESSAGE, encode_state_block, state_file_descriptor_set
-from navexp.mcapw import FastWriter
+from navexp.log.sink import STATE_MESSAGE, encode_state_block, state_file_descriptor_set
+from navexp.log.writer import FastWriter
 
 COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "": CompressionType.NONE}
 T0_NS = 1_000_000  # 1 ms step

@@ -13,11 +13,14 @@ import numpy as np
 import pytest
 
 from navexp.geometry import polyline_clearance
-from navexp.planner import (PenaltyNet, PlannerParams, occupancy_grid, plan, relax_path,
-                            train_penalty_net)
+from navexp.planner.flow import relax_path
+from navexp.planner.grid import occupancy_grid
+from navexp.planner.params import PlannerParams
+from navexp.planner.penalty import PenaltyNet, train_penalty_net
+from navexp.planner.plan import plan
 from navexp.scenes import (DEFAULT_BOUNDS, DEFAULT_GOAL, DEFAULT_START, fig10_scene,
                            random_known_scene)
-from navexp.shortest_path import shortest_path
+from navexp.planner.yardstick import shortest_path
 
 RR = 0.04  # robot radius (PAPER-NOTES section 1)
 

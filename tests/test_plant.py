@@ -22,13 +22,11 @@ from navexp.plant import (
     MassChangeParams,
     Plant,
     RobotParams,
-    constraint_matrix,
     disc_inertia_about_C,
-    full_matrix_rhs,
-    inertia_matrix,
     reduced_rhs,
     rk4_step_python,
 )
+from navexp.plant_matrix import constraint_matrix, full_matrix_rhs, inertia_matrix
 
 NO_FRICTION = FrictionParams(viscous=0.0, mu=0.0)
 NO_DISTURBANCE = DisturbanceParams(force_max=0.0, torque_max=0.0)

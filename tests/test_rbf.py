@@ -1,4 +1,4 @@
-"""Tests of the resource-allocating RBF learner (navexp.rbf), against
+"""Tests of the resource-allocating RBF learner (navexp.rbf.net), against
 independent references: batch (weighted, regularised) least squares by
 numpy.linalg.lstsq, geometric facts of the growth rule, and learning measured
 over several seeds."""
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from navexp.rbf import PAPER_RBF, RBFDiverged, RBFNet, RBFParams
+from navexp.rbf.net import PAPER_RBF, RBFDiverged, RBFNet, RBFParams
 
 BACKENDS = ["numba", "numpy"]
 
@@ -306,7 +306,7 @@ def test_state_dict_replay_is_exact():
 
 
 def test_kernel_buffers_drive_the_same_state():
-    from navexp import _rbf_kernels as K
+    from navexp.rbf import _kernels as K
     rng = np.random.default_rng(8)
     p = RBFParams(**STABLE)
     a, b = RBFNet(3, p), RBFNet(3, p)

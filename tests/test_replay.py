@@ -14,8 +14,8 @@ from omegaconf import OmegaConf
 
 from navexp.app import execute
 from navexp.config import Config
-from navexp.log import STATE_MESSAGE, state_file_descriptor_set
-from navexp.mcap_read import MAGIC, LogError, parse_config, read_log
+from navexp.log.sink import STATE_MESSAGE, state_file_descriptor_set
+from navexp.log.reader import MAGIC, LogError, parse_config, read_log
 from navexp.replay import main as replay_main
 from navexp.replay import verify
 

@@ -18,13 +18,13 @@ import math
 import numpy as np
 import pytest
 
-import navexp.adaptive as adaptive
-from navexp.adaptive import FELLoop
+import navexp.tracker.loops as adaptive
+from navexp.tracker.loops import FELLoop
 from navexp.avoider import AvoiderParams
 from navexp.config import Config, validate
 from navexp.episode import run_episode
-from navexp.rbf import RBFDiverged, RBFParams
-from navexp.tracker import TrackerConf
+from navexp.rbf.net import RBFDiverged, RBFParams
+from navexp.tracker.kinematics import TrackerConf
 from navexp.world import ObstacleSpec, World
 
 

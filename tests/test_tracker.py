@@ -8,7 +8,7 @@ from navexp.config import Config, validate
 from navexp.episode import run_episode
 from navexp.plant import FrictionParams
 from navexp.reference import Reference
-from navexp.tracker import kanayama, limit, posture_error
+from navexp.tracker.kinematics import kanayama, limit, posture_error
 
 
 def test_posture_error_is_reference_in_robot_frame():

@@ -1,10 +1,10 @@
-"""Numba kernels for :mod:`navexp.rbf` (the hot loop of the simulator).
+"""Numba kernels for :mod:`navexp.rbf.net` (the hot loop of the simulator).
 
 One call of :func:`rbf_step` is one learning step of the resource-allocating
 RBF network (paper Section 5.2, Tables 1 and 2).  The state lives in
-pre-allocated buffers owned by :class:`navexp.rbf.RBFNet`; the kernel mutates
+pre-allocated buffers owned by :class:`navexp.rbf.net.RBFNet`; the kernel mutates
 them in place.  The plain-numpy reference of the same algorithm is
-``RBFNet._step_numpy`` in :mod:`navexp.rbf`; ``tests/test_rbf.py`` checks that
+``RBFNet._step_numpy`` in :mod:`navexp.rbf.net`; ``tests/test_rbf.py`` checks that
 the two agree to rounding.
 
 Buffer layout (N = current number of centres, m = N + 1 regressors):

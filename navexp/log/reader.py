@@ -395,7 +395,7 @@ def parse_config(yaml_text: str):
     from omegaconf import OmegaConf
     from omegaconf.errors import OmegaConfBaseException
 
-    from .config import Config, ConfigError, validate
+    from ..config import Config, ConfigError, validate
 
     if not isinstance(yaml_text, str):
         raise LogError("config: not text")

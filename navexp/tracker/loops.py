@@ -1,10 +1,14 @@
-"""Adaptive velocity loops: feedback-error learning with RBF nets, and the oracle.
+"""Velocity loops (the dynamic level of the tracker): PD, feedback-error learning with RBF nets, the oracle.
 
-Paper Section 5.1 (Fig. 7, Fig. 8) and PAPER-NOTES §4. Per wheel w ∈ {r, l}:
+Paper Section 5.1 (Fig. 7, Fig. 8) and PAPER-NOTES §4. Each wheel's linear
+velocity is held to its target by the conventional feedback controller (CFC), a
+discrete PD ``τ_PD = k_P e(k) + k_D (e(k) − e(k−1))`` on the wheel-velocity
+error (PAPER-NOTES section 4 explains why the discrete reading); the ``pd``
+tracker is the CFC alone. The adaptive variants, per wheel w ∈ {r, l}:
 
-* CFC: the discrete PD of :class:`navexp.tracker.WheelPD`,
+* CFC: the discrete PD of :class:`WheelPD`,
   ``τ_PD = k_P e(k) + k_D (e(k) − e(k−1))`` on ``e = v_t − v`` of that wheel.
-* NNC (Fig. 8): an :class:`navexp.rbf.RBFNet` with the three inputs
+* NNC (Fig. 8): an :class:`navexp.rbf.net.RBFNet` with the three inputs
   ``x = (v / v_scale, v̇ / vdot_scale, v_t / v_scale)`` of that wheel; v̇ is the
   backward difference of the measured wheel velocity, low-pass filtered with
   time constant ``vdot_filter_s`` (0 = the raw difference). Its output τ_n is
@@ -29,14 +33,56 @@ import math
 
 import numpy as np
 
-from . import _rbf_kernels as K
-from .rbf import _STATUS, RBFDiverged, RBFNet
-from .tracker import TrackerConf, WheelPD
+from ..rbf import _kernels as K
+from ..rbf.net import _STATUS, RBFDiverged, RBFNet
+from .kinematics import TrackerConf
 
-__all__ = ["FELLoop", "OracleLoop", "make_loop", "LEARNING_TRACKERS"]
+__all__ = ["WheelPD", "PDLoop", "FELLoop", "OracleLoop", "make_velocity_loop", "LEARNING_TRACKERS"]
 
 LEARNING_TRACKERS = ("rbf_rls", "rbf_rls_paper", "rbf_lms")
 N_INPUTS = 3  # (v, v̇, v_t) of one wheel, Fig. 8
+
+
+class WheelPD:
+    """Per-wheel discrete PD (the CFC of Fig. 7)."""
+
+    def __init__(self, kP: float, kD: float):
+        self.kP = float(kP)
+        self.kD = float(kD)
+        self.reset()
+
+    def reset(self):
+        self.e_prev = None
+
+    def __call__(self, e: float) -> float:
+        de = 0.0 if self.e_prev is None else e - self.e_prev
+        self.e_prev = e
+        return self.kP * e + self.kD * de
+
+
+class PDLoop:
+    """Velocity loop of the ``pd`` tracker: the CFC alone on each wheel (Fig. 7 without the NNC).
+
+    The episode calls :meth:`torques` once per period with the target and
+    measured wheel velocities, then :meth:`record_values` to log the loop's
+    signals. The adaptive variants below keep this interface.
+    """
+
+    def __init__(self, conf: TrackerConf):
+        self.conf = conf
+        self.pd_r, self.pd_l = WheelPD(conf.kP, conf.kD), WheelPD(conf.kP, conf.kD)
+        self.tau_pd = (0.0, 0.0)
+
+    def torques(self, vt_r, vt_l, vw_r, vw_l):
+        self.tau_pd = (self.pd_r(vt_r - vw_r), self.pd_l(vt_l - vw_l))
+        return self.tau_pd
+
+    def record_values(self) -> tuple:
+        """rbf_centers, rbf_lambda, e_rbf, tau_n (NaN: no net), tau_pd, in ``STATE_FIELDS`` order."""
+        return _NO_NET + self.tau_pd
+
+
+_NO_NET = (math.nan,) * 8  # rbf_centers, rbf_lambda, e_rbf, tau_n of a loop without an RBF net
 
 
 class _Wheel:
@@ -54,10 +100,10 @@ class FELLoop:
 
     ``torques(vt_r, vt_l, vw_r, vw_l)`` once per period T0; ``record_values()``
     returns ``rbf_centers``, ``rbf_lambda``, ``e_rbf``, ``tau_n``, ``tau_pd`` for the log.
-    :class:`navexp.rbf.RBFDiverged` propagates (the episode ends ``diverged``).
+    :class:`navexp.rbf.net.RBFDiverged` propagates (the episode ends ``diverged``).
 
     With ``fused=True`` (default, numba nets) ``torques`` is one call of
-    :func:`navexp._rbf_kernels.fel_torques` for both wheels; ``fused=False``
+    :func:`navexp.rbf._kernels.fel_torques` for both wheels; ``fused=False``
     runs :meth:`torques_reference`, the per-net calls (PD objects, ``predict``,
     ``update``) with the same floating-point operations in the same order
     (``tests/test_speed_equivalence.py`` checks that both give identical bits).
@@ -199,8 +245,14 @@ class OracleLoop:
         return (nan, nan, nan, nan, nan, nan) + self.tau_n + self.tau_pd
 
 
-def make_loop(conf: TrackerConf, env, plant):
-    """The velocity loop of a non-``pd`` tracker (called by ``tracker.make_velocity_loop``)."""
+def make_velocity_loop(conf: TrackerConf, env, plant):
+    """The per-wheel velocity loop named by ``conf.name``.
+
+    ``plant`` is passed only so that the ``oracle`` yardstick can read the
+    true parameters; learning variants must not touch it.
+    """
+    if conf.name == "pd":
+        return PDLoop(conf)
     if conf.name in LEARNING_TRACKERS:
         return FELLoop(conf, env.T0)
     if conf.name == "oracle":

@@ -36,9 +36,9 @@ from foxglove_schemas_protobuf.PosesInFrame_pb2 import PosesInFrame
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from mcap_protobuf.schema import build_file_descriptor_set
 
-from .episode import STATE_FIELDS
-from .mcapw import FastWriter
-from .geometry import SECTOR_EDGES
+from ..episode import STATE_FIELDS
+from ..geometry import SECTOR_EDGES
+from .writer import FastWriter
 
 __all__ = ["McapSink", "STATE_MESSAGE", "state_file_descriptor_set", "encode_state_block", "encode_state_wire"]
 

@@ -1,6 +1,6 @@
 """Salvage a truncated ``run.mcap`` (a killed run) into a valid, indexed MCAP file.
 
-``python -m navexp.salvage <run.mcap> [-o out.mcap]``
+``python -m navexp.log.salvage <run.mcap> [-o out.mcap]``
 
 A process killed with SIGKILL leaves an MCAP file without summary section,
 footer or closing magic, usually ending in the middle of a chunk. This
@@ -177,7 +177,7 @@ def _write(items, schemas, channels, rep: SalvageReport, dst: Path, chunk_size: 
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m navexp.salvage",
+    ap = argparse.ArgumentParser(prog="python -m navexp.log.salvage",
                                  description="Recover a truncated MCAP log up to its last complete chunk.")
     ap.add_argument("mcap", help="the (possibly truncated) run.mcap")
     ap.add_argument("-o", "--output", help="output file (default: <name>.salvaged.mcap next to the input)")

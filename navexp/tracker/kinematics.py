@@ -1,12 +1,10 @@
-"""Trajectory tracking controller (Section 5.1, Fig. 7).
+"""Trajectory tracking controller (Section 5.1, Fig. 7): the kinematic level and the tracker's parameters.
 
 Kinematic level: the posture error eq. (16) and Kanayama's law eq. (17) give
 the target velocities (v_t, ω_t), optionally bounded by the velocity limiter.
-Dynamic level: each wheel's linear velocity is held to its target by the
-conventional feedback controller (CFC), a discrete PD
-``τ_PD = k_P e(k) + k_D (e(k) − e(k−1))`` on the wheel-velocity error
-(PAPER-NOTES section 4 explains why the discrete reading). Adaptive variants
-add a feed-forward torque τ_n per wheel (see ``navexp.adaptive``).
+The dynamic level (each wheel's velocity held to its target by the CFC, a
+discrete PD, plus the adaptive variants' feed-forward torque τ_n) is the
+velocity loop of :mod:`navexp.tracker.loops`.
 """
 from __future__ import annotations
 
@@ -14,9 +12,9 @@ import math
 from dataclasses import dataclass, field
 from typing import Optional
 
-from .rbf import RBFParams
+from ..rbf.net import RBFParams
 
-__all__ = ["TrackerConf", "posture_error", "kanayama", "limit", "WheelPD"]
+__all__ = ["TRACKERS", "TrackerConf", "posture_error", "kanayama", "limit"]
 
 TRACKERS = ("pd", "rbf_rls", "rbf_rls_paper", "rbf_lms", "oracle")  # conf/tracker/*.yaml
 
@@ -39,7 +37,7 @@ class TrackerConf:
     # Which bounds apply to the avoider's command in avoid mode: "both" (the limiter as in tracking),
     # "v" (only |v_t| ≤ v_lim, steering kept; PAPER-NOTES §3 saw the ω bound double collisions), "none".
     limit_in_avoid: str = "v"
-    # Adaptive variants (navexp.adaptive). Defaults are the paper's; conf/tracker/rbf_rls.yaml deviates.
+    # Adaptive variants (navexp.tracker.loops). Defaults are the paper's; conf/tracker/rbf_rls.yaml deviates.
     rbf: RBFParams = field(default_factory=RBFParams)  # NNC learner, Section 5.2, Tables 1-2
     v_scale: float = 1.0  # NNC inputs v/v_scale, v_t/v_scale (m/s; the paper does not scale)
     vdot_scale: float = 1.0  # NNC input v̇/vdot_scale (m/s²)
@@ -91,58 +89,3 @@ def kanayama(e1, e2, e3, v_r, omega_r, k1, k2, k3):
 def limit(v_t, omega_t, v_lim, omega_lim):
     """Velocity limiter: clip |v_t| ≤ v_lim and |ω_t| ≤ ω_lim."""
     return (max(-v_lim, min(v_lim, v_t)), max(-omega_lim, min(omega_lim, omega_t)))
-
-
-class WheelPD:
-    """Per-wheel discrete PD (the CFC of Fig. 7)."""
-
-    def __init__(self, kP: float, kD: float):
-        self.kP = float(kP)
-        self.kD = float(kD)
-        self.reset()
-
-    def reset(self):
-        self.e_prev = None
-
-    def __call__(self, e: float) -> float:
-        de = 0.0 if self.e_prev is None else e - self.e_prev
-        self.e_prev = e
-        return self.kP * e + self.kD * de
-
-
-class PDLoop:
-    """Velocity loop of the ``pd`` tracker: the CFC alone on each wheel (Fig. 7 without the NNC).
-
-    The episode calls :meth:`torques` once per period with the target and
-    measured wheel velocities, then :meth:`record_values` to log the loop's
-    signals. Adaptive variants (``navexp.adaptive``) keep this interface.
-    """
-
-    def __init__(self, conf: TrackerConf):
-        self.conf = conf
-        self.pd_r, self.pd_l = WheelPD(conf.kP, conf.kD), WheelPD(conf.kP, conf.kD)
-        self.tau_pd = (0.0, 0.0)
-
-    def torques(self, vt_r, vt_l, vw_r, vw_l):
-        self.tau_pd = (self.pd_r(vt_r - vw_r), self.pd_l(vt_l - vw_l))
-        return self.tau_pd
-
-    def record_values(self) -> tuple:
-        """rbf_centers, rbf_lambda, e_rbf, tau_n (NaN: no net), tau_pd, in ``STATE_FIELDS`` order."""
-        return _NO_NET + self.tau_pd
-
-
-_NO_NET = (math.nan,) * 8  # rbf_centers, rbf_lambda, e_rbf, tau_n of a loop without an RBF net
-
-
-def make_velocity_loop(conf: TrackerConf, env, plant):
-    """The per-wheel velocity loop named by ``conf.name``.
-
-    ``plant`` is passed only so that the ``oracle`` yardstick can read the
-    true parameters; learning variants must not touch it.
-    """
-    if conf.name == "pd":
-        return PDLoop(conf)
-    from . import adaptive  # noqa: PLC0415
-
-    return adaptive.make_loop(conf, env, plant)

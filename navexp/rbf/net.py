@@ -39,7 +39,7 @@ from typing import Dict, Optional
 import numpy as np
 from scipy.linalg import solve_triangular
 
-from navexp import _rbf_kernels as K
+from . import _kernels as K
 
 __all__ = ["RBFParams", "PAPER_RBF", "RBFDiverged", "RBFNet"]
 
@@ -150,7 +150,7 @@ class RBFNet:
     params : RBFParams
         Learner parameters (validated here).
     backend : str
-        ``"numba"`` (default, the compiled kernel of :mod:`navexp._rbf_kernels`)
+        ``"numba"`` (default, the compiled kernel of :mod:`navexp.rbf._kernels`)
         or ``"numpy"`` (the plain-numpy reference implementation).
     """
 
@@ -257,7 +257,7 @@ class RBFNet:
 
     def kernel_buffers(self) -> tuple:
         """(C, sig, b, Th, q, cnt, W, fs, ist, pf, pi): the live buffers, for
-        calling ``navexp._rbf_kernels.rbf_step(x, y, *buffers)`` from other
+        calling ``navexp.rbf._kernels.rbf_step(x, y, *buffers)`` from other
         numba code (no Python dispatch per step).  After such a call, check
         ``ist[IS_STATUS]`` yourself (non-zero means diverged)."""
         return (self._C, self._sig, self._b, self._Th, self._q, self._cnt, self._W,
@@ -354,7 +354,7 @@ class RBFNet:
 
     # ------------------------------------------------- plain-numpy reference
     def _step_numpy(self, x: np.ndarray, y: float) -> float:
-        """Reference implementation of :func:`navexp._rbf_kernels.rbf_step`,
+        """Reference implementation of :func:`navexp.rbf._kernels.rbf_step`,
         written with whole-array numpy operations and the literal Ω matrix."""
         p = self.params
         ist, fs = self._ist, self._fs

@@ -2,7 +2,7 @@
 
 The reference ``mcap.writer.Writer`` costs ~40 µs per ``add_message`` call in
 Python. navexp's ``/state`` messages are fixed-size byte strings produced a
-block at a time (``navexp.log.encode_state_block``), so :class:`FastWriter`
+block at a time (``navexp.log.sink.encode_state_block``), so :class:`FastWriter`
 builds all Message records of a block in one numpy structured-array operation
 (:meth:`FastWriter.add_fixed_messages`) and writes one Chunk per
 :meth:`FastWriter.flush_chunk` call.
@@ -19,7 +19,7 @@ File layout (MCAP format version 0, https://mcap.dev/spec, little-endian)::
 * Schema and Channel records are written to the data section (outside chunks)
   as soon as they are registered, so a file truncated anywhere after a complete
   chunk still holds every Schema/Channel its messages need (non-seeking readers
-  and ``navexp.salvage`` rely on this). They are repeated in the summary.
+  and ``navexp.log.salvage`` rely on this). They are repeated in the summary.
 * Metadata records are written to the data section immediately (the spec does
   not allow them inside chunks); a Metadata Index for each is in the summary.
 * Messages (also the occasional :meth:`FastWriter.add_message`) are buffered
@@ -266,7 +266,7 @@ class FastWriter:
                            publish_times=None) -> None:
         """Buffer n Messages on ``channel_id`` whose data are the n equal slices of ``payload``
         (bytes-like: bytes, bytearray, memoryview or a C-contiguous numpy array such as the wire
-        rows of ``navexp.log``, passed without ``tobytes()``).
+        rows of ``navexp.log.sink``, passed without ``tobytes()``).
 
         ``log_times`` (int array, ns) gives n; message i has sequence ``first_sequence + i``
         (mod 2**32) and publish time ``publish_times[i]`` (default: its log time). All n

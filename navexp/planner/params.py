@@ -1,0 +1,90 @@
+"""Path-planner configuration: the ``planner`` config group's schema (paper Sec. 3, 6.1)."""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Dict
+
+__all__ = ["PLANNER_NAMES", "PlannerParams"]
+
+PLANNER_NAMES = ("straight", "nn_penalty", "nn_escape")
+
+
+@dataclass
+class PlannerParams:
+    """Path-planner configuration (paper values as defaults where printed)."""
+
+    name: str = "nn_penalty"  # "straight" | "nn_penalty" | "nn_escape"
+    # -- occupancy grid (Sec. 3, 6.1) --
+    grid_cells: int = 40  # cells per side: 40x40 = 1600 training pairs (Sec. 6.1)
+    grow_tolerance_m: float = 0.02  # obstacles grown by robot radius + this (Sec. 3 "a small tolerance")
+    occupancy: str = "overlap"  # "overlap": 1 unless the cell is fully unoccupied (Sec. 3); "centre": centre inside
+    # -- MLP 2-S-1 log-sigmoid/log-sigmoid (Sec. 3, 6.1) --
+    hidden: int = 25  # S (Sec. 6.1)
+    train_seed: int = 0  # seeds the Nguyen-Widrow initialisation (not the run's seed)
+    lr: float = 0.01  # traingdx initial learning rate
+    lr_inc: float = 1.05  # traingdx: x lr_inc when the error falls
+    lr_dec: float = 0.7  # traingdx: x lr_dec (and step rejected) when error grows above max_perf_inc
+    max_perf_inc: float = 1.04  # traingdx
+    momentum: float = 0.9  # traingdx mc
+    mse_goal: float = 1e-3  # stop once MSE <= this and no cell is misclassified
+    max_epochs: int = 5000  # epoch cap
+    snapshot_epoch: int = 300  # an early net kept for nn_escape's snapshot schedule (0 = none)
+    # -- via-point flow, eq. (12) --
+    n_via: int = 25  # N via points without start and goal (Sec. 6.1)
+    k_L: float = 1.0  # eq. (7), (12)
+    k_C: float = 1.0  # eq. (7), (12)
+    T0: float = 0.02  # virtual sampling time of the Euler step of eq. (12), s (Sec. 6.1)
+    max_step_m: float = 0.02  # bound on one via point's move per step (0 = unbounded)
+    stop_tol_m: float = 1e-6  # stop when the largest actual move (after clipping) is below this
+    max_iterations: int = 20000  # iteration cap of the flow
+    # -- checks --
+    check_step_m: float = 0.002  # collision check sampling along every segment
+    reach_cell_m: float = 0.01  # fine grid of the true grown map for the reachability ("no_path") check
+    # -- nn_escape --
+    escape_straight: bool = True  # candidate: straight line relaxed on the snapshot net, then the final one
+    escape_seed: bool = True  # candidate: coarse-grid shortest path relaxed on the final net
+    escape_gaps: int = 0  # extra candidates: grid shortest paths through other gaps (0 = none)
+    escape_segments: int = 4  # failed candidates relaxed again with E_C counting this many points per segment (0 = off)
+    escape_fallback: bool = True  # when no relaxed candidate is collision-free, keep the (safe) grid path
+
+    def validate(self) -> "PlannerParams":
+        if self.name not in PLANNER_NAMES:
+            raise ValueError(f"name: must be one of {PLANNER_NAMES}, got {self.name!r}")
+        if self.occupancy not in ("overlap", "centre"):
+            raise ValueError(f"occupancy: must be 'overlap' or 'centre', got {self.occupancy!r}")
+        ints = {"grid_cells": (2, 1000), "hidden": (1, 10000), "max_epochs": (0, 10_000_000),
+                "snapshot_epoch": (0, 10_000_000), "n_via": (1, 100_000), "max_iterations": (0, 100_000_000),
+                "escape_gaps": (0, 100), "escape_segments": (0, 100)}
+        for k, (lo, hi) in ints.items():
+            v = getattr(self, k)
+            if not (lo <= v <= hi):
+                raise ValueError(f"{k}: must be in [{lo}, {hi}], got {v}")
+        pos = ("lr", "T0", "k_L", "stop_tol_m", "check_step_m", "reach_cell_m", "mse_goal", "lr_inc",
+               "max_perf_inc")
+        for k in pos:
+            v = getattr(self, k)
+            if not (v > 0 and math.isfinite(v)):
+                raise ValueError(f"{k}: must be positive, got {v}")
+        for k in ("k_C", "grow_tolerance_m", "max_step_m"):
+            v = getattr(self, k)
+            if not (v >= 0 and math.isfinite(v)):
+                raise ValueError(f"{k}: must be non-negative, got {v}")
+        if not 0 < self.lr_dec < 1:
+            raise ValueError(f"lr_dec: must be in (0, 1), got {self.lr_dec}")
+        if not 0 <= self.momentum < 1:
+            raise ValueError(f"momentum: must be in [0, 1), got {self.momentum}")
+        if self.T0 > 10:
+            raise ValueError(f"T0: absurdly large virtual period, got {self.T0}")
+        if self.check_step_m > 0.05:
+            raise ValueError(f"check_step_m: must be at most 0.05 m (every few mm), got {self.check_step_m}")
+        if self.reach_cell_m < 1e-3:
+            raise ValueError(f"reach_cell_m: must be at least 1e-3 m, got {self.reach_cell_m}")
+        return self
+
+    def training_dict(self) -> Dict[str, object]:
+        """The parameters the trained net depends on (the cache key's part)."""
+        keys = ("grid_cells", "grow_tolerance_m", "occupancy", "hidden", "train_seed", "lr", "lr_inc",
+                "lr_dec", "max_perf_inc", "momentum", "mse_goal", "max_epochs", "snapshot_epoch")
+        d = asdict(self)
+        return {k: d[k] for k in keys}

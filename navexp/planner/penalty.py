@@ -1,0 +1,249 @@
+"""The neural collision penalty C(x, y) (paper Sec. 3, 6.1) and its training.
+
+An occupancy grid of the known obstacles grown by the robot radius plus a
+tolerance; a 2-S-1 log-sigmoid/log-sigmoid MLP trained on the cell centres
+(inputs mapped to [-1, 1], Nguyen-Widrow initialisation, MATLAB ``traingdx``:
+momentum and adaptive learning rate); its output is the collision penalty.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Dict, Tuple
+
+import numba
+import numpy as np
+
+from .grid import occupancy_grid
+from .params import PlannerParams
+
+__all__ = ["PenaltyNet", "TrainInfo", "train_penalty_net"]
+
+
+def _logsig(z):
+    return 1.0 / (1.0 + np.exp(-z))
+
+
+@dataclass
+class PenaltyNet:
+    """2-S-1 log-sigmoid MLP C(x, y) (Sec. 3), inputs mapped to [-1, 1].
+
+    ``u = 2 (p - in_min) / (in_max - in_min) - 1``; ``I1 = W1 u + b1`` (S,),
+    ``I2 = W2 . f(I1) + b2``, ``C = f(I2)`` with ``f`` the log-sigmoid.
+    """
+
+    W1: np.ndarray  # (S, 2) W1^x_j, W1^y_j of eq. (11) (in mapped-input units)
+    b1: np.ndarray  # (S,)
+    W2: np.ndarray  # (S,) W2_j of eq. (11)
+    b2: float
+    in_min: np.ndarray  # (2,) input mapping
+    in_max: np.ndarray  # (2,)
+
+    def world_weights(self) -> Tuple[np.ndarray, np.ndarray]:
+        """W1, b1 with the input mapping folded in: I1 = W1w p + b1w for a world point p."""
+        a = 2.0 / (self.in_max - self.in_min)
+        c0 = -1.0 - a * self.in_min
+        return self.W1 * a[None, :], self.b1 + self.W1 @ c0
+
+    def map_inputs(self, points) -> np.ndarray:
+        p = np.asarray(points, dtype=float).reshape(-1, 2)
+        return 2.0 * (p - self.in_min) / (self.in_max - self.in_min) - 1.0
+
+    def penalty(self, points) -> np.ndarray:
+        """C at each point (P, 2) -> (P,)."""
+        u = self.map_inputs(points)
+        h = _logsig(u @ self.W1.T + self.b1)
+        return _logsig(h @ self.W2 + self.b2)
+
+    def gradient(self, points) -> np.ndarray:
+        """(dC/dx, dC/dy) at each world point, eq. (11) through the input mapping."""
+        u = self.map_inputs(points)
+        h = _logsig(u @ self.W1.T + self.b1)  # f(I1_j)
+        C = _logsig(h @ self.W2 + self.b2)  # f(I2)
+        dCdu = (C * (1.0 - C))[:, None] * ((h * (1.0 - h) * self.W2[None, :]) @ self.W1)  # eq. (11), f' = f(1-f)
+        return dCdu * (2.0 / (self.in_max - self.in_min))[None, :]
+
+    def penalty_grid(self, nx: int = 81, ny: int = 81, bounds=None):
+        """X, Y (ny, nx) and C(X, Y) on a regular grid over ``bounds`` (default: the
+        input range), e.g. for the paper's Fig. 10a surface."""
+        if bounds is None:
+            bounds = (self.in_min[0], self.in_max[0], self.in_min[1], self.in_max[1])
+        X, Y = np.meshgrid(np.linspace(bounds[0], bounds[1], nx), np.linspace(bounds[2], bounds[3], ny))
+        C = self.penalty(np.column_stack([X.ravel(), Y.ravel()])).reshape(X.shape)
+        return X, Y, C
+
+    def to_arrays(self, prefix: str = "") -> Dict[str, np.ndarray]:
+        return {prefix + "W1": np.asarray(self.W1, float), prefix + "b1": np.asarray(self.b1, float),
+                prefix + "W2": np.asarray(self.W2, float), prefix + "b2": np.asarray([self.b2], float),
+                prefix + "in_min": np.asarray(self.in_min, float), prefix + "in_max": np.asarray(self.in_max, float)}
+
+    @classmethod
+    def from_arrays(cls, d, prefix: str = "") -> "PenaltyNet":
+        W1 = np.asarray(d[prefix + "W1"], dtype=float)
+        b1 = np.asarray(d[prefix + "b1"], dtype=float).reshape(-1)
+        W2 = np.asarray(d[prefix + "W2"], dtype=float).reshape(-1)
+        b2 = np.asarray(d[prefix + "b2"], dtype=float).reshape(-1)
+        in_min = np.asarray(d[prefix + "in_min"], dtype=float).reshape(-1)
+        in_max = np.asarray(d[prefix + "in_max"], dtype=float).reshape(-1)
+        S = len(b1)
+        if W1.shape != (S, 2) or W2.shape != (S,) or b2.shape != (1,) or in_min.shape != (2,) or in_max.shape != (2,):
+            raise ValueError("net arrays: inconsistent shapes")
+        for a in (W1, b1, W2, b2, in_min, in_max):
+            if not np.all(np.isfinite(a)):
+                raise ValueError("net arrays: non-finite values")
+        if not np.all(in_max > in_min):
+            raise ValueError("net arrays: empty input range")
+        return cls(W1, b1, W2, float(b2[0]), in_min, in_max)
+
+
+def _nguyen_widrow(rng: np.random.Generator, S: int):
+    """Nguyen-Widrow initial hidden weights for inputs in [-1, 1] and the
+    log-sigmoid's active region [-4, 4] (as MATLAB ``initnw``)."""
+    beta = 0.7 * S ** (1.0 / 2)
+    w = rng.uniform(-1.0, 1.0, (S, 2))
+    w = beta * w / np.linalg.norm(w, axis=1, keepdims=True)
+    b = beta * (np.linspace(-1.0, 1.0, S) if S > 1 else np.zeros(1)) * np.sign(w[:, 0])
+    return 4.0 * w, 4.0 * b  # scale from [-1, 1] to logsig's active input range [-4, 4]
+
+
+@numba.njit(cache=True, fastmath=True)  # ~25 % faster per epoch, deterministic
+def _forward_backward(U, T, W1, b1, W2, b2, gW1, gb1, gW2):
+    """MSE of the net on (U, T) and its gradient (written into gW1, gb1, gW2;
+    the b2 gradient is returned). Also returns the misclassified count."""
+    P = U.shape[0]
+    S = W1.shape[0]
+    h = np.empty(S)
+    for j in range(S):
+        gW1[j, 0] = 0.0
+        gW1[j, 1] = 0.0
+        gb1[j] = 0.0
+        gW2[j] = 0.0
+    gb2 = 0.0
+    sse = 0.0
+    wrong = 0
+    for p in range(P):
+        u0 = U[p, 0]
+        u1 = U[p, 1]
+        I2 = b2
+        for j in range(S):
+            hj = 1.0 / (1.0 + math.exp(-(W1[j, 0] * u0 + W1[j, 1] * u1 + b1[j])))
+            h[j] = hj
+            I2 += W2[j] * hj
+        y = 1.0 / (1.0 + math.exp(-I2))
+        e = y - T[p]
+        sse += e * e
+        if (y > 0.5) != (T[p] > 0.5):
+            wrong += 1
+        d2 = 2.0 * e * y * (1.0 - y) / P
+        gb2 += d2
+        for j in range(S):
+            gW2[j] += d2 * h[j]
+            d1 = d2 * W2[j] * h[j] * (1.0 - h[j])
+            gb1[j] += d1
+            gW1[j, 0] += d1 * u0
+            gW1[j, 1] += d1 * u1
+    return sse / P, gb2, wrong
+
+
+@numba.njit(cache=True)
+def _traingdx(U, T, W1, b1, W2, b2, lr, lr_inc, lr_dec, max_perf_inc, mc, mse_goal, max_epochs,
+              snap_epoch, snap):
+    """MATLAB traingdx (gradient descent, momentum, adaptive learning rate) on the
+    flat parameter vector [W1, b1, W2, b2]; weights updated in place.
+    ``snap`` receives the parameters at ``snap_epoch``. Returns (epochs, mse, wrong)."""
+    S = W1.shape[0]
+    n = 4 * S + 1
+    X = np.empty(n)
+    X[0:2 * S] = W1.ravel()
+    X[2 * S:3 * S] = b1
+    X[3 * S:4 * S] = W2
+    X[4 * S] = b2
+    gW1 = np.empty((S, 2))
+    gb1 = np.empty(S)
+    gW2 = np.empty(S)
+    g = np.empty(n)
+    dX = np.zeros(n)
+
+    def unpack(X, W1, b1, W2):
+        for j in range(S):
+            W1[j, 0] = X[2 * j]
+            W1[j, 1] = X[2 * j + 1]
+            b1[j] = X[2 * S + j]
+            W2[j] = X[3 * S + j]
+        return X[4 * S]
+
+    b2 = unpack(X, W1, b1, W2)
+    perf, gb2, wrong = _forward_backward(U, T, W1, b1, W2, b2, gW1, gb1, gW2)
+    g[0:2 * S] = gW1.ravel()
+    g[2 * S:3 * S] = gb1
+    g[3 * S:4 * S] = gW2
+    g[4 * S] = gb2
+    snap[:] = X
+    epoch = 0
+    X2 = np.empty(n)
+    W1b = np.empty((S, 2))
+    b1b = np.empty(S)
+    W2b = np.empty(S)
+    gW1b = np.empty((S, 2))
+    gb1b = np.empty(S)
+    gW2b = np.empty(S)
+    while epoch < max_epochs:
+        if wrong == 0 and perf <= mse_goal:
+            break
+        if epoch == snap_epoch:
+            snap[:] = X
+        epoch += 1
+        for i in range(n):
+            dX[i] = mc * dX[i] - (1.0 - mc) * lr * g[i]
+            X2[i] = X[i] + dX[i]
+        b2b = unpack(X2, W1b, b1b, W2b)
+        perf2, gb2b, wrong2 = _forward_backward(U, T, W1b, b1b, W2b, b2b, gW1b, gb1b, gW2b)
+        if perf2 / perf > max_perf_inc:
+            lr *= lr_dec
+            for i in range(n):
+                dX[i] = -lr * g[i]
+        else:
+            if perf2 < perf:
+                lr *= lr_inc
+            X[:] = X2
+            perf = perf2
+            wrong = wrong2
+            g[0:2 * S] = gW1b.ravel()
+            g[2 * S:3 * S] = gb1b
+            g[3 * S:4 * S] = gW2b
+            g[4 * S] = gb2b
+    if snap_epoch > epoch:
+        snap[:] = X
+    unpack(X, W1, b1, W2)
+    return epoch, perf, wrong, X[4 * S]
+
+
+@dataclass
+class TrainInfo:
+    epochs: int
+    mse: float
+    misclassified: int
+    n_occupied: int
+
+
+def train_penalty_net(params: PlannerParams, bounds, circles, robot_radius: float):
+    """Train C(x, y) on the occupancy grid (Sec. 3, 6.1). Returns
+    (net, snapshot_net, TrainInfo, centres, labels)."""
+    P, lab = occupancy_grid(bounds, circles, robot_radius + params.grow_tolerance_m, params.grid_cells,
+                            params.occupancy)
+    xmin, xmax, ymin, ymax = (float(b) for b in bounds)
+    in_min, in_max = np.array([xmin, ymin]), np.array([xmax, ymax])
+    U = 2.0 * (P - in_min) / (in_max - in_min) - 1.0
+    rng = np.random.default_rng(params.train_seed)
+    W1, b1 = _nguyen_widrow(rng, params.hidden)
+    W2 = rng.uniform(-0.5, 0.5, params.hidden)  # output layer: small uniform weights
+    b2 = float(rng.uniform(-0.5, 0.5))
+    snap = np.empty(4 * params.hidden + 1)
+    epochs, mse, wrong, b2 = _traingdx(U, lab, W1, b1, W2, b2, params.lr, params.lr_inc, params.lr_dec,
+                                       params.max_perf_inc, params.momentum, params.mse_goal,
+                                       params.max_epochs, params.snapshot_epoch, snap)
+    S = params.hidden
+    net = PenaltyNet(W1, b1, W2, float(b2), in_min, in_max)
+    snet = PenaltyNet(snap[:2 * S].reshape(S, 2).copy(), snap[2 * S:3 * S].copy(), snap[3 * S:4 * S].copy(),
+                      float(snap[4 * S]), in_min.copy(), in_max.copy())
+    return net, snet, TrainInfo(int(epochs), float(mse), int(wrong), int(lab.sum())), P, lab
