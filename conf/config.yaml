@@ -8,6 +8,7 @@ defaults:
   - tracker: rbf_rls
   - experiment: none                        # a bundle of conf/experiment/ (none: the plain default run)
   - override hydra/sweeper: navexp_basic    # the basic sweeper, checking a covering subset of jobs up front
+  - override hydra/job_logging: navexp      # the run's lines into run.log, the console keeps the result
   - override hydra/launcher: navexp_joblib  # -m: joblib on all cores, survives a killed worker (basic: serial)
   - _self_
 

@@ -5,10 +5,13 @@ testable is here, so the joblib launcher pickles this task by reference.
 """
 from __future__ import annotations
 
+import contextlib
+import errno
 import dataclasses
 import functools
 import hashlib
 import json
+import logging
 import os
 import platform
 import signal
@@ -34,6 +37,8 @@ from .tracker.kinematics import TrackerConf
 
 __all__ = ["register_configs", "run_task", "execute", "config_hash", "write_json_atomic", "RunFolderError", "cli",
            "input_error_message", "check_overrides"]
+
+log = logging.getLogger("navexp")
 
 SUMMARY = "summary.json"
 MCAP = "run.mcap"
@@ -179,14 +184,32 @@ def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None =
     A :class:`ConfigError` is re-raised after the summary is written so the
     caller can exit non-zero before any simulation happened.
     """
-    from .episode import run_episode  # noqa: PLC0415 - keeps `--help` and composition fast
-    from .log.sink import McapSink
+    from .runfolder import lock_run_folder  # noqa: PLC0415
 
     out_dir = Path(out_dir)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise _folder_error(out_dir, "create the folder", e) from e
+    try:
+        lock = lock_run_folder(out_dir)
+        lock.__enter__()
+    except RunFolderError:
+        raise
+    except OSError as e:
+        if e.errno == errno.EBUSY:
+            raise
+        raise _folder_error(out_dir, "lock the folder", e) from e
+    try:
+        return _execute(cfg_dc, out_dir, overrides, resolved, experiment)
+    finally:
+        lock.__exit__(None, None, None)
+
+
+def _execute(cfg_dc: Config, out_dir: Path, overrides, resolved, experiment) -> dict:
+    from .episode import run_episode  # noqa: PLC0415 - keeps `--help` and composition fast
+    from .log.sink import McapSink
+
     if resolved is None:
         resolved = OmegaConf.to_container(OmegaConf.structured(cfg_dc), resolve=True)
     summary = {
@@ -212,6 +235,14 @@ def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None =
         write_json_atomic(out_dir / SUMMARY, _clean(summary))
     except OSError as e:  # nothing simulated yet: refuse to run what cannot be recorded
         raise _folder_error(out_dir, "write the summary", e) from e
+    try:  # a salvaged copy of an earlier attempt's log would sit beside the new log and disagree with it
+        (out_dir / "run.salvaged.mcap").unlink()
+    except FileNotFoundError:
+        pass
+    except OSError as e:
+        raise _folder_error(out_dir, "remove the stale run.salvaged.mcap", e) from e
+    log.info("run started in %s: experiment %s, seed %s, config %s, overrides %s", out_dir,
+             summary["experiment"], cfg_dc.seed, summary["config_hash"][:12], " ".join(overrides) or "none")
     sink = None
     try:
         with _StopFlag() as stop:
@@ -232,8 +263,15 @@ def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None =
                                  for ob in result.layout]
         if stop.signal is not None:
             summary["reason"] = f"{result.reason}: signal {signal.Signals(stop.signal).name}"
+        p = result.plan or {}
+        log.info("plan: %s", ", ".join(f"{k} {v}" for k, v in p.items()
+                                        if not isinstance(v, (list, dict))) or "none")
+        log.info("episode: %s (%s); %d steps, %.4g s simulated, %.3f s wall (%.0f steps/s)", result.status,
+                 result.reason, result.steps, result.sim_time_s, result.wall_time_s,
+                 result.steps / result.wall_time_s if result.wall_time_s > 0 else float("nan"))
     except Exception as e:  # noqa: BLE001 - a failed run is recorded, never hidden
         summary.update(status="error", reason=f"{type(e).__name__}: {e}", traceback=traceback.format_exc())
+        log.error("run failed: %s\n%s", summary["reason"], summary["traceback"])
     finally:
         if sink is not None:
             try:
@@ -253,6 +291,30 @@ def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None =
     return summary
 
 
+@contextlib.contextmanager
+def _keep_hydra_files(out_dir: Path):
+    """Hydra writes ``.hydra/*.yaml`` into the folder before the task can lock it; the lock holder puts its
+    own back when it ends, so a second run refused at the lock cannot leave its config in the folder."""
+    saved = {}
+    hd = Path(out_dir) / ".hydra"
+    for name in ("config.yaml", "hydra.yaml", "overrides.yaml"):
+        try:
+            saved[name] = (hd / name).read_bytes()
+        except OSError:
+            pass
+    try:
+        yield
+    finally:
+        for name, data in saved.items():
+            try:
+                if (hd / name).read_bytes() != data:
+                    tmp = hd / f".{name}.{os.getpid()}.tmp"
+                    tmp.write_bytes(data)
+                    os.replace(tmp, hd / name)
+            except OSError:
+                pass
+
+
 #: Statuses of a run that finished and would finish the same way again.
 COMPLETED = ("ok", "collision", "timeout", "diverged")
 
@@ -260,19 +322,22 @@ COMPLETED = ("ok", "collision", "timeout", "diverged")
 def completed_summary(out_dir: Path, chash: str):
     """The summary of a finished run in ``out_dir`` with config hash ``chash``, else None.
 
-    Runs that failed (``error``), were interrupted or never finished, or ran
-    another config, are not complete and are rerun.
+    Runs that failed (``error``), were interrupted or never finished, or ran another config, are not
+    complete and are rerun; so is a run whose summary does not agree with its log (incomplete log, another
+    number of ``/state`` messages, another config hash or result: :func:`navexp.runfolder.log_mismatch`).
+    The summary is read by the safe reader (:func:`navexp.runfolder.read_summary`).
     """
+    from .runfolder import SummaryError, log_mismatch, read_summary  # noqa: PLC0415
+
     try:
-        s = json.loads((Path(out_dir) / SUMMARY).read_text())
-    except (OSError, ValueError):
+        s = read_summary(Path(out_dir) / SUMMARY)
+    except SummaryError:
         return None
-    if not isinstance(s, dict) or not s.get("finished") or s.get("status") not in COMPLETED:
+    if s["finished"] is not True or s["status"] not in COMPLETED or s.get("config_hash") != chash:
         return None
-    if s.get("config_hash") != chash:
-        return None
-    log_on = bool(((s.get("config") or {}).get("log") or {}).get("enabled", True))
-    if log_on and not (Path(out_dir) / MCAP).is_file():
+    why = log_mismatch(out_dir, s)
+    if why is not None:
+        log.warning("rerunning %s: its finished summary is not trusted (%s)", out_dir, why)
         return None
     return s
 
@@ -422,26 +487,39 @@ def run_task(cfg: DictConfig) -> dict | None:
         if multirun:
             return {"status": "error", "reason": msg}
         sys.exit(2)
-    if not cfg.force:
-        done = completed_summary(out_dir, config_hash(resolved))
-        if done is not None:
-            print(f"navexp: skipped, already finished ({done['status']}); run folder: {out_dir}")
-            return {"status": done["status"], "out_dir": str(out_dir), "skipped": True}
+    from .runfolder import RunFolderBusy, lock_run_folder  # noqa: PLC0415
     try:
-        cfg_dc = OmegaConf.to_object(cfg)
-        summary = execute(cfg_dc, out_dir, overrides, resolved, experiment=experiment)
+        with lock_run_folder(out_dir), _keep_hydra_files(out_dir):
+            if not cfg.force:
+                done = completed_summary(out_dir, config_hash(resolved))
+                if done is not None:
+                    msg = f"navexp: skipped, already finished ({done['status']}); run folder: {out_dir}"
+                    log.info(msg)
+                    print(msg)
+                    return {"status": done["status"], "out_dir": str(out_dir), "skipped": True}
+            cfg_dc = OmegaConf.to_object(cfg)
+            summary = execute(cfg_dc, out_dir, overrides, resolved, experiment=experiment)
     except ConfigError as e:
+        log.info("invalid config: %s", e)
         print(f"navexp: invalid config: {e}", file=sys.stderr)
         if multirun:
             return {"status": "error", "reason": str(e)}
         sys.exit(2)
-    except RunFolderError as e:
+    except RunFolderBusy as e:
+        log.info("refused: %s", e.strerror)
         print(f"navexp: invalid input: {e.strerror}", file=sys.stderr)
         if multirun:
-            return {"status": "error", "reason": e.strerror}
+            return {"status": "error", "reason": e.strerror, "busy": True}
+        sys.exit(2)
+    except (RunFolderError, OSError) as e:
+        msg = e.strerror if isinstance(e, RunFolderError) else f"cannot use the run folder {out_dir}: {e}"
+        print(f"navexp: invalid input: {msg}", file=sys.stderr)
+        if multirun:
+            return {"status": "error", "reason": msg}
         sys.exit(2)
     line = (f"navexp: {summary['status']} ({summary['reason']}); {summary['steps']} steps, "
             f"{summary['wall_time_s']:.2f} s wall; run folder: {out_dir}")
+    log.info(line)
     print(line, file=sys.stderr if summary["status"] == "error" else sys.stdout)
     if summary["status"] == "error" and not multirun:
         print(summary.get("traceback", ""), file=sys.stderr)

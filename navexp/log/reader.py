@@ -24,7 +24,7 @@ from typing import Dict, List, Optional, Tuple
 import numpy as np
 
 __all__ = ["LogError", "NavexpLog", "read_log", "parse_config", "decode_state", "MAGIC",
-           "REQUIRED_STATE_FIELDS"]
+           "REQUIRED_STATE_FIELDS", "LogIndex", "read_log_index", "open_regular"]
 
 MAGIC = b"\x89MCAP0\r\n"
 MAX_FILE_BYTES = 4 * 2**30  # refuse logs above 4 GiB
@@ -36,6 +36,9 @@ REQUIRED_STATE_FIELDS = ("t", "x", "y", "theta", "x_ref", "y_ref")
 
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
 OP_METADATA, OP_DATA_END = 0x0C, 0x0F
+OP_STATISTICS, OP_METADATA_INDEX = 0x0B, 0x0D
+MAX_SUMMARY_SECTION_BYTES = 64 * 2**20  # the summary section of a navexp log (indexes) is far smaller
+MAX_METADATA_RECORD_BYTES = 8 * 2**20
 
 
 class LogError(Exception):
@@ -85,6 +88,119 @@ class NavexpLog:
             return np.array([[p.position.x, p.position.y] for p in m.poses], dtype=float).reshape(-1, 2)
         except Exception:  # noqa: BLE001 - optional decoration of the figure
             return None
+
+
+def open_regular(path, what: str = "log"):
+    """Open ``path`` for reading only if it is a regular file (no FIFO, device, socket or directory; a
+    symlink is followed only to a regular file); the check is made on the opened descriptor (``fstat``), so
+    it cannot be raced. Returns a binary file object; raises :class:`LogError` (one line)."""
+    import os
+    import stat
+
+    try:
+        fd = os.open(str(path), os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_NOCTTY", 0))
+    except OSError as e:
+        raise LogError(f"cannot open {what} {path}: {e.strerror or e}") from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise LogError(f"{what} {path} is not a regular file; refusing")
+        os.set_blocking(fd, True)
+        return os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
+
+
+@dataclass
+class LogIndex:
+    """What the summary section and footer of a finished navexp log declare (read from the file's tail)."""
+
+    size: int
+    message_counts: Dict[str, int]  # topic -> messages, from the Statistics record
+    run: Dict[str, str]  # the navexp.run metadata (config_hash, seed, ...)
+    result: Dict[str, str]  # the navexp.result metadata (status, reason, steps)
+
+
+def read_log_index(path) -> LogIndex:
+    """Read only the tail of a navexp log: the Footer (checked against the file size), the summary section
+    (CRC-checked; Statistics, Channels, Metadata Index) and the two metadata records it points to. A few
+    small reads whatever the log's length. Raises :class:`LogError` when the log is not complete (no footer:
+    the writer did not finish) or its index is inconsistent."""
+    with open_regular(path) as fh:
+        import os
+
+        size = os.fstat(fh.fileno()).st_size
+        foot_len = 1 + 8 + 20
+        if size < 2 * len(MAGIC) + foot_len:
+            raise LogError(f"{path}: {size} bytes, too short for a complete MCAP file")
+        fh.seek(0)
+        if fh.read(len(MAGIC)) != MAGIC:
+            raise LogError(f"{path} is not an MCAP file (bad magic bytes)")
+        fh.seek(size - len(MAGIC) - foot_len)
+        tail = fh.read(len(MAGIC) + foot_len)
+        if tail[-len(MAGIC):] != MAGIC or tail[0] != OP_FOOTER or struct.unpack_from("<Q", tail, 1)[0] != 20:
+            raise LogError(f"{path}: no footer (the writer did not finish)")
+        s_start, so_start, s_crc = struct.unpack_from("<QQI", tail, 9)
+        foot_pos = size - len(MAGIC) - foot_len
+        if not (len(MAGIC) <= s_start <= so_start <= foot_pos):
+            raise LogError(f"{path}: footer offsets outside the file")
+        if foot_pos - s_start > MAX_SUMMARY_SECTION_BYTES:
+            raise LogError(f"{path}: summary section of {foot_pos - s_start} bytes; refusing")
+        fh.seek(s_start)
+        summ = fh.read(foot_pos - s_start)
+        if len(summ) != foot_pos - s_start:
+            raise LogError(f"{path}: summary section truncated")
+        if s_crc and (zlib.crc32(tail[:9 + 16], zlib.crc32(summ)) & 0xFFFFFFFF) != s_crc:
+            raise LogError(f"{path}: summary section fails its CRC")
+        channels: Dict[int, str] = {}
+        counts: Dict[int, int] = {}
+        meta_at: Dict[str, Tuple[int, int]] = {}
+        b = _Buf(summ, 0, so_start - s_start, "summary section")
+        while b.i < b.end:
+            op = b.u8()
+            n = b.u64()
+            b.need(n)
+            c = _Buf(summ, b.i, b.i + n, "summary record")
+            b.i += n
+            if op == OP_CHANNEL:
+                cid = c.u16()
+                c.u16()
+                channels[cid] = c.string()
+            elif op == OP_STATISTICS:
+                c.u64(), c.u16(), c.u32(), c.u32(), c.u32(), c.u32(), c.u64(), c.u64()
+                m = c.u32()
+                c.need(m)
+                if m % 10:
+                    raise LogError(f"{path}: corrupt Statistics record")
+                for _ in range(m // 10):
+                    cid = c.u16()
+                    counts[cid] = c.u64()
+            elif op == OP_METADATA_INDEX:
+                off, ln = c.u64(), c.u64()
+                meta_at[c.string()] = (off, ln)
+        metas: Dict[str, Dict[str, str]] = {}
+        for name in ("navexp.run", "navexp.result"):
+            if name not in meta_at:
+                continue
+            off, ln = meta_at[name]
+            if ln > MAX_METADATA_RECORD_BYTES or off + ln > s_start:
+                raise LogError(f"{path}: metadata index of {name} outside the data section")
+            fh.seek(off)
+            rec = fh.read(ln)
+            r = _Buf(rec, 0, len(rec), "metadata record")
+            if r.u8() != OP_METADATA:
+                raise LogError(f"{path}: metadata index of {name} does not point at a metadata record")
+            r.u64()
+            if r.string() != name:
+                raise LogError(f"{path}: metadata index of {name} points at another record")
+            metas[name] = r.strmap()
+    per_topic: Dict[str, int] = {}
+    for cid, n in counts.items():
+        topic = channels.get(cid, f"<channel {cid}>")
+        per_topic[topic] = per_topic.get(topic, 0) + n
+    return LogIndex(size=size, message_counts=per_topic, run=metas.get("navexp.run", {}),
+                    result=metas.get("navexp.result", {}))
 
 
 # -- the record parser ------------------------------------------------------------------------------------------
