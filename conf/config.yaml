@@ -32,6 +32,8 @@ hydra:
           - hydra/launcher
           - force
           - cache_dir
+          - budget.memory_gib
+          - budget.time_s
           - hydra.launcher.n_jobs
           - hydra.sweep.dir
           - hydra.run.dir

@@ -30,6 +30,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
+from . import interrupt
 from .avoider import AvoiderParams
 from .config import Config, ConfigError, EnvConf, validate
 from .planner.params import PlannerParams
@@ -75,9 +76,9 @@ register_configs()
 
 
 def config_hash(cfg_container: dict) -> str:
-    """sha256 of the resolved config as canonical JSON (without ``force`` and ``cache_dir``, which change no
-    result)."""
-    body = {k: v for k, v in cfg_container.items() if k not in ("force", "cache_dir")}
+    """sha256 of the resolved config as canonical JSON (without ``force``, ``cache_dir`` and ``budget``,
+    which change no result)."""
+    body = {k: v for k, v in cfg_container.items() if k not in ("force", "cache_dir", "budget")}
     blob = json.dumps(body, sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(blob.encode()).hexdigest()
 
@@ -130,6 +131,17 @@ def _versions() -> tuple:
     return tuple(out.items())
 
 
+def backend() -> str:
+    """"numba" when the compiled kernels run, "python" without numba or with NUMBA_DISABLE_JIT=1."""
+    from .plant import NUMBA_AVAILABLE  # noqa: PLC0415
+
+    if not NUMBA_AVAILABLE:
+        return "python"
+    import numba  # noqa: PLC0415
+
+    return "python" if numba.config.DISABLE_JIT else "numba"
+
+
 def versions() -> dict:
     """Package versions (looked up once per process: sweep workers are reused)."""
     return dict(_versions())
@@ -151,8 +163,14 @@ def git_commit():
         return None
 
 
+#: Signals that end a run cleanly (the log closed, the summary says ``interrupted``).
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGINT)
+
+
 class _StopFlag:
-    """SIGTERM / SIGINT set a flag that the episode polls; the log is then closed properly."""
+    """SIGTERM / SIGINT set a flag that the episode polls at each block of steps, and a stop request
+    (:mod:`navexp.interrupt`) that the planner's compiled training and flow loops poll every few ms; the
+    log is then closed properly."""
 
     def __init__(self):
         self.signal = None
@@ -163,26 +181,30 @@ class _StopFlag:
 
     def _handler(self, signum, _frame):
         self.signal = signum
+        interrupt.request(signum)
 
     def __enter__(self):
+        interrupt.clear()
         if threading.current_thread() is threading.main_thread():
-            for s in (signal.SIGTERM, signal.SIGINT):
+            for s in STOP_SIGNALS:
                 self._old[s] = signal.signal(s, self._handler)
         return self
 
     def __exit__(self, *exc):
         for s, h in self._old.items():
             signal.signal(s, h)
+        interrupt.clear()
         return False
 
 
 def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None = None,
-            experiment: str | None = None) -> dict:
+            experiment: str | None = None, step_cap: int | None = None) -> dict:
     """Validate, simulate and log one episode into ``out_dir``; return the summary.
 
     Never raises for a failed run: the summary says ``error`` with the reason.
     A :class:`ConfigError` is re-raised after the summary is written so the
-    caller can exit non-zero before any simulation happened.
+    caller can exit non-zero before any simulation happened. ``step_cap`` ends the episode (as
+    ``interrupted``) at the first block of steps beyond that many steps (``replay --verify``).
     """
     from .runfolder import lock_run_folder  # noqa: PLC0415
 
@@ -201,12 +223,12 @@ def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None =
             raise
         raise _folder_error(out_dir, "lock the folder", e) from e
     try:
-        return _execute(cfg_dc, out_dir, overrides, resolved, experiment)
+        return _execute(cfg_dc, out_dir, overrides, resolved, experiment, step_cap)
     finally:
         lock.__exit__(None, None, None)
 
 
-def _execute(cfg_dc: Config, out_dir: Path, overrides, resolved, experiment) -> dict:
+def _execute(cfg_dc: Config, out_dir: Path, overrides, resolved, experiment, step_cap=None) -> dict:
     from .episode import run_episode  # noqa: PLC0415 - keeps `--help` and composition fast
     from .log.sink import McapSink
 
@@ -216,7 +238,8 @@ def _execute(cfg_dc: Config, out_dir: Path, overrides, resolved, experiment) -> 
         "experiment": None if experiment in (None, "none") else str(experiment),
         "status": "error", "reason": "", "steps": 0, "sim_time_s": 0.0, "wall_time_s": 0.0,
         "seed": cfg_dc.seed, "overrides": list(overrides), "config": resolved,
-        "config_hash": config_hash(resolved), "versions": versions(), "git_commit": git_commit(),
+        "config_hash": config_hash(resolved), "versions": versions(), "backend": backend(),
+        "git_commit": git_commit(),
         "started_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "finished": False, "metrics": {},
     }
     wall0 = time.perf_counter()
@@ -224,6 +247,8 @@ def _execute(cfg_dc: Config, out_dir: Path, overrides, resolved, experiment) -> 
         validate(cfg_dc)
     except ConfigError as e:
         summary.update(reason=f"invalid config: {e}", finished=True)
+        if (out_dir / SUMMARY).exists():  # an earlier run's result is never overwritten by a refused config
+            raise
         try:
             write_json_atomic(out_dir / SUMMARY, _clean(summary))
         except OSError as oe:
@@ -248,12 +273,21 @@ def _execute(cfg_dc: Config, out_dir: Path, overrides, resolved, experiment) -> 
         with _StopFlag() as stop:
             if cfg_dc.log.enabled:
                 meta = {"config_hash": summary["config_hash"], "versions": summary["versions"],
+                        "backend": summary["backend"],
                         "seed": str(cfg_dc.seed), "overrides": list(overrides),
                         "git_commit": summary["git_commit"] or ""}
                 sink = McapSink(str(out_dir / MCAP), OmegaConf.to_yaml(resolved), meta,
                                 viz_every=cfg_dc.log.viz_every, chunk_size=cfg_dc.log.chunk_size)
             rng = np.random.default_rng(cfg_dc.seed)
-            result = run_episode(cfg_dc, rng, sink=sink, should_stop=stop, cache_dir=cfg_dc.cache_dir)
+            should_stop = stop
+            if step_cap is not None:
+                polls = [0]
+                B = cfg_dc.log.flush_every
+
+                def should_stop():  # polled once per block of B steps
+                    polls[0] += 1
+                    return stop() or polls[0] * B > step_cap
+            result = run_episode(cfg_dc, rng, sink=sink, should_stop=should_stop, cache_dir=cfg_dc.cache_dir)
         if result.plan_arrays:
             np.savez_compressed(out_dir / PLAN, **result.plan_arrays)
         summary.update(status=result.status, reason=result.reason, steps=result.steps,
@@ -262,6 +296,7 @@ def _execute(cfg_dc: Config, out_dir: Path, overrides, resolved, experiment) -> 
             summary["layout"] = [{"circles": ob.circles, "velocity": ob.velocity, "name": ob.name}
                                  for ob in result.layout]
         if stop.signal is not None:
+            summary["status"] = "interrupted"
             summary["reason"] = f"{result.reason}: signal {signal.Signals(stop.signal).name}"
         p = result.plan or {}
         log.info("plan: %s", ", ".join(f"{k} {v}" for k, v in p.items()
@@ -389,7 +424,22 @@ def input_error_message(e: BaseException, task_started: bool | None = None) -> s
         return "; ".join(lines[:2])[:400]
     if isinstance(e, OSError) and not started:
         return f"cannot create or write the run folder: {e}"
+    if not started and isinstance(e, (ValueError, TypeError, KeyError)) and _raised_in(e, ("hydra", "omegaconf")):
+        # Hydra's own checks of an override that its grammar accepted (e.g. `=1`: "Config group override
+        # must be a string or a list")
+        return f"invalid override: {_first_line(e) or type(e).__name__}"
     return None
+
+
+def _raised_in(e: BaseException, packages) -> bool:
+    """Was ``e`` raised inside one of ``packages`` (its innermost frame)?"""
+    tb = e.__traceback__
+    if tb is None:
+        return False
+    while tb.tb_next is not None:
+        tb = tb.tb_next
+    mod = tb.tb_frame.f_globals.get("__name__", "")
+    return any(mod == p or mod.startswith(p + ".") for p in packages)
 
 
 def _empty_dir_override(argv) -> str | None:
@@ -513,7 +563,7 @@ def run_task(cfg: DictConfig) -> dict | None:
         sys.exit(2)
     except (RunFolderError, OSError) as e:
         msg = e.strerror if isinstance(e, RunFolderError) else f"cannot use the run folder {out_dir}: {e}"
-        print(f"navexp: invalid input: {msg}", file=sys.stderr)
+        print(f"navexp: error: {msg}", file=sys.stderr)
         if multirun:
             return {"status": "error", "reason": msg}
         sys.exit(2)

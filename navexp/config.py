@@ -14,6 +14,8 @@ from dataclasses import dataclass, field, fields, is_dataclass
 from typing import List, Optional
 
 from .avoider import AvoiderParams
+from .budget import BudgetConf
+from .budget import check as check_budget
 from .layouts import KINDS as LAYOUT_KINDS
 from .planner.params import PlannerParams
 from .plant import DisturbanceParams, FrictionParams, MassChangeParams, RobotParams
@@ -99,6 +101,7 @@ class Config:
     avoider_only: bool = False
     log: LogConf = field(default_factory=LogConf)
     force: bool = False  # rerun even when the job folder holds a finished run with the same config hash
+    budget: BudgetConf = field(default_factory=BudgetConf)  # refuse runs estimated above it (no result changes)
     cache_dir: Optional[str] = "runs/.cache"  # planner's trained-penalty cache (relative to the cwd); None = off
 
 
@@ -178,6 +181,66 @@ def _check_types(obj, tp, key):
             _check_types(v, item, f"{key}[{i}]")
 
 
+_PLANT_KEYS = {"T0": "env.T0", "substeps": "env.substeps", "m_new": "env.mass_change.m_new"}
+
+
+def _check_plant(env: EnvConf) -> None:
+    """Every check the plant makes when it is built (RK4 stiffness h·λ of the friction model for the robot's
+    mass and for the changed mass, I − m·d² > 0 after the change, ...), by building it: the checks follow the
+    plant's own formulas whatever they become. The plant's message names its parameter; the key is mapped."""
+    from .plant import Plant  # noqa: PLC0415
+
+    from dataclasses import replace  # noqa: PLC0415
+
+    from .plant import FrictionParams, MassChangeParams  # noqa: PLC0415
+
+    def builds(friction=env.friction, mass_change=env.mass_change, substeps=env.substeps) -> bool:
+        try:
+            Plant(env.robot, friction, env.disturbance, mass_change, T0=env.T0, substeps=substeps)
+        except ValueError:
+            return False
+        return True
+
+    try:
+        Plant(env.robot, env.friction, env.disturbance, env.mass_change, T0=env.T0, substeps=env.substeps)
+    except ValueError as e:
+        name, sep, rest = str(e).partition(":")
+        key = _PLANT_KEYS.get(name.strip())
+        if key == "env.substeps" and not builds(substeps=1000):
+            # no admissible sub-step count integrates it: the fault is in a parameter, find which one
+            if builds(friction=FrictionParams(), substeps=1000):
+                key = "env.friction"
+            elif builds(mass_change=replace(env.mass_change, time_s=None), substeps=1000):
+                key = "env.mass_change.m_new"
+            else:
+                key = "env.robot"
+            raise ConfigError(f"{key}: the plant cannot be integrated stably even with env.substeps = 1000 at "
+                              f"env.T0 = {env.T0} s ({rest.strip()})") from None
+        if not sep or key is None:
+            raise ConfigError(f"env: the plant refuses these parameters: {e}") from None
+        raise ConfigError(f"{key}:{rest}") from None
+    except (ArithmeticError, OverflowError) as e:
+        raise ConfigError(f"env.robot: the plant's parameters overflow ({type(e).__name__}: {e})") from None
+
+
+def _check_cache_dir(cache_dir) -> None:
+    if cache_dir is None:
+        return
+    import os  # noqa: PLC0415
+
+    _check(str(cache_dir).strip() != "", "cache_dir", "must not be empty (null turns the cache off)")
+    p = os.path.abspath(str(cache_dir))
+    while True:  # the folder, or its nearest existing ancestor, must be a directory
+        if os.path.lexists(p):
+            _check(os.path.isdir(p), "cache_dir",
+                   f"{cache_dir!r}: {p} exists and is not a directory")
+            break
+        parent = os.path.dirname(p)
+        if parent == p:
+            break
+        p = parent
+
+
 def validate(cfg: Config) -> None:
     """Semantic checks before any simulation; raises :class:`ConfigError`."""
     _check_types(cfg, type(cfg), "")
@@ -200,6 +263,7 @@ def validate(cfg: Config) -> None:
     _check(env.disturbance.block_size <= MAX_DISTURBANCE_BLOCK, "env.disturbance.block_size",
            f"must be at most {MAX_DISTURBANCE_BLOCK}, got {env.disturbance.block_size}")
     _check(1 <= env.substeps <= 1000, "env.substeps", f"must be in [1, 1000], got {env.substeps}")
+    _check_plant(env)
     _check(env.goal_tolerance > 0, "env.goal_tolerance", f"must be positive, got {env.goal_tolerance}")
     if env.t_max_s is not None:
         _check(env.t_max_s > 0, "env.t_max_s", f"must be positive, got {env.t_max_s}")
@@ -210,7 +274,11 @@ def validate(cfg: Config) -> None:
         _check(xmin + rr <= p[0] <= xmax - rr and ymin + rr <= p[1] <= ymax - rr, key,
                f"({p[0]}, {p[1]}) is not inside the workspace {list(env.bounds)} with the robot radius {rr}")
     d_sg = math.hypot(env.goal[0] - env.start[0], env.goal[1] - env.start[1])
-    _check(d_sg > env.goal_tolerance, "env.goal", f"coincides with the start (distance {d_sg:.4g} m)")
+    diag = math.hypot(xmax - xmin, ymax - ymin)
+    _check(env.goal_tolerance < 0.5 * diag, "env.goal_tolerance",
+           f"{env.goal_tolerance:.4g} m is not below half the workspace diagonal ({0.5 * diag:.4g} m)")
+    _check(d_sg > env.goal_tolerance, "env.goal", f"coincides with the start (distance {d_sg:.4g} m, within "
+           f"env.goal_tolerance = {env.goal_tolerance:.4g} m)")
     _check(len(env.obstacles) <= 10_000, "env.obstacles", f"too many obstacles ({len(env.obstacles)})")
     n_circles = sum(len(ob.circles) for ob in env.obstacles)
     _check(n_circles <= MAX_CIRCLES, "env.obstacles", f"too many circles ({n_circles} > {MAX_CIRCLES})")
@@ -229,23 +297,40 @@ def validate(cfg: Config) -> None:
             for name, p in checked:
                 gap = math.hypot(p[0] - c[0], p[1] - c[1]) - c[2] - rr
                 _check(gap >= 0, name, f"({p[0]}, {p[1]}) is inside or touching {key} (gap {gap:.4g} m)")
+    ref_len = d_sg  # the shortest any planned path can be
     if env.path is not None:
         _check(len(env.path) >= 2 and all(len(p) == 2 for p in env.path), "env.path",
                "needs at least two [x, y] points")
+        ref_len = 0.0
+        for i, p in enumerate(env.path):  # the reference (navexp.reference) needs distinct consecutive points
+            _check(xmin <= p[0] <= xmax and ymin <= p[1] <= ymax, f"env.path[{i}]",
+                   f"({p[0]}, {p[1]}) is outside the workspace {list(env.bounds)}")
+            if i:
+                q = env.path[i - 1]
+                seg = math.hypot(p[0] - q[0], p[1] - q[1])
+                _check(seg > 1e-9, f"env.path[{i}]", f"repeats the point before it ({p[0]}, {p[1]}): "
+                       "a zero-length segment")
+                ref_len += seg
     _sub(cfg.tracker, "tracker")
     # the reference is sampled every T0 at v_r (navexp.reference): bound its length in samples by the
-    # straight start-goal distance, the shortest any planned path can be
-    n_ref = d_sg / (cfg.tracker.v_r * env.T0)
+    # reference's length (env.path) or the straight start-goal distance (a planned path is no shorter)
+    n_ref = ref_len / (cfg.tracker.v_r * env.T0)
     _check(n_ref <= MAX_STEPS, "tracker.v_r", f"reference of more than {MAX_STEPS} samples "
-           f"(distance {d_sg:.4g} m at v_r = {cfg.tracker.v_r} m/s, env.T0 = {env.T0} s)")
+           f"(length {ref_len:.4g} m at v_r = {cfg.tracker.v_r} m/s, env.T0 = {env.T0} s)")
     _sub(cfg.planner, "planner")
     _sub(cfg.avoider, "avoider")
     _check(not (cfg.avoider_only and cfg.avoider.name == "none"), "avoider_only",
            "needs an avoider (avoider=nn1|nn2|plain|emotional), got avoider=none")
     _check(cfg.seed >= 0, "seed", f"must be non-negative, got {cfg.seed}")
+    _check_cache_dir(cfg.cache_dir)
     _check(cfg.avoid_hold_s >= 0, "avoid_hold_s", f"must be non-negative, got {cfg.avoid_hold_s}")
     _check(cfg.avoid_hold_s / env.T0 <= MAX_STEPS, "avoid_hold_s", f"more than {MAX_STEPS} steps")
     _check(cfg.rule1_lookahead_s >= 0, "rule1_lookahead_s", f"must be non-negative, got {cfg.rule1_lookahead_s}")
     _check(cfg.log.viz_every >= 1, "log.viz_every", f"must be >= 1, got {cfg.log.viz_every}")
     _check(1 <= cfg.log.flush_every <= 10_000, "log.flush_every", f"must be in [1, 10000], got {cfg.log.flush_every}")
     _check(1024 <= cfg.log.chunk_size <= 64 * 2**20, "log.chunk_size", f"must be in [1 KiB, 64 MiB], got {cfg.log.chunk_size}")
+    _sub(cfg.budget, "budget")
+    try:  # last: the estimate relies on the checks above
+        check_budget(cfg, cfg.budget)
+    except ValueError as e:
+        raise ConfigError(f"budget.{e}") from None

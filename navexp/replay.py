@@ -263,11 +263,48 @@ def _first_field_difference(log_schema, fresh_schema, a: bytes, b: bytes):
     return "<encoding>", "same values", "different bytes"
 
 
+CROSS_BACKEND_TOL_M = 1e-6  # position tolerance of a re-simulation on another backend (numba <-> Python)
+
+
+def _cross_backend(log: NavexpLog, fresh: NavexpLog, logged_backend: str, summary) -> "VerifyResult":
+    """Compare across backends: the compiled (numba) and pure-Python kernels round differently (fused
+    multiply-adds, libm), so bit-identity is not expected; positions must agree within CROSS_BACKEND_TOL_M."""
+    a, b = log.state, fresh.state
+    n = min(len(a), len(b))
+    head = (f"CROSS-BACKEND comparison (log computed with {logged_backend}, re-simulated with "
+            f"{summary.get('backend')}; not bit-identical by design, tolerance {CROSS_BACKEND_TOL_M:g} m on x, y)")
+    if n == 0:
+        return VerifyResult(False, f"{head}: MISMATCH, nothing to compare ({len(a)} vs {len(b)} steps)", 0, None)
+    d = np.hypot(a["x"][:n] - b["x"][:n], a["y"][:n] - b["y"][:n])
+    bad = np.flatnonzero(~(d <= CROSS_BACKEND_TOL_M))
+    if len(bad):
+        k = int(bad[0])
+        return VerifyResult(False, f"{head}: MISMATCH from step {k} (t = {a['t'][k]:.4f} s): position differs by "
+                                   f"{d[k]:.3g} m; max {np.nanmax(d):.3g} m", k, "x")
+    if len(a) != len(b):
+        return VerifyResult(False, f"{head}: MISMATCH in length ({len(a)} vs {len(b)} /state messages); the first "
+                                   f"{n} agree within tolerance (max {d.max():.3g} m)", n, None)
+    return VerifyResult(True, f"{head}: MATCH within tolerance, {n} steps, max position difference "
+                              f"{d.max():.3g} m (status {summary['status']})")
+
+
 def verify(log: NavexpLog, keep_dir: Optional[Path] = None) -> VerifyResult:
     """Re-simulate ``log`` from its stored config and compare every /state payload."""
     from .app import execute
 
+    from .budget import BudgetConf  # noqa: PLC0415
+    from .config import ConfigError, validate  # noqa: PLC0415
+
     cfg = log.config()  # LogError when the stored config is unsafe or invalid
+    # in isolation: no path from the log is used (the planner cache it names, its output folders), the
+    # re-simulation is bounded by the default resource budget (not the log's) and stops one block after the
+    # logged number of steps
+    cfg.cache_dir = None
+    cfg.budget = BudgetConf()
+    try:
+        validate(cfg)
+    except ConfigError as e:
+        raise LogError(f"config: refused for re-simulation: {e}") from None
     try:
         overrides = json.loads(log.metadata.get("navexp.run", {}).get("overrides", "[]"))
         if not (isinstance(overrides, list) and all(isinstance(o, str) for o in overrides)):
@@ -276,8 +313,11 @@ def verify(log: NavexpLog, keep_dir: Optional[Path] = None) -> VerifyResult:
         overrides = []
     td = tempfile.mkdtemp(prefix="navexp-verify-") if keep_dir is None else str(keep_dir)
     try:
-        summary = execute(cfg, Path(td), overrides)
+        summary = execute(cfg, Path(td), overrides, step_cap=len(log.state_raw) + 1)
         fresh = read_log(Path(td) / "run.mcap")
+        logged_backend = log.metadata.get("navexp.run", {}).get("backend", "numba")
+        if logged_backend != summary.get("backend"):
+            return _cross_backend(log, fresh, logged_backend, summary)
         a, b = log.state_raw, fresh.state_raw
         n = min(len(a), len(b))
         for k in range(n):

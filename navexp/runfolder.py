@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Optional
 
 __all__ = ["LOCK", "RunFolderBusy", "lock_run_folder", "SummaryError", "read_summary", "log_mismatch",
-           "MAX_SUMMARY_BYTES", "STATUSES"]
+           "read_job_list", "MAX_SUMMARY_BYTES", "STATUSES"]
 
 LOCK = ".navexp.lock"
 SUMMARY = "summary.json"
@@ -169,7 +169,25 @@ def check_override(o) -> str:
         raise SummaryError(f"overrides: {o[:60]!r} is not key=value")
     if not (_KEY.match(key) or _GROUP.match(key)):
         raise SummaryError(f"overrides: {o[:60]!r} has an invalid key")
+    root = re.split(r"[./\[@]", key, maxsplit=1)[0]
+    if root not in _override_roots():
+        raise SummaryError(f"overrides: {o[:60]!r}: {root!r} is not a navexp config key or group")
     return o
+
+
+def _override_roots() -> frozenset:
+    """First components an override may have: the config's top-level keys, its groups, ``hydra``."""
+    global _ROOTS
+    if _ROOTS is None:
+        import dataclasses  # noqa: PLC0415
+
+        from .config import Config  # noqa: PLC0415
+
+        _ROOTS = frozenset({f.name for f in dataclasses.fields(Config)} | {"experiment", "hydra"})
+    return _ROOTS
+
+
+_ROOTS = None
 
 
 def read_summary(path, max_bytes: int = MAX_SUMMARY_BYTES) -> dict:
@@ -252,3 +270,41 @@ def log_mismatch(run_dir, summary: dict) -> Optional[str]:
     if idx.result.get("steps") not in (None, str(summary.get("steps"))):
         return f"log result has {idx.result.get('steps')} steps, the summary {summary.get('steps')}"
     return None
+
+
+# -- the sweep's expected job list -----------------------------------------------------------------------------
+JOBS = "jobs.json"
+MAX_JOBS_BYTES = 64 * 2**20
+
+
+def read_job_list(sweep_dir) -> list:
+    """The jobs a sweep launched or was about to launch (``<sweep dir>/jobs.json``, written by the launcher
+    before it starts them), as a list of ``{"dir": str, "overrides": [str]}``; [] when the file is absent.
+    Read like a summary (regular file, bounded size and depth); each ``dir`` must be a relative path inside
+    the sweep folder. Raises :class:`SummaryError`."""
+    p = Path(sweep_dir) / JOBS
+    if not os.path.lexists(p):
+        return []
+    raw = _read_bounded(p, MAX_JOBS_BYTES)
+    try:
+        text = raw.decode("utf-8")
+        _max_depth(text, 8)
+        d = json.loads(text, parse_constant=_reject_constant)
+    except (UnicodeDecodeError, ValueError, RecursionError) as e:
+        raise SummaryError(f"{JOBS}: not valid JSON ({type(e).__name__})") from None
+    jobs = d.get("jobs") if isinstance(d, dict) else None
+    if not isinstance(jobs, list):
+        raise SummaryError(f"{JOBS}: needs an object with a list 'jobs'")
+    out = []
+    for j in jobs:
+        if not isinstance(j, dict) or not isinstance(j.get("dir"), str):
+            raise SummaryError(f"{JOBS}: every job needs a 'dir' string")
+        rel = j["dir"]
+        parts = Path(rel).parts
+        if not rel or os.path.isabs(rel) or ".." in parts or "\x00" in rel:
+            raise SummaryError(f"{JOBS}: job dir {rel[:80]!r} is not a relative path inside the sweep")
+        ov = j.get("overrides", [])
+        if not isinstance(ov, list):
+            raise SummaryError(f"{JOBS}: overrides of {rel[:80]!r} must be a list")
+        out.append({"dir": rel, "overrides": [check_override(o) for o in ov]})
+    return out

@@ -97,7 +97,10 @@ def test_killed_holder_releases_the_folder_and_the_rerun_repairs_it(tmp_path):
     out = tmp_path / "X"
     a = _popen([*LONG, f"hydra.run.dir={out}"], tmp_path)
     _wait_started(out)
-    time.sleep(0.5)
+    t0 = time.time()
+    while not (out / "run.mcap").exists() and time.time() - t0 < 120:  # the episode has begun
+        time.sleep(0.05)
+    time.sleep(0.3)
     a.send_signal(signal.SIGKILL)
     a.wait(timeout=60)
     s = json.loads((out / "summary.json").read_text())

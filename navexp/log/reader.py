@@ -29,6 +29,12 @@ __all__ = ["LogError", "NavexpLog", "read_log", "parse_config", "decode_state", 
 MAGIC = b"\x89MCAP0\r\n"
 MAX_FILE_BYTES = 4 * 2**30  # refuse logs above 4 GiB
 MAX_CHUNK_BYTES = 256 * 2**20  # refuse a chunk that declares more than 256 MiB uncompressed
+MAX_RECORD_BYTES = 256 * 2**20  # refuse a top-level record (e.g. a chunk) longer than this
+MAX_CHUNK_RATIO = 64  # a chunk may declare at most this many times its compressed bytes (+ 64 KiB) uncompressed
+MAX_TOTAL_DECOMPRESSED = 4 * 2**30  # all chunks of a file together (and at most MAX_CHUNK_RATIO x the file size)
+MAX_LOG_TIME = 2**63 - 1  # ns; log times are stored as int64
+MAX_CONFIG_DEPTH = 32  # nesting of the stored config YAML (a navexp config nests ~6 deep)
+#: real navexp logs compress ~2.6x (zstd level 1); 64x leaves room for runs that sit still
 MAX_CONFIG_BYTES = 4 * 2**20
 MAX_SCHEMA_BYTES = 4 * 2**20
 #: fields of ``/state`` that replay and analysis need (the rest is decoded when present)
@@ -267,6 +273,9 @@ class _Buf:
 def _decompress(compression: str, data: bytes, size: int) -> bytes:
     if size > MAX_CHUNK_BYTES:
         raise LogError(f"chunk declares {size} bytes uncompressed (limit {MAX_CHUNK_BYTES}); refusing")
+    if compression != "" and size > MAX_CHUNK_RATIO * len(data) + 65536:
+        raise LogError(f"chunk declares {size} bytes uncompressed from {len(data)} compressed (more than "
+                       f"{MAX_CHUNK_RATIO}x); refusing")
     if compression == "":
         out = data
     elif compression == "zstd":
@@ -325,27 +334,83 @@ def read_log(path, strict: bool = True) -> NavexpLog:
 
     Raises :class:`LogError` (one line) for anything that is not a readable navexp log.
     """
-    p = Path(path)
+    import os
+
+    fh = open_regular(path)
     try:
-        size = p.stat().st_size
-    except OSError as e:
-        raise LogError(f"cannot open {path}: {e.strerror or e}") from None
-    if not p.is_file():
-        raise LogError(f"{path} is not a file")
+        return _read_log(fh, os.fstat(fh.fileno()).st_size, path, strict)
+    finally:
+        fh.close()
+
+
+def _stream_records(fh, size: int, path, sink, total_cap: int):
+    """Read the file's top-level records one at a time (never the whole file): each declared length is
+    checked against the bytes left before it is read; chunks are decompressed within ``total_cap`` bytes
+    over the file. Returns "magic" when the closing magic was reached, else the last opcode."""
+    pos = len(MAGIC)
+    last = None
+    total = 0
+    while pos < size:
+        if size - pos == len(MAGIC):
+            if fh.read(len(MAGIC)) == MAGIC:
+                return "magic"
+            raise LogError(f"truncated or corrupt file: 8 stray bytes at offset {pos}")
+        head = fh.read(9)
+        if len(head) < 9:
+            raise LogError(f"truncated or corrupt file: needs 9 bytes at offset {pos}, {len(head)} left")
+        op, n = struct.unpack("<BQ", head)
+        if op == 0 or op > 0x7F:
+            raise LogError(f"corrupt file: invalid record opcode 0x{op:02x} at offset {pos}")
+        if n > size - pos - 9:
+            raise LogError(f"truncated or corrupt file: a record needs {n} bytes at offset {pos}, "
+                           f"{size - pos - 9} left")
+        if n > MAX_RECORD_BYTES:
+            raise LogError(f"record of {n} bytes at offset {pos} (limit {MAX_RECORD_BYTES}); refusing")
+        content = fh.read(n)
+        if len(content) != n:
+            raise LogError(f"truncated file: record at offset {pos} cut short")
+        pos += 9 + n
+        c = _Buf(content, 0, n, "file")
+        if op == OP_CHUNK:
+            c.u64(), c.u64()
+            usize = c.u64()
+            crc = c.u32()
+            comp = c.string()
+            m = c.u64()
+            data = c.raw(m)
+            if total + usize > total_cap:
+                raise LogError(f"chunks declare more than {total_cap} bytes uncompressed in all for a file of "
+                               f"{size} bytes; refusing")
+            total += usize
+            out = _decompress(comp, data, usize)
+            del data, content
+            if crc and (zlib.crc32(out) & 0xFFFFFFFF) != crc:
+                raise LogError("corrupt chunk: CRC mismatch")
+            _records(_Buf(out, 0, len(out), "chunk"), sink, 1)
+        else:
+            sink(op, c)
+        last = op
+    return last
+
+
+def _read_log(fh, size: int, path, strict: bool) -> NavexpLog:
     if size > MAX_FILE_BYTES:
         raise LogError(f"{path} is {size} bytes (limit {MAX_FILE_BYTES}); refusing")
     try:
-        data = p.read_bytes()
+        head = fh.read(len(MAGIC))
     except OSError as e:
         raise LogError(f"cannot read {path}: {e.strerror or e}") from None
-    if len(data) < len(MAGIC) or data[:len(MAGIC)] != MAGIC:
-        raise LogError(f"{path} is not an MCAP file (bad magic bytes)")
+    if len(head) < len(MAGIC) or head != MAGIC:
+        raise LogError(f"{path} is not an MCAP file (bad magic bytes)" if head else f"{path} is empty (0 bytes)")
+    total_cap = min(MAX_TOTAL_DECOMPRESSED, MAX_CHUNK_RATIO * size + 2**20)
 
     schemas: Dict[int, Tuple[str, str, bytes]] = {}
     channels: Dict[int, Tuple[str, int, str]] = {}
     metadata: Dict[str, Dict[str, str]] = {}
     messages: Dict[str, List[Tuple[int, bytes]]] = {}
     seen = {"header": False, "footer": False, "data_end": False}
+    counts: Dict[str, int] = {}
+    state_cid = [None]
 
     def sink(op, c: _Buf):
         if op == OP_HEADER:
@@ -369,10 +434,16 @@ def read_log(path, strict: bool = True) -> NavexpLog:
             if cid not in channels:
                 raise LogError(f"corrupt file: message on unknown channel {cid}")
             topic = channels[cid][0]
-            if topic in ("/state", "/reference/path") or topic not in messages:
+            if topic == "/state" and cid != state_cid[0]:
+                if state_cid[0] is not None:
+                    raise LogError("not a navexp log: more than one /state channel")
+                state_cid[0] = cid
+            if topic in ("/state", "/reference/path"):
+                if t > MAX_LOG_TIME:
+                    raise LogError(f"corrupt file: {topic} log_time {t} ns is beyond the year 2262")
                 messages.setdefault(topic, []).append((t, c.raw(c.end - c.i)))
             else:
-                messages[topic].append((t, b""))  # counted only
+                counts[topic] = counts.get(topic, 0) + 1  # counted only
         elif op == OP_METADATA:
             name = c.string()
             metadata[name] = c.strmap()
@@ -381,13 +452,14 @@ def read_log(path, strict: bool = True) -> NavexpLog:
         elif op == OP_FOOTER:
             seen["footer"] = True
 
-    buf = _Buf(data, len(MAGIC), len(data), "file")
     try:
-        last = _records(buf, sink)
+        last = _stream_records(fh, size, path, sink, total_cap)
     except LogError as e:
         if strict or not seen["header"]:
             raise LogError(f"{path}: {e}") from None
         last = None  # best effort: keep what was read before the damage
+    except OSError as e:
+        raise LogError(f"cannot read {path}: {e.strerror or e}") from None
     except (struct.error, MemoryError, OverflowError, ValueError) as e:  # belt and braces
         raise LogError(f"{path}: corrupt file ({type(e).__name__}: {e})") from None
     complete = last == "magic" and seen["footer"]
@@ -402,6 +474,8 @@ def read_log(path, strict: bool = True) -> NavexpLog:
     st_ch = [(cid, ch) for cid, ch in channels.items() if ch[0] == "/state"]
     if not st_ch:
         raise LogError(f"{path}: not a navexp log (no /state channel)")
+    if len(st_ch) > 1:
+        raise LogError(f"{path}: not a navexp log ({len(st_ch)} /state channels)")
     _cid, (_topic, sid, enc) = st_ch[0]
     if sid not in schemas:
         raise LogError(f"{path}: /state channel refers to a missing schema {sid}")
@@ -419,7 +493,7 @@ def read_log(path, strict: bool = True) -> NavexpLog:
     log = NavexpLog(path=str(path), config_yaml=cfg, metadata=metadata, state_schema=sdata,
                     state_raw=[m[1] for m in msgs],
                     state_log_time=np.array([m[0] for m in msgs], dtype=np.int64),
-                    topics={k: len(v) for k, v in messages.items()}, complete=complete,
+                    topics={**counts, **{k: len(v) for k, v in messages.items()}}, complete=complete,
                     _messages={k: v for k, v in messages.items() if k == "/reference/path"},
                     _schemas=topic_schemas)
     return log
@@ -499,6 +573,24 @@ def decode_state(fds_bytes: bytes, payloads: List[bytes]) -> np.ndarray:
 
 
 # -- the stored config ------------------------------------------------------------------------------------------
+def _yaml_depth(text: str) -> None:
+    """Refuse YAML nested deeper than MAX_CONFIG_DEPTH (flow brackets or block indentation) before any
+    parser sees it (PyYAML takes minutes over 1 MB of nested brackets). Conservative: brackets inside
+    quoted strings count too."""
+    depth = 0
+    for ch in text:
+        if ch in "[{":
+            depth += 1
+            if depth > MAX_CONFIG_DEPTH:
+                raise LogError(f"config: nested deeper than {MAX_CONFIG_DEPTH} levels; refusing")
+        elif ch in "]}":
+            depth = max(0, depth - 1)
+    for line in text.splitlines():
+        ind = len(line) - len(line.lstrip(" -"))
+        if ind > 2 * MAX_CONFIG_DEPTH:
+            raise LogError(f"config: indented deeper than {MAX_CONFIG_DEPTH} levels; refusing")
+
+
 def parse_config(yaml_text: str):
     """Parse the stored config YAML into a validated ``navexp.config.Config``.
 
@@ -517,6 +609,7 @@ def parse_config(yaml_text: str):
         raise LogError("config: not text")
     if len(yaml_text) > MAX_CONFIG_BYTES:
         raise LogError(f"config: {len(yaml_text)} bytes (limit {MAX_CONFIG_BYTES}); refusing")
+    _yaml_depth(yaml_text)
     try:
         for ev in yaml.parse(yaml_text, Loader=yaml.SafeLoader):
             if isinstance(ev, yaml.AliasEvent) or getattr(ev, "anchor", None):

@@ -15,8 +15,13 @@ Payloads are copied as bytes and never decoded, so nothing from the file is
 executed or interpreted beyond the MCAP record framing.
 
 Exit status: 0 when a file was written (possibly with zero messages, if the
-run was killed before its first chunk), 2 when the input is not an MCAP file
-or cannot be read, the output would overwrite the input, or writing fails.
+run was killed before its first chunk), 2 when the input is empty (0 bytes:
+the run ended before its log was written, nothing to recover), not a regular
+file (FIFO, device, directory, symlink loop: refused without blocking), not an
+MCAP file or cannot be read, the output would overwrite the input, or writing
+fails. Chunks are decompressed within the reader's bounds (navexp.log.reader:
+declared size, 64x the compressed bytes, 4 GiB over the file), and a run of
+zero bytes (opcode 0, e.g. a preallocated tail) ends the salvage there.
 """
 from __future__ import annotations
 
@@ -70,24 +75,98 @@ class _Counting:
         return False
 
 
+class _Bounded:
+    """Caps what the stream reader may decompress: every chunk's declared uncompressed size against its
+    compressed size (MAX_CHUNK_RATIO) and all chunks together against the file size and an absolute cap
+    (the same limits as :mod:`navexp.log.reader`)."""
+
+    def __init__(self, fh, size):
+        self._fh, self.size = fh, size
+        from .reader import MAX_CHUNK_RATIO, MAX_TOTAL_DECOMPRESSED  # noqa: PLC0415
+
+        self.ratio = MAX_CHUNK_RATIO
+        self.total_cap = min(MAX_TOTAL_DECOMPRESSED, MAX_CHUNK_RATIO * size + 2**20)
+        self.total = 0
+
+    @property
+    def pos(self):
+        return self._fh.pos
+
+    def read(self, n=-1):
+        left = max(0, self.size - self._fh.pos)
+        n = left if n is None or n < 0 else min(n, left)  # never allocate what the file cannot hold
+        b = self._fh.read(n)
+        if n == 1 and b == b"\x00":  # opcode 0 is invalid in MCAP (e.g. a run of zeros): stop here
+            raise ValueError(f"invalid record opcode 0x00 at byte {self._fh.pos - 1}")
+        return b
+
+    def readable(self):
+        return True
+
+    def seekable(self):
+        return False
+
+
+def _bounded_records(records, fh: "_Bounded"):
+    """The stream reader's records with every chunk decompressed within bounds (the reader's own
+    decompression is unbounded for lz4) and broken up into its records."""
+    from mcap.stream_reader import breakup_chunk  # noqa: PLC0415
+
+    from .reader import LogError, _decompress  # noqa: PLC0415
+
+    for rec in records:
+        if isinstance(rec, Chunk):
+            _check_chunk(fh, rec)
+            try:
+                out = _decompress(rec.compression, rec.data, rec.uncompressed_size)
+            except LogError as e:
+                raise ValueError(str(e)) from None
+            plain = Chunk(compression="", data=out, message_start_time=rec.message_start_time,
+                          message_end_time=rec.message_end_time, uncompressed_crc=rec.uncompressed_crc,
+                          uncompressed_size=rec.uncompressed_size)
+            yield from breakup_chunk(plain, validate_crc=True)
+        else:
+            yield rec
+
+
+def _check_chunk(fh: "_Bounded", rec) -> None:
+    n = rec.uncompressed_size
+    if rec.compression and n > fh.ratio * len(rec.data) + 65536:
+        raise ValueError(f"chunk declares {n} bytes uncompressed from {len(rec.data)} compressed")
+    fh.total += n
+    if fh.total > fh.total_cap:
+        raise ValueError(f"chunks declare more than {fh.total_cap} bytes uncompressed in all")
+
+
 def salvage(src: str | os.PathLike, dst: str | os.PathLike | None = None, chunk_size: int = 1 << 20) -> SalvageReport:
     """Copy every readable record of ``src`` into a new, complete MCAP file ``dst``.
 
     Raises ``ValueError`` if ``src`` is not an MCAP file (bad magic, empty) or
     ``dst`` is ``src``; ``OSError`` if a file cannot be read or written.
     """
+    from .reader import LogError, open_regular  # noqa: PLC0415
+
     src = Path(src)
     dst = Path(dst) if dst is not None else src.with_name(src.stem + ".salvaged.mcap")
-    if dst.resolve() == src.resolve():
+    if os.path.realpath(dst) == os.path.realpath(src):  # realpath: no error on a symlink loop
         raise ValueError(f"output: {dst} is the input file; choose another path")
     rep = SalvageReport(source=str(src), output=str(dst))
     schemas: Dict[int, Schema] = {}
     channels: Dict[int, Channel] = {}
     items: list = []  # Schema / Channel / Metadata / Message in file order
-    with open(src, "rb") as raw:
-        fh = _Counting(raw)
-        reader = StreamReader(fh, validate_crcs=True, record_size_limit=RECORD_SIZE_LIMIT)
-        it = reader.records
+    try:
+        raw_fh = open_regular(src, "input")  # a FIFO, device or directory is refused without blocking
+    except LogError as e:
+        raise ValueError(str(e)) from None
+    size = os.fstat(raw_fh.fileno()).st_size
+    if size == 0:
+        raw_fh.close()
+        raise ValueError(f"input: {src} is empty (0 bytes): the run ended before its log was written; "
+                         "there is nothing to salvage")
+    with raw_fh as raw:
+        fh = _Bounded(_Counting(raw), size)
+        reader = StreamReader(fh, validate_crcs=True, record_size_limit=RECORD_SIZE_LIMIT, emit_chunks=True)
+        it = _bounded_records(reader.records, fh)
         first = True
         while True:
             try:

@@ -7,6 +7,9 @@ import math
 
 import numba
 import numpy as np
+from numba import objmode
+
+from ..interrupt import POLL_WORK, poll
 
 from .params import PlannerParams
 from .penalty import PenaltyNet
@@ -44,7 +47,13 @@ def _flow(P, start, goal, W1w, b1w, W2, b2, kL, kC, T0, max_step, tol, max_iter,
     eg = np.zeros((N, 2))
     it = 0
     move = np.inf
+    poll_every = max(1, POLL_WORK // max(1, N * (seg_samples + 1) * W2.shape[0]))
     while it < max_iter:
+        if it % poll_every == 0:
+            with objmode(stop="int64"):
+                stop = poll()
+            if stop != 0:  # SIGTERM/SIGINT: stop the flow where it is
+                break
         it += 1
         for i in range(N):
             old[i, 0] = P[i, 0]

@@ -13,6 +13,9 @@ from typing import Dict, Tuple
 
 import numba
 import numpy as np
+from numba import objmode
+
+from ..interrupt import POLL_WORK, poll
 
 from .grid import occupancy_grid
 from .params import PlannerParams
@@ -187,9 +190,15 @@ def _traingdx(U, T, W1, b1, W2, b2, lr, lr_inc, lr_dec, max_perf_inc, mc, mse_go
     gW1b = np.empty((S, 2))
     gb1b = np.empty(S)
     gW2b = np.empty(S)
+    poll_every = max(1, POLL_WORK // max(1, U.shape[0] * S))  # epochs between two polls of a stop request
     while epoch < max_epochs:
         if wrong == 0 and perf <= mse_goal:
             break
+        if epoch % poll_every == 0:
+            with objmode(stop="int64"):
+                stop = poll()
+            if stop != 0:  # SIGTERM/SIGINT: return the net as trained so far (never cached)
+                break
         if epoch == snap_epoch:
             snap[:] = X
         epoch += 1

@@ -36,6 +36,7 @@ from ..geometry import polyline_clearance
 from .cache import cache_key, load_net, save_net
 from .flow import relax_path
 from .grid import grid_shortest_path, reachable, resample, seed_grid
+from .. import interrupt
 from .params import PlannerParams
 from .penalty import PenaltyNet, train_penalty_net
 
@@ -129,7 +130,7 @@ def plan(params: PlannerParams, bounds, start, goal, known_circles, robot_radius
     else:
         net, snet, info, _, _ = train_penalty_net(params, bounds, circles, robot_radius)
         hit = False
-        if cpath is not None:
+        if cpath is not None and not interrupt.requested():  # a net cut short by a stop is not the net
             save_net(cpath, key, net, snet, info)
     train_time = time.perf_counter() - t0
     res_kw = dict(train_time_s=train_time, cache_hit=hit, net=net, train_epochs=info.epochs,

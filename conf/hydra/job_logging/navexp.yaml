@@ -14,6 +14,11 @@ handlers:
     class: logging.FileHandler
     formatter: simple
     filename: ${hydra.runtime.output_dir}/${hydra.job.name}.log
+loggers:
+  navexp:  # the run's own lines: run.log only (the console gets the one-line result from print)
+    level: INFO
+    handlers: [file]
+    propagate: false
 root:
   level: INFO
   handlers: [console, file]
