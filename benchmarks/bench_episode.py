@@ -151,7 +151,7 @@ def components(cfg, res, repeat, loop_on, loop_off):
 
     def tracker():
         p = Plant(env.robot, env.friction, env.disturbance, env.mass_change, T0=env.T0, substeps=env.substeps)
-        torques = make_velocity_loop(tc, env, p).torques
+        torques = make_velocity_loop(tc, env.T0, p).torques
         k1, k2, k3 = tc.k1, tc.k2, tc.k3
         for i in range(n):
             e1, e2, e3 = posture_error(X[i], Y[i], TH[i], XR[i], YR[i], THR[i])

@@ -18,7 +18,6 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
-VARIANTS = ("pd", "rbf_rls", "rbf_rls_paper", "rbf_lms", "oracle")
 
 
 def compose(overrides):
@@ -39,7 +38,7 @@ def time_loop(name, n):
     env = cfg.env
     plant = Plant(env.robot, env.friction, env.disturbance, env.mass_change, T0=env.T0, substeps=env.substeps)
     plant.reset(np.zeros(5), np.random.default_rng(0))
-    loop = make_velocity_loop(cfg.tracker, env, plant)
+    loop = make_velocity_loop(cfg.tracker, env.T0, plant)
     rng = np.random.default_rng(0)
     vt = 0.25 + 0.02 * np.sin(np.arange(n) * 0.01)
     vw = vt - 0.002 + 0.001 * rng.standard_normal(n)
@@ -63,7 +62,9 @@ def main():
     ap.add_argument("--profile", action="store_true")
     a = ap.parse_args()
     print("== velocity loop, µs per update (torques + record_values), both wheels ==")
-    for name in VARIANTS:
+    from navexp.tracker.loops import VELOCITY_LOOPS
+
+    for name in VELOCITY_LOOPS.names():
         time_loop(name, 50)  # warm up / compile
         us, done, N = time_loop(name, a.steps)
         print(f"{name:>14}: {us:7.2f} µs/update over {done} updates" + (f"  (centres per net at end: {N})" if N is not None else ""))

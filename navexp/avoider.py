@@ -23,10 +23,12 @@ import math
 from dataclasses import dataclass, field
 from typing import List, Tuple
 
+from .registry import Registry
+
 __all__ = [
     "NN1_LEFT_W", "NN1_LEFT_B", "NN1_RIGHT_W", "NN1_RIGHT_B",
     "NN2_LEFT_W", "NN2_LEFT_B", "NN2_RIGHT_W", "NN2_RIGHT_B",
-    "AMYGDALA_W", "VARIANTS", "AvoiderParams", "Avoider", "gamma_of", "amygdala_update",
+    "AMYGDALA_W", "AVOIDERS", "AvoiderParams", "Avoider", "gamma_of", "amygdala_update",
     "wheels_to_unicycle",
 ]
 
@@ -43,14 +45,13 @@ NN2_RIGHT_B = -0.1
 # Section 6.2: amygdala weights W of eq. (13)
 AMYGDALA_W = (0.5, 0.75, 2.5, 0.75, 0.5)
 
-VARIANTS = ("none", "nn1", "nn2", "plain", "emotional")
 
 
 @dataclass
 class AvoiderParams:
     """Avoider variant and parameters (paper defaults; Tables 3-4, Section 6.2)."""
 
-    name: str = "emotional"  # none | nn1 | nn2 | plain | emotional
+    name: str = "emotional"  # a variant of AVOIDERS; its group says which networks drive
     K: float = 0.7  # wheel-speed scale, m/s per unit motor-neuron output (not in the paper)
     # Table 3 (NN1) and Table 4 (NN2); override only for experiments
     nn1_left_w: List[float] = field(default_factory=lambda: list(NN1_LEFT_W))
@@ -73,8 +74,7 @@ class AvoiderParams:
     amygdala_period_s: float = 0.1  # how often eq. (13) runs; 0 = every call (paper silent; measured, see report)
 
     def validate(self):
-        if self.name not in VARIANTS:
-            raise ValueError(f"name: must be one of {VARIANTS}, got {self.name!r}")
+        AVOIDERS[self.name]  # noqa: B018 - refuses an unknown name, listing the variants
         if not self.K > 0:
             raise ValueError(f"K: must be positive, got {self.K}")
         for fname in ("nn1_left_w", "nn1_right_w", "nn2_left_w", "nn2_right_w", "W"):
@@ -128,9 +128,10 @@ class Avoider:
 
     def __init__(self, params: AvoiderParams | None = None):
         self.params = p = (params or AvoiderParams()).validate()
-        self._use1 = p.name in ("nn1", "plain", "emotional")
-        self._use2 = p.name in ("nn2", "plain", "emotional")
-        self._emo = p.name == "emotional"
+        vehicle = AVOIDERS.group_of(p.name)  # none | nn1 | nn2 | plain | emotional
+        self._use1 = vehicle in ("nn1", "plain", "emotional")
+        self._use2 = vehicle in ("nn2", "plain", "emotional")
+        self._emo = vehicle == "emotional"
         self._K = float(p.K)
         self._w1l, self._w1r = tuple(map(float, p.nn1_left_w)), tuple(map(float, p.nn1_right_w))
         self._w2l, self._w2r = tuple(map(float, p.nn2_left_w)), tuple(map(float, p.nn2_right_w))
@@ -200,3 +201,16 @@ class Avoider:
         self.v_right = K * (n1r + n2r)  # Fig. 6a: sum of the motor neurons' outputs
         self.v_left = K * (n1l + n2l)
         return self.v_right, self.v_left
+
+
+#: The avoider variants (``avoider=NAME``, ``conf/avoider/NAME.yaml``). All run :class:`Avoider`; the group is
+#: the vehicle (which networks drive, whether the amygdala modulates NN2), what the paper's comparisons name.
+AVOIDERS = Registry("avoider")
+AVOIDERS.add("none", Avoider, summary="no local avoider: the Kanayama law always drives")
+AVOIDERS.add("nn1", Avoider, summary="NN1 alone (Table 3, Fig. 5a): obstacle avoidance, repulsive")
+AVOIDERS.add("nn2", Avoider, summary="NN2 alone (Table 4, Fig. 5b): goal following, attractive")
+AVOIDERS.add("plain", Avoider, summary="Braitenberg No. 3c: NN1 + NN2 summed (Fig. 6a)")
+AVOIDERS.add("emotional", Avoider, summary="No. 3c with the artificial amygdala, eqs. (13)-(14) with the corrected "
+                                           "sign of gamma (Fig. 6b)")
+AVOIDERS.add("emotional_paper", Avoider, group="emotional", paper=True,
+             summary="the emotional vehicle with eq. (14) exactly as printed (gamma(0) = -1)")

@@ -18,6 +18,7 @@ from .layouts import KINDS as LAYOUT_KINDS
 from .planner.params import PlannerParams
 from .plant import DisturbanceParams, FrictionParams, MassChangeParams, RobotParams
 from .tracker.kinematics import TrackerConf
+from .variants import REGISTRIES
 from .world import ObstacleSpec, SensorParams
 
 __all__ = ["ConfigError", "EnvConf", "LayoutConf", "LogConf", "Config", "validate"]
@@ -182,6 +183,10 @@ def validate(cfg: Config) -> None:
     """Semantic checks before any simulation; raises :class:`ConfigError`."""
     _check_types(cfg, type(cfg), "")
     _all_numbers_finite(cfg, "")
+    for family, registry in REGISTRIES.items():  # the variant names first: the other checks assume them
+        name = getattr(cfg, family).name
+        _check(name in registry, f"{family}.name",
+               f"unknown {family} {name!r}; choose one of {', '.join(registry.names())}")
     env = cfg.env
     _check(len(env.bounds) == 4, "env.bounds", f"needs 4 numbers (xmin, xmax, ymin, ymax), got {len(env.bounds)}")
     xmin, xmax, ymin, ymax = env.bounds

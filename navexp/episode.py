@@ -162,7 +162,7 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
     n_max = min(int(math.ceil(t_max / T0)), MAX_STEPS)
 
     R = env.robot.R
-    loop = make_velocity_loop(tc, env, plant)
+    loop = make_velocity_loop(tc, env.T0, plant)
     avoider = _make_avoider(cfg)
     rule1_look = int(round(cfg.rule1_lookahead_s / T0))
     avoider_only = cfg.avoider_only

@@ -449,7 +449,20 @@ class Plant:
         self._dblock = u.tolist()
         self._dpos = 0
 
+    def _mass_change_due(self) -> bool:
+        """Does the mass change take effect at the start of the coming period?"""
+        mc = self.mass_change
+        return (not self._mass_changed and mc.time_s is not None
+                and self._k * self.T0 >= mc.time_s - 1e-9 * self.T0)
+
     # -- public API ----------------------------------------------------------
+    def next_mass(self) -> Tuple[float, float]:
+        """(m, I) that the coming :meth:`step` integrates with (a mass change due at its start included).
+
+        For the ``oracle`` yardstick, which may know the true plant; the controllers under test never call it.
+        """
+        return self._changed_mass() if self._mass_change_due() else (self._m, self._I)
+
     def reset(self, state0: Sequence[float], rng: np.random.Generator) -> Tuple[float, ...]:
         """Set the state [x, y, theta, v, omega] at t = 0 and the random stream.
 
@@ -473,12 +486,7 @@ class Plant:
         """Advance one period T0 with wheel torques (N m) held; return the state."""
         if not self._reset_done:
             raise RuntimeError("Plant.step called before reset")
-        mc = self.mass_change
-        if (
-            not self._mass_changed
-            and mc.time_s is not None
-            and self._k * self.T0 >= mc.time_s - 1e-9 * self.T0
-        ):
+        if self._mass_change_due():
             self._set_mass(*self._changed_mass())
             self._mass_changed = True
         if self._dpos >= len(self._dblock):

@@ -2,5 +2,5 @@
 # which contradicts the paper's own text ("without obstacles gamma = 1"); kept runnable for comparison.
 defaults:
   - base_avoider
-name: emotional
+name: emotional_paper
 gamma_form: printed

@@ -5,9 +5,7 @@ import math
 from dataclasses import asdict, dataclass
 from typing import Dict
 
-__all__ = ["PLANNER_NAMES", "PlannerParams"]
-
-PLANNER_NAMES = ("straight", "nn_penalty", "nn_escape")
+__all__ = ["PlannerParams"]
 
 
 @dataclass
@@ -49,8 +47,6 @@ class PlannerParams:
     escape_fallback: bool = True  # when no relaxed candidate is collision-free, keep the (safe) grid path
 
     def validate(self) -> "PlannerParams":
-        if self.name not in PLANNER_NAMES:
-            raise ValueError(f"name: must be one of {PLANNER_NAMES}, got {self.name!r}")
         if self.occupancy not in ("overlap", "centre"):
             raise ValueError(f"occupancy: must be 'overlap' or 'centre', got {self.occupancy!r}")
         ints = {"grid_cells": (2, 1000), "hidden": (1, 10000), "max_epochs": (0, 10_000_000),

@@ -37,9 +37,13 @@ from .cache import cache_key, load_net, save_net
 from .flow import relax_path
 from .grid import grid_shortest_path, reachable, resample, seed_grid
 from .params import PlannerParams
+from ..registry import Registry
 from .penalty import PenaltyNet, train_penalty_net
 
-__all__ = ["PlanResult", "plan"]
+__all__ = ["PLANNERS", "PlanResult", "plan"]
+
+#: The planner variants (``planner=NAME``, ``conf/planner/NAME.yaml``); :func:`plan` runs them all.
+PLANNERS = Registry("planner")
 
 
 @dataclass
@@ -93,6 +97,7 @@ def plan(params: PlannerParams, bounds, start, goal, known_circles, robot_radius
     is collision-free, the grid path itself (safe by construction: free cells
     of the tolerance-grown grid, walls included).
     """
+    PLANNERS[params.name]  # noqa: B018 - refuses an unknown name, listing the variants
     params.validate()
     t_all = time.perf_counter()
     start = np.asarray(start, dtype=float).reshape(2)
@@ -209,3 +214,9 @@ def plan(params: PlannerParams, bounds, start, goal, known_circles, robot_radius
     return PlanResult("ok" if ok else "collision", path, ok, _length(path), total_it,
                       time.perf_counter() - t_all, min_clearance_m=cl, method=name, candidates=cand_info,
                       **res_kw)
+
+
+PLANNERS.add("straight", plan, summary="the start-goal segment, no training (baseline)")
+PLANNERS.add("nn_penalty", plan, summary="the paper's method: MLP collision penalty + via-point flow eq. (12)")
+PLANNERS.add("nn_escape", plan, summary="nn_penalty plus several initial paths relaxed by the same flow, the "
+                                        "shortest collision-free kept (a remedy for its local minima)")

@@ -14,16 +14,14 @@ from typing import Optional
 
 from ..rbf.net import RBFParams
 
-__all__ = ["TRACKERS", "TrackerConf", "posture_error", "kanayama", "limit"]
-
-TRACKERS = ("pd", "rbf_rls", "rbf_rls_paper", "rbf_lms", "oracle")  # conf/tracker/*.yaml
+__all__ = ["TrackerConf", "posture_error", "kanayama", "limit"]
 
 
 @dataclass
 class TrackerConf:
     """Tracker parameters (PAPER-NOTES section 4 defaults)."""
 
-    name: str = "pd"
+    name: str = "pd"  # a variant of navexp.tracker.loops.VELOCITY_LOOPS (checked by navexp.config.validate)
     v_r: float = 0.25  # reference speed along the path, m/s
     k1: float = 10.0  # eq. (17), 1/s
     k2: float = 64.0  # eq. (17), 1/m^2
@@ -45,8 +43,6 @@ class TrackerConf:
     tau_n_max: Optional[float] = None  # |τ_n| cap per wheel, N·m (None = no cap)
 
     def validate(self):
-        if self.name not in TRACKERS:
-            raise ValueError(f"name: unknown tracker {self.name!r}; choose one of {', '.join(TRACKERS)}")
         for f in ("v_r", "k1", "k2", "k3", "v_lim", "omega_lim", "kP"):
             val = getattr(self, f)
             if not (math.isfinite(val) and val > 0):

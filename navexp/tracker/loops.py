@@ -34,12 +34,16 @@ import math
 import numpy as np
 
 from ..rbf import _kernels as K
+from ..plant import wheel_friction
 from ..rbf.net import _STATUS, RBFDiverged, RBFNet
+from ..registry import Registry
 from .kinematics import TrackerConf
 
-__all__ = ["WheelPD", "PDLoop", "FELLoop", "OracleLoop", "make_velocity_loop", "LEARNING_TRACKERS"]
+__all__ = ["VELOCITY_LOOPS", "WheelPD", "PDLoop", "FELLoop", "OracleLoop", "make_velocity_loop"]
 
-LEARNING_TRACKERS = ("rbf_rls", "rbf_rls_paper", "rbf_lms")
+#: The tracker variants (``tracker=NAME``, ``conf/tracker/NAME.yaml``): each names the loop class that runs it.
+#: A loop class has ``build(conf, T0, plant)``, ``torques(vt_r, vt_l, vw_r, vw_l)`` and ``record_values()``.
+VELOCITY_LOOPS = Registry("tracker")
 N_INPUTS = 3  # (v, v̇, v_t) of one wheel, Fig. 8
 
 
@@ -60,6 +64,7 @@ class WheelPD:
         return self.kP * e + self.kD * de
 
 
+@VELOCITY_LOOPS.register("pd", summary="the CFC alone: per-wheel discrete PD (Fig. 7 without the NNC)")
 class PDLoop:
     """Velocity loop of the ``pd`` tracker: the CFC alone on each wheel (Fig. 7 without the NNC).
 
@@ -72,6 +77,10 @@ class PDLoop:
         self.conf = conf
         self.pd_r, self.pd_l = WheelPD(conf.kP, conf.kD), WheelPD(conf.kP, conf.kD)
         self.tau_pd = (0.0, 0.0)
+
+    @classmethod
+    def build(cls, conf: TrackerConf, T0: float, plant) -> "PDLoop":
+        return cls(conf)
 
     def torques(self, vt_r, vt_l, vw_r, vw_l):
         self.tau_pd = (self.pd_r(vt_r - vw_r), self.pd_l(vt_l - vw_l))
@@ -109,6 +118,10 @@ class FELLoop:
     (``tests/test_speed_equivalence.py`` checks that both give identical bits).
     Do not mix the two paths on one loop.
     """
+
+    @classmethod
+    def build(cls, conf: TrackerConf, T0: float, plant) -> "FELLoop":
+        return cls(conf, T0)  # a learner never reads the plant
 
     def __init__(self, conf: TrackerConf, T0: float, fused: bool = True):
         self.conf = conf
@@ -200,28 +213,23 @@ class OracleLoop:
     not compensated. τ_n logs this feed-forward part.
     """
 
-    def __init__(self, conf: TrackerConf, env, plant):
+    @classmethod
+    def build(cls, conf: TrackerConf, T0: float, plant) -> "OracleLoop":
+        return cls(conf, T0, plant)
+
+    def __init__(self, conf: TrackerConf, T0: float, plant):
         self.conf = conf
         self.plant = plant
-        self.T0 = float(env.T0)
+        self.T0 = float(T0)
         self.pd_r, self.pd_l = WheelPD(conf.kP, conf.kD), WheelPD(conf.kP, conf.kD)
         self._vt_prev = None
         self.tau_pd = (0.0, 0.0)
         self.tau_n = (0.0, 0.0)
 
-    def _mass(self):
-        """(m, I) the plant integrates with in the coming period."""
-        p = self.plant
-        mc = p.mass_change
-        if mc.time_s is not None and p.m != mc.m_new and p.k * p.T0 >= mc.time_s - 1e-9 * p.T0:
-            rb = p.robot
-            return mc.m_new, (rb.I * mc.m_new / rb.m if mc.scale_inertia else rb.I)
-        return p.m, p.I
-
     def torques(self, vt_r, vt_l, vw_r, vw_l):
         p = self.plant
         rb, fr = p.robot, p.friction
-        m, I = self._mass()
+        m, I = p.next_mass()  # what the plant integrates with in the coming period
         if self._vt_prev is None:
             a_r = a_l = 0.0
         else:
@@ -229,9 +237,8 @@ class OracleLoop:
             a_l = (vt_l - self._vt_prev[1]) / self.T0
         self._vt_prev = (vt_r, vt_l)
         dv, dw = 0.5 * (a_r + a_l), (a_r - a_l) / (2.0 * rb.R)
-        fc = 0.5 * fr.mu * m * fr.g
-        F_r = fr.viscous * vw_r + fc * math.tanh(vw_r / fr.v_eps)
-        F_l = fr.viscous * vw_l + fc * math.tanh(vw_l / fr.v_eps)
+        F_r = wheel_friction(vw_r, m, fr)  # the plant's own friction law
+        F_l = wheel_friction(vw_l, m, fr)
         Ired = I - m * rb.d * rb.d
         ff_r = 0.5 * rb.r * (m * dv + Ired * dw / rb.R) + rb.r * F_r
         ff_l = 0.5 * rb.r * (m * dv - Ired * dw / rb.R) + rb.r * F_l
@@ -245,16 +252,21 @@ class OracleLoop:
         return (nan, nan, nan, nan, nan, nan) + self.tau_n + self.tau_pd
 
 
-def make_velocity_loop(conf: TrackerConf, env, plant):
-    """The per-wheel velocity loop named by ``conf.name``.
+VELOCITY_LOOPS.add("rbf_rls", FELLoop, group="rbf_rls",
+                   summary="PD + RBF net trained by Givens-QR RLS through feedback-error learning (the project's "
+                           "stable settings)")
+VELOCITY_LOOPS.add("rbf_rls_paper", FELLoop, group="rbf_rls", paper=True,
+                   summary="rbf_rls with the paper's printed settings (Tables 1-2)")
+VELOCITY_LOOPS.add("rbf_lms", FELLoop, group="rbf_lms",
+                   summary="rbf_rls with gradient-descent (LMS) weights instead of RLS")
+VELOCITY_LOOPS.add("oracle", OracleLoop, yardstick=True,
+                   summary="computed torque with the plant's true mass, inertia and friction, plus the PD")
+
+
+def make_velocity_loop(conf: TrackerConf, T0: float, plant):
+    """The per-wheel velocity loop of the variant ``conf.name``, for controller period ``T0``.
 
     ``plant`` is passed only so that the ``oracle`` yardstick can read the
     true parameters; learning variants must not touch it.
     """
-    if conf.name == "pd":
-        return PDLoop(conf)
-    if conf.name in LEARNING_TRACKERS:
-        return FELLoop(conf, env.T0)
-    if conf.name == "oracle":
-        return OracleLoop(conf, env, plant)
-    raise ValueError(f"name: unknown tracker {conf.name!r}")
+    return VELOCITY_LOOPS[conf.name].impl.build(conf, T0, plant)

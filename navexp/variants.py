@@ -1,0 +1,18 @@
+"""Every variant family's registry, populated: the index the config check, the app, the report and the docs read.
+
+``REGISTRIES[family]`` is the :class:`navexp.registry.Registry` of ``planner``, ``avoider`` or ``tracker``
+(the config group of the same name); see :mod:`navexp.registry` for the API and how a variant registers.
+"""
+from __future__ import annotations
+
+from typing import Dict
+
+from .avoider import AVOIDERS
+from .planner.plan import PLANNERS
+from .registry import Registry, UnknownVariant, Variant
+from .tracker.loops import VELOCITY_LOOPS
+
+__all__ = ["REGISTRIES", "FAMILIES", "Registry", "Variant", "UnknownVariant"]
+
+REGISTRIES: Dict[str, Registry] = {"planner": PLANNERS, "avoider": AVOIDERS, "tracker": VELOCITY_LOOPS}
+FAMILIES = tuple(REGISTRIES)
