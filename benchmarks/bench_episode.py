@@ -46,6 +46,7 @@ def main():
     from omegaconf import OmegaConf
 
     from navexp import app
+    from navexp.cache import PlannerCache
     from navexp.config import validate
     from navexp.episode import run_episode
     from navexp.log.sink import McapSink
@@ -67,7 +68,7 @@ def main():
         with tempfile.TemporaryDirectory() as tmp:
             sink = McapSink(os.path.join(tmp, "run.mcap"), "x: 1\n", {}, c.log.viz_every, c.log.chunk_size) if log else None
             t0 = time.perf_counter()
-            res = run_episode(c, np.random.default_rng(c.seed), sink=sink, cache_dir=cache)
+            res = run_episode(c, np.random.default_rng(c.seed), sink=sink, planner_cache=PlannerCache(cache))
             if sink is not None:
                 sink.close()
             return time.perf_counter() - t0, res

@@ -19,6 +19,7 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from navexp.cache import PlannerCache  # noqa: E402
 from navexp.planner.params import PlannerParams  # noqa: E402
 from navexp.planner.penalty import train_penalty_net  # noqa: E402
 from navexp.planner.plan import plan  # noqa: E402
@@ -46,9 +47,9 @@ def main(argv=None):
     for name, circles in scenes:
         with tempfile.TemporaryDirectory() as d:
             r1 = plan(PlannerParams(name="nn_penalty"), DEFAULT_BOUNDS, DEFAULT_START, DEFAULT_GOAL, circles, RR,
-                      cache_dir=d)
+                      cache=PlannerCache(d))
             r2 = plan(PlannerParams(name="nn_escape"), DEFAULT_BOUNDS, DEFAULT_START, DEFAULT_GOAL, circles, RR,
-                      cache_dir=d)
+                      cache=PlannerCache(d))
             assert r2.cache_hit
         per = 1e3 * r1.train_time_s / max(1, r1.train_epochs)
         tot.append(r1.time_s)

@@ -87,6 +87,7 @@ def fingerprint(overrides, cache_dir) -> dict:
     from omegaconf import OmegaConf
 
     import navexp.app  # noqa: F401 - registers the config schemas
+    from navexp.cache import PlannerCache
     from navexp.config import validate
     from navexp.episode import run_episode
     from navexp.log.sink import McapSink, encode_state_wire
@@ -97,7 +98,7 @@ def fingerprint(overrides, cache_dir) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "run.mcap"
         sink = McapSink(str(path), "x: 1\n", {}, cfg.log.viz_every, cfg.log.chunk_size)
-        res = run_episode(cfg, np.random.default_rng(cfg.seed), sink=sink, cache_dir=cache_dir)
+        res = run_episode(cfg, np.random.default_rng(cfg.seed), sink=sink, planner_cache=PlannerCache(cache_dir))
         sink.close()
         mcap = _mcap_digest(path)
     metrics = {k: v for k, v in res.metrics.items() if k not in _SKIP_METRICS}

@@ -23,6 +23,7 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from navexp.cache import PlannerCache  # noqa: E402
 from navexp.planner.params import PlannerParams  # noqa: E402
 from navexp.planner.plan import plan  # noqa: E402
 from navexp.scenes import DEFAULT_BOUNDS, DEFAULT_GOAL, DEFAULT_START, random_known_scene  # noqa: E402
@@ -63,7 +64,7 @@ def main(argv=None):
         n_solvable += ref.found
         for name in names:
             p = PlannerParams(name=name, **overrides)
-            r = plan(p, DEFAULT_BOUNDS, DEFAULT_START, DEFAULT_GOAL, circles, a.robot_radius, cache_dir=cache)
+            r = plan(p, DEFAULT_BOUNDS, DEFAULT_START, DEFAULT_GOAL, circles, a.robot_radius, cache=PlannerCache(cache))
             ratio = r.length_m / ref.length_m if (ref.found and r.collision_free) else np.nan
             rows[name].append(dict(solvable=ref.found, status=r.status, ok=r.collision_free, ratio=ratio,
                                    time=r.time_s, train=r.train_time_s, hit=r.cache_hit, it=r.iterations,

@@ -53,6 +53,7 @@ def _set(cfg, dotted, value):
 
 def one(job):
     """job = (overrides tuple, {dotted: value}, extra) -> outcome dict."""
+    from navexp.cache import PlannerCache  # noqa: PLC0415
     from navexp.config import validate  # noqa: PLC0415
     from navexp.episode import run_episode  # noqa: PLC0415
 
@@ -68,7 +69,7 @@ def one(job):
     cfg.cache_dir = extra.get("cache", "/tmp/navexp_study_cache")
     validate(cfg)
     try:
-        r = run_episode(cfg, np.random.default_rng(cfg.seed), cache_dir=cfg.cache_dir)
+        r = run_episode(cfg, np.random.default_rng(cfg.seed), planner_cache=PlannerCache(cfg.cache_dir))
     except RuntimeError as e:  # e.g. random_layout found no valid layout
         return {"status": "error", "reason": str(e)}
     m = r.metrics

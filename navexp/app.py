@@ -173,6 +173,7 @@ def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None =
     caller can exit non-zero before any simulation happened.
     """
     from .episode import run_episode  # noqa: PLC0415 - keeps `--help` and composition fast
+    from .cache import PlannerCache, resolve_cache_dir
     from .log.sink import McapSink
 
     out_dir = Path(out_dir)
@@ -214,7 +215,9 @@ def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None =
                 sink = McapSink(str(out_dir / MCAP), OmegaConf.to_yaml(resolved), meta,
                                 viz_every=cfg_dc.log.viz_every, chunk_size=cfg_dc.log.chunk_size)
             rng = np.random.default_rng(cfg_dc.seed)
-            result = run_episode(cfg_dc, rng, sink=sink, should_stop=stop, cache_dir=cfg_dc.cache_dir)
+            folder = resolve_cache_dir(cfg_dc.cache_dir)
+            cache = PlannerCache(folder) if folder is not None else None
+            result = run_episode(cfg_dc, rng, sink=sink, should_stop=stop, planner_cache=cache)
         if result.plan_arrays:
             np.savez_compressed(out_dir / PLAN, **result.plan_arrays)
         summary.update(status=result.status, reason=result.reason, steps=result.steps,

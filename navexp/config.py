@@ -100,7 +100,9 @@ class Config:
     avoider_only: bool = False
     log: LogConf = field(default_factory=LogConf)
     force: bool = False  # rerun even when the job folder holds a finished run with the same config hash
-    cache_dir: Optional[str] = "runs/.cache"  # planner's trained-penalty cache (relative to the cwd); None = off
+    # the planner's trained-penalty cache: "auto" = $XDG_CACHE_HOME/navexp (~/.cache/navexp), shared by every
+    # working folder; a path = that folder; None = off (navexp.cache)
+    cache_dir: Optional[str] = "auto"
 
 
 def _finite(x) -> bool:

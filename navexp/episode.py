@@ -9,7 +9,6 @@ I/O layer, ``navexp.log``); this module does no file I/O of its own.
 from __future__ import annotations
 
 import math
-import os
 import time
 from dataclasses import dataclass, field
 from typing import Callable, Optional
@@ -83,7 +82,7 @@ class _Stop(Exception):
         self.status, self.reason = status, reason
 
 
-def _plan(cfg: Config, world: World, cache_dir=None):
+def _plan(cfg: Config, world: World, planner_cache=None):
     """The path the reference follows (None when there is none), its report and its arrays.
 
     The planner sees only the known obstacles (at t = 0). Its path is measured
@@ -97,9 +96,7 @@ def _plan(cfg: Config, world: World, cache_dir=None):
     if env.path is not None:  # reference polyline override (Fig. 12 / Fig. 13 experiments)
         return np.array(env.path, float), {"planner": "env.path", "status": "ok"}, {}
     known = world.known_circles()
-    if cache_dir is not None:
-        os.makedirs(cache_dir, exist_ok=True)
-    res = plan(cfg.planner, env.bounds, start, goal, known, env.robot.radius, cache_dir=cache_dir)
+    res = plan(cfg.planner, env.bounds, start, goal, known, env.robot.radius, cache=planner_cache)
     info = {"planner": cfg.planner.name, "status": res.status, "method": res.method,
             "collision_free": bool(res.collision_free), "length_m": res.length_m, "iterations": res.iterations,
             "time_s": res.time_s, "train_time_s": res.train_time_s, "cache_hit": bool(res.cache_hit),
@@ -123,19 +120,20 @@ def _make_avoider(cfg: Config):
 
 
 def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
-                should_stop: Optional[Callable[[], bool]] = None, cache_dir=None) -> EpisodeResult:
+                should_stop: Optional[Callable[[], bool]] = None, planner_cache=None) -> EpisodeResult:
     """Simulate one episode. ``cfg`` must have passed :func:`navexp.config.validate`.
 
     ``sink`` (optional) receives ``begin(scene)``, ``write(block)`` every
     ``cfg.log.flush_every`` steps and ``end(result)``. ``should_stop`` is polled
     at each flush; when it returns True the episode ends as ``interrupted``.
-    ``cache_dir`` is where the planner may cache its trained penalty.
+    ``planner_cache`` (optional, e.g. :class:`navexp.cache.PlannerCache`) holds the planner's trained
+    penalty nets; without it the planner trains afresh.
     """
     wall0 = time.perf_counter()
     env, tc = cfg.env, cfg.tracker
     T0 = env.T0
     world = World(env.bounds, env.obstacles, env.robot.radius, env.sensors)
-    path, plan_info, plan_arrays = _plan(cfg, world, cache_dir)
+    path, plan_info, plan_arrays = _plan(cfg, world, planner_cache)
     layout = []
     if env.layout.kind is not None and path is not None:
         from .layouts import random_layout  # noqa: PLC0415

@@ -1,11 +1,16 @@
 import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
 
 REPO = Path(__file__).resolve().parent.parent
+
+# The planner cache defaults to $XDG_CACHE_HOME/navexp: the tests (and the runs they start) share one of
+# their own, never the user's.
+os.environ["XDG_CACHE_HOME"] = tempfile.mkdtemp(prefix="navexp-test-xdg-cache-")
 
 # A short episode (about 2 s simulated) for tests that exercise the whole app.
 SHORT = ["env.start=[0.0,2.0,0.0]", "env.goal=[0.5,2.0]"]

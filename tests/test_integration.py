@@ -11,6 +11,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 import navexp.app  # noqa: F401  (registers the config schemas)
+from navexp.cache import PlannerCache
 from navexp.config import ConfigError, validate
 from navexp.episode import MODE_AVOID, MODE_TRACK, run_episode
 from navexp.reference import Reference
@@ -29,7 +30,7 @@ def _cfg(*overrides):
 
 def _run(cfg, cache=None):
     cfg.cache_dir = str(cache) if cache is not None else None
-    return run_episode(cfg, np.random.default_rng(cfg.seed), cache_dir=cfg.cache_dir)
+    return run_episode(cfg, np.random.default_rng(cfg.seed), planner_cache=PlannerCache(cache) if cache else None)
 
 
 def _transitions(mode):

@@ -12,6 +12,7 @@ import os
 import numpy as np
 import pytest
 
+from navexp.cache import PlannerCache
 from navexp.geometry import polyline_clearance
 from navexp.planner.flow import relax_path
 from navexp.planner.grid import occupancy_grid
@@ -202,7 +203,7 @@ def test_flow_keeps_via_points_inside_the_workspace():
 # ----------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def cache(tmp_path_factory):
-    return str(tmp_path_factory.mktemp("planner_cache"))
+    return PlannerCache(tmp_path_factory.mktemp("planner_cache"))
 
 
 @pytest.mark.parametrize("name", ["nn_penalty", "nn_escape"])
@@ -212,7 +213,7 @@ def test_fig10_collision_free_and_near_shortest(name, cache):
     assert ref.found
     # the straight line is blocked by both obstacles (the scene's purpose)
     assert plan(PlannerParams(name="straight"), bounds, s, g, circles, RR).status == "collision"
-    r = plan(PlannerParams(name=name), bounds, s, g, circles, RR, cache_dir=cache)
+    r = plan(PlannerParams(name=name), bounds, s, g, circles, RR, cache=cache)
     assert r.status == "ok" and r.collision_free
     assert polyline_clearance(r.path, circles, bounds, RR, step=0.001) >= 0.0
     assert np.array_equal(r.path[0], s) and np.array_equal(r.path[-1], g) and len(r.path) == 27
@@ -232,7 +233,7 @@ def test_walled_in_goal_is_no_path(name, cache):
     ring = walled_in_goal()
     s, g = np.array(DEFAULT_START), np.array(DEFAULT_GOAL)
     assert not shortest_path(s, g, ring, DEFAULT_BOUNDS, RR).found  # independent: no path exists
-    r = plan(PlannerParams(name=name), DEFAULT_BOUNDS, s, g, ring, RR, cache_dir=cache)
+    r = plan(PlannerParams(name=name), DEFAULT_BOUNDS, s, g, ring, RR, cache=cache)
     assert r.status == "no_path" and not r.collision_free
     assert r.path is None or len(r.path) <= 1
 
@@ -241,28 +242,28 @@ def test_cache_hit_identical_and_corrupt_cache_rebuilt(tmp_path):
     bounds, s, g, circles = fig10_scene()
     p = PlannerParams(name="nn_penalty", max_epochs=300)  # a short training suffices here
     d = str(tmp_path)
-    r1 = plan(p, bounds, s, g, circles, RR, cache_dir=d)
+    r1 = plan(p, bounds, s, g, circles, RR, cache=PlannerCache(d))
     files = [f for f in os.listdir(d) if f.endswith(".npz")]
     assert not r1.cache_hit and len(files) == 1
-    r2 = plan(p, bounds, s, g, circles, RR, cache_dir=d)
+    r2 = plan(p, bounds, s, g, circles, RR, cache=PlannerCache(d))
     assert r2.cache_hit
     for k, v in r1.net.to_arrays().items():
         assert np.array_equal(v, r2.net.to_arrays()[k])
     assert np.array_equal(r1.path, r2.path)
     # a different scene or training parameter is a different key
-    r3 = plan(PlannerParams(name="nn_penalty", max_epochs=301), bounds, s, g, circles, RR, cache_dir=d)
+    r3 = plan(PlannerParams(name="nn_penalty", max_epochs=301), bounds, s, g, circles, RR, cache=PlannerCache(d))
     assert not r3.cache_hit
     # corrupt file: ignored and rebuilt, result identical to a fresh training
     path = os.path.join(d, files[0])
     with open(path, "wb") as f:
         f.write(b"not an npz file at all")
-    r4 = plan(p, bounds, s, g, circles, RR, cache_dir=d)
+    r4 = plan(p, bounds, s, g, circles, RR, cache=PlannerCache(d))
     assert not r4.cache_hit and np.array_equal(r4.net.W1, r1.net.W1)
-    assert plan(p, bounds, s, g, circles, RR, cache_dir=d).cache_hit
+    assert plan(p, bounds, s, g, circles, RR, cache=PlannerCache(d)).cache_hit
     # a valid npz of another scene under this name: key mismatch, rebuilt
     other = os.path.join(d, [f for f in os.listdir(d) if f.endswith(".npz") and f != files[0]][0])
     os.replace(other, path)
-    r5 = plan(p, bounds, s, g, circles, RR, cache_dir=d)
+    r5 = plan(p, bounds, s, g, circles, RR, cache=PlannerCache(d))
     assert not r5.cache_hit and np.array_equal(r5.net.W1, r1.net.W1)
 
 
@@ -276,7 +277,7 @@ def test_escape_on_random_scenes_never_beats_the_yardstick(cache):
         circles = random_known_scene(rng, int(rng.integers(2, 7)))
         ref = shortest_path(DEFAULT_START, DEFAULT_GOAL, circles, DEFAULT_BOUNDS, RR)
         r = plan(PlannerParams(name="nn_escape"), DEFAULT_BOUNDS, DEFAULT_START, DEFAULT_GOAL, circles, RR,
-                 cache_dir=cache)
+                 cache=cache)
         if not ref.found:
             assert r.status == "no_path"
             continue
@@ -291,11 +292,17 @@ def test_escape_on_random_scenes_never_beats_the_yardstick(cache):
 # parameters and scenes
 # ----------------------------------------------------------------------------
 @pytest.mark.parametrize("field,value", [("n_via", 10 ** 9), ("grid_cells", 10 ** 9), ("T0", 0.0), ("T0", -1.0),
-                                         ("hidden", 0), ("name", "astar"), ("lr_dec", 1.5),
+                                         ("hidden", 0), ("lr_dec", 1.5),
                                          ("momentum", 1.0), ("check_step_m", 0.5), ("stop_tol_m", 0.0)])
 def test_validate_names_the_field(field, value):
     with pytest.raises(ValueError, match=f"^{field}:"):
         PlannerParams(**{field: value}).validate()
+
+
+def test_unknown_planner_is_refused_naming_the_variants():
+    bounds, s, g, circles = fig10_scene()
+    with pytest.raises(ValueError, match=r"^name: unknown planner 'astar'; choose one of straight, nn_penalty"):
+        plan(PlannerParams(name="astar"), bounds, s, g, circles, RR)
 
 
 def test_random_scene_is_seeded_and_keeps_start_goal_clear():

@@ -1,17 +1,17 @@
-"""The key and the ``.npz`` file format of a trained penalty net (the planner cache)."""
+"""The key and the arrays of a trained penalty net in the planner cache (no file I/O here: the run layer's
+:class:`navexp.cache.PlannerCache` stores them)."""
 from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
+from typing import Dict, Optional, Tuple
 
 import numpy as np
 
 from .params import PlannerParams
 from .penalty import PenaltyNet, TrainInfo
 
-__all__ = ["cache_key", "load_net", "save_net"]
+__all__ = ["cache_key", "net_arrays", "net_from_arrays"]
 
 _CACHE_VERSION = "navexp-planner-net-v2"  # bump when the training code changes
 
@@ -27,34 +27,23 @@ def cache_key(params: PlannerParams, bounds, circles, robot_radius: float) -> st
     return h.hexdigest()
 
 
-def load_net(path: str, key: str, S: int):
-    try:
-        with np.load(path, allow_pickle=False) as d:
-            if str(d["key"]) != key:
-                return None
-            net = PenaltyNet.from_arrays(d)
-            snet = PenaltyNet.from_arrays(d, "snap_")
-            info = TrainInfo(int(d["epochs"]), float(d["mse"]), int(d["misclassified"]), int(d["n_occupied"]))
-        if len(net.b1) != S or len(snet.b1) != S:
-            return None
-        return net, snet, info
-    except Exception:  # corrupt, truncated, foreign or old file: rebuild
-        return None
-
-
-def save_net(path: str, key: str, net: PenaltyNet, snet: PenaltyNet, info: TrainInfo):
+def net_arrays(key: str, net: PenaltyNet, snet: PenaltyNet, info: TrainInfo) -> Dict[str, np.ndarray]:
+    """The arrays of one cache entry (saved as ``.npz`` by the run layer's :class:`navexp.cache.PlannerCache`)."""
     arrays = dict(net.to_arrays())
     arrays.update(snet.to_arrays("snap_"))
     arrays.update(key=np.array(key), epochs=np.array(info.epochs), mse=np.array(info.mse),
                   misclassified=np.array(info.misclassified), n_occupied=np.array(info.n_occupied))
-    d = os.path.dirname(path) or "."
-    os.makedirs(d, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=d, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, **arrays)
-        os.replace(tmp, path)  # atomic: parallel sweeps never see a half-written file
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    return arrays
+
+
+def net_from_arrays(d, key: str, S: int) -> Optional[Tuple[PenaltyNet, PenaltyNet, TrainInfo]]:
+    """(net, snapshot net, TrainInfo) of a cache entry's arrays ``d``, or None when it belongs to another key
+    or another net size; ValueError/KeyError for malformed arrays."""
+    if str(d["key"]) != key:
+        return None
+    net = PenaltyNet.from_arrays(d)
+    snet = PenaltyNet.from_arrays(d, "snap_")
+    info = TrainInfo(int(d["epochs"]), float(d["mse"]), int(d["misclassified"]), int(d["n_occupied"]))
+    if len(net.b1) != S or len(snet.b1) != S:
+        return None
+    return net, snet, info

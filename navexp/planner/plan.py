@@ -19,12 +19,11 @@ Three variants, chosen by ``PlannerParams.name``:
     :func:`plan` for the candidates and ``benchmarks/eval_planner_scenes.py``
     for the measurements that chose them).
 
-Numerics only: no Hydra, no I/O besides the optional ``.npz`` cache of the
-trained net (:mod:`navexp.planner.cache`).
+Numerics only: no Hydra, no I/O. The trained net is looked up in, or stored to,
+the cache object the caller hands in (the run layer's :class:`navexp.cache.PlannerCache`).
 """
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import dataclass, field
 from typing import Dict, List, Optional, Tuple
@@ -33,7 +32,7 @@ import numpy as np
 from scipy import ndimage
 
 from ..geometry import polyline_clearance
-from .cache import cache_key, load_net, save_net
+from .cache import cache_key
 from .flow import relax_path
 from .grid import grid_shortest_path, reachable, resample, seed_grid
 from .params import PlannerParams
@@ -79,7 +78,7 @@ def _length(path):
 
 
 def plan(params: PlannerParams, bounds, start, goal, known_circles, robot_radius: float,
-         cache_dir: Optional[str] = None) -> PlanResult:
+         cache=None) -> PlanResult:
     """Plan a path from ``start`` to ``goal`` among ``known_circles`` (K, 3).
 
     Status "no_path" (path None) when the goal is not reachable in the true
@@ -121,21 +120,14 @@ def plan(params: PlannerParams, bounds, start, goal, known_circles, robot_radius
 
     # -- the trained penalty (cached) --
     t0 = time.perf_counter()
-    key = cache_key(params, bounds, circles, robot_radius)
-    cached = None
-    cpath = None
-    if cache_dir is not None:
-        cpath = os.path.join(cache_dir, f"planner_net_{key[:24]}.npz")
-        if os.path.exists(cpath):
-            cached = load_net(cpath, key, params.hidden)
-    if cached is not None:
-        net, snet, info = cached
-        hit = True
+    def train():
+        return train_penalty_net(params, bounds, circles, robot_radius)[:3]
+
+    if cache is None:
+        (net, snet, info), hit = train(), False
     else:
-        net, snet, info, _, _ = train_penalty_net(params, bounds, circles, robot_radius)
-        hit = False
-        if cpath is not None:
-            save_net(cpath, key, net, snet, info)
+        (net, snet, info), hit = cache.get_or_create(cache_key(params, bounds, circles, robot_radius),
+                                                     params.hidden, train)
     train_time = time.perf_counter() - t0
     res_kw = dict(train_time_s=train_time, cache_hit=hit, net=net, train_epochs=info.epochs,
                   train_mse=info.mse, train_misclassified=info.misclassified)
