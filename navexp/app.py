@@ -27,7 +27,9 @@ from omegaconf import DictConfig, OmegaConf
 
 from .avoider import AvoiderParams
 from .config import Config, ConfigError, EnvConf, validate
+from .status import COMPLETED
 from .planner.params import PlannerParams
+from .scenes import FIG10_CIRCLES
 from .tracker.kinematics import TrackerConf
 
 __all__ = ["register_configs", "run_task", "execute", "config_hash", "write_json_atomic", "RunFolderError"]
@@ -47,7 +49,10 @@ def _folder_error(out_dir, what, e: OSError) -> RunFolderError:
 
 
 def register_configs() -> None:
-    """Register the dataclass schemas with Hydra's ConfigStore."""
+    """Register the dataclass schemas with Hydra's ConfigStore, and the configs' resolvers:
+    ``${navexp.fig10_circle:I}`` is circle I (``[x, y, r]``) of :data:`navexp.scenes.FIG10_CIRCLES`."""
+    OmegaConf.register_new_resolver("navexp.fig10_circle", lambda i: [float(v) for v in FIG10_CIRCLES[int(i)]],
+                                    replace=True)
     cs = ConfigStore.instance()
     cs.store(name="base_config", node=Config)
     cs.store(group="env", name="base_env", node=EnvConf)
@@ -248,8 +253,6 @@ def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None =
     return summary
 
 
-#: Statuses of a run that finished and would finish the same way again.
-COMPLETED = ("ok", "collision", "timeout", "diverged")
 
 
 def completed_summary(out_dir: Path, chash: str):

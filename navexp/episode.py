@@ -19,13 +19,13 @@ from .config import MAX_STEPS, Config
 from .metrics import compute_metrics
 from .plant import Plant
 from .reference import Reference
+from .status import Diverged
 from .tracker.kinematics import kanayama, limit, posture_error
 from .tracker.loops import make_velocity_loop
 from .world import World
 
-__all__ = ["STATE_FIELDS", "STATE_DTYPE", "EpisodeResult", "run_episode", "STATUSES", "MODE_TRACK", "MODE_AVOID"]
+__all__ = ["STATE_FIELDS", "STATE_DTYPE", "EpisodeResult", "run_episode", "MODE_TRACK", "MODE_AVOID"]
 
-STATUSES = ("ok", "collision", "timeout", "diverged", "interrupted", "error")
 from .metrics import MODE_AVOID, MODE_TRACK  # noqa: E402
 
 #: Per-step record: (name, shape, unit/meaning). Shape () is a scalar. Signals
@@ -283,9 +283,7 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
     except _Stop as s:
         status, reason = s.status, s.reason
         k += 1
-    except Exception as e:  # a component's own divergence guard (e.g. the RLS factor)
-        if type(e).__name__ != "RBFDiverged":
-            raise
+    except Diverged as e:  # a component's own divergence guard (e.g. the RLS factor)
         status, reason = "diverged", f"{e} at t = {k * T0:.4f} s"
         # the failing step: its time and the state it started from, the signals it never produced NaN
         rows.append((k * T0, x, y, th, v, w) + (nan,) * (flat.shape[1] - 6))

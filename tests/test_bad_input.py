@@ -31,7 +31,8 @@ from conftest import REPO, SHORT, run_cli
 from navexp import app  # noqa: F401  (registers the schemas)
 from navexp.app import execute
 from navexp.config import Config, ConfigError, validate
-from navexp.episode import STATUSES, run_episode
+from navexp.episode import run_episode
+from navexp.status import STATUSES
 from navexp.reference import Reference
 from navexp.world import ObstacleSpec
 

@@ -111,7 +111,7 @@ def test_eq11_gradient_matches_finite_differences():
                               (net.penalty(pts + [0, h]) - net.penalty(pts - [0, h])) / (2 * h)])
         assert np.allclose(net.gradient(pts), fd, rtol=1e-5, atol=1e-8)
         # the compiled flow uses the same gradient: one Euler step with k_L = 0, no step bound
-        p = PlannerParams(k_L=1e-300, k_C=1.0, T0=0.02, max_step_m=0.0, max_iterations=1)
+        p = PlannerParams(k_L=1e-300, k_C=1.0, flow_dt=0.02, max_step_m=0.0, max_iterations=1)
         x0 = pts[:1]
         x1, it, _ = relax_path(p, net, x0[0], x0[0], x0, (-50, 50, -50, 50), 0.0)
         assert it == 1
@@ -120,7 +120,7 @@ def test_eq11_gradient_matches_finite_differences():
 
 def test_segment_sampled_flow_step_is_the_gradient_of_its_energy():
     """nn_escape's optional E_C with M points inside every segment: one Euler step
-    (k_L ~ 0, no bound) must be -T0 times the finite-difference gradient of
+    (k_L ~ 0, no bound) must be -flow_dt times the finite-difference gradient of
     sum_i C(p_i) + sum_segments sum_m C(a + m/(M+1) (b - a))."""
     rng = np.random.default_rng(8)
     net = random_net(rng)
@@ -141,7 +141,7 @@ def test_segment_sampled_flow_step_is_the_gradient_of_its_energy():
             e = np.zeros_like(via)
             e[i, d] = h
             fd[i, d] = (energy(via + e) - energy(via - e)) / (2 * h)
-    p = PlannerParams(k_L=1e-300, T0=0.02, max_step_m=0.0, max_iterations=1, n_via=4)
+    p = PlannerParams(k_L=1e-300, flow_dt=0.02, max_step_m=0.0, max_iterations=1, n_via=4)
     v1, _, _ = relax_path(p, net, s, g, via, (-50, 50, -50, 50), 0.0, seg_samples=M)
     assert np.allclose(v1 - via, -0.02 * fd, rtol=1e-5, atol=1e-9)
 
@@ -291,7 +291,7 @@ def test_escape_on_random_scenes_never_beats_the_yardstick(cache):
 # ----------------------------------------------------------------------------
 # parameters and scenes
 # ----------------------------------------------------------------------------
-@pytest.mark.parametrize("field,value", [("n_via", 10 ** 9), ("grid_cells", 10 ** 9), ("T0", 0.0), ("T0", -1.0),
+@pytest.mark.parametrize("field,value", [("n_via", 10 ** 9), ("grid_cells", 10 ** 9), ("flow_dt", 0.0), ("flow_dt", -1.0), ("T0", 0.02),
                                          ("hidden", 0), ("lr_dec", 1.5),
                                          ("momentum", 1.0), ("check_step_m", 0.5), ("stop_tol_m", 0.0)])
 def test_validate_names_the_field(field, value):

@@ -215,8 +215,8 @@ def test_quiet_period_T_W(backend):
 
 def test_delta_decays_from_max_to_min():
     for unit, step_period, expect_steps in (("steps", 0.005, 2.0), ("seconds", 0.005, 400.0)):
-        p = RBFParams(T_d=2.0, T_d_unit=unit, step_period=step_period, grow=False, prune=False)
-        net = RBFNet(1, p)
+        p = RBFParams(T_d=2.0, T_d_unit=unit, grow=False, prune=False)
+        net = RBFNet(1, p, step_period=step_period)
         deltas = []
         for _ in range(int(8 * expect_steps) + 20):
             net.update([0.0], 0.0)

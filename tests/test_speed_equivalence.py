@@ -36,7 +36,7 @@ def _same(a, b):
 
 def _project_tracker(**kw):
     rbf = RBFParams(width_rule="k_d", k_rbf=2.0, delta_max=0.2, delta_min=0.05, T_d=1.0, T_d_unit="seconds",
-                    step_period=0.005, epsilon=0.01, eta=0.01, lambda_init=0.995, lambda0=1.0,
+                    epsilon=0.01, eta=0.01, lambda_init=0.995, lambda0=1.0,
                     lambda_reset=False, alpha=0.001, prune=False, max_centers=100)
     return TrackerConf(name="rbf_rls", v_scale=0.5, vdot_scale=10.0, vdot_filter_s=0.05, tau_n_max=0.1,
                        rbf=rbf, **kw)

@@ -1,7 +1,7 @@
 # @package _global_
 # Fig. 10: the planner alone on the paper's case (Section 6.1): start (0, 2), goal (2, 0), two KNOWN
-# obstacles (coordinates chosen by navexp: the paper prints none; navexp/scenes.py FIG10_CIRCLES), 40x40
-# cells, S = 25 hidden units, N = 25 via points, k_L = k_C = 1, virtual T0 = 0.02 s (the planner
+# obstacles (coordinates chosen by navexp: the paper prints none; navexp/scenes.py FIG10_CIRCLES, through the navexp.fig10_circle resolver), 40x40
+# cells, S = 25 hidden units, N = 25 via points, k_L = k_C = 1, flow step T0 = planner.flow_dt = 0.02 s (the planner
 # defaults). The robot then tracks the planned path with the PD tracker; no unknown obstacles.
 #   python -m navexp.run -m experiment=fig10_planner planner=nn_penalty,nn_escape
 # Metrics: plan_collision_free, plan_length_m, plan_length_ratio (to the exact shortest path),
@@ -9,8 +9,8 @@
 env:
   name: fig10
   obstacles:
-    - {name: known_1, known: true, circles: [[0.60, 1.30, 0.25]]}
-    - {name: known_2, known: true, circles: [[1.40, 0.75, 0.25]]}
+    - {name: known_1, known: true, circles: ['${navexp.fig10_circle:0}']}
+    - {name: known_2, known: true, circles: ['${navexp.fig10_circle:1}']}
 defaults:
   - override /env: empty
   - override /planner: nn_penalty

@@ -25,7 +25,6 @@ rbf:
   delta_min: 0.05
   T_d: 1.0
   T_d_unit: seconds
-  step_period: ${env.T0}
   epsilon: 0.01
   eta: 0.01
   lambda_init: 0.995

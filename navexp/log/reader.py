@@ -23,10 +23,12 @@ from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
+from .mcap_format import (MAGIC, OP_CHANNEL, OP_CHUNK, OP_DATA_END, OP_FOOTER, OP_HEADER, OP_MESSAGE,
+                          OP_METADATA, OP_SCHEMA)
+
 __all__ = ["LogError", "NavexpLog", "read_log", "parse_config", "decode_state", "MAGIC",
            "REQUIRED_STATE_FIELDS"]
 
-MAGIC = b"\x89MCAP0\r\n"
 MAX_FILE_BYTES = 4 * 2**30  # refuse logs above 4 GiB
 MAX_CHUNK_BYTES = 256 * 2**20  # refuse a chunk that declares more than 256 MiB uncompressed
 MAX_CONFIG_BYTES = 4 * 2**20
@@ -34,8 +36,6 @@ MAX_SCHEMA_BYTES = 4 * 2**20
 #: fields of ``/state`` that replay and analysis need (the rest is decoded when present)
 REQUIRED_STATE_FIELDS = ("t", "x", "y", "theta", "x_ref", "y_ref")
 
-OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
-OP_METADATA, OP_DATA_END = 0x0C, 0x0F
 
 
 class LogError(Exception):

@@ -32,7 +32,7 @@ def _grad_c(x, y, W1w, b1w, W2, b2):
 
 
 @numba.njit(cache=True)
-def _flow(P, start, goal, W1w, b1w, W2, b2, kL, kC, T0, max_step, tol, max_iter, lo, hi, seg_samples):
+def _flow(P, start, goal, W1w, b1w, W2, b2, kL, kC, dt, max_step, tol, max_iter, lo, hi, seg_samples):
     """Euler steps of eq. (12) for the via points P (N, 2), in place.
     W1w, b1w take world coordinates (input mapping folded in, so the gradient
     of eq. (11) is the world-coordinate one). With ``seg_samples`` = M > 0 the
@@ -82,8 +82,8 @@ def _flow(P, start, goal, W1w, b1w, W2, b2, kL, kC, T0, max_step, tol, max_iter,
             # eq. (12)
             vx = -(kL * (2.0 * x - px - nx) + kC * gx)
             vy = -(kL * (2.0 * y - py - ny) + kC * gy)
-            sx = T0 * vx
-            sy = T0 * vy
+            sx = dt * vx
+            sy = dt * vy
             if max_step > 0.0:
                 sn = math.sqrt(sx * sx + sy * sy)
                 if sn > max_step:
@@ -112,6 +112,6 @@ def relax_path(params: PlannerParams, net: PenaltyNet, start, goal, via, bounds,
     hi = np.array([xmax - robot_radius, ymax - robot_radius])
     it, move = _flow(P, np.asarray(start, float), np.asarray(goal, float), np.ascontiguousarray(W1w),
                      np.ascontiguousarray(b1w), np.ascontiguousarray(net.W2), float(net.b2), params.k_L,
-                     params.k_C, params.T0, params.max_step_m, params.stop_tol_m, params.max_iterations, lo, hi,
+                     params.k_C, params.flow_dt, params.max_step_m, params.stop_tol_m, params.max_iterations, lo, hi,
                      int(seg_samples))
     return P, int(it), float(move)

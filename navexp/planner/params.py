@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
-from typing import Dict
+from typing import Dict, Optional
 
 __all__ = ["PlannerParams"]
 
@@ -32,7 +32,8 @@ class PlannerParams:
     n_via: int = 25  # N via points without start and goal (Sec. 6.1)
     k_L: float = 1.0  # eq. (7), (12)
     k_C: float = 1.0  # eq. (7), (12)
-    T0: float = 0.02  # virtual sampling time of the Euler step of eq. (12), s (Sec. 6.1)
+    flow_dt: float = 0.02  # the paper's virtual sampling time T0 of the Euler step of eq. (12), s (Sec. 6.1)
+    T0: Optional[float] = None  # renamed flow_dt (env.T0 is the controller period); any value is refused
     max_step_m: float = 0.02  # bound on one via point's move per step (0 = unbounded)
     stop_tol_m: float = 1e-6  # stop when the largest actual move (after clipping) is below this
     max_iterations: int = 20000  # iteration cap of the flow
@@ -47,6 +48,9 @@ class PlannerParams:
     escape_fallback: bool = True  # when no relaxed candidate is collision-free, keep the (safe) grid path
 
     def validate(self) -> "PlannerParams":
+        if self.T0 is not None:
+            raise ValueError(f"T0: renamed to planner.flow_dt (the Euler step of the via-point flow, eq. (12)); "
+                             f"env.T0 is the controller period. Use planner.flow_dt={self.T0}")
         if self.occupancy not in ("overlap", "centre"):
             raise ValueError(f"occupancy: must be 'overlap' or 'centre', got {self.occupancy!r}")
         ints = {"grid_cells": (2, 1000), "hidden": (1, 10000), "max_epochs": (0, 10_000_000),
@@ -56,7 +60,7 @@ class PlannerParams:
             v = getattr(self, k)
             if not (lo <= v <= hi):
                 raise ValueError(f"{k}: must be in [{lo}, {hi}], got {v}")
-        pos = ("lr", "T0", "k_L", "stop_tol_m", "check_step_m", "reach_cell_m", "mse_goal", "lr_inc",
+        pos = ("lr", "flow_dt", "k_L", "stop_tol_m", "check_step_m", "reach_cell_m", "mse_goal", "lr_inc",
                "max_perf_inc")
         for k in pos:
             v = getattr(self, k)
@@ -70,8 +74,8 @@ class PlannerParams:
             raise ValueError(f"lr_dec: must be in (0, 1), got {self.lr_dec}")
         if not 0 <= self.momentum < 1:
             raise ValueError(f"momentum: must be in [0, 1), got {self.momentum}")
-        if self.T0 > 10:
-            raise ValueError(f"T0: absurdly large virtual period, got {self.T0}")
+        if self.flow_dt > 10:
+            raise ValueError(f"flow_dt: absurdly large virtual period, got {self.flow_dt}")
         if self.check_step_m > 0.05:
             raise ValueError(f"check_step_m: must be at most 0.05 m (every few mm), got {self.check_step_m}")
         if self.reach_cell_m < 1e-3:

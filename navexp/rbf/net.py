@@ -22,7 +22,8 @@ Choices where the paper is silent or inconsistent (see PAPER-NOTES §4):
   therefore exactly the regularised, exponentially weighted least-squares
   solution with these prior rows (tests/test_rbf.py checks this).
 * δ(j) = max(δ_min, δ_max·exp(−j/T_d)), j counting update calls (or seconds
-  j·step_period when ``T_d_unit == "seconds"``).
+  j·step_period when ``T_d_unit == "seconds"``, the period the owner of the
+  net passes to :class:`RBFNet`).
 * The first centre has no nearest neighbour: its distance criterion holds
   and its width is ``first_width``, or, if None, the width rule with d = δ(j).
 * Pruning (eqs. 28-30) is tested after every step with the φ of that step's
@@ -39,12 +40,13 @@ from typing import Dict, Optional
 import numpy as np
 from scipy.linalg import solve_triangular
 
+from ..status import Diverged
 from . import _kernels as K
 
 __all__ = ["RBFParams", "PAPER_RBF", "RBFDiverged", "RBFNet"]
 
 
-class RBFDiverged(RuntimeError):
+class RBFDiverged(Diverged):
     """Raised when Θ becomes ill-conditioned or a weight is non-finite.
 
     ``reason`` is ``"ill_conditioned"`` or ``"nonfinite_weights"``.
@@ -73,8 +75,7 @@ class RBFParams:
     r_threshold: float = 0.1  # r_threshold of the pruning rule, eq. (30)
     width_rule: str = "k_d2"  # "k_d2": σ = k_RBF d² (eq. 21 as printed); "k_d": σ = k_RBF d (Platt)
     first_width: Optional[float] = None  # width of the first centre; None: width rule with d = δ(j)
-    T_d_unit: str = "steps"  # "steps": δ decays per update; "seconds": per step_period seconds
-    step_period: float = 0.005  # seconds per update, used when T_d_unit == "seconds" (T0)
+    T_d_unit: str = "steps"  # "steps": δ decays per update; "seconds": per second of updates (RBFNet's step_period)
     lambda_reset: bool = True  # reset λ to λ(0) when a centre is added (as printed)
     grow: bool = True  # allow growth at all (False: centres only from add_center)
     prune: bool = True  # pruning by eqs. (28)-(30)
@@ -92,7 +93,7 @@ class RBFParams:
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"{name}: must be positive, got {v!r}")
 
-        for name in ("delta_max", "delta_min", "k_rbf", "T_d", "step_period", "cond_limit"):
+        for name in ("delta_max", "delta_min", "k_rbf", "T_d", "cond_limit"):
             pos(name)
         if self.delta_min > self.delta_max:
             raise ValueError(
@@ -127,10 +128,13 @@ class RBFParams:
         if self.output_clip is not None and not (self.output_clip > 0):
             raise ValueError(f"output_clip: must be positive or None, got {self.output_clip!r}")
 
-    @property
-    def T_d_steps(self) -> float:
-        """T_d expressed in update steps."""
-        return self.T_d if self.T_d_unit == "steps" else self.T_d / self.step_period
+    def T_d_steps(self, step_period: Optional[float] = None) -> float:
+        """T_d expressed in update steps (``step_period``: seconds per update, needed for ``seconds``)."""
+        if self.T_d_unit == "steps":
+            return self.T_d
+        if step_period is None or not step_period > 0:
+            raise ValueError(f"T_d_unit: 'seconds' needs the net's step_period (seconds per update), got {step_period}")
+        return self.T_d / step_period
 
 
 #: The paper's RBF settings exactly as printed (Section 6.3, eq. 21 as printed).
@@ -152,9 +156,12 @@ class RBFNet:
     backend : str
         ``"numba"`` (default, the compiled kernel of :mod:`navexp.rbf._kernels`)
         or ``"numpy"`` (the plain-numpy reference implementation).
+    step_period : float, optional
+        Seconds between updates (the controller period T0), for ``T_d_unit == "seconds"``.
     """
 
-    def __init__(self, n_inputs: int, params: RBFParams = PAPER_RBF, backend: str = "numba"):
+    def __init__(self, n_inputs: int, params: RBFParams = PAPER_RBF, backend: str = "numba",
+                 step_period: Optional[float] = None):
         if not (isinstance(n_inputs, (int, np.integer)) and n_inputs >= 1):
             raise ValueError(f"n_inputs: must be a positive integer, got {n_inputs!r}")
         if backend not in ("numba", "numpy"):
@@ -184,7 +191,8 @@ class RBFNet:
         pf[K.PF_ETA] = p.eta
         pf[K.PF_ALPHA] = p.alpha
         pf[K.PF_K_RBF] = p.k_rbf
-        pf[K.PF_T_D_STEPS] = p.T_d_steps
+        self.T_d_steps = p.T_d_steps(step_period)  # δ's decay time in updates
+        pf[K.PF_T_D_STEPS] = self.T_d_steps
         pf[K.PF_R_THRESHOLD] = p.r_threshold
         pf[K.PF_FIRST_WIDTH] = np.nan if p.first_width is None else p.first_width
         pf[K.PF_LMS_RATE] = p.lms_rate
@@ -370,7 +378,7 @@ class RBFNet:
         e = y - float(b[: N + 1] @ phi)  # Table 1 steps 2-3
         fs[2] = e
         dmin = math.sqrt(d2.min()) if N else math.inf  # Table 1 step 4
-        delta = max(p.delta_min, p.delta_max * math.exp(-j / p.T_d_steps))
+        delta = max(p.delta_min, p.delta_max * math.exp(-j / self.T_d_steps))
         fs[1] = delta
         ist[K.IS_J] = j + 1
 

@@ -127,7 +127,8 @@ class FELLoop:
         self.conf = conf
         self.T0 = float(T0)
         self.pd_r, self.pd_l = WheelPD(conf.kP, conf.kD), WheelPD(conf.kP, conf.kD)
-        self.net_r, self.net_l = RBFNet(N_INPUTS, conf.rbf), RBFNet(N_INPUTS, conf.rbf)
+        self.net_r = RBFNet(N_INPUTS, conf.rbf, step_period=self.T0)
+        self.net_l = RBFNet(N_INPUTS, conf.rbf, step_period=self.T0)
         self._w_r, self._w_l = _Wheel(), _Wheel()
         tf = conf.vdot_filter_s
         self._a = 1.0 if tf <= 0 else self.T0 / (tf + self.T0)  # first-order low pass, backward Euler
