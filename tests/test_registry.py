@@ -1,5 +1,6 @@
 """Variant registries: one per family; the registry, the config group's YAML files and the config agree."""
 import math
+import re
 
 import numpy as np
 import pytest
@@ -77,3 +78,12 @@ def test_plant_next_mass_is_the_mass_the_next_step_integrates_with():
         seen.append(m)
     assert seen[:4] == [0.5] * 4 and seen[4:] == [0.75] * 4  # the change at the start of the period at t = 0.02
     assert math.isclose(p.I, 0.0006 * 0.75 / 0.5)
+
+
+@pytest.mark.parametrize("family", sorted(REGISTRIES))
+def test_readme_option_table_lists_every_variant(family):
+    rows = [ln for ln in (REPO / "README.md").read_text().splitlines() if ln.startswith(f"| `{family}` |")]
+    assert len(rows) == 1, f"README: no single option-table row for {family}"
+    options = rows[0].split("|")[2]
+    listed = set(re.findall(r"`([a-z0-9_]+)`", options))
+    assert listed == set(REGISTRIES[family].names()), (listed, REGISTRIES[family].names())
