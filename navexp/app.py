@@ -33,7 +33,9 @@ from omegaconf import DictConfig, OmegaConf
 from . import interrupt
 from .avoider import AvoiderParams
 from .config import Config, ConfigError, EnvConf, validate
+from .status import COMPLETED
 from .planner.params import PlannerParams
+from .scenes import FIG10_CIRCLES
 from .tracker.kinematics import TrackerConf
 
 __all__ = ["register_configs", "run_task", "execute", "config_hash", "write_json_atomic", "RunFolderError", "cli",
@@ -58,7 +60,10 @@ def _folder_error(out_dir, what, e: OSError) -> RunFolderError:
 
 
 def register_configs() -> None:
-    """Register the dataclass schemas with Hydra's ConfigStore."""
+    """Register the dataclass schemas with Hydra's ConfigStore, and the configs' resolvers:
+    ``${navexp.fig10_circle:I}`` is circle I (``[x, y, r]``) of :data:`navexp.scenes.FIG10_CIRCLES`."""
+    OmegaConf.register_new_resolver("navexp.fig10_circle", lambda i: [float(v) for v in FIG10_CIRCLES[int(i)]],
+                                    replace=True)
     cs = ConfigStore.instance()
     cs.store(name="base_config", node=Config)
     # The group schemas live at the root, outside their groups, so they are never offered as options
@@ -229,6 +234,7 @@ def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None =
 
 
 def _execute(cfg_dc: Config, out_dir: Path, overrides, resolved, experiment, step_cap=None) -> dict:
+    from .cache import PlannerCache, resolve_cache_dir  # noqa: PLC0415
     from .episode import run_episode  # noqa: PLC0415 - keeps `--help` and composition fast
     from .log.sink import McapSink
 
@@ -279,6 +285,8 @@ def _execute(cfg_dc: Config, out_dir: Path, overrides, resolved, experiment, ste
                 sink = McapSink(str(out_dir / MCAP), OmegaConf.to_yaml(resolved), meta,
                                 viz_every=cfg_dc.log.viz_every, chunk_size=cfg_dc.log.chunk_size)
             rng = np.random.default_rng(cfg_dc.seed)
+            folder = resolve_cache_dir(cfg_dc.cache_dir)
+            cache = PlannerCache(folder) if folder is not None else None
             should_stop = stop
             if step_cap is not None:
                 polls = [0]
@@ -287,7 +295,7 @@ def _execute(cfg_dc: Config, out_dir: Path, overrides, resolved, experiment, ste
                 def should_stop():  # polled once per block of B steps
                     polls[0] += 1
                     return stop() or polls[0] * B > step_cap
-            result = run_episode(cfg_dc, rng, sink=sink, should_stop=should_stop, cache_dir=cfg_dc.cache_dir)
+            result = run_episode(cfg_dc, rng, sink=sink, should_stop=should_stop, planner_cache=cache)
         if result.plan_arrays:
             np.savez_compressed(out_dir / PLAN, **result.plan_arrays)
         summary.update(status=result.status, reason=result.reason, steps=result.steps,
@@ -350,8 +358,6 @@ def _keep_hydra_files(out_dir: Path):
                 pass
 
 
-#: Statuses of a run that finished and would finish the same way again.
-COMPLETED = ("ok", "collision", "timeout", "diverged")
 
 
 def completed_summary(out_dir: Path, chash: str):

@@ -20,6 +20,7 @@ from .layouts import KINDS as LAYOUT_KINDS
 from .planner.params import PlannerParams
 from .plant import DisturbanceParams, FrictionParams, MassChangeParams, RobotParams
 from .tracker.kinematics import TrackerConf
+from .variants import REGISTRIES
 from .world import ObstacleSpec, SensorParams
 
 __all__ = ["ConfigError", "EnvConf", "LayoutConf", "LogConf", "Config", "validate"]
@@ -102,7 +103,9 @@ class Config:
     log: LogConf = field(default_factory=LogConf)
     force: bool = False  # rerun even when the job folder holds a finished run with the same config hash
     budget: BudgetConf = field(default_factory=BudgetConf)  # refuse runs estimated above it (no result changes)
-    cache_dir: Optional[str] = "runs/.cache"  # planner's trained-penalty cache (relative to the cwd); None = off
+    # the planner's trained-penalty cache: "auto" = $XDG_CACHE_HOME/navexp (~/.cache/navexp), shared by every
+    # working folder; a path = that folder; None = off (navexp.cache)
+    cache_dir: Optional[str] = "auto"
 
 
 def _finite(x) -> bool:
@@ -229,6 +232,8 @@ def _check_cache_dir(cache_dir) -> None:
     import os  # noqa: PLC0415
 
     _check(str(cache_dir).strip() != "", "cache_dir", "must not be empty (null turns the cache off)")
+    if cache_dir == "auto":  # the user cache folder (navexp.cache), created by the run layer
+        return
     p = os.path.abspath(str(cache_dir))
     while True:  # the folder, or its nearest existing ancestor, must be a directory
         if os.path.lexists(p):
@@ -245,6 +250,10 @@ def validate(cfg: Config) -> None:
     """Semantic checks before any simulation; raises :class:`ConfigError`."""
     _check_types(cfg, type(cfg), "")
     _all_numbers_finite(cfg, "")
+    for family, registry in REGISTRIES.items():  # the variant names first: the other checks assume them
+        name = getattr(cfg, family).name
+        _check(name in registry, f"{family}.name",
+               f"unknown {family} {name!r}; choose one of {', '.join(registry.names())}")
     env = cfg.env
     _check(len(env.bounds) == 4, "env.bounds", f"needs 4 numbers (xmin, xmax, ymin, ymax), got {len(env.bounds)}")
     xmin, xmax, ymin, ymax = env.bounds

@@ -23,10 +23,12 @@ from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
+from .mcap_format import (MAGIC, OP_CHANNEL, OP_CHUNK, OP_DATA_END, OP_FOOTER, OP_HEADER, OP_MESSAGE,
+                          OP_METADATA, OP_SCHEMA)
+
 __all__ = ["LogError", "NavexpLog", "read_log", "parse_config", "decode_state", "MAGIC",
            "REQUIRED_STATE_FIELDS", "LogIndex", "read_log_index", "open_regular"]
 
-MAGIC = b"\x89MCAP0\r\n"
 MAX_FILE_BYTES = 4 * 2**30  # refuse logs above 4 GiB
 MAX_CHUNK_BYTES = 256 * 2**20  # refuse a chunk that declares more than 256 MiB uncompressed
 MAX_RECORD_BYTES = 256 * 2**20  # refuse a top-level record (e.g. a chunk) longer than this
@@ -40,8 +42,6 @@ MAX_SCHEMA_BYTES = 4 * 2**20
 #: fields of ``/state`` that replay and analysis need (the rest is decoded when present)
 REQUIRED_STATE_FIELDS = ("t", "x", "y", "theta", "x_ref", "y_ref")
 
-OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
-OP_METADATA, OP_DATA_END = 0x0C, 0x0F
 OP_STATISTICS, OP_METADATA_INDEX = 0x0B, 0x0D
 MAX_SUMMARY_SECTION_BYTES = 64 * 2**20  # the summary section of a navexp log (indexes) is far smaller
 MAX_METADATA_RECORD_BYTES = 8 * 2**20
