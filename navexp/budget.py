@@ -53,7 +53,7 @@ def _fmt_bytes(b: float) -> str:
     return f"{b / 2**30:.3g} GiB" if b >= 2**30 else f"{b / 2**20:.3g} MiB"
 
 
-def estimate(cfg) -> dict:
+def estimate(cfg, max_steps: int = 50_000_000) -> dict:
     """{"memory": {part: bytes}, "time": {part: seconds}} for ``cfg`` (a validated ``navexp.config.Config``)."""
     env, tc, pp = cfg.env, cfg.tracker, cfg.planner
     xmin, xmax, ymin, ymax = env.bounds
@@ -64,9 +64,7 @@ def estimate(cfg) -> dict:
         ref_len = 2.0 * d_sg  # a planned path is rarely more than twice the straight line
     n_ref = ref_len / (tc.v_r * env.T0) + 1
     t_max = env.t_max_s if env.t_max_s is not None else 2.0 * ref_len / tc.v_r + 10.0
-    from .config import MAX_STEPS  # noqa: PLC0415
-
-    steps = min(math.ceil(t_max / env.T0), MAX_STEPS)
+    steps = min(math.ceil(t_max / env.T0), max_steps)
     mem = {"trace": steps * BYTES_PER_STEP, "reference": n_ref * BYTES_PER_REF_SAMPLE,
            "disturbance": env.disturbance.block_size * BYTES_PER_DISTURBANCE, "base": BASE_BYTES}
     tim = {"steps": steps * S_PER_STEP}
@@ -89,10 +87,10 @@ def estimate(cfg) -> dict:
     return {"memory": mem, "time": tim, "steps": steps}
 
 
-def check(cfg, budget: BudgetConf) -> dict:
+def check(cfg, budget: BudgetConf, max_steps: int = 50_000_000) -> dict:
     """Raise ValueError ("budget.memory_gib: ..." / "budget.time_s: ...") when the estimate exceeds the
     budget; return the estimate."""
-    est = estimate(cfg)
+    est = estimate(cfg, max_steps)
     mem = sum(est["memory"].values())
     if mem > budget.memory_gib * 2**30:
         part, b = max(est["memory"].items(), key=lambda kv: kv[1])

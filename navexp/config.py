@@ -340,6 +340,6 @@ def validate(cfg: Config) -> None:
     _check(1024 <= cfg.log.chunk_size <= 64 * 2**20, "log.chunk_size", f"must be in [1 KiB, 64 MiB], got {cfg.log.chunk_size}")
     _sub(cfg.budget, "budget")
     try:  # last: the estimate relies on the checks above
-        check_budget(cfg, cfg.budget)
+        check_budget(cfg, cfg.budget, MAX_STEPS)
     except ValueError as e:
         raise ConfigError(f"budget.{e}") from None
