@@ -36,7 +36,7 @@ SUMMARY = "summary.json"
 MCAP = "run.mcap"
 MAX_SUMMARY_BYTES = 64 * 2**20
 MAX_SUMMARY_DEPTH = 64
-STATUSES = ("ok", "collision", "timeout", "diverged", "interrupted", "error")
+from .status import STATUSES  # noqa: E402
 _KEY = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*(\.[A-Za-z0-9_\-]+|\[\d+\])*(@[A-Za-z0-9_.\-]+)?$")
 _GROUP = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*(/[A-Za-z0-9_\-]+)*(@[A-Za-z0-9_.\-]+)?$")
 

@@ -17,7 +17,8 @@ from conftest import REPO
 from navexp import app  # noqa: F401  (registers the schemas)
 from navexp.app import check_overrides, input_error_message
 from navexp.config import ConfigError, validate
-from navexp.episode import STATUSES, run_episode
+from navexp.episode import run_episode
+from navexp.status import STATUSES
 
 NUM_KEYS = ["env.T0", "env.substeps", "env.goal_tolerance", "env.t_max_s", "env.robot.m", "env.robot.I",
             "env.robot.r", "env.robot.R", "env.robot.d", "env.robot.radius", "env.friction.mu",
@@ -99,7 +100,7 @@ def test_generated_override_sets_never_trace_back(tmp_path):
             cfg_dc.log.flush_every = 8
             validate(cfg_dc)
             res = run_episode(cfg_dc, np.random.default_rng(cfg_dc.seed), should_stop=lambda: True,
-                              cache_dir=None)
+                              planner_cache=None)
             assert res.status in STATUSES and res.steps <= 8, (ovs, res.status, res.reason)
             assert all(math.isfinite(v) or math.isnan(v) for v in res.trace["t"])
             outcomes["ran"] += 1
