@@ -1,4 +1,4 @@
-"""Kinematic study of the local obstacle avoider (navexp issue 5; PAPER-NOTES 3).
+"""Kinematic study of the local obstacle avoider (navexp issue 5; paper notes §3).
 
 A unicycle at the robot's centre is driven directly by the avoider's wheel
 commands (v = (v_r + v_l)/2, ω = (v_r − v_l)/(2R), R = 0.036 m, no limiter

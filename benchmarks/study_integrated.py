@@ -1,4 +1,4 @@
-"""Study of the integrated system (Fig. 9) with the local avoider (navexp issue 5; PAPER-NOTES 3 and 5).
+"""Study of the integrated system (Fig. 9) with the local avoider (navexp issue 5; paper notes §§3 and 5).
 
 Runs the real episode loop (dynamic plant, velocity loop, Kanayama law, avoider, Rule 1) in-process over
 seeded scenes and prints rates and means per setting, so that the integration choices the paper leaves

@@ -1,5 +1,5 @@
 """Local obstacle avoider: Braitenberg's vehicle No.3c (NN1 + NN2) with and
-without the artificial amygdala (paper Section 4, Section 6.2; PAPER-NOTES section 3).
+without the artificial amygdala (paper Section 4, Section 6.2; paper notes §3).
 
 Sensor order: S1 is the leftmost sector, S5 the rightmost (with this order
 Table 3 repels and Table 4 attracts). Both networks connect the five readings
@@ -11,7 +11,7 @@ and in the emotional variant NN2's connection weights (not its biases) are
 multiplied by the amygdala's regulation output γ (Fig. 6b):
 
     f_{k+1} = ξ1 ΣW_i S_i + (1 + ξ2 ΣW_i S_i − b) f_k,  f ∈ [0, 18]   (eq. 13)
-    γ = −tanh(f − b_γ)   ("corrected", PAPER-NOTES 3: γ(0) ≈ +1)
+    γ = −tanh(f − b_γ)   ("corrected", paper notes §3: γ(0) ≈ +1)
     γ = −tanh(f + b_γ)   ("printed", eq. 14 as printed: γ(0) ≈ −1)
 
 The paper does not say how often eq. (13) runs: ``amygdala_period_s`` sets it
@@ -101,7 +101,7 @@ class AvoiderParams:
 
 
 def gamma_of(f: float, b_gamma: float = 5.0, form: str = "corrected") -> float:
-    """Regulation output γ(f) of the amygdala (eq. 14; sign per PAPER-NOTES 3)."""
+    """Regulation output γ(f) of the amygdala (eq. 14; sign per paper notes §3)."""
     return -math.tanh(f - b_gamma) if form == "corrected" else -math.tanh(f + b_gamma)
 
 

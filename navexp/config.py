@@ -52,7 +52,7 @@ class LayoutConf:
 
 @dataclass
 class EnvConf:
-    """Workspace, scene and plant (PAPER-NOTES sections 1 and 3)."""
+    """Workspace, scene and plant (paper notes §§1 and 3)."""
 
     name: str = "empty"
     bounds: List[float] = field(default_factory=lambda: [-0.2, 2.2, -0.2, 2.2])  # xmin, xmax, ymin, ymax

@@ -24,7 +24,7 @@ __all__ = [
 
 #: Angular edges (radians, robot frame, counter-clockwise positive) of the
 #: five obstacle sectors S1..S5 over the front half-plane. S1 is leftmost
-#: (PAPER-NOTES section 3): S1 = [54°, 90°], S3 = [-18°, 18°], S5 = [-90°, -54°].
+#: (paper notes §3): S1 = [54°, 90°], S3 = [-18°, 18°], S5 = [-90°, -54°].
 SECTOR_EDGES = np.array([(math.pi / 2 - (i + 1) * math.pi / 5,
                           math.pi / 2 - i * math.pi / 5) for i in range(5)])
 

@@ -1,5 +1,5 @@
-"""Layouts of UNKNOWN obstacles placed across a reference path (PAPER-NOTES
-sections 3 and 5; paper Section 6.2, Fig. 11, Section 6.4, Figs. 14-15).
+"""Layouts of UNKNOWN obstacles placed across a reference path (paper notes
+§§3 and 5, docs/paper-notes.md; paper Section 6.2, Fig. 11, Section 6.4, Figs. 14-15).
 
 ``random_layout`` draws a seeded layout of one of four kinds around a polyline
 reference so that the robot meets the obstacles:

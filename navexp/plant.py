@@ -32,7 +32,7 @@ projections J^T of the generalised friction and (minus) disturbance forces,
 
 which is what :class:`Plant` integrates (state [x, y, theta, v, omega] of C).
 
-Friction (not in the paper; PAPER-NOTES section 1): per wheel, at the contact
+Friction (not in the paper; paper notes §1): per wheel, at the contact
 point along the rolling direction, F_w = c v_w + (mu m g / 2) tanh(v_w / v_eps)
 with the wheel linear velocity v_r = v + R omega, v_l = v - R omega. Then
 F_v = F_r + F_l and F_omega = R (F_r - F_l). The controllers never see it.
@@ -97,7 +97,7 @@ def _require_nonnegative(name: str, value: float) -> None:
 
 @dataclass
 class RobotParams:
-    """Robot geometry and inertia (Section 2, Section 6 header; PAPER-NOTES 1).
+    """Robot geometry and inertia (Section 2, Section 6 header; paper notes §1).
 
     ``I`` is the inertia about C (the paper's M_33). Its default is
     :func:`disc_inertia_about_C` for m = 0.5, d = 0.02 and a disc of radius
@@ -109,7 +109,7 @@ class RobotParams:
     I: float = 0.0006  # kg m^2 about C; not in the paper (disc r=0.04 + m d^2)
     R: float = 0.036  # m, half the wheel base, paper Section 6
     d: float = 0.02  # m, C ahead of the axle centre P, eq. (1)
-    r: float = 0.04  # m, wheel radius, not in the paper (PAPER-NOTES 1, 4)
+    r: float = 0.04  # m, wheel radius, not in the paper (paper notes §1, 4)
     radius: float = 0.04  # m, robot body radius, not in the paper
     v_max: float = 0.4  # m/s, |v| <= v_max, eq. (1)
     omega_max: float = 1.57  # rad/s, |omega| <= omega_max, eq. (1)
@@ -124,7 +124,7 @@ class RobotParams:
 
 @dataclass
 class FrictionParams:
-    """Wheel friction unknown to the controllers (PAPER-NOTES 1).
+    """Wheel friction unknown to the controllers (paper notes §1).
 
     Per wheel: F_w = viscous * v_w + (mu * m * g / 2) * tanh(v_w / v_eps).
     The Coulomb part is proportional to the load on the wheel (half the

@@ -1,5 +1,5 @@
 """Known-obstacle scenes for the planner: the paper's Fig. 10 case and seeded
-random scenes (PAPER-NOTES section 2).
+random scenes (paper notes §2).
 
 The paper's default scene: workspace (-0.2, 2.2, -0.2, 2.2), start (0, 2),
 goal (2, 0) (Sec. 6.1). Obstacles are circles ``[x, y, r]`` as rows of a

@@ -1,5 +1,5 @@
 """The world: workspace, obstacles (known or unknown, static or moving) and the
-robot's detectors (Section 2.1 of the paper, PAPER-NOTES section 3).
+robot's detectors (Section 2.1 of the paper, paper notes §3).
 
 An obstacle is a composite of circles moving together on a straight line at
 constant velocity; a plain circular obstacle is a composite of one circle.
@@ -30,7 +30,7 @@ class ObstacleSpec:
 
 @dataclass
 class SensorParams:
-    """Obstacle and goal detectors (PAPER-NOTES section 3)."""
+    """Obstacle and goal detectors (paper notes §3)."""
 
     range_m: Optional[float] = None  # obstacle detector range; None = one robot diameter (paper)
     from_surface: bool = True  # range measured from the robot's surface, not its centre

@@ -23,7 +23,7 @@ from navexp.scenes import (DEFAULT_BOUNDS, DEFAULT_GOAL, DEFAULT_START, fig10_sc
                            random_known_scene)
 from navexp.planner.yardstick import shortest_path
 
-RR = 0.04  # robot radius (PAPER-NOTES section 1)
+RR = 0.04  # robot radius (paper notes §1)
 
 
 # ----------------------------------------------------------------------------

@@ -1,5 +1,5 @@
 # No.3c with the artificial amygdala (Fig. 6b): frustration eq. (13), gamma = -tanh(f - b_gamma)
-# (eq. (14) with the sign PAPER-NOTES corrects) multiplies NN2's connection weights.
+# (eq. (14) with the sign corrected in docs/paper-notes.md §3) multiplies NN2's connection weights.
 defaults:
   - base_avoider
 name: emotional

@@ -1,4 +1,4 @@
-"""Global path planner (paper Section 3 and 6.1; PAPER-NOTES section 2).
+"""Global path planner (paper Section 3 and 6.1; paper notes §2).
 
 Three variants, chosen by ``PlannerParams.name``:
 

@@ -4,7 +4,7 @@ Paper Section 5.2, eqs. (19)-(30), Tables 1 and 2 (after Rosipal et al. 1998,
 Platt 1991, Salahshoor & Jafari 2007).  The component knows nothing about
 robots: it maps x ∈ Rⁿ to a scalar and learns online from (x, y) pairs.
 
-Choices where the paper is silent or inconsistent (see PAPER-NOTES §4):
+Choices where the paper is silent or inconsistent (see paper notes §4):
 
 * φ_i(x) = exp(−‖x − c_i‖² / σ_i²).  This is the form whose gradient is the
   centre update of eq. (23) (∂φ/∂c = 2(x − c)φ/σ²).

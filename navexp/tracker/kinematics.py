@@ -19,7 +19,7 @@ __all__ = ["TrackerConf", "posture_error", "kanayama", "limit"]
 
 @dataclass
 class TrackerConf:
-    """Tracker parameters (PAPER-NOTES section 4 defaults)."""
+    """Tracker parameters (paper notes §4 defaults)."""
 
     name: str = "pd"  # a variant of navexp.tracker.loops.VELOCITY_LOOPS (checked by navexp.config.validate)
     v_r: float = 0.25  # reference speed along the path, m/s
@@ -33,7 +33,7 @@ class TrackerConf:
     kD: float = 0.5  # CFC derivative gain on the per-period error difference, N·m per m/s
     tau_max: Optional[float] = None  # actuator torque bound per wheel, N·m (None = unbounded)
     # Which bounds apply to the avoider's command in avoid mode: "both" (the limiter as in tracking),
-    # "v" (only |v_t| ≤ v_lim, steering kept; PAPER-NOTES §3 saw the ω bound double collisions), "none".
+    # "v" (only |v_t| ≤ v_lim, steering kept; paper notes §3 saw the ω bound double collisions), "none".
     limit_in_avoid: str = "v"
     # Adaptive variants (navexp.tracker.loops). Defaults are the paper's; conf/tracker/rbf_rls.yaml deviates.
     rbf: RBFParams = field(default_factory=RBFParams)  # NNC learner, Section 5.2, Tables 1-2

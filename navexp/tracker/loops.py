@@ -1,9 +1,9 @@
 """Velocity loops (the dynamic level of the tracker): PD, feedback-error learning with RBF nets, the oracle.
 
-Paper Section 5.1 (Fig. 7, Fig. 8) and PAPER-NOTES §4. Each wheel's linear
+Paper Section 5.1 (Fig. 7, Fig. 8) and paper notes §4. Each wheel's linear
 velocity is held to its target by the conventional feedback controller (CFC), a
 discrete PD ``τ_PD = k_P e(k) + k_D (e(k) − e(k−1))`` on the wheel-velocity
-error (PAPER-NOTES section 4 explains why the discrete reading); the ``pd``
+error (paper notes §4 explains why the discrete reading); the ``pd``
 tracker is the CFC alone. The adaptive variants, per wheel w ∈ {r, l}:
 
 * CFC: the discrete PD of :class:`WheelPD`,
@@ -202,7 +202,7 @@ class FELLoop:
 class OracleLoop:
     """Computed torque with the plant's true parameters, plus the PD (the best one can do).
 
-    Inverting the reduced model (PAPER-NOTES §1) for wheel accelerations
+    Inverting the reduced model (paper notes §1) for wheel accelerations
     a_r, a_l (v̇ = (a_r + a_l)/2, ω̇ = (a_r − a_l)/(2R)):
 
         τ_r = r/2 · (m v̇ + (I − m d²) ω̇ / R) + r F_r(v_r)
