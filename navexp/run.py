@@ -6,9 +6,15 @@ from navexp.paths import config_dir
 
 
 @hydra.main(version_base="1.3", config_path=config_dir(), config_name="config")
-def main(cfg):
+def hydra_main(cfg):
     return run_task(cfg)
 
 
+def main():
+    """The command line (``navexp`` and ``python -m navexp.run``): invalid input prints one line and exits 2,
+    a crash exits 1 (:func:`navexp.app.cli`)."""
+    cli(hydra_main)
+
+
 if __name__ == "__main__":
-    cli(main)  # invalid input: one line, exit 2; a crash: exit 1
+    main()
