@@ -250,7 +250,9 @@ def test_bad_override_refused_naming_the_key(row_id, overrides, key):
 def test_good_overrides_still_compose():
     # the same machinery accepts the unbroken neighbours of the rows above
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        cfg = compose("config", overrides=["tracker.k1=5", "env.substeps=2", "env.T0=0.01",
+        # (substeps=2 at T0=0.01 was "good" here until validate built the plant: RK4 h*lambda = 7.98 > 2.5, the
+        # run would have failed in the plant; 8 sub-steps give h*lambda = 2.0)
+        cfg = compose("config", overrides=["tracker.k1=5", "env.substeps=8", "env.T0=0.01",
                                            "env.obstacles=[{circles:[[0.5,1.0,0.1]]}]"])
     validate(OmegaConf.to_object(cfg))
 
