@@ -16,6 +16,30 @@ multiplied by the amygdala's regulation output γ (Fig. 6b):
 
 The paper does not say how often eq. (13) runs: ``amygdala_period_s`` sets it
 (0 = on every call), with sample-and-hold of the current readings.
+
+``emotional_progress`` (navexp's variant, not in the paper) changes two
+things, each answering a failure measured in the paper's ``emotional``
+(``benchmarks/study_frustration.py``):
+
+1. Frustration also rises with lack of progress toward the goal and leaks
+   when progress resumes. With ``u = clip(1 - vmg / v_p, 0, 1)``, where vmg
+   is the robot's speed made good toward the goal (v cos of the goal's
+   bearing) and v_p = ``progress_speed_mps``, eq. (13) becomes
+
+       f_{k+1} = ξ1 ΣW_i S_i + (1 + ξ2 ΣW_i S_i − b − b_p (1 − u)) f_k + ξ3 u · [ΣW_i S_i > 0]
+
+   (b_p = ``progress_leak``, ξ3 = ``xi3``): stagnation in front of an
+   obstacle builds frustration even when the readings stay below eq. (13)'s
+   growth threshold ΣWS > b/ξ2 = 0.4 (a wide, shallow dead end touched only
+   briefly), and progress drains it even while the walls are in view.
+2. The mirror goal also exists when the goal is behind: for γ < 0 and the
+   goal detector dark, NN2 sees the goal reflected through the robot (now in
+   front) with weights × |γ|. In the paper's form γ·W·G is then zero and only
+   NN2's biases act, turning the robot back toward the real goal, so at
+   γ ≈ −1 the vehicle stalls with the goal at the detector's ±90° edge
+   (fig11_dead_end: f pinned at 18, ω flipping sign every step). With the
+   goal in front the paper's form is kept (weights × γ). At the ±90° edge
+   both forms turn the same way (away from the goal), so NN2 is continuous there.
 """
 from __future__ import annotations
 
@@ -43,14 +67,14 @@ NN2_RIGHT_B = -0.1
 # Section 6.2: amygdala weights W of eq. (13)
 AMYGDALA_W = (0.5, 0.75, 2.5, 0.75, 0.5)
 
-VARIANTS = ("none", "nn1", "nn2", "plain", "emotional")
+VARIANTS = ("none", "nn1", "nn2", "plain", "emotional", "emotional_progress")
 
 
 @dataclass
 class AvoiderParams:
     """Avoider variant and parameters (paper defaults; Tables 3-4, Section 6.2)."""
 
-    name: str = "emotional"  # none | nn1 | nn2 | plain | emotional
+    name: str = "emotional"  # none | nn1 | nn2 | plain | emotional | emotional_progress
     K: float = 0.7  # wheel-speed scale, m/s per unit motor-neuron output (not in the paper)
     # Table 3 (NN1) and Table 4 (NN2); override only for experiments
     nn1_left_w: List[float] = field(default_factory=lambda: list(NN1_LEFT_W))
@@ -71,6 +95,11 @@ class AvoiderParams:
     b_gamma: float = 5.0  # b_γ
     gamma_form: str = "corrected"  # corrected: -tanh(f - b_γ); printed: -tanh(f + b_γ) (eq. 14)
     amygdala_period_s: float = 0.1  # how often eq. (13) runs; 0 = every call (paper silent; measured, see report)
+    # emotional_progress only (navexp's variant; see the module docstring)
+    progress_speed_mps: float = 0.1  # v_p: speed made good toward the goal that counts as full progress
+    xi3: float = 0.5  # ξ3: frustration added per update at no progress while an obstacle is seen
+    progress_leak: float = 0.2  # b_p: extra leak per update at full progress
+    mirror_goal: bool = True  # for γ < 0 with the goal behind, NN2 sees the goal reflected through the robot
 
     def validate(self):
         if self.name not in VARIANTS:
@@ -97,6 +126,12 @@ class AvoiderParams:
             raise ValueError(f"gamma_form: must be 'corrected' or 'printed', got {self.gamma_form!r}")
         if self.amygdala_period_s < 0:
             raise ValueError(f"amygdala_period_s: must be non-negative, got {self.amygdala_period_s}")
+        if not self.progress_speed_mps > 0:
+            raise ValueError(f"progress_speed_mps: must be positive, got {self.progress_speed_mps}")
+        if self.xi3 < 0:
+            raise ValueError(f"xi3: must be non-negative, got {self.xi3}")
+        if not 0 <= self.progress_leak <= 1:
+            raise ValueError(f"progress_leak: must be in [0, 1], got {self.progress_leak}")
         return self
 
 
@@ -128,9 +163,12 @@ class Avoider:
 
     def __init__(self, params: AvoiderParams | None = None):
         self.params = p = (params or AvoiderParams()).validate()
-        self._use1 = p.name in ("nn1", "plain", "emotional")
-        self._use2 = p.name in ("nn2", "plain", "emotional")
-        self._emo = p.name == "emotional"
+        self._use1 = p.name in ("nn1", "plain", "emotional", "emotional_progress")
+        self._use2 = p.name in ("nn2", "plain", "emotional", "emotional_progress")
+        self._emo = p.name in ("emotional", "emotional_progress")
+        #: the caller must pass ``vmg`` (and ``G_mirror``) to ``step`` / ``update_amygdala``
+        self.uses_progress = p.name == "emotional_progress"
+        self._mirror = self.uses_progress and bool(p.mirror_goal)
         self._K = float(p.K)
         self._w1l, self._w1r = tuple(map(float, p.nn1_left_w)), tuple(map(float, p.nn1_right_w))
         self._w2l, self._w2r = tuple(map(float, p.nn2_left_w)), tuple(map(float, p.nn2_right_w))
@@ -150,31 +188,54 @@ class Avoider:
         self.v_right = 0.0
         self.v_left = 0.0
         self.amygdala_updates = 0
+        self.stagnation = 0.0  # emotional_progress: lack of progress u at the last update
         self._since = math.inf  # the first call updates the amygdala
 
-    def update_amygdala(self, S, dt: float) -> float:
+    def update_amygdala(self, S, dt: float, vmg: float | None = None) -> float:
         """Advance eq. (13) by ``dt`` of time (runs once per ``amygdala_period_s``,
         sample-and-hold of ``S``) and return f. ``step`` calls it; an integrating
-        loop may also call it while the avoider is inactive so that f decays."""
+        loop may also call it while the avoider is inactive so that f decays.
+        ``vmg``: speed made good toward the goal, m/s (``emotional_progress`` only)."""
         self._since += dt
         if self._since >= self._period * (1.0 - 1e-9):
             self._since = 0.0 if (self._period == 0.0 or math.isinf(self._since)) else self._since - self._period
             p = self.params
             W = self._W
             s = W[0] * S[0] + W[1] * S[1] + W[2] * S[2] + W[3] * S[3] + W[4] * S[4]
-            f = p.xi1 * s + (1.0 + p.xi2 * s - p.b) * self.frustration  # eq. (13)
+            if self.uses_progress:
+                if vmg is None:
+                    raise ValueError("emotional_progress needs vmg, the speed made good toward the goal")
+                u = 1.0 - vmg / p.progress_speed_mps
+                u = 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)  # lack of progress
+                self.stagnation = u
+                f = p.xi1 * s + (1.0 + p.xi2 * s - p.b - p.progress_leak * (1.0 - u)) * self.frustration
+                if s > 0.0:
+                    f += p.xi3 * u
+            else:
+                f = p.xi1 * s + (1.0 + p.xi2 * s - p.b) * self.frustration  # eq. (13)
             self.frustration = p.f_max if f > p.f_max else (p.f_min if f < p.f_min else f)
             self.gamma = -math.tanh(self.frustration + self._sign * p.b_gamma)  # eq. (14)
             self.amygdala_updates += 1
         return self.frustration
 
-    def step(self, S, G, dt: float) -> Tuple[float, float]:
+    def step(self, S, G, dt: float, vmg: float | None = None, G_mirror=None) -> Tuple[float, float]:
         """Target wheel linear velocities ``(v_right, v_left)`` in m/s from the
-        obstacle readings ``S`` (5,) and goal readings ``G`` (5,)."""
+        obstacle readings ``S`` (5,) and goal readings ``G`` (5,).
+        ``emotional_progress`` also needs ``vmg`` (speed made good toward the
+        goal, m/s) and ``G_mirror`` (the goal detector's readings of the goal
+        reflected through the robot)."""
         if not (self._use1 or self._use2):
             raise RuntimeError("avoider 'none' is never stepped: the tracker's Kanayama law stays in charge")
         S = S.tolist() if hasattr(S, "tolist") else S
-        self.update_amygdala(S, dt)
+        self.update_amygdala(S, dt, vmg)
+        gain = self.gamma
+        if self._mirror and gain < 0.0 and not any(G):
+            # the goal is behind: the mirror (false) goal, the goal reflected through the robot, is in
+            # front and attracts with |γ| (the paper's γ·W·G is dark here and NN2's biases turn the robot
+            # back toward the real goal)
+            if G_mirror is None:
+                raise ValueError("emotional_progress with mirror_goal needs G_mirror")
+            G, gain = G_mirror, -gain
         s1, s2, s3, s4, s5 = S
         if self._use1:
             w, v = self._w1r, self._w1l
@@ -188,8 +249,8 @@ class Avoider:
             ar = w[0] * g1 + w[1] * g2 + w[2] * g3 + w[3] * g4 + w[4] * g5
             al = v[0] * g1 + v[1] * g2 + v[2] * g3 + v[3] * g4 + v[4] * g5
             if self._emo:  # Fig. 6b: γ scales NN2's connection weights, not its biases
-                ar *= self.gamma
-                al *= self.gamma
+                ar *= gain
+                al *= gain
             n2r = math.tanh(ar + self._b2r)
             n2l = math.tanh(al + self._b2l)
         else:

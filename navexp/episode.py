@@ -136,23 +136,30 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
     world = World(env.bounds, env.obstacles, env.robot.radius, env.sensors)
     path, plan_info, plan_arrays = _plan(cfg, world, cache_dir)
     layout = []
+    setup_error = None if path is not None else \
+        f"planner: {plan_info.get('reason', plan_info.get('status'))}"
     if env.layout.kind is not None and path is not None:
         from .layouts import random_layout  # noqa: PLC0415
 
-        layout = random_layout(np.random.default_rng(env.layout.seed), env.layout.kind, path, env.bounds,
-                               env.robot.radius)
+        try:
+            layout = random_layout(np.random.default_rng(env.layout.seed), env.layout.kind, path, env.bounds,
+                                   env.robot.radius)
+        except RuntimeError as e:  # the generator found no valid layout for this path
+            setup_error = f"env.layout: {e}"
         world = World(env.bounds, list(env.obstacles) + layout, env.robot.radius, env.sensors)
+    if setup_error is None:
+        setup_error = _free_path_error(env, world)
     plant = Plant(env.robot, env.friction, env.disturbance, env.mass_change, T0=T0, substeps=env.substeps)
     plant.reset(np.array([env.start[0], env.start[1], env.start[2], 0.0, 0.0]), rng)
-    if path is None:  # no path at all (e.g. the goal is walled in): nothing to track
+    if setup_error is not None:  # no path at all (e.g. the goal is walled in): nothing to simulate
         ref = None
         if sink is not None:
-            sink.begin({"world": world, "reference": None, "path": np.array([env.start[:2]]), "plan": plan_info,
-                        "T0": T0})
-        result = EpisodeResult("error", f"planner: {plan_info.get('reason', plan_info.get('status'))}", 0, 0.0,
+            sink.begin({"world": world, "reference": None,
+                        "path": np.array([env.start[:2]]) if path is None else path, "plan": plan_info, "T0": T0})
+        result = EpisodeResult("error", setup_error, 0, 0.0,
                                {"reached_goal": False, **_plan_metrics(plan_info)},
                                np.zeros(0, dtype=STATE_DTYPE), None, plan_info, time.perf_counter() - wall0,
-                               plan_arrays)
+                               plan_arrays, layout)
         if sink is not None:
             sink.end(result)
         return result
@@ -198,6 +205,8 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
     limit_in_avoid = tc.limit_in_avoid
     stop_on_collision, goal_tol = env.stop_on_collision, env.goal_tolerance
     has_avoider = avoider is not None
+    progress = has_avoider and avoider.uses_progress
+    vmg = None
     try:
         for k in range(n_max):
             t = k * T0
@@ -218,12 +227,15 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
             # -- reference and target velocities, eqs. (15)-(17) or the avoider --
             x_r, y_r, th_r, v_ref, w_ref = ref_at(k)
             e1, e2, e3 = posture_error(x, y, th, x_r, y_r, th_r)
-            if avoider_only:
-                G = goal(x, y, th, gx, gy)  # Fig. 11: the fixed goal
-            else:
-                G = goal(x, y, th, x_r, y_r)  # virtual goal: the current reference point (Fig. 9)
+            vg_x, vg_y = (gx, gy) if avoider_only else (x_r, y_r)  # Fig. 11: the fixed goal; Fig. 9: the reference
+            G = goal(x, y, th, vg_x, vg_y)
+            if progress:  # emotional_progress: speed made good toward the goal, the goal mirrored through C
+                vmg = v * math.cos(math.atan2(vg_y - y, vg_x - x) - th)
             if mode == MODE_AVOID:
-                vt_r, vt_l = avoider.step(S, G, T0)  # Fig. 6: target wheel velocities
+                if progress:
+                    vt_r, vt_l = avoider.step(S, G, T0, vmg, goal(x, y, th, 2.0 * x - vg_x, 2.0 * y - vg_y))
+                else:
+                    vt_r, vt_l = avoider.step(S, G, T0)  # Fig. 6: target wheel velocities
                 v_t, w_t = 0.5 * (vt_r + vt_l), (vt_r - vt_l) / (2.0 * R)
                 if limit_in_avoid == "both":
                     v_t, w_t = limit(v_t, w_t, v_lim, omega_lim)
@@ -231,7 +243,7 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
                     v_t = max(-v_lim, min(v_lim, v_t))
             else:
                 if has_avoider:
-                    avoider.update_amygdala(S, T0)  # frustration decays while no obstacle is seen
+                    avoider.update_amygdala(S, T0, vmg)  # frustration decays while no obstacle is seen
                 v_t, w_t = kanayama(e1, e2, e3, v_ref, w_ref, k1, k2, k3)
                 if no_reverse and v_t < 0.0:  # the sensors cover only the front half-plane: never back up blind
                     v_t = 0.0
@@ -305,6 +317,18 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
     if sink is not None:
         sink.end(result)
     return result
+
+
+def _free_path_error(env, world: World) -> Optional[str]:
+    """The reason when the static obstacles (known and unknown, at t = 0) leave the robot's disk no free path
+    from the start to the goal, else None (checked on a 1 cm grid before any simulation; moving obstacles are
+    left out: they pass)."""
+    from .layouts import free_path_exists  # noqa: PLC0415
+
+    static = world.circles0[~np.any(world.velocities != 0.0, axis=1)] if len(world.circles0) else world.circles0
+    if free_path_exists(env.bounds, static, env.robot.radius, env.start[:2], env.goal):
+        return None
+    return "no free path from the start to the goal among the static obstacles (known and unknown)"
 
 
 def _plan_metrics(plan_info: dict) -> dict:

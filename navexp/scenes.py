@@ -12,7 +12,7 @@ from typing import Sequence, Tuple
 
 import numpy as np
 
-__all__ = ["DEFAULT_BOUNDS", "DEFAULT_START", "DEFAULT_GOAL", "FIG10_CIRCLES", "fig10_scene",
+__all__ = ["DEFAULT_BOUNDS", "DEFAULT_START", "DEFAULT_GOAL", "FIG10_CIRCLES", "fig10_scene", "random_blocked_scene",
            "random_known_scene"]
 
 DEFAULT_BOUNDS: Tuple[float, float, float, float] = (-0.2, 2.2, -0.2, 2.2)  # Sec. 6.1
@@ -68,3 +68,52 @@ def random_known_scene(rng: np.random.Generator, n_obstacles: int, bounds: Seque
             continue
         out.append([x, y, r])
     return np.array(out, dtype=float).reshape(-1, 3)
+
+
+def random_blocked_scene(rng: np.random.Generator, bounds: Sequence[float] = DEFAULT_BOUNDS,
+                         n_range=(2, 6), r_min: float = 0.07, r_max: float = 0.33, robot_radius: float = 0.04,
+                         margin: float = 0.02, keep_clear_m: float = 0.05, min_length_m: float = 1.2,
+                         lateral_frac: float = 0.6, max_tries: int = 10000):
+    """A scene whose start-goal segment is always blocked: ``(start, goal, circles)``.
+
+    Start and goal are drawn uniformly in the workspace (at least the robot
+    radius plus ``keep_clear_m`` from the walls, ``min_length_m`` apart), so the
+    segment lies at a random angle; 2..6 circles of radius ``r_min``..``r_max``
+    are centred along it (uniform in 15-85 % of its length, offset sideways by
+    at most ``lateral_frac`` times their radius), so that every circle, grown
+    by the robot radius plus ``margin``, cuts the segment. A circle that comes
+    closer than ``robot_radius + keep_clear_m`` to the start or the goal is
+    redrawn. Solvability is NOT enforced here (the caller decides, e.g. with
+    ``navexp.shortest_path``): walled-in goals are the planner's ``no_path`` case.
+    """
+    lo, hi = n_range
+    if not 1 <= lo <= hi:
+        raise ValueError(f"n_range: must satisfy 1 <= lo <= hi, got {n_range}")
+    if not 0 < r_min <= r_max:
+        raise ValueError(f"r_min: must satisfy 0 < r_min <= r_max, got {r_min}, {r_max}")
+    xmin, xmax, ymin, ymax = (float(b) for b in bounds)
+    m = robot_radius + keep_clear_m
+    for _ in range(max_tries):
+        s = np.array([rng.uniform(xmin + m, xmax - m), rng.uniform(ymin + m, ymax - m)])
+        g = np.array([rng.uniform(xmin + m, xmax - m), rng.uniform(ymin + m, ymax - m)])
+        L = math.hypot(*(g - s))
+        if L >= min_length_m:
+            break
+    else:
+        raise RuntimeError("random_blocked_scene: could not draw start and goal far enough apart")
+    u = (g - s) / L
+    nrm = np.array([-u[1], u[0]])
+    k = int(rng.integers(lo, hi + 1))
+    out = []
+    tries = 0
+    while len(out) < k:
+        tries += 1
+        if tries > max_tries:
+            raise RuntimeError("random_blocked_scene: could not place the circles clear of start and goal")
+        r = rng.uniform(r_min, r_max)
+        c = s + rng.uniform(0.15, 0.85) * L * u + rng.uniform(-lateral_frac, lateral_frac) * r * nrm
+        need = r + m
+        if math.hypot(*(c - s)) < need or math.hypot(*(c - g)) < need:
+            continue
+        out.append([float(c[0]), float(c[1]), float(r)])
+    return s, g, np.array(out, dtype=float).reshape(-1, 3)

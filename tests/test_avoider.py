@@ -254,7 +254,13 @@ def test_layouts_keep_ends_clear_inside_bounds_across_path_and_reproducible(kind
         rng = np.random.default_rng(seed)
         a, b = rng.uniform(0.2, 0.5, 2), rng.uniform(1.5, 1.8, 2)
         path = np.array([a, [a[0], b[1]], b]) if seed % 2 else np.array([a, b])
-        obs = random_layout(np.random.default_rng(seed), kind, path, bounds, ROBOT_R)
+        try:
+            obs = random_layout(np.random.default_rng(seed), kind, path, bounds, ROBOT_R)
+        except RuntimeError as e:
+            # an L along two walls may leave no room for a U nested in a U (up to 1.2 m across): the generator
+            # says so instead of returning a layout outside the workspace or one with no free path
+            assert kind == "dead_end_nested" and seed % 2 and "no valid nested dead end" in str(e)
+            continue
         c = np.array([ci for o in obs for ci in o.circles])
         assert all(not o.known for o in obs)
         for end in (path[0], path[-1]):
@@ -321,3 +327,91 @@ def test_point_at_polyline():
     path = np.array([[0, 0], [1, 0], [1, 2]], float)
     p, t = point_at(path, 1.5)
     assert p == pytest.approx([1.0, 0.5]) and t == pytest.approx([0.0, 1.0])
+
+
+# -- emotional_progress (navexp's variant) -----------------------------------------------
+def _progress_av(**kw):
+    return Avoider(AvoiderParams(name="emotional_progress", amygdala_period_s=0.0, **kw))
+
+
+def test_progress_frustration_builds_below_eq13_threshold_to_its_fixed_point():
+    """Brief, weak contact (ΣW·S = 0.2 < b/ξ2 = 0.4) and no progress: eq. (13) alone stays near its
+    fixed point ξ1·s/(b − ξ2·s) = 0.01; with the stagnation term the fixed point is
+    (ξ1·s + ξ3)/(b − ξ2·s) (closed form of the linear recursion, clipped at f_max)."""
+    S = [0.0, 0.0, 0.08, 0.0, 0.0]  # ΣW·S = 2.5 · 0.08 = 0.2
+    s = 0.2
+    emo = Avoider(AvoiderParams(name="emotional", amygdala_period_s=0.0))
+    for _ in range(400):
+        emo.update_amygdala(S, DT)
+    assert emo.frustration == pytest.approx(0.003 * s / (0.12 - 0.3 * s), rel=1e-6)
+    for xi3 in (0.1, 0.5):
+        av = _progress_av(xi3=xi3)
+        for _ in range(600):
+            av.update_amygdala(S, DT, vmg=0.0)
+        assert av.frustration == pytest.approx(min(18.0, (0.003 * s + xi3) / (0.12 - 0.3 * s)), rel=1e-6)
+    assert av.gamma < 0  # f beyond b_γ = 5: the goal is mirrored
+
+
+def test_progress_drains_frustration_even_with_walls_in_view():
+    """At full progress (vmg >= v_p) the recursion's factor is 1 + ξ2·s − b − b_p: f decays geometrically."""
+    S = [0.0, 0.0, 0.5, 0.0, 0.0]  # ΣW·S = 1.25: eq. (13) alone grows (factor 1.255)
+    av = _progress_av(progress_leak=0.5)
+    av.frustration = 10.0
+    f = [av.update_amygdala(S, DT, vmg=0.2) for _ in range(5)]
+    s = 1.25
+    fac = 1 + 0.3 * s - 0.12 - 0.5
+    expect = 10.0
+    for k in range(5):
+        expect = 0.003 * s + fac * expect
+        assert f[k] == pytest.approx(expect, rel=1e-9)
+    assert f[-1] < 10.0
+    emo = Avoider(AvoiderParams(name="emotional", amygdala_period_s=0.0))
+    emo.frustration = 10.0
+    assert emo.update_amygdala(S, DT) > 10.0
+
+
+def test_progress_needs_vmg_and_validates():
+    av = _progress_av()
+    with pytest.raises(ValueError, match="vmg"):
+        av.update_amygdala([0.0] * 5, DT)
+    for field, value in (("xi3", -1.0), ("progress_speed_mps", 0.0), ("progress_leak", 2.0)):
+        with pytest.raises(ValueError, match=f"^{field}:"):
+            AvoiderParams(name="emotional_progress", **{field: value}).validate()
+
+
+def test_mirror_goal_behind_turns_away_from_the_real_goal():
+    """γ < 0 and the goal behind on the right: the paper's form is dark (only NN2's biases act, which turn
+    right, back toward the goal); the variant's mirror goal is ahead on the left and turns the robot left."""
+    world = World((-5, 5, -5, 5), [], robot_radius=ROBOT_R)
+    x, y, th = 0.0, 0.0, 0.0
+    g = (-1.0, -0.6)  # behind, on the right
+    G = world.goal(x, y, th, *g)
+    Gm = world.goal(x, y, th, 2 * x - g[0], 2 * y - g[1])
+    assert not G.any() and Gm[:2].any()  # the mirror lies ahead-left (S1 or S2)
+    S = np.zeros(5)
+    emo = Avoider(AvoiderParams(name="emotional"))
+    emo.frustration, emo.gamma = 18.0, gamma_of(18.0)
+    emo._since = -1e9  # hold f: no amygdala update in this step
+    vr, vl = emo.step(S, G, DT)
+    assert vr < vl  # paper's form: biases turn right (clockwise)
+    av = Avoider(AvoiderParams(name="emotional_progress"))
+    av.frustration, av.gamma = 18.0, gamma_of(18.0)
+    av._since = -1e9
+    vr, vl = av.step(S, G, DT, vmg=-0.2, G_mirror=Gm)
+    assert vr > vl  # mirror goal: turns left, away from the real goal
+    # with the goal in front the variant is the paper's form
+    Gf = world.goal(x, y, th, 1.0, -0.3)
+    emo.frustration = av.frustration = 18.0
+    assert emo.step(S, Gf, DT) == pytest.approx(av.step(S, Gf, DT, vmg=0.0, G_mirror=np.zeros(5)))
+
+
+def test_progress_variant_equals_emotional_without_obstacles_at_progress():
+    """No obstacle, good progress: f stays 0, γ ≈ 1 and the wheel commands are the paper's emotional ones."""
+    rng = np.random.default_rng(0)
+    a = Avoider(AvoiderParams(name="emotional"))
+    b = Avoider(AvoiderParams(name="emotional_progress"))
+    for _ in range(50):
+        G = np.zeros(5)
+        G[rng.integers(5)] = rng.uniform(0.1, 1.0)
+        assert a.step(np.zeros(5), G, DT) == pytest.approx(b.step(np.zeros(5), G, DT, vmg=0.3, G_mirror=np.zeros(5)))
+    assert b.frustration == 0.0
