@@ -9,7 +9,7 @@ start and goal drawn anywhere in the workspace (>= 1.2 m apart, so the segment l
 Blocked scenes the yardstick cannot solve (walled-in goal) are counted and replaced by the next draw, so
 ``--n`` solvable blocked scenes are measured.
 
-The yardstick is the exact shortest path (``navexp.shortest_path``) with the planner's own growth: circles
+The yardstick is the exact shortest path (``navexp.planner.yardstick``) with the planner's own growth: circles
 grown by the robot radius PLUS the planner's tolerance ``grow_tolerance_m`` (the margin), walls moved in
 by the robot radius plus the same margin. A planner path counts as collision-free only if its clearance
 (every ``check_step_m`` along every segment) is >= 0 against the true geometry; "margin kept" means its
@@ -37,10 +37,11 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 from navexp.geometry import circle_surface_distance, densify, wall_distance  # noqa: E402
-from navexp.planner import PlannerParams, plan  # noqa: E402
+from navexp.planner.params import PlannerParams  # noqa: E402
+from navexp.planner.plan import plan  # noqa: E402
+from navexp.planner.yardstick import shortest_path  # noqa: E402
 from navexp.scenes import (DEFAULT_BOUNDS, DEFAULT_GOAL, DEFAULT_START, random_blocked_scene,  # noqa: E402
                            random_known_scene)
-from navexp.shortest_path import shortest_path  # noqa: E402
 
 FAMILIES = ("random", "blocked")
 

@@ -34,9 +34,8 @@ from typing import List, Optional, Sequence
 
 import numpy as np
 
-from scipy import ndimage
-
 from .geometry import clearance, densify
+from .planner.grid import reachable
 from .world import ObstacleSpec
 
 __all__ = [
@@ -237,32 +236,10 @@ def free_path_exists(bounds, circles, robot_radius: float, start, goal, margin: 
     """Is there a path from ``start`` to ``goal`` for a disk of ``robot_radius + margin``
     among the circles ``(K, 3)`` inside ``bounds``? Connectivity of the cells of a
     ``cell_m`` grid whose centres are at least that far from every circle and wall
-    (8-connected; the start's and the goal's cells count as free). A gap narrower
-    than about one cell more than the disk's diameter may read closed."""
-    xmin, xmax, ymin, ymax = (float(b) for b in bounds)
-    rr = float(robot_radius) + float(margin)
-    nx = max(2, int(round((xmax - xmin) / cell_m)))
-    ny = max(2, int(round((ymax - ymin) / cell_m)))
-    dx, dy = (xmax - xmin) / nx, (ymax - ymin) / ny
-    xc = xmin + (np.arange(nx) + 0.5) * dx
-    yc = ymin + (np.arange(ny) + 0.5) * dy
-    free = ((xc[None, :] >= xmin + rr) & (xc[None, :] <= xmax - rr)) & \
-        ((yc[:, None] >= ymin + rr) & (yc[:, None] <= ymax - rr))
-    for cx, cy, r in np.asarray(circles, float).reshape(-1, 3):
-        R = r + rr  # only the cells of the circle's bounding box can be blocked by it
-        i0, i1 = np.searchsorted(xc, cx - R), np.searchsorted(xc, cx + R, side="right")
-        j0, j1 = np.searchsorted(yc, cy - R), np.searchsorted(yc, cy + R, side="right")
-        if i0 < i1 and j0 < j1:
-            free[j0:j1, i0:i1] &= (xc[None, i0:i1] - cx) ** 2 + (yc[j0:j1, None] - cy) ** 2 >= R * R
-
-    def cell(p):
-        return (min(ny - 1, max(0, int((p[1] - ymin) / dy))), min(nx - 1, max(0, int((p[0] - xmin) / dx))))
-
-    cs, cg = cell(start), cell(goal)
-    free[cs] = True
-    free[cg] = True
-    lbl, _ = ndimage.label(free, structure=np.ones((3, 3)))
-    return bool(lbl[cs] == lbl[cg])
+    (8-connected; the start's and the goal's cells count as free): the planner's own
+    ``no_path`` check (``navexp.planner.grid.reachable``). A gap narrower than about
+    one cell more than the disk's diameter may read closed, never the reverse."""
+    return reachable(bounds, circles, float(robot_radius) + float(margin), start, goal, cell_m)[0]
 
 
 @dataclass

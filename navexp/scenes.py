@@ -84,7 +84,7 @@ def random_blocked_scene(rng: np.random.Generator, bounds: Sequence[float] = DEF
     by the robot radius plus ``margin``, cuts the segment. A circle that comes
     closer than ``robot_radius + keep_clear_m`` to the start or the goal is
     redrawn. Solvability is NOT enforced here (the caller decides, e.g. with
-    ``navexp.shortest_path``): walled-in goals are the planner's ``no_path`` case.
+    ``navexp.planner.yardstick``): walled-in goals are the planner's ``no_path`` case.
     """
     lo, hi = n_range
     if not 1 <= lo <= hi:

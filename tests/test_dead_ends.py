@@ -12,7 +12,7 @@ import pytest
 
 from navexp.geometry import clearance, polyline_clearance
 from navexp.layouts import DEAD_END_SHAPES, dead_end_layout, free_path_exists, random_layout
-from navexp.shortest_path import shortest_path
+from navexp.planner.yardstick import shortest_path
 
 BOUNDS = (0.0, 2.0, 0.0, 2.0)
 RR = 0.04
@@ -102,7 +102,7 @@ def test_free_path_exists_against_the_yardstick():
 def test_walled_in_goal_by_unknown_obstacles_ends_error_before_simulation():
     from navexp.config import Config, EnvConf, validate
     from navexp.episode import run_episode
-    from navexp.planner import PlannerParams
+    from navexp.planner.params import PlannerParams
     from navexp.world import ObstacleSpec
 
     ring = [[1.8 + 0.2 * math.cos(a), 1.0 + 0.2 * math.sin(a), 0.05] for a in np.linspace(0, 2 * math.pi, 40)]
