@@ -73,9 +73,7 @@ scenes.unsolvable = collections.Counter()
 
 def yardstick(s, g, c, rr, margin):
     """Exact shortest path with circles grown by rr + margin and walls moved in by rr + margin."""
-    xmin, xmax, ymin, ymax = DEFAULT_BOUNDS
-    b = (xmin + margin, xmax - margin, ymin + margin, ymax - margin)
-    return shortest_path(s, g, c, b, rr, margin=margin)
+    return shortest_path(s, g, c, DEFAULT_BOUNDS, rr, margin=margin, wall_margin=margin)
 
 
 def clearances(path, c, rr, step):

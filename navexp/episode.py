@@ -107,7 +107,9 @@ def _plan(cfg: Config, world: World, cache_dir=None):
             "train_mse": res.train_mse, "train_misclassified": res.train_misclassified}
     if res.status == "no_path":
         info["reason"] = "no collision-free path to the goal among the known obstacles"
-    yard = shortest_path(start, goal, known, env.bounds, env.robot.radius)
+    # the yardstick keeps the planner's tolerance from the obstacles and the walls, as nn_escape's path does
+    tol = cfg.planner.grow_tolerance_m
+    yard = shortest_path(start, goal, known, env.bounds, env.robot.radius, margin=tol, wall_margin=tol)
     info["yardstick_length_m"] = yard.length_m if yard.found else None
     info["length_ratio"] = (res.length_m / yard.length_m) if (yard.found and res.path is not None) else None
     arrays = res.to_arrays() if res.net is not None else {}

@@ -215,9 +215,17 @@ def test_fig10_collision_free_and_near_shortest(name, cache):
     r = plan(PlannerParams(name=name), bounds, s, g, circles, RR, cache_dir=cache)
     assert r.status == "ok" and r.collision_free
     assert polyline_clearance(r.path, circles, bounds, RR, step=0.001) >= 0.0
-    assert np.array_equal(r.path[0], s) and np.array_equal(r.path[-1], g) and len(r.path) == 27
+    assert np.array_equal(r.path[0], s) and np.array_equal(r.path[-1], g)
     assert ref.length_m * (1 - 1e-9) <= r.length_m <= 1.05 * ref.length_m
     assert r.iterations > 0 and r.time_s >= r.train_time_s > 0
+    if name == "nn_penalty":
+        assert len(r.path) == 27  # N = 25 via points
+    else:  # pulled taut keeping the tolerance from obstacles and walls: the margin's own yardstick bounds it
+        tol = PlannerParams().grow_tolerance_m
+        assert r.method.endswith("+tight")
+        assert polyline_clearance(r.path, circles, bounds, RR + tol, step=0.001) >= -1e-9
+        ref_m = shortest_path(s, g, circles, bounds, RR, margin=tol, wall_margin=tol)
+        assert ref_m.length_m * (1 - 1e-9) <= r.length_m <= 1.01 * ref_m.length_m
 
 
 def walled_in_goal():
@@ -308,3 +316,23 @@ def test_random_scene_is_seeded_and_keeps_start_goal_clear():
             d = np.hypot(c[:, 0] - p[0], c[:, 1] - p[1]) - c[:, 2]
             assert np.all(d >= RR + 0.05)
         assert np.all((c[:, 2] >= 0.1) & (c[:, 2] <= 0.3))
+
+
+def test_tighten_is_the_taut_string_around_a_circle_and_keeps_the_margin():
+    """nn_escape's last stage against the closed-form tangent-arc-tangent length (disk grown by robot radius
+    plus the margin), from a loose detour over the top; and along a wall it keeps the margin from the wall."""
+    from navexp.planner.band import tighten
+
+    s, g, c = np.array([0.0, 1.0]), np.array([2.0, 1.0]), np.array([1.0, 1.0])
+    m = 0.02
+    loose = np.array([s, [0.5, 1.9], [1.5, 1.9], g])
+    P, _ = tighten(loose, [[1.0, 1.0, 0.3]], (-1, 3, -1, 3), RR, m)
+    L = float(np.sum(np.hypot(*np.diff(P, axis=0).T)))
+    expect = around_one_circle(s, g, c, 0.3 + RR + m)
+    assert expect <= L <= expect * 1.002
+    assert np.all(P[1:-1, 1] > 1.0)  # stayed on the side it started (homotopy kept)
+    assert polyline_clearance(P, [[1.0, 1.0, 0.3]], None, RR + m, step=0.001) >= 0
+    # a detour pressed against the wall y = 0: the taut path keeps robot radius + margin from it
+    P, _ = tighten(np.array([[0.2, 0.5], [1.0, -0.5], [1.8, 0.5]]), np.zeros((0, 3)), (0, 2, 0, 2), RR, m)
+    assert P[:, 1].min() >= RR + m - 1e-12
+    assert float(np.sum(np.hypot(*np.diff(P, axis=0).T))) == pytest.approx(1.6, abs=1e-4)

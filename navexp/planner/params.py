@@ -47,6 +47,8 @@ class PlannerParams:
     escape_gaps: int = 0  # extra candidates: grid shortest paths through other gaps (0 = none)
     escape_segments: int = 4  # failed candidates relaxed again with E_C counting this many points per segment (0 = off)
     escape_fallback: bool = True  # when no relaxed candidate is collision-free, keep the (safe) grid path
+    escape_tighten: bool = True  # last stage: every candidate pulled taut keeping grow_tolerance_m (planner/band.py)
+    tighten_spacing_m: float = 0.01  # point spacing of the tightened path (its vertices)
 
     def validate(self) -> "PlannerParams":
         if self.name not in PLANNER_NAMES:
@@ -78,6 +80,8 @@ class PlannerParams:
             raise ValueError(f"T0: absurdly large virtual period, got {self.T0}")
         if self.check_step_m > 0.05:
             raise ValueError(f"check_step_m: must be at most 0.05 m (every few mm), got {self.check_step_m}")
+        if not 1e-3 <= self.tighten_spacing_m <= 0.1:
+            raise ValueError(f"tighten_spacing_m: must be in [0.001, 0.1] m, got {self.tighten_spacing_m}")
         if self.reach_cell_m < 1e-3:
             raise ValueError(f"reach_cell_m: must be at least 1e-3 m, got {self.reach_cell_m}")
         return self

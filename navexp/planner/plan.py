@@ -35,6 +35,7 @@ from scipy import ndimage
 from ..geometry import polyline_clearance
 from .cache import cache_key, load_net, save_net
 from .flow import relax_path
+from .band import tighten
 from .grid import grid_shortest_path, reachable, resample, seed_grid
 from .params import PlannerParams
 from .penalty import PenaltyNet, train_penalty_net
@@ -91,7 +92,12 @@ def plan(params: PlannerParams, bounds, start, goal, known_circles, robot_radius
     points inside every segment added to E_C (so a segment cannot jump over
     an obstacle between two clear via points); and, when no relaxed candidate
     is collision-free, the grid path itself (safe by construction: free cells
-    of the tolerance-grown grid, walls included).
+    of the tolerance-grown grid, walls included). With ``escape_tighten``
+    (default) every collision-free candidate and the grid path are then pulled
+    taut (:func:`navexp.planner.band.tighten`: E_L of eq. (5) with the true
+    obstacles grown by robot radius + ``grow_tolerance_m`` as a hard
+    constraint, walls shrunk by the same), and the shortest taut path that
+    keeps the tolerance all along wins.
     """
     params.validate()
     t_all = time.perf_counter()
@@ -141,6 +147,7 @@ def plan(params: PlannerParams, bounds, start, goal, known_circles, robot_radius
     line = start + (goal - start) * (np.arange(1, params.n_via + 1) / (params.n_via + 1))[:, None]
     total_it = 0
     cands: List[Tuple[str, np.ndarray, bool, float]] = []
+    tight: List[Tuple[str, np.ndarray, bool, float]] = []
 
     def run(name, via, nets):
         nonlocal total_it
@@ -193,12 +200,26 @@ def plan(params: PlannerParams, bounds, start, goal, known_circles, robot_radius
                     if gp is None:
                         break
                     run(f"gap{k + 1}", resample(gp, params.n_via), [net])
+        if params.escape_tighten:
+            # pull every collision-free candidate (and the grid path, safe by construction) taut against the
+            # true obstacles grown by the robot radius + tolerance, walls included (band.py); keep those that
+            # hold the tolerance all along
+            base = [c for c in cands if c[2]]
+            if grid_path is not None:
+                base.append(("grid", grid_path, True, 0.0))
+            for name, path, _, _ in base:
+                tp, _ = tighten(path, circles, bounds, robot_radius, params.grow_tolerance_m,
+                                params.tighten_spacing_m)
+                ok, cl = check(tp)
+                if ok and cl >= params.grow_tolerance_m - 1e-9:
+                    tight.append((name + "+tight", tp, ok, cl))
+            cands.extend(tight)
         if not any(c[2] for c in cands) and params.escape_fallback and grid_path is not None:
             ok, cl = check(grid_path)
             cands.append(("grid_fallback", grid_path, ok, cl))
 
     cand_info = {c[0]: (c[2], _length(c[1])) for c in cands}
-    good = [c for c in cands if c[2]]
+    good = tight or [c for c in cands if c[2]]  # a taut path that keeps the tolerance first
     if good:
         name, path, ok, cl = min(good, key=lambda c: _length(c[1]))
     elif cands:

@@ -104,7 +104,7 @@ def _arc_free(a0, delta, intervals):
 
 
 def shortest_path(start, goal, circles, bounds=None, robot_radius: float = 0.0, margin: float = 0.0,
-                  arc_step: float = 0.005) -> ShortestPath:
+                  arc_step: float = 0.005, wall_margin: float = 0.0) -> ShortestPath:
     """Exact shortest path of a disk of ``robot_radius`` from ``start`` to ``goal``.
 
     Parameters
@@ -113,8 +113,9 @@ def shortest_path(start, goal, circles, bounds=None, robot_radius: float = 0.0, 
     circles : (K, 3) array of ``[x, y, r]``.
     bounds : ``(xmin, xmax, ymin, ymax)`` or None (no walls).
     robot_radius : the disks are grown and the walls shrunk by this.
-    margin : extra growth of the disks only (e.g. the planner's tolerance).
+    margin : extra growth of the disks (e.g. the planner's tolerance).
     arc_step : sampling of the arcs in the returned polyline (m).
+    wall_margin : extra shrinking of the walls (the same tolerance kept from them).
     """
     s = np.asarray(start, dtype=float).reshape(2)
     g = np.asarray(goal, dtype=float).reshape(2)
@@ -126,7 +127,8 @@ def shortest_path(start, goal, circles, bounds=None, robot_radius: float = 0.0, 
         sbounds = (-big, big, -big, big)
     else:
         xmin, xmax, ymin, ymax = (float(v) for v in bounds)
-        sbounds = (xmin + robot_radius, xmax - robot_radius, ymin + robot_radius, ymax - robot_radius)
+        e = robot_radius + wall_margin
+        sbounds = (xmin + e, xmax - e, ymin + e, ymax - e)
     scale = max(1.0, float(np.max(np.abs(c[:, :2]))) if len(c) else 1.0)
     eps = 1e-9 * scale
 
