@@ -22,16 +22,21 @@ things, each answering a failure measured in the paper's ``emotional``
 (``benchmarks/study_frustration.py``):
 
 1. Frustration also rises with lack of progress toward the goal and leaks
-   when progress resumes. With ``u = clip(1 - vmg / v_p, 0, 1)``, where vmg
-   is the robot's speed made good toward the goal (v cos of the goal's
-   bearing) and v_p = ``progress_speed_mps``, eq. (13) becomes
+   when progress resumes. Progress is judged over a time scale longer than
+   one avoidance manoeuvre: v̄ is the speed made good toward the goal (v cos
+   of the goal's bearing) averaged exponentially over τ =
+   ``progress_window_s``, ``u = clip(1 - v̄ / v_p, 0, 1)`` its lack
+   (v_p = ``progress_speed_mps``), and eq. (13) becomes
 
-       f_{k+1} = ξ1 ΣW_i S_i + (1 + ξ2 ΣW_i S_i − b − b_p (1 − u)) f_k + ξ3 u · [ΣW_i S_i > 0]
+       f_{k+1} = ξ1 ΣW_i S_i + (1 + ξ2 ΣW_i S_i − b − b_p (1 − u)) f_k + ξ3 u · [obstacle seen within τ]
 
-   (b_p = ``progress_leak``, ξ3 = ``xi3``): stagnation in front of an
-   obstacle builds frustration even when the readings stay below eq. (13)'s
-   growth threshold ΣWS > b/ξ2 = 0.4 (a wide, shallow dead end touched only
-   briefly), and progress drains it even while the walls are in view.
+   (b_p = ``progress_leak``, ξ3 = ``xi3``): stagnation near an obstacle
+   builds frustration even when the readings stay below eq. (13)'s growth
+   threshold ΣWS > b/ξ2 = 0.4 or the contact is brief and repeated (a
+   vehicle circling in front of a wall: half of each circle heads to the
+   goal, none of it gets there), and progress drains it even while the
+   walls are in view. Without stagnation the term is zero and the leak is
+   eq. (13)'s.
 2. The mirror goal also exists when the goal is behind: for γ < 0 and the
    goal detector dark, NN2 sees the goal reflected through the robot (now in
    front) with weights × |γ|. In the paper's form γ·W·G is then zero and only
@@ -97,8 +102,9 @@ class AvoiderParams:
     amygdala_period_s: float = 0.1  # how often eq. (13) runs; 0 = every call (paper silent; measured, see report)
     # emotional_progress only (navexp's variant; see the module docstring)
     progress_speed_mps: float = 0.1  # v_p: speed made good toward the goal that counts as full progress
-    xi3: float = 0.5  # ξ3: frustration added per update at no progress while an obstacle is seen
+    xi3: float = 1.0  # ξ3: frustration added per update at no progress near an obstacle (> b·b_γ = 0.6: sustained stagnation mirrors the goal)
     progress_leak: float = 0.2  # b_p: extra leak per update at full progress
+    progress_window_s: float = 2.0  # τ: averaging time of the speed made good, and memory of the last contact
     mirror_goal: bool = True  # for γ < 0 with the goal behind, NN2 sees the goal reflected through the robot
 
     def validate(self):
@@ -130,6 +136,8 @@ class AvoiderParams:
             raise ValueError(f"progress_speed_mps: must be positive, got {self.progress_speed_mps}")
         if self.xi3 < 0:
             raise ValueError(f"xi3: must be non-negative, got {self.xi3}")
+        if not self.progress_window_s > 0:
+            raise ValueError(f"progress_window_s: must be positive, got {self.progress_window_s}")
         if not 0 <= self.progress_leak <= 1:
             raise ValueError(f"progress_leak: must be in [0, 1], got {self.progress_leak}")
         return self
@@ -189,6 +197,8 @@ class Avoider:
         self.v_left = 0.0
         self.amygdala_updates = 0
         self.stagnation = 0.0  # emotional_progress: lack of progress u at the last update
+        self.vmg_mean = 0.0  # emotional_progress: speed made good toward the goal, mean over τ (m/s)
+        self._since_contact = math.inf  # time since an obstacle was last seen (s)
         self._since = math.inf  # the first call updates the amygdala
 
     def update_amygdala(self, S, dt: float, vmg: float | None = None) -> float:
@@ -197,19 +207,23 @@ class Avoider:
         loop may also call it while the avoider is inactive so that f decays.
         ``vmg``: speed made good toward the goal, m/s (``emotional_progress`` only)."""
         self._since += dt
+        if self.uses_progress:  # running means over the window τ: speed made good, time since a contact
+            if vmg is None:
+                raise ValueError("emotional_progress needs vmg, the speed made good toward the goal")
+            a = min(1.0, dt / self.params.progress_window_s)
+            self.vmg_mean += a * (vmg - self.vmg_mean)
+            self._since_contact = 0.0 if max(S) > 0.0 else self._since_contact + dt
         if self._since >= self._period * (1.0 - 1e-9):
             self._since = 0.0 if (self._period == 0.0 or math.isinf(self._since)) else self._since - self._period
             p = self.params
             W = self._W
             s = W[0] * S[0] + W[1] * S[1] + W[2] * S[2] + W[3] * S[3] + W[4] * S[4]
             if self.uses_progress:
-                if vmg is None:
-                    raise ValueError("emotional_progress needs vmg, the speed made good toward the goal")
-                u = 1.0 - vmg / p.progress_speed_mps
+                u = 1.0 - self.vmg_mean / p.progress_speed_mps
                 u = 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)  # lack of progress
                 self.stagnation = u
                 f = p.xi1 * s + (1.0 + p.xi2 * s - p.b - p.progress_leak * (1.0 - u)) * self.frustration
-                if s > 0.0:
+                if self._since_contact <= p.progress_window_s:
                     f += p.xi3 * u
             else:
                 f = p.xi1 * s + (1.0 + p.xi2 * s - p.b) * self.frustration  # eq. (13)

@@ -357,6 +357,7 @@ def test_progress_drains_frustration_even_with_walls_in_view():
     S = [0.0, 0.0, 0.5, 0.0, 0.0]  # ΣW·S = 1.25: eq. (13) alone grows (factor 1.255)
     av = _progress_av(progress_leak=0.5)
     av.frustration = 10.0
+    av.vmg_mean = 0.2  # progress sustained over the window
     f = [av.update_amygdala(S, DT, vmg=0.2) for _ in range(5)]
     s = 1.25
     fac = 1 + 0.3 * s - 0.12 - 0.5
@@ -415,3 +416,24 @@ def test_progress_variant_equals_emotional_without_obstacles_at_progress():
         G[rng.integers(5)] = rng.uniform(0.1, 1.0)
         assert a.step(np.zeros(5), G, DT) == pytest.approx(b.step(np.zeros(5), G, DT, vmg=0.3, G_mirror=np.zeros(5)))
     assert b.frustration == 0.0
+
+
+def test_progress_frustration_accumulates_over_repeated_brief_contacts_without_net_progress():
+    """A vehicle circling in front of a wall: 0.5 s of weak contact, then 2 s away, heading half of the
+    time toward the goal and half away (mean speed made good 0). Eq. (13) forgets each contact; the
+    variant, judging progress over its 2 s window, mirrors the goal within a few cycles."""
+    emo = Avoider(AvoiderParams(name="emotional"))
+    av = Avoider(AvoiderParams(name="emotional_progress"))
+    touch = [0.0, 0.0, 0.1, 0.0, 0.0]
+    peak_emo = peak_av = 0.0
+    t = 0.0
+    for cycle in range(6):
+        for k in range(500):  # 2.5 s at 5 ms
+            S = touch if k < 100 else [0.0] * 5
+            vmg = 0.2 if (k // 125) % 2 == 0 else -0.2
+            emo.update_amygdala(S, DT)
+            av.update_amygdala(S, DT, vmg)
+            peak_emo, peak_av = max(peak_emo, emo.frustration), max(peak_av, av.frustration)
+            t += DT
+    assert peak_emo < 0.1
+    assert peak_av > 5.0 and gamma_of(peak_av) < 0
