@@ -36,6 +36,7 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from navexp.cache import PlannerCache  # noqa: E402
 from navexp.geometry import circle_surface_distance, densify, wall_distance  # noqa: E402
 from navexp.planner.params import PlannerParams  # noqa: E402
 from navexp.planner.plan import plan  # noqa: E402
@@ -118,7 +119,7 @@ def main(argv=None):
     # compile the numba kernels on a throw-away scene (not timed)
     for name in names:
         plan(PlannerParams(name=name, **overrides), DEFAULT_BOUNDS, DEFAULT_START, DEFAULT_GOAL,
-             np.array([[1.0, 1.0, 0.2]]), a.robot_radius, cache_dir=tempfile.mkdtemp())
+             np.array([[1.0, 1.0, 0.2]]), a.robot_radius, cache=PlannerCache(tempfile.mkdtemp()))
     print(f"load average {os.getloadavg()[0]:.2f} at start; margin (grow_tolerance_m) {a.margin} m; "
           f"overrides {overrides}")
     for fam in fams:
@@ -130,7 +131,7 @@ def main(argv=None):
             n_solvable += solvable
             for name in names:
                 p = PlannerParams(name=name, **overrides)
-                r = plan(p, DEFAULT_BOUNDS, s, g, c, a.robot_radius, cache_dir=caches[name])
+                r = plan(p, DEFAULT_BOUNDS, s, g, c, a.robot_radius, cache=PlannerCache(caches[name]))
                 co, cw = clearances(r.path, c, a.robot_radius, p.check_step_m) if r.path is not None \
                     else (np.nan, np.nan)
                 ok = bool(solvable and r.collision_free)

@@ -27,7 +27,9 @@ from omegaconf import DictConfig, OmegaConf
 
 from .avoider import AvoiderParams
 from .config import Config, ConfigError, EnvConf, validate
+from .status import COMPLETED
 from .planner.params import PlannerParams
+from .scenes import FIG10_CIRCLES
 from .tracker.kinematics import TrackerConf
 
 __all__ = ["register_configs", "run_task", "execute", "config_hash", "write_json_atomic", "RunFolderError"]
@@ -47,7 +49,10 @@ def _folder_error(out_dir, what, e: OSError) -> RunFolderError:
 
 
 def register_configs() -> None:
-    """Register the dataclass schemas with Hydra's ConfigStore."""
+    """Register the dataclass schemas with Hydra's ConfigStore, and the configs' resolvers:
+    ``${navexp.fig10_circle:I}`` is circle I (``[x, y, r]``) of :data:`navexp.scenes.FIG10_CIRCLES`."""
+    OmegaConf.register_new_resolver("navexp.fig10_circle", lambda i: [float(v) for v in FIG10_CIRCLES[int(i)]],
+                                    replace=True)
     cs = ConfigStore.instance()
     cs.store(name="base_config", node=Config)
     cs.store(group="env", name="base_env", node=EnvConf)
@@ -173,6 +178,7 @@ def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None =
     caller can exit non-zero before any simulation happened.
     """
     from .episode import run_episode  # noqa: PLC0415 - keeps `--help` and composition fast
+    from .cache import PlannerCache, resolve_cache_dir
     from .log.sink import McapSink
 
     out_dir = Path(out_dir)
@@ -214,7 +220,9 @@ def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None =
                 sink = McapSink(str(out_dir / MCAP), OmegaConf.to_yaml(resolved), meta,
                                 viz_every=cfg_dc.log.viz_every, chunk_size=cfg_dc.log.chunk_size)
             rng = np.random.default_rng(cfg_dc.seed)
-            result = run_episode(cfg_dc, rng, sink=sink, should_stop=stop, cache_dir=cfg_dc.cache_dir)
+            folder = resolve_cache_dir(cfg_dc.cache_dir)
+            cache = PlannerCache(folder) if folder is not None else None
+            result = run_episode(cfg_dc, rng, sink=sink, should_stop=stop, planner_cache=cache)
         if result.plan_arrays:
             np.savez_compressed(out_dir / PLAN, **result.plan_arrays)
         summary.update(status=result.status, reason=result.reason, steps=result.steps,
@@ -245,8 +253,6 @@ def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None =
     return summary
 
 
-#: Statuses of a run that finished and would finish the same way again.
-COMPLETED = ("ok", "collision", "timeout", "diverged")
 
 
 def completed_summary(out_dir: Path, chash: str):
