@@ -16,6 +16,12 @@ replaces 500 B). Both wall time and process CPU time are printed (best of ``--re
 loaded machine the CPU time is the better figure.
 
     python benchmarks/bench_mcapw.py [--messages 40000] [--random | --state-mcap run.mcap]
+    python benchmarks/bench_mcapw.py --sink [overrides ...]
+
+``--sink`` times the whole logger instead: ``navexp.log.McapSink`` (``begin``, one ``write`` per
+``log.flush_every`` block, ``close``) on the trace of a real episode (the default integrated run, or the
+config the overrides compose), i.e. the /state blocks with the scene topics interleaved by log time, per
+/state message (best of ``--repeats``).
 """
 from __future__ import annotations
 
@@ -88,6 +94,48 @@ def state_payloads(path, n):
     return (msgs * (n // len(msgs) + 1))[:n], len(msgs[0])
 
 
+def bench_sink(overrides, repeats):
+    """µs per /state message of McapSink on a real episode's trace (blocks of log.flush_every)."""
+    from pathlib import Path
+
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    import navexp.app  # noqa: F401 - registers the config schemas
+    from navexp.config import validate
+    from navexp.episode import run_episode
+    from navexp.log import McapSink
+    from navexp.world import World
+
+    conf = Path(__file__).resolve().parent.parent / "conf"
+    with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
+        cfg = OmegaConf.to_object(compose("config", overrides=list(overrides)))
+    validate(cfg)
+    with tempfile.TemporaryDirectory() as cache:
+        res = run_episode(cfg, np.random.default_rng(cfg.seed), cache_dir=cache)
+    env, tr, B = cfg.env, res.trace, cfg.log.flush_every
+    world = World(env.bounds, list(env.obstacles) + list(res.layout), env.robot.radius, env.sensors)
+    blocks = [tr[i:i + B].copy() for i in range(0, len(tr), B)]
+    scene = {"world": world, "reference": res.reference, "path": res.reference.path, "plan": {}, "T0": env.T0}
+    wall, cpu, size, counts = float("inf"), float("inf"), 0, {}
+    with tempfile.TemporaryDirectory() as d:
+        path = os.path.join(d, "run.mcap")
+        for _ in range(repeats):
+            t0, c0 = time.perf_counter(), time.process_time()
+            sink = McapSink(path, "x: 1\n", {}, cfg.log.viz_every, cfg.log.chunk_size)
+            sink.begin(scene)
+            for b in blocks:
+                sink.write(b)
+            sink.close()
+            wall, cpu = min(wall, time.perf_counter() - t0), min(cpu, time.process_time() - c0)
+            size, counts = os.path.getsize(path), dict(sink.messages)
+    n = len(tr)
+    print(f"McapSink on {n} steps ({' '.join(overrides) or 'default run'}), blocks of {B}, viz every "
+          f"{cfg.log.viz_every}, best of {repeats}: {sum(counts.values())} messages "
+          f"({', '.join(f'{k} {v}' for k, v in sorted(counts.items()))}), {size / 1e6:.2f} MB")
+    print(f"  wall {wall / n * 1e6:.2f} us per /state message, cpu {cpu / n * 1e6:.2f} us")
+
+
 def main():
     global SIZE
     ap = argparse.ArgumentParser()
@@ -95,7 +143,12 @@ def main():
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--random", action="store_true", help="incompressible payload")
     ap.add_argument("--state-mcap", help="take the /state payloads of this navexp log")
+    ap.add_argument("--sink", action="store_true", help="time McapSink on a real episode instead")
+    ap.add_argument("overrides", nargs="*", help="with --sink: config overrides of the episode")
     a = ap.parse_args()
+    if a.sink:
+        bench_sink(a.overrides, a.repeats)
+        return
     rng = np.random.default_rng(0)
     n = a.messages - a.messages % BLOCK
     if a.state_mcap:

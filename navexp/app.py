@@ -104,8 +104,8 @@ def _clean(obj):
     return obj
 
 
-_VERSION_PKGS = ("navexp", "numpy", "scipy", "hydra-core", "omegaconf", "mcap", "mcap-protobuf-support",
-                 "protobuf", "numba")
+_VERSION_PKGS = ("navexp", "numpy", "scipy", "pandas", "pyarrow", "matplotlib", "hydra-core", "omegaconf",
+                 "mcap", "mcap-protobuf-support", "foxglove-schemas-protobuf", "protobuf", "zstandard", "numba")
 
 
 @functools.lru_cache(maxsize=1)

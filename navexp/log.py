@@ -137,6 +137,7 @@ class McapSink:
         self._w.add_metadata("navexp.config", {"config_yaml": config_yaml})
         self._w.add_metadata("navexp.run", {k: (v if isinstance(v, str) else json.dumps(v)) for k, v in metadata.items()})
         self._channels = {}
+        self._schemas = {}  # message type name -> schema id
         self.viz_every = int(viz_every)
         self.messages = {}
         self._closed = False
@@ -148,16 +149,26 @@ class McapSink:
         self._last_shade = None
 
     # -- helpers ---------------------------------------------------------------
-    def _write(self, topic, msg, t):
+    def _channel(self, topic, msg):
         ch = self._channels.get(topic)
         if ch is None:
-            fds = build_file_descriptor_set(type(msg))
-            sid = self._w.register_schema(name=type(msg).DESCRIPTOR.full_name, encoding="protobuf",
-                                          data=fds.SerializeToString())
+            name = type(msg).DESCRIPTOR.full_name
+            sid = self._schemas.get(name)
+            if sid is None:  # one Schema record per message type (/robot, /obstacles, /sensors share one)
+                fds = build_file_descriptor_set(type(msg))
+                sid = self._schemas[name] = self._w.register_schema(name=name, encoding="protobuf",
+                                                                    data=fds.SerializeToString())
             ch = self._channels[topic] = self._w.register_channel(topic, "protobuf", sid)
-        ns = _ns(t)
-        self._w.add_message(ch, log_time=ns, data=msg.SerializeToString(), publish_time=ns)
+        return ch
+
+    def _message(self, topic, msg, t):
+        """``(channel id, log time ns, payload)`` of one scene message, counted."""
         self.messages[topic] = self.messages.get(topic, 0) + 1
+        return self._channel(topic, msg), _ns(t), msg.SerializeToString()
+
+    def _write(self, topic, msg, t):
+        ch, ns, data = self._message(topic, msg, t)
+        self._w.add_message(ch, log_time=ns, data=data, publish_time=ns)
 
     def _obstacles_msg(self, t):
         world = self.world
@@ -182,6 +193,7 @@ class McapSink:
         xmin, xmax, ymin, ymax = world.bounds
         line = ent.lines.add()
         line.type = 0  # LINE_STRIP
+        line.pose.orientation.w = 1.0  # identity pose: the points are in the world frame
         line.thickness = 0.01
         for px, py in ((xmin, ymin), (xmax, ymin), (xmax, ymax), (xmin, ymax), (xmin, ymin)):
             p = line.points.add()
@@ -247,14 +259,14 @@ class McapSink:
         self._write("/obstacles", self._obstacles_msg(0.0), 0.0)
 
     def write(self, block):
-        """One block of steps: its ``/state`` messages, the scene topics at the viz
-        rate, then one chunk handed to the OS (a killed run loses at most a block)."""
+        """One block of steps: its ``/state`` messages with the scene topics of each viz step
+        interleaved by log time (each just before the ``/state`` message of its step, so the file is
+        in non-decreasing log time over all channels), then one chunk handed to the OS (a killed run
+        loses at most a block)."""
         t_ns = np.rint(block["t"] * 1e9).astype(np.int64)
-        self._w.add_fixed_messages(self._state_ch, t_ns, encode_state_wire(block), first_sequence=self._step)
-        self._step += len(block)
-        self.messages["/state"] = self.messages.get("/state", 0) + len(block)
         k = np.rint(block["t"] / self.T0).astype(np.int64)
         viz = block[k % self.viz_every == 0]
+        scene = []  # (channel, log time, payload) of the viz steps, in time order
         if len(viz):  # columns as Python floats once per block (the same values as per-record reads)
             cols = zip(viz["t"].tolist(), viz["x"].tolist(), viz["y"].tolist(), viz["theta"].tolist(),
                        viz["x_ref"].tolist(), viz["y_ref"].tolist(), viz["theta_ref"].tolist(),
@@ -269,20 +281,24 @@ class McapSink:
             tf.translation.x, tf.translation.y = x, y
             q = _quat_z(th)
             tf.rotation.z, tf.rotation.w = q["z"], q["w"]
-            self._write("/tf", tf, t)
+            scene.append(self._message("/tf", tf, t))
             pf = PoseInFrame(frame_id="world")
             pf.timestamp.FromNanoseconds(ns)
             pf.pose.position.x, pf.pose.position.y = x_ref, y_ref
             q = _quat_z(th_ref)
             pf.pose.orientation.z, pf.pose.orientation.w = q["z"], q["w"]
-            self._write("/reference/pose", pf, t)
+            scene.append(self._message("/reference/pose", pf, t))
             # the sector wedges only when their shading changes (the entity persists in Foxglove)
             shade = tuple(shade)
             if shade != self._last_shade:
                 self._last_shade = shade
-                self._write("/sensors", self._sensors_msg(t, S), t)
+                scene.append(self._message("/sensors", self._sensors_msg(t, S), t))
             if moving:
-                self._write("/obstacles", self._obstacles_msg(t), t)
+                scene.append(self._message("/obstacles", self._obstacles_msg(t), t))
+        self._w.add_fixed_messages(self._state_ch, t_ns, encode_state_wire(block), first_sequence=self._step,
+                                   inserts=scene)
+        self._step += len(block)
+        self.messages["/state"] = self.messages.get("/state", 0) + len(block)
         self._w.flush_chunk()
 
     def end(self, result):

@@ -17,7 +17,8 @@ File layout (MCAP format version 0, https://mcap.dev/spec, little-endian)::
     <Footer><Magic>
 
 * Schema and Channel records are written to the data section (outside chunks)
-  as soon as they are registered, so a file truncated anywhere after a complete
+  as soon as they are registered (registering a schema identical to one already
+  written returns its id: one Schema record per schema), so a file truncated anywhere after a complete
   chunk still holds every Schema/Channel its messages need (non-seeking readers
   and ``navexp.salvage`` rely on this). They are repeated in the summary.
 * Metadata records are written to the data section immediately (the spec does
@@ -28,6 +29,10 @@ File layout (MCAP format version 0, https://mcap.dev/spec, little-endian)::
   the CRC32 of its uncompressed records and is followed by one Message Index
   per channel it contains (entries sorted by log time, offsets relative to the
   start of the uncompressed records).
+* Messages are written in the order they are added; the writer does not
+  reorder them, it only notes whether log time ever went backwards in file
+  order (:attr:`FastWriter.time_ordered`). navexp's sink adds them in
+  non-decreasing log time, so a reader walking the file sees time order.
 * The Data End record carries the CRC32 of every byte before it (magic
   included) when ``data_crc=True``, else 0 (allowed by the spec); the Footer carries the CRC32 of the summary and summary offset
   sections plus the Footer's own leading fields.
@@ -151,6 +156,9 @@ class FastWriter:
         self._data_crc = 0  # CRC32 of everything written before Data End (if _crc_on)
         self._finished = False
         self._schemas: Dict[int, bytes] = {}  # id -> complete Schema record
+        self._schema_ids: Dict[bytes, int] = {}  # complete Schema record without its id -> id
+        self._last_time = 0  # largest log time added so far (file order)
+        self._time_ordered = True  # no message so far had a log time below an earlier one's
         self._channels: Dict[int, bytes] = {}  # id -> complete Channel record
         self._metadata_index: List[bytes] = []
         self._chunk_index: List[bytes] = []
@@ -204,15 +212,20 @@ class FastWriter:
 
     # -- registration ------------------------------------------------------------------------
     def register_schema(self, name: str, encoding: str, data: bytes) -> int:
-        """Write a Schema record; returns its id (1, 2, ...)."""
+        """Write a Schema record; returns its id (1, 2, ...). A schema with the same name, encoding
+        and data as one already registered is not written again: its id is returned."""
         self._check_open()
+        data = bytes(data)
+        body = _str(name) + _str(encoding) + struct.pack("<I", len(data)) + data
+        sid = self._schema_ids.get(body)
+        if sid is not None:
+            return sid
         sid = len(self._schemas) + 1
         if sid > 0xFFFF:
             raise ValueError("name: too many schemas (ids are uint16)")
-        data = bytes(data)
-        rec = _record(OP_SCHEMA, struct.pack("<H", sid) + _str(name) + _str(encoding)
-                      + struct.pack("<I", len(data)) + data)
+        rec = _record(OP_SCHEMA, struct.pack("<H", sid) + body)
         self._schemas[sid] = rec
+        self._schema_ids[body] = sid
         self._write(rec)
         return sid
 
@@ -253,6 +266,10 @@ class FastWriter:
         rec = _MSG_HEAD.pack(OP_MESSAGE, _MSG_FIXED + len(data), channel_id, int(sequence) % _U32,
                              log_time, publish_time) + bytes(data)
         self._index_entry(channel_id, log_time, log_time, True)[1].append((log_time, self._buf_len))
+        if log_time < self._last_time:
+            self._time_ordered = False
+        else:
+            self._last_time = log_time
         self._parts.append(rec)
         self._buf_len += len(rec)
         self._chunk_msgs += 1
@@ -263,7 +280,7 @@ class FastWriter:
             self._write_chunk()
 
     def add_fixed_messages(self, channel_id: int, log_times, payload, first_sequence: int = 0,
-                           publish_times=None) -> None:
+                           publish_times=None, inserts=()) -> None:
         """Buffer n Messages on ``channel_id`` whose data are the n equal slices of ``payload``
         (bytes-like: bytes, bytearray, memoryview or a C-contiguous numpy array such as the wire
         rows of ``navexp.log``, passed without ``tobytes()``).
@@ -271,6 +288,12 @@ class FastWriter:
         ``log_times`` (int array, ns) gives n; message i has sequence ``first_sequence + i``
         (mod 2**32) and publish time ``publish_times[i]`` (default: its log time). All n
         records are built in one numpy structured-array operation.
+
+        ``inserts``: other messages ``(channel_id, log_time, data)`` to interleave by log time, in
+        non-decreasing log time; each is written just before the first of the n messages whose log
+        time is >= its own (after all of them if none is), as :meth:`add_message` would. So when
+        ``log_times`` is non-decreasing (required with ``inserts``) and starts no earlier than what
+        was added before, the file stays in non-decreasing log time.
         """
         self._check_open()
         if channel_id not in self._channels:
@@ -286,6 +309,8 @@ class FastWriter:
         if n == 0:
             if nbytes:
                 raise ValueError(f"payload: {nbytes} bytes for 0 messages")
+            for cid, lt, data in inserts:
+                self.add_message(cid, lt, data)
             return
         ordered = n < 2 or bool((t[1:] >= t[:-1]).all())
         if ordered:
@@ -305,6 +330,15 @@ class FastWriter:
                 raise ValueError(f"publish_times: must be an integer array of shape {t.shape}")
             if p.dtype.kind == "i" and p.min() < 0:
                 raise ValueError(f"publish_times: must be non-negative, got {p.min()}")
+        if inserts:
+            if not ordered:
+                raise ValueError("log_times: must be non-decreasing when messages are interleaved (inserts)")
+            it = [int(x[1]) for x in inserts]
+            if any(b < a for a, b in zip(it, it[1:])):
+                raise ValueError("inserts: must be in non-decreasing log time")
+            for cid, _, _ in inserts:
+                if cid not in self._channels:
+                    raise ValueError(f"inserts: channel_id {cid} is not a registered channel")
         rec = np.empty(n, dtype=message_record_dtype(size))
         rec["opcode"] = OP_MESSAGE
         rec["length"] = _MSG_FIXED + size
@@ -318,6 +352,53 @@ class FastWriter:
         rec["publish_time"] = p
         if size:
             rec["data"] = np.frombuffer(buf, dtype=f"V{size}", count=n)
+        if not inserts:
+            self._add_rows(channel_id, rec, t, t_min, t_max, ordered)
+            return
+        # interleave: the records of the n rows are views of ``rec`` between the inserted records; one
+        # Message Index array for the n rows, their offsets shifted by the bytes inserted before them
+        itemsize = rec.dtype.itemsize
+        pos = np.arange(self._buf_len, self._buf_len + n * itemsize, itemsize, dtype=np.uint64)
+        parts, a, shift = self._parts, 0, 0
+        for (cid, lt, data), c in zip(inserts, np.searchsorted(t, it, side="left").tolist()):
+            if c > a:
+                parts.append(rec[a:c])
+                a = c
+            lt = _check_time("log_time", lt)
+            m = _MSG_HEAD.pack(OP_MESSAGE, _MSG_FIXED + len(data), cid, 0, lt, lt) + bytes(data)
+            off = self._buf_len + c * itemsize + shift
+            self._index_entry(cid, lt, lt, True)[1].append((lt, off))
+            parts.append(m)
+            if c < n:
+                pos[c:] += len(m)
+            shift += len(m)
+            self._channel_counts[cid] = self._channel_counts.get(cid, 0) + 1
+        if a < n:
+            parts.append(rec[a:])
+        pairs = np.empty((n, 2), dtype="<u8")
+        pairs[:, 0] = t
+        pairs[:, 1] = pos
+        self._index_entry(channel_id, t_min, t_max, True)[0].append(pairs)
+        lo, hi = min(t_min, it[0]), max(t_max, it[-1])
+        if lo < self._last_time:
+            self._time_ordered = False
+        self._last_time = max(self._last_time, hi)
+        k = len(inserts)
+        self._buf_len += n * itemsize + shift
+        self._chunk_msgs += n + k
+        self._note_times(lo, hi)
+        self._channel_counts[channel_id] = self._channel_counts.get(channel_id, 0) + n
+        self._message_count += n + k
+        if self._buf_len >= self.chunk_size:
+            self._write_chunk()
+
+    def _add_rows(self, channel_id: int, rec: np.ndarray, t: np.ndarray, t_min: int, t_max: int,
+                  ordered: bool) -> None:
+        """Buffer the complete Message records ``rec`` (log times ``t``) into the current chunk."""
+        n = len(rec)
+        if not ordered or t_min < self._last_time:
+            self._time_ordered = False
+        self._last_time = max(self._last_time, t_max)
         itemsize = rec.dtype.itemsize
         pairs = np.empty((n, 2), dtype="<u8")  # Message Index entries (log_time, offset)
         pairs[:, 0] = t
@@ -438,6 +519,12 @@ class FastWriter:
     @property
     def finished(self) -> bool:
         return self._finished
+
+    @property
+    def time_ordered(self) -> bool:
+        """True while every message added so far had a log time >= that of every message added
+        before it (so the file, read front to back, is in non-decreasing log time)."""
+        return self._time_ordered
 
     def __enter__(self):
         return self
