@@ -7,6 +7,7 @@ defaults:
   - avoider: emotional
   - tracker: rbf_rls
   - optional experiment: null
+  - tracking: none                          # tracking=mlflow mirrors each finished job into MLflow
   - override hydra/sweeper: navexp_basic    # the basic sweeper, checking a covering subset of jobs up front
   - override hydra/launcher: navexp_joblib  # -m: joblib on all cores, survives a killed worker (basic: serial)
   - _self_
@@ -14,6 +15,8 @@ defaults:
 seed: 0
 rule1: true   # Rule 1 (Section 5.3): after a detour re-index the reference at the point nearest the robot
 force: false  # rerun a job even if its folder already holds a finished summary with the same config hash
+tags: []      # labels of the run, e.g. tags=[baseline,paper]: in the summary and the MLflow mirror, not in the config hash
+notes: ""     # free text about the run, e.g. notes='first try': in the summary and the mirror, not in the config hash
 
 hydra:
   run:
@@ -31,6 +34,13 @@ hydra:
           - hydra/launcher
           - force
           - cache_dir
+          - tags
+          - notes
+          - tracking
+          - tracking.uri
+          - tracking.experiment
+          - tracking.log_mcap
+          - tracking.timeout_s
           - hydra.launcher.n_jobs
           - hydra.sweep.dir
           - hydra.run.dir

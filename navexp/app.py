@@ -26,7 +26,7 @@ from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
 from .avoider import AvoiderParams
-from .config import Config, ConfigError, EnvConf, validate
+from .config import UNHASHED_KEYS, Config, ConfigError, EnvConf, validate
 from .planner import PlannerParams
 from .tracker import TrackerConf
 
@@ -64,9 +64,10 @@ register_configs()
 
 
 def config_hash(cfg_container: dict) -> str:
-    """sha256 of the resolved config as canonical JSON (without ``force`` and ``cache_dir``, which change no
-    result)."""
-    body = {k: v for k, v in cfg_container.items() if k not in ("force", "cache_dir")}
+    """sha256 of the resolved config as canonical JSON, without the keys that change no result
+    (``navexp.config.UNHASHED_KEYS``: ``force``, ``cache_dir``, the labels ``tags`` and ``notes``, ``tracking``),
+    so relabelling or mirroring a finished sweep reruns nothing."""
+    body = {k: v for k, v in cfg_container.items() if k not in UNHASHED_KEYS}
     blob = json.dumps(body, sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(blob.encode()).hexdigest()
 
@@ -184,7 +185,8 @@ def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None =
         resolved = OmegaConf.to_container(OmegaConf.structured(cfg_dc), resolve=True)
     summary = {
         "status": "error", "reason": "", "steps": 0, "sim_time_s": 0.0, "wall_time_s": 0.0,
-        "seed": cfg_dc.seed, "overrides": list(overrides), "config": resolved,
+        "seed": cfg_dc.seed, "tags": list(cfg_dc.tags), "notes": cfg_dc.notes,
+        "overrides": list(overrides), "config": resolved,
         "config_hash": config_hash(resolved), "versions": versions(), "git_commit": git_commit(),
         "started_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "finished": False, "metrics": {},
     }
@@ -269,6 +271,17 @@ def completed_summary(out_dir: Path, chash: str):
     return s
 
 
+def _tracking_without_backend(hc, overrides) -> str | None:
+    """The first ``tracking.*`` override given while the ``tracking`` group is ``none`` (it would be ignored)."""
+    if (hc.runtime.choices.get("tracking") or "none") != "none":
+        return None
+    for o in overrides:
+        key = o.lstrip("+~").split("=", 1)[0]
+        if key.startswith("tracking."):
+            return key
+    return None
+
+
 def run_task(cfg: DictConfig) -> dict | None:
     """Hydra task: compose → dataclasses → :func:`execute`."""
     hc = HydraConfig.get()
@@ -276,6 +289,13 @@ def run_task(cfg: DictConfig) -> dict | None:
     overrides = list(hc.overrides.task)
     multirun = hc.mode == RunMode.MULTIRUN
     resolved = OmegaConf.to_container(cfg, resolve=True)
+    stray = _tracking_without_backend(hc, overrides)
+    if stray:
+        print(f"navexp: invalid config: {stray}: has no effect without tracking=mlflow (the default is "
+              f"tracking=none)", file=sys.stderr)
+        if multirun:
+            return {"status": "error", "reason": f"{stray}: needs tracking=mlflow"}
+        sys.exit(2)
     if not cfg.force:
         done = completed_summary(out_dir, config_hash(resolved))
         if done is not None:

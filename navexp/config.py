@@ -9,6 +9,7 @@ goal outside the workspace, ...) fails with one line naming the key.
 from __future__ import annotations
 
 import math
+import re
 import typing
 from dataclasses import dataclass, field, fields, is_dataclass
 from typing import List, Optional
@@ -20,7 +21,8 @@ from .plant import DisturbanceParams, FrictionParams, MassChangeParams, RobotPar
 from .tracker import TrackerConf
 from .world import ObstacleSpec, SensorParams
 
-__all__ = ["ConfigError", "EnvConf", "LayoutConf", "LogConf", "Config", "validate"]
+__all__ = ["ConfigError", "EnvConf", "LayoutConf", "LogConf", "TrackingConf", "Config", "validate",
+           "RESERVED_TAGS", "UNHASHED_KEYS"]
 
 MAX_STEPS = 50_000_000  # refuse episodes longer than this many controller periods
 MAX_CIRCLES = 10_000  # circles over all obstacles (each is sensed every step)
@@ -83,6 +85,27 @@ class LogConf:
 
 
 @dataclass
+class TrackingConf:
+    """Settings of the optional experiment-tracker mirror (``tracking=mlflow``: ``navexp.tracking``, a Hydra
+    callback outside the numerical core). Used only with that choice; ``tracking=none`` mirrors nothing."""
+
+    backend: str = "none"  # set by the group choice: none | mlflow
+    uri: Optional[str] = None  # MLflow tracking URI; None = sqlite:///runs/mlflow.db (relative to the cwd)
+    experiment: str = "navexp"  # MLflow experiment the runs go to
+    log_mcap: bool = False  # upload run.mcap as an artifact too (summary.json always is)
+    timeout_s: float = 10.0  # per request to a tracking server; an unreachable one fails the mirror, not the job
+
+
+#: MLflow tag names the mirror sets itself; a user tag may not take one (``navexp.tracking``).
+RESERVED_TAGS = ("experiment", "status", "reason", "git_commit", "config_hash", "sweep_dir", "job_dir", "tags")
+MAX_TAGS, MAX_TAG_LEN, MAX_NOTES_LEN = 100, 100, 8000  # 8000: MLflow's longest tag value (the notes)
+_TAG_RE = re.compile(r"^[\w\-./: ]+$")
+#: Top-level keys that change no result and are left out of the config hash (skip-completed compares it):
+#: reruns, the planner cache, labels and the tracker mirror.
+UNHASHED_KEYS = ("force", "cache_dir", "tags", "notes", "tracking")
+
+
+@dataclass
 class Config:
     env: EnvConf = field(default_factory=EnvConf)
     planner: PlannerParams = field(default_factory=lambda: PlannerParams(name="straight"))
@@ -100,6 +123,11 @@ class Config:
     log: LogConf = field(default_factory=LogConf)
     force: bool = False  # rerun even when the job folder holds a finished run with the same config hash
     cache_dir: Optional[str] = "runs/.cache"  # planner's trained-penalty cache (relative to the cwd); None = off
+    # Labels: recorded in the summary (top level) and mirrored to the tracker; they change no result (not in
+    # the config hash, not in the job folder name).
+    tags: List[str] = field(default_factory=list)
+    notes: str = ""
+    tracking: TrackingConf = field(default_factory=TrackingConf)
 
 
 def _finite(x) -> bool:
@@ -243,6 +271,22 @@ def validate(cfg: Config) -> None:
     _check(not (cfg.avoider_only and cfg.avoider.name == "none"), "avoider_only",
            "needs an avoider (avoider=nn1|nn2|plain|emotional), got avoider=none")
     _check(cfg.seed >= 0, "seed", f"must be non-negative, got {cfg.seed}")
+    _check(len(cfg.tags) <= MAX_TAGS, "tags", f"at most {MAX_TAGS} tags, got {len(cfg.tags)}")
+    for i, tag in enumerate(cfg.tags):
+        _check(0 < len(tag) <= MAX_TAG_LEN and _TAG_RE.match(tag) is not None and tag == tag.strip(),
+               f"tags[{i}]", f"needs 1-{MAX_TAG_LEN} letters, digits, '_', '-', '.', '/', ':' or inner spaces, "
+               f"got {tag!r}")
+        _check(tag not in RESERVED_TAGS and not tag.startswith(("mlflow.", "navexp.")), f"tags[{i}]",
+               f"{tag!r} is a tag name the tracker mirror sets itself ({', '.join(RESERVED_TAGS)}, mlflow.*, navexp.*)")
+    _check(len(set(cfg.tags)) == len(cfg.tags), "tags", f"has duplicates: {list(cfg.tags)}")
+    _check(len(cfg.notes) <= MAX_NOTES_LEN, "notes", f"at most {MAX_NOTES_LEN} characters, got {len(cfg.notes)}")
+    tk = cfg.tracking
+    _check(tk.backend in ("none", "mlflow"), "tracking.backend",
+           f"must be none or mlflow (choose it with tracking=mlflow), got {tk.backend!r}")
+    _check(tk.experiment.strip() != "", "tracking.experiment", "must not be empty")
+    _check(tk.timeout_s > 0, "tracking.timeout_s", f"must be positive, got {tk.timeout_s}")
+    if tk.uri is not None:
+        _check(tk.uri.strip() != "", "tracking.uri", "must not be empty (null = sqlite:///runs/mlflow.db)")
     _check(cfg.avoid_hold_s >= 0, "avoid_hold_s", f"must be non-negative, got {cfg.avoid_hold_s}")
     _check(cfg.avoid_hold_s / env.T0 <= MAX_STEPS, "avoid_hold_s", f"more than {MAX_STEPS} steps")
     _check(cfg.rule1_lookahead_s >= 0, "rule1_lookahead_s", f"must be non-negative, got {cfg.rule1_lookahead_s}")

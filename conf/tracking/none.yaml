@@ -1,0 +1,4 @@
+# @package _global_
+# tracking=none (default): no experiment-tracker mirror.
+tracking:
+  backend: none
