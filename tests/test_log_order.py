@@ -15,7 +15,7 @@ from omegaconf import OmegaConf
 
 import navexp.app  # noqa: F401 - registers the config schemas
 from navexp.app import execute
-from navexp.salvage import salvage
+from navexp.log.salvage import salvage
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -166,7 +166,7 @@ def test_writer_reports_whether_log_time_went_backwards(tmp_path):
 
     import numpy as np
 
-    from navexp.mcapw import FastWriter
+    from navexp.log.writer import FastWriter
 
     for times, single, want in (([0, 5, 5, 9], 9, True), ([0, 5, 5, 9], 4, False), ([3, 2], 9, False)):
         buf = io.BytesIO()
@@ -194,7 +194,7 @@ def test_interleaved_inserts_are_placed_by_log_time_and_indexed(compression):
 
     import numpy as np
 
-    from navexp.mcapw import FastWriter
+    from navexp.log.writer import FastWriter
     from test_mcapw import check_chunk_indexes
 
     rng = np.random.default_rng(7)
