@@ -32,7 +32,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from . import interrupt
 from .avoider import AvoiderParams
-from .config import Config, ConfigError, EnvConf, validate
+from .config import UNHASHED_KEYS, Config, ConfigError, EnvConf, validate
 from .status import COMPLETED
 from .planner.params import PlannerParams
 from .scenes import FIG10_CIRCLES
@@ -81,9 +81,10 @@ register_configs()
 
 
 def config_hash(cfg_container: dict) -> str:
-    """sha256 of the resolved config as canonical JSON (without ``force``, ``cache_dir`` and ``budget``,
-    which change no result)."""
-    body = {k: v for k, v in cfg_container.items() if k not in ("force", "cache_dir", "budget")}
+    """sha256 of the resolved config as canonical JSON, without the keys that change no result
+    (``navexp.config.UNHASHED_KEYS``: ``force``, ``cache_dir``, the labels ``tags`` and ``notes``, ``tracking``),
+    so relabelling or mirroring a finished sweep reruns nothing."""
+    body = {k: v for k, v in cfg_container.items() if k not in UNHASHED_KEYS}
     blob = json.dumps(body, sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(blob.encode()).hexdigest()
 
@@ -121,8 +122,8 @@ def _clean(obj):
     return obj
 
 
-_VERSION_PKGS = ("navexp", "numpy", "scipy", "hydra-core", "omegaconf", "mcap", "mcap-protobuf-support",
-                 "protobuf", "numba")
+_VERSION_PKGS = ("navexp", "numpy", "scipy", "pandas", "pyarrow", "matplotlib", "hydra-core", "omegaconf",
+                 "mcap", "mcap-protobuf-support", "foxglove-schemas-protobuf", "protobuf", "zstandard", "numba")
 
 
 @functools.lru_cache(maxsize=1)
@@ -243,7 +244,8 @@ def _execute(cfg_dc: Config, out_dir: Path, overrides, resolved, experiment, ste
     summary = {
         "experiment": None if experiment in (None, "none") else str(experiment),
         "status": "error", "reason": "", "steps": 0, "sim_time_s": 0.0, "wall_time_s": 0.0,
-        "seed": cfg_dc.seed, "overrides": list(overrides), "config": resolved,
+        "seed": cfg_dc.seed, "tags": list(cfg_dc.tags), "notes": cfg_dc.notes,
+        "overrides": list(overrides), "config": resolved,
         "config_hash": config_hash(resolved), "versions": versions(), "backend": backend(),
         "git_commit": git_commit(),
         "started_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "finished": False, "metrics": {},
@@ -520,6 +522,19 @@ def check_overrides(overrides) -> None:
                 raise ConfigError(f"{key}: must be true or false, got {v!r}")
 
 
+
+
+def _tracking_without_backend(hc, overrides) -> str | None:
+    """The first ``tracking.*`` override given while the ``tracking`` group is ``none`` (it would be ignored)."""
+    if (hc.runtime.choices.get("tracking") or "none") != "none":
+        return None
+    for o in overrides:
+        key = o.lstrip("+~").split("=", 1)[0]
+        if key.startswith("tracking."):
+            return key
+    return None
+
+
 def run_task(cfg: DictConfig) -> dict | None:
     """Hydra task: compose → dataclasses → :func:`execute`."""
     global _TASK_STARTED
@@ -542,6 +557,13 @@ def run_task(cfg: DictConfig) -> dict | None:
         print(f"navexp: invalid input: {msg}", file=sys.stderr)
         if multirun:
             return {"status": "error", "reason": msg}
+        sys.exit(2)
+    stray = _tracking_without_backend(hc, overrides)
+    if stray:
+        print(f"navexp: invalid config: {stray}: has no effect without tracking=mlflow (the default is "
+              f"tracking=none)", file=sys.stderr)
+        if multirun:
+            return {"status": "error", "reason": f"{stray}: needs tracking=mlflow"}
         sys.exit(2)
     from .runfolder import RunFolderBusy, lock_run_folder  # noqa: PLC0415
     try:
