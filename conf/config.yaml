@@ -7,8 +7,8 @@ defaults:
   - avoider: emotional
   - tracker: rbf_rls
   - optional experiment: null
-  - override hydra/sweeper: navexp_basic    # the basic sweeper, checking a covering subset of jobs up front
-  - override hydra/launcher: navexp_joblib  # -m: joblib on all cores, survives a killed worker (basic: serial)
+  - override hydra/sweeper: navexp_basic    # the basic sweeper + a semantic check of every swept value up front
+  - override hydra/launcher: navexp_local   # -m: warm workers on all cores (hydra/launcher=basic: one at a time)
   - _self_
 
 seed: 0
@@ -20,7 +20,7 @@ hydra:
     dir: runs/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}
   sweep:
     dir: runs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
-    subdir: ${hydra.job.override_dirname}
+    subdir: ${navexp.job_dir:${hydra.job.override_dirname}}  # the overrides; shortened with a hash past 200 bytes
   job:
     chdir: false
     config:

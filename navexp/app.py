@@ -27,6 +27,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from .avoider import AvoiderParams
 from .config import Config, ConfigError, EnvConf, validate
+from .jobdir import register_job_dir_resolver
 from .planner import PlannerParams
 from .tracker import TrackerConf
 
@@ -54,13 +55,13 @@ def register_configs() -> None:
     cs.store(group="planner", name="base_planner", node=PlannerParams)
     cs.store(group="avoider", name="base_avoider", node=AvoiderParams)
     cs.store(group="tracker", name="base_tracker", node=TrackerConf)
-    from .launcher import NavexpJoblibLauncherConf  # noqa: PLC0415 - the -m launcher surviving a killed worker
-    cs.store(group="hydra/launcher", name="navexp_joblib", node=NavexpJoblibLauncherConf, provider="navexp")
-    from .sweeper import NavexpBasicSweeperConf  # noqa: PLC0415 - a cheaper up-front check of a sweep's configs
-    cs.store(group="hydra/sweeper", name="navexp_basic", node=NavexpBasicSweeperConf, provider="navexp")
+    # the launchers and the sweeper (hydra/launcher=navexp_local, navexp_slurm, hydra/sweeper=navexp_basic)
+    # are Hydra plugins (hydra_plugins/navexp_launcher, hydra_plugins/navexp_sweeper): Hydra's plugin scan
+    # registers their configs
 
 
 register_configs()
+register_job_dir_resolver()
 
 
 def config_hash(cfg_container: dict) -> str:
@@ -140,8 +141,13 @@ def git_commit():
         return None
 
 
+#: signals that end a run `interrupted` at its next block: SIGTERM (kill, scancel, a time limit), SIGINT
+#: (Ctrl-C) and SIGUSR2 (submitit's --signal=USR2@signal_delay_s warning before a Slurm time limit)
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGINT, signal.SIGUSR2)
+
+
 class _StopFlag:
-    """SIGTERM / SIGINT set a flag that the episode polls; the log is then closed properly."""
+    """A stop signal (STOP_SIGNALS) sets a flag that the episode polls; the log is then closed properly."""
 
     def __init__(self):
         self.signal = None
@@ -155,7 +161,7 @@ class _StopFlag:
 
     def __enter__(self):
         if threading.current_thread() is threading.main_thread():
-            for s in (signal.SIGTERM, signal.SIGINT):
+            for s in STOP_SIGNALS:
                 self._old[s] = signal.signal(s, self._handler)
         return self
 
@@ -287,12 +293,12 @@ def run_task(cfg: DictConfig) -> dict | None:
     except ConfigError as e:
         print(f"navexp: invalid config: {e}", file=sys.stderr)
         if multirun:
-            return {"status": "error", "reason": str(e)}
+            return {"status": "error", "reason": f"invalid config: {e}", "out_dir": str(out_dir)}
         sys.exit(2)
     except RunFolderError as e:
         print(f"navexp: error: {e.strerror}", file=sys.stderr)
         if multirun:
-            return {"status": "error", "reason": e.strerror}
+            return {"status": "error", "reason": e.strerror, "out_dir": str(out_dir)}
         sys.exit(1)
     line = (f"navexp: {summary['status']} ({summary['reason']}); {summary['steps']} steps, "
             f"{summary['wall_time_s']:.2f} s wall; run folder: {out_dir}")
@@ -302,4 +308,5 @@ def run_task(cfg: DictConfig) -> dict | None:
         sys.exit(1)
     if summary["status"] == "interrupted" and not multirun:
         sys.exit(128 + int(signal.SIGTERM))  # as a process killed by SIGTERM would
-    return {"status": summary["status"], "out_dir": str(out_dir)}
+    return {"status": summary["status"], "reason": summary["reason"], "out_dir": str(out_dir),
+            "steps": summary["steps"], "wall_time_s": summary["wall_time_s"]}

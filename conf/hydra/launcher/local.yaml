@@ -1,6 +1,7 @@
-# submitit's local executor: the cluster code path, run on this machine (used by the tests).
+# submitit's local executor: the cluster code path (navexp_slurm's), run on this machine (used by the tests).
 defaults:
-  - submitit_local
+  - navexp_submitit_local
 
 timeout_min: 30
 cpus_per_task: 1
+runs_per_task: 1

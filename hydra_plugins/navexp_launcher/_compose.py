@@ -1,0 +1,90 @@
+"""Job configs of a sweep, composed as Hydra's ``load_sweep_config`` composes them, at a fraction of the cost.
+
+Hydra composes every job from scratch (defaults tree, every YAML and schema merged, ~0.1-0.2 s per job);
+for a sweep over values (``seed=range(10) rule1=true,false``) that is the same work repeated. Here the
+defaults are composed once per distinct set of *group* overrides (``avoider=plain``, ``experiment=fig14``,
+``hydra/launcher=...``) with Hydra's own ``load_sweep_config``; each job then starts from a copy of that
+template and gets its *value* overrides (``seed=3``) applied by Hydra's own override code, exactly as Hydra
+applies them after composing (``ConfigLoaderImpl._load_configuration_impl``: compose the defaults list, then
+``_apply_overrides_to_config``, then fill ``hydra.overrides``, ``hydra.job.override_dirname``). The result is
+the same config, node for node (``tests/test_plugins.py`` compares the YAML of both paths, hydra node
+included, over a sweep of group and value overrides); anything unusual (``+key``, ``~key``, ``key@pkg``) takes
+Hydra's full path.
+
+Private Hydra internals used here (no public API does this; hydra-core is pinned to 1.3.x in pyproject):
+- ``hydra._internal.config_loader_impl.ConfigLoaderImpl._apply_overrides_to_config`` (static): applies value
+  overrides to a composed config with Hydra's semantics and error messages;
+- ``hydra._internal.config_loader_impl.get_overrides_dirname``: the ``hydra.job.override_dirname`` string.
+``tests/test_plugins.py::test_fast_composition_is_hydras_composition`` fails if either changes behaviour.
+"""
+from __future__ import annotations
+
+import copy
+from typing import Dict, List, Sequence, Tuple
+
+from hydra._internal.config_loader_impl import ConfigLoaderImpl, get_overrides_dirname
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.core.override_parser.types import Override, OverrideType
+from omegaconf import DictConfig, OmegaConf, open_dict
+
+__all__ = ["JobComposer"]
+
+
+class JobComposer:
+    """``compose(overrides)`` == ``config_loader.load_sweep_config(master, overrides)``, with a template cache."""
+
+    def __init__(self, config_loader, master: DictConfig, enabled: bool = True):
+        self.config_loader = config_loader
+        self.master = master
+        self.enabled = enabled
+        self._parser = OverridesParser.create()
+        self._hydra_overrides = list(OmegaConf.to_container(master.hydra.overrides.hydra))
+        self._templates: Dict[Tuple[str, ...], DictConfig] = {}
+        self._is_group: Dict[str, bool] = {}
+        self.full_compositions = 0
+
+    # -- which overrides select configs (groups) and which set values ------------------------------
+    def _group(self, o: Override) -> bool:
+        key = o.key_or_group
+        hit = self._is_group.get(key)
+        if hit is None:
+            repo = self.config_loader.repository
+            hit = bool(repo.group_exists(key) or repo.group_exists(key.replace(".", "/")))
+            self._is_group[key] = hit
+        return hit
+
+    def _plain_value(self, o: Override) -> bool:
+        return (o.type == OverrideType.CHANGE and o.package is None and not o.is_sweep_override()
+                and not self._group(o))
+
+    def compose(self, job_overrides: Sequence[str]) -> DictConfig:
+        job_overrides = list(job_overrides)
+        if not self.enabled:
+            return self._full(job_overrides)
+        parsed = self._parser.parse_overrides(self._hydra_overrides + job_overrides)
+        job_parsed = parsed[len(self._hydra_overrides):]
+        if any(o.type != OverrideType.CHANGE or o.package is not None for o in job_parsed):
+            return self._full(job_overrides)
+        groups = [o for o in job_parsed if not self._plain_value(o)]
+        values = [o for o in job_parsed if self._plain_value(o)]
+        key = tuple(o.input_line for o in groups)
+        tmpl = self._templates.get(key)
+        if tmpl is None:
+            tmpl = self._templates[key] = self._full(list(key))
+        cfg = copy.deepcopy(tmpl)
+        # as Hydra's _load_configuration_impl after composing the defaults list (the template has struct
+        # mode on and a writable hydra node, as Hydra leaves them at that point):
+        ConfigLoaderImpl._apply_overrides_to_config(values, cfg)
+        app_overrides = [o for o in parsed if not o.is_hydra_override()]
+        with open_dict(cfg.hydra):
+            cfg.hydra.overrides.hydra = [o.input_line for o in parsed if o.is_hydra_override()]
+            cfg.hydra.overrides.task = [o.input_line for o in app_overrides]
+            od = cfg.hydra.job.config.override_dirname
+            cfg.hydra.job.override_dirname = get_overrides_dirname(
+                overrides=app_overrides, kv_sep=od.kv_sep, item_sep=od.item_sep, exclude_keys=od.exclude_keys)
+        OmegaConf.copy_cache(from_config=self.master, to_config=cfg)
+        return cfg
+
+    def _full(self, overrides: List[str]) -> DictConfig:
+        self.full_compositions += 1
+        return self.config_loader.load_sweep_config(self.master, overrides)

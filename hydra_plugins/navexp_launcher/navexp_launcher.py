@@ -1,0 +1,265 @@
+"""``hydra/launcher=navexp_local`` (the default for ``-m``): a sweep on this machine's cores.
+
+A pool of forked worker processes, each kept for the whole sweep (warm imports and numba kernels), each
+composing its jobs through :class:`~hydra_plugins.navexp_launcher._compose.JobComposer` (the defaults once per
+group choice, the value overrides applied by Hydra's own code: the same config as Hydra's per-job
+composition) and running them through Hydra's public ``run_job`` (same folder, same ``.hydra/`` files, same
+callbacks as every Hydra launcher).
+
+- A worker that dies (SIGKILL, OOM killer, segfault) costs only its own job: that run stays as it is on disk
+  (``summary.json`` says ``finished: false``), the job is reported ``interrupted`` with the cause, a fresh
+  worker takes over and every other job runs.
+- SIGINT (Ctrl-C) or SIGTERM to the sweep: no new job starts; running jobs are told to stop (the signal is
+  forwarded and repeated) and end ``interrupted`` at their next block with a closed log; a worker still busy
+  after ``stop_grace_s`` is killed; no worker outlives the launcher, which exits 130 (SIGINT) or 143 (SIGTERM)
+  after the closing summary. Rerunning into the same ``hydra.sweep.dir`` completes the rest.
+- Progress (n/N, failures, time left) on stderr: a tqdm bar on a terminal, else a line at most every 10 s.
+"""
+from __future__ import annotations
+
+import logging
+import multiprocessing as mp
+import os
+import signal
+import sys
+import time
+from multiprocessing.connection import wait as mp_wait
+from pathlib import Path
+from typing import Any, Dict, List, Optional, Sequence
+
+from hydra.core.hydra_config import HydraConfig
+from hydra.core.singleton import Singleton
+from hydra.core.utils import JobReturn, JobStatus, configure_log, filter_overrides, run_job, setup_globals
+from hydra.plugins.launcher import Launcher
+from hydra.types import HydraContext, TaskFunction
+from omegaconf import DictConfig, open_dict
+
+from ._compose import JobComposer
+from ._progress import Progress, SweepInterrupted, job_result
+
+log = logging.getLogger(__name__)
+
+__all__ = ["NavexpLauncher", "run_one_job"]
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+def _signal_name(signum: int) -> str:
+    try:
+        return signal.Signals(signum).name
+    except ValueError:
+        return f"signal {signum}"
+
+
+def _death(exitcode: Optional[int]) -> str:
+    if exitcode is None:
+        return "died"
+    if exitcode < 0:
+        return f"killed by {_signal_name(-exitcode)}"
+    return f"exited with code {exitcode}"
+
+
+def run_one_job(composer: JobComposer, hydra_context: HydraContext, task_function: TaskFunction, idx: int,
+                overrides: Sequence[str], on_start=None) -> Dict:
+    """Compose job ``idx`` and run it through Hydra's ``run_job``; the run's outcome as a dict (never raises)."""
+    try:
+        sweep_config = composer.compose(overrides)
+        with open_dict(sweep_config):
+            sweep_config.hydra.job.id = f"{sweep_config.hydra.job.name}_{idx}"
+            sweep_config.hydra.job.num = idx
+        if on_start is not None:
+            on_start(os.path.abspath(os.path.join(str(sweep_config.hydra.sweep.dir),
+                                                  str(_subdir(sweep_config)))))
+        HydraConfig.instance().set_config(sweep_config)
+        ret = run_job(hydra_context=hydra_context, config=sweep_config, task_function=task_function,
+                      job_dir_key="hydra.sweep.dir", job_subdir_key="hydra.sweep.subdir")
+        out = dict(job_result(ret))
+        if ret.hydra_cfg is not None:
+            out.setdefault("out_dir", str(ret.hydra_cfg.hydra.runtime.output_dir))
+        return out
+    except Exception as e:  # noqa: BLE001 - a job that cannot even start is an error result, not a crash
+        return {"status": "error", "reason": f"{type(e).__name__}: {e}", "finished": False}
+
+
+def _subdir(cfg: DictConfig):
+    HydraConfig.instance().set_config(cfg)  # ${hydra:...} in subdir resolves against this job's config
+    return cfg.hydra.sweep.subdir
+
+
+# -- worker process ----------------------------------------------------------------------------------
+def _worker_main(conn, state) -> None:
+    """Run jobs sent over ``conn`` until None; a stop signal between jobs makes it refuse new ones."""
+    stop = {"sig": None}
+
+    def on_stop(signum, _frame):
+        stop["sig"] = signum
+
+    for s in STOP_SIGNALS:
+        signal.signal(s, on_stop)
+    hydra_context, config, task_function, singleton_state, fast = state
+    setup_globals()
+    Singleton.set_state(singleton_state)
+    composer = JobComposer(hydra_context.config_loader, config, enabled=fast)
+    while True:
+        try:
+            msg = conn.recv()
+        except (EOFError, OSError):
+            break
+        if msg is None:
+            break
+        pos, idx, overrides = msg
+        if stop["sig"] is not None:
+            conn.send(("done", pos, {"status": "interrupted", "reason": "not started", "finished": False}))
+            continue
+        result = run_one_job(composer, hydra_context, task_function, idx, overrides,
+                             on_start=lambda d: conn.send(("start", pos, d)))
+        conn.send(("done", pos, result))
+    conn.close()
+
+
+class _Worker:
+    def __init__(self, ctx, state):
+        self.conn, child = ctx.Pipe(duplex=True)
+        self.proc = ctx.Process(target=_worker_main, args=(child, state), daemon=True)
+        self.proc.start()
+        child.close()
+        self.job: Optional[int] = None  # position of the job it runs
+        self.out_dir: Optional[str] = None
+
+
+class NavexpLauncher(Launcher):
+    def __init__(self, n_jobs: int = -1, progress: str = "auto", fast_compose: bool = True,
+                 stop_grace_s: float = 3.0) -> None:
+        if not isinstance(n_jobs, int) or isinstance(n_jobs, bool) or n_jobs == 0:
+            raise ValueError(f"hydra.launcher.n_jobs: must be a non-zero integer (-1: every core), got {n_jobs!r}")
+        if progress not in ("auto", "bar", "plain", "none"):
+            raise ValueError(f"hydra.launcher.progress: must be auto, bar, plain or none, got {progress!r}")
+        self.n_jobs, self.progress, self.fast_compose, self.stop_grace_s = n_jobs, progress, fast_compose, stop_grace_s
+        self.config: Optional[DictConfig] = None
+        self.task_function: Optional[TaskFunction] = None
+        self.hydra_context: Optional[HydraContext] = None
+
+    def setup(self, *, hydra_context: HydraContext, task_function: TaskFunction, config: DictConfig) -> None:
+        self.config, self.hydra_context, self.task_function = config, hydra_context, task_function
+
+    def _workers_for(self, n: int) -> int:
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+        k = self.n_jobs if self.n_jobs > 0 else max(1, cores + 1 + self.n_jobs)  # joblib's meaning of -1, -2
+        return max(1, min(k, n))
+
+    def launch(self, job_overrides: Sequence[Sequence[str]], initial_job_idx: int) -> Sequence[JobReturn]:
+        setup_globals()
+        assert self.config is not None and self.task_function is not None and self.hydra_context is not None
+        configure_log(self.config.hydra.hydra_logging, self.config.hydra.verbose)
+        sweep_dir = Path(str(self.config.hydra.sweep.dir))
+        sweep_dir.mkdir(parents=True, exist_ok=True)
+        n = len(job_overrides)
+        k = self._workers_for(n)
+        log.info(f"navexp_local: launching {n} jobs on {k} worker processes, sweep output dir: {sweep_dir}")
+        for pos, ovr in enumerate(job_overrides):
+            log.debug("\t#{} : {}".format(initial_job_idx + pos, " ".join(filter_overrides(ovr))))
+        results: List[Optional[Dict]] = [None] * n
+        progress = Progress(n, self.progress)
+        state = (self.hydra_context, self.config, self.task_function, Singleton.get_state(), self.fast_compose)
+        ctx = mp.get_context("fork")  # workers inherit the composed sweep and the imported modules
+        sys.stdout.flush()
+        sys.stderr.flush()
+        todo = list(range(n))
+        todo.reverse()  # pop() from the end: jobs start in order
+        workers: List[_Worker] = []
+        stop = {"sig": None, "at": 0.0}
+
+        def on_stop(signum, _frame):
+            if stop["sig"] is None:
+                stop["sig"], stop["at"] = signum, time.monotonic()
+
+        old = {s: signal.signal(s, on_stop) for s in STOP_SIGNALS}
+        last_forward = 0.0
+        try:
+            workers = [_Worker(ctx, state) for _ in range(k)]
+            while True:
+                if stop["sig"] is None:
+                    for w in workers:
+                        if w.job is None and todo:
+                            pos = todo.pop()
+                            w.job, w.out_dir = pos, None
+                            w.conn.send((pos, initial_job_idx + pos, list(job_overrides[pos])))
+                busy = [w for w in workers if w.job is not None]
+                if not busy:
+                    if not todo or stop["sig"] is not None:
+                        break
+                if stop["sig"] is not None:
+                    now = time.monotonic()
+                    if now - stop["at"] > self.stop_grace_s:
+                        for w in busy:
+                            log.warning(f"job #{initial_job_idx + w.job} still running {self.stop_grace_s:.0f} s "
+                                        f"after {_signal_name(stop['sig'])}: killing its worker {w.proc.pid}")
+                            w.proc.kill()
+                    elif now - last_forward >= 0.5:  # forwarded, and repeated in case it arrived between steps
+                        last_forward = now
+                        for w in busy:
+                            try:
+                                os.kill(w.proc.pid, stop["sig"])
+                            except ProcessLookupError:
+                                pass
+                ready = mp_wait([w.conn for w in busy] + [w.proc.sentinel for w in busy], timeout=0.2)
+                for w in list(busy):
+                    if w.conn in ready:
+                        try:
+                            while w.conn.poll():
+                                kind, pos, payload = w.conn.recv()
+                                if kind == "start":
+                                    w.out_dir = payload
+                                else:
+                                    results[pos] = payload
+                                    progress.update(payload)
+                                    w.job = None
+                        except (EOFError, OSError):
+                            pass
+                    if w.job is not None and (w.proc.sentinel in ready or not w.proc.is_alive()):
+                        w.proc.join(1)
+                        if w.conn.poll():  # it answered just before dying
+                            continue
+                        pos = w.job
+                        killed_by_us = stop["sig"] is not None
+                        reason = (f"worker process {w.proc.pid} {_death(w.proc.exitcode)} while running this job"
+                                  + (f" (still running {self.stop_grace_s:.0f} s after "
+                                     f"{_signal_name(stop['sig'])})" if killed_by_us else "; not rerun"))
+                        res = {"status": "interrupted", "finished": False, "reason": reason}
+                        if w.out_dir:
+                            res["out_dir"] = w.out_dir
+                        results[pos] = res
+                        progress.update(res)
+                        log.warning(f"worker died: pid {w.proc.pid} {_death(w.proc.exitcode)} while running job "
+                                    f"#{initial_job_idx + pos} ({' '.join(filter_overrides(job_overrides[pos]))}); "
+                                    f"left unfinished{'' if killed_by_us else ', not rerun'}"
+                                    f"{'; folder ' + w.out_dir if w.out_dir else ''}")
+                        w.conn.close()
+                        workers.remove(w)
+                        if todo and stop["sig"] is None:
+                            workers.append(_Worker(ctx, state))
+        finally:
+            for w in workers:
+                try:
+                    w.conn.send(None)
+                except (OSError, ValueError):
+                    pass
+            deadline = time.monotonic() + 2.0
+            for w in workers:
+                w.proc.join(max(0.0, deadline - time.monotonic()))
+                if w.proc.is_alive():
+                    w.proc.kill()
+                    w.proc.join(1)
+            for s, h in old.items():
+                signal.signal(s, h)
+            progress.close()
+        rets = [self._job_return(job_overrides[pos], r) for pos, r in enumerate(results)]
+        if stop["sig"] is not None:
+            raise SweepInterrupted(stop["sig"], rets)
+        return rets
+
+    @staticmethod
+    def _job_return(overrides, result: Optional[Dict]) -> JobReturn:
+        r = result if result is not None else {"status": "interrupted", "reason": "not started", "finished": False}
+        return JobReturn(overrides=list(overrides), working_dir=r.get("out_dir"), task_name=None,
+                         status=JobStatus.COMPLETED, _return_value=r)
