@@ -99,7 +99,7 @@ def test_bad_input_exits_nonzero_naming_the_key(cli, override, key):
     assert not list(cli.cwd.glob("runs/**/run.mcap"))  # no simulation started
 
 
-@pytest.mark.parametrize("launcher", ["basic", "joblib"])
+@pytest.mark.parametrize("launcher", ["basic", "joblib", "navexp_local"])
 def test_sweep_folders_named_from_overrides(cli, launcher):
     args = ["-m", *SHORT, "seed=1,2", "tracker.limiter=true,false"]
     args.append(f"hydra/launcher={launcher}")

@@ -62,7 +62,7 @@ def test_same_seed_same_state_bytes_across_processes_and_launchers(tmp_path):
         r = run_cli([*args, f"hydra.run.dir={tmp_path / name}"], tmp_path, timeout=180)
         assert r.returncode == 0, r.stderr
         runs[name] = tmp_path / name / "run.mcap"
-    for launcher in ("basic", "joblib"):
+    for launcher in ("basic", "joblib", "navexp_local"):
         r = run_cli(["-m", *args, f"hydra/launcher={launcher}", f"hydra.sweep.dir={tmp_path / launcher}"], tmp_path,
                     timeout=180)
         assert r.returncode == 0, r.stderr
@@ -73,7 +73,7 @@ def test_same_seed_same_state_bytes_across_processes_and_launchers(tmp_path):
     assert len({s["config_hash"] for s in summaries.values()}) == 1  # the same resolved config
     ref = payloads(runs["proc1"])
     assert len(ref["/state"]) == summaries["proc1"]["steps"] > 100
-    for name in ("proc2", "basic", "joblib"):
+    for name in ("proc2", "basic", "joblib", "navexp_local"):
         other = payloads(runs[name])
         assert other["/state"] == ref["/state"], name
         assert other == ref, name  # every channel, every byte

@@ -163,19 +163,21 @@ def test_sigkill_worker_in_sweep_then_salvage(tmp_path):
 
 @pytest.mark.slow
 def test_sigkill_worker_others_still_finish(tmp_path):
-    """hydra/launcher=navexp_joblib (the default): the pool breaks, the other jobs are rerun, the sweep exits 0."""
-    # the other worker is busy too: its job is a collateral victim of loky's shutdown, not a bystander
-    sweep, p, out, err, killed_dir, busy, pid = _sweep_killing_long_run(tmp_path, "hydra/launcher=navexp_joblib")
+    """hydra/launcher=navexp_local (the default): a killed worker costs only its own job; exit 3 names it."""
+    sweep, p, out, err, killed_dir, busy, pid = _sweep_killing_long_run(tmp_path)
     others = [d for d in sweep.iterdir() if d.is_dir() and not d.name.endswith("tracker.v_r=0.0002")]
     assert len(others) == 3 and all(summary(d)["status"] == "ok" for d in others)
     assert all(summary(d)["finished"] is True for d in others)
-    assert busy in others  # the job killed alongside was rerun to completion
+    assert busy in others  # the job running alongside was not disturbed
     killed = summary(killed_dir)
     assert killed["finished"] is False and killed["status"] == "interrupted"  # recognisably not finished
-    assert p.returncode == 0, err  # every job returned a result: the caller aggregates
+    assert p.returncode == 3, err  # a job ended interrupted: documented exit 3, after every other job ran
     warning = next(ln for ln in (out + err).splitlines() if "worker died" in ln)
     assert f"pid {pid} killed by SIGKILL" in warning and "tracker.v_r=0.0002" in warning
-    assert "1 killed by loky" in warning and "rerunning 3 jobs" in warning
+    # the closing summary lists it with its reason and folder
+    line = next(ln for ln in out.splitlines() if ln.strip().startswith("interrupted: job #"))
+    assert "tracker.v_r=0.0002" in line and "killed by SIGKILL" in line and str(killed_dir) in line
+    assert "1 interrupted" in out and "3 ok" in out
 
 
 def _sweep_killing_long_run(tmp_path: Path, *extra):
@@ -206,24 +208,12 @@ def _kill_long_run_when_other_busy(sweep: Path):
     return mcap.parent, busy[0], pid
 
 
-@pytest.mark.slow
-def test_sigkill_worker_max_relaunches_zero_gives_up_without_raising(tmp_path):
-    # default launcher: navexp_joblib
-    sweep, p, out, err, killed, busy, _pid = _sweep_killing_long_run(tmp_path, "hydra.launcher.max_relaunches=0")
-    assert p.returncode == 0, err  # error results, not an exception
-    assert "giving up on 3 jobs" in out + err
-    assert summary(killed)["finished"] is False and summary(busy)["finished"] is False  # neither rerun
-    assert not [d for d in sweep.iterdir() if d.is_dir() and (d / "summary.json").exists()
-                and summary(d)["status"] == "ok"]  # nothing else ran
-
-
-def test_navexp_joblib_conf_validates():
-    from navexp.launcher import NavexpJoblibLauncher, NavexpJoblibLauncherConf
-    NavexpJoblibLauncherConf().validate()
-    with pytest.raises(ValueError, match=r"^max_relaunches: "):
-        NavexpJoblibLauncherConf(max_relaunches=-1).validate()
-    with pytest.raises(ValueError, match=r"^max_relaunches: "):
-        NavexpJoblibLauncher(max_relaunches=-2, n_jobs=2)
+def test_navexp_local_conf_validates():
+    from hydra_plugins.navexp_launcher.navexp_launcher import NavexpLauncher
+    with pytest.raises(ValueError, match=r"^hydra.launcher.n_jobs: "):
+        NavexpLauncher(n_jobs=0)
+    with pytest.raises(ValueError, match=r"^hydra.launcher.progress: "):
+        NavexpLauncher(progress="fancy")
 
 
 # -- (b) SIGTERM ---------------------------------------------------------------------------------------

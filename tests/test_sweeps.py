@@ -54,7 +54,7 @@ def test_submitit_local_launcher_runs_the_cluster_path(cli):
 
 
 def test_covering_subset_checks_every_override_value_once():
-    from navexp.sweeper import covering_subset
+    from hydra_plugins.navexp_sweeper.navexp_sweeper import covering_subset
 
     batch = [[f"a={a}", f"b={b}", f"seed={s}"] for a in (1, 2) for b in ("x", "y", "z") for s in range(10)]
     sub = covering_subset(batch)

@@ -111,7 +111,7 @@ def summarise(results: Sequence[Dict], overrides: Sequence[Sequence[str]], sweep
             [f"{n} {s}" for s, n in sorted(counts.items()) if s not in order]
     took = f" in {wall_s:.1f} s" if wall_s is not None else ""
     lines = [f"navexp sweep{' stopped by ' + signal_name if signal_name else ''}: {len(results)} jobs{took}: "
-             f"{', '.join(parts) or 'none'}{f' ({skipped} skipped, already finished)' if skipped else ''}"]
+             f"{', '.join(parts) or 'none'}{f' ({skipped} of them skipped as already finished)' if skipped else ''}"]
     bad = [(i, r) for i, r in enumerate(results) if r.get("status") in FAILED_STATUSES]
     not_started = [(i, r) for i, r in bad if r.get("reason") == "not started"]
     shown = [(i, r) for i, r in bad if r.get("reason") != "not started"]
