@@ -1,9 +1,17 @@
 """Sweeps: skip-completed reruns and the submitit (cluster) launcher path."""
 import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import pytest
 
-from conftest import SHORT
+from conftest import SHORT, run_cli
+from test_faults import wait_for
+from test_app import read_topics
 
 
 def summaries(root):
@@ -68,3 +76,141 @@ def test_a_bad_value_anywhere_in_a_sweep_fails_before_any_job_runs(cli):
     r = cli("-m", *SHORT, "seed=range(6)", "tracker.k1=1,2,abc", f"hydra.sweep.dir={sweep}")
     assert r.returncode != 0 and "tracker.k1" in r.stderr
     assert not list(sweep.glob("*/summary.json"))  # nothing ran
+
+
+# -- issue 14 item 4: the up-front check validates values too -------------------------------------------
+def test_an_invalid_swept_value_refuses_the_whole_sweep_naming_it(cli):
+    sweep = cli.cwd / "runs" / "neg"
+    r = cli("-m", *SHORT, "seed=range(3)", "tracker.k1=1,-1", f"hydra.sweep.dir={sweep}")
+    assert r.returncode == 2, r.stdout + r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "tracker.k1=-1" in lines[0] and "no job started" in lines[0], r.stderr
+    assert "Traceback" not in r.stderr
+    assert not list(sweep.glob("*/summary.json")) and not list(sweep.glob("*/run.mcap"))  # nothing ran
+
+
+# -- issue 18 item 2: closing summary, exit code 3 -----------------------------------------------------------
+def test_summary_counts_statuses_and_exit_3_names_the_failed_job(cli):
+    sweep = cli.cwd / "runs" / "sum"
+    sweep.mkdir(parents=True)
+    # the folder of job seed=1 cannot be created (a regular file is in the way): that job ends error
+    blocker = sweep / "env.goal=[0.5,2.0],env.start=[0.0,2.0,0.0],seed=1"
+    blocker.write_text("in the way")
+    r = cli("-m", *SHORT, "seed=0,1,2", f"hydra.sweep.dir={sweep}", "hydra.launcher.n_jobs=2")
+    assert r.returncode == 3, r.stdout + r.stderr
+    out = r.stdout
+    head = next(ln for ln in out.splitlines() if ln.startswith("navexp sweep: 3 jobs"))
+    assert "2 ok" in head and "1 error" in head
+    err_line = next(ln for ln in out.splitlines() if ln.strip().startswith("error: job #1"))
+    assert "seed=1" in err_line and "Not a directory" in err_line or "File exists" in err_line
+    assert str(blocker) in err_line  # its folder
+    assert f"python -m analysis.aggregate {sweep}" in out
+    assert f"hydra.sweep.dir={sweep}" in out  # how to redo only the failed job
+    assert "navexp sweep: 3/3 done, 1 failed" in r.stderr  # the plain progress line (not a terminal)
+
+
+def test_collision_and_timeout_are_results_exit_0(cli):
+    sweep = cli.cwd / "runs" / "res"
+    r = cli("-m", *SHORT, "env.t_max_s=0.5,100", f"hydra.sweep.dir={sweep}")
+    assert r.returncode == 0, r.stdout + r.stderr
+    statuses = sorted(json.loads(p.read_text())["status"] for p in sweep.glob("*/summary.json"))
+    assert statuses == ["ok", "timeout"]
+    assert "1 ok, 1 timeout" in r.stdout
+
+
+# -- issue 18 item 1: Ctrl-C / SIGTERM stop a sweep ----------------------------------------------------------
+SLOW_RUN = ["tracker.v_r=0.0002", "env.t_max_s=120"]  # 24,000 steps: still running when signalled
+
+
+def _children(pid: int):
+    out = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                if int((d / "stat").read_text().rsplit(")", 1)[1].split()[1]) == pid:
+                    out.append(int(d.name))
+            except (OSError, ValueError, IndexError):
+                pass
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0]
+        return state != "Z"
+    except OSError:
+        return False
+
+
+def _running_jobs(sweep: Path):
+    out = []
+    for p in sweep.glob("*/summary.json"):
+        try:
+            s = json.loads(p.read_text())
+        except ValueError:
+            continue
+        if not s.get("finished") and (p.parent / "run.mcap").exists() and (p.parent / "run.mcap").stat().st_size > 20_000:
+            out.append(p.parent)
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig,to_group", [(signal.SIGINT, True), (signal.SIGTERM, False)],
+                         ids=["ctrl-c-to-group", "sigterm-to-parent"])
+def test_signal_stops_the_sweep_and_a_rerun_completes_it(tmp_path, sig, to_group):
+    sweep = tmp_path / "sweep"
+    args = ["-m", *SHORT, *SLOW_RUN, "seed=range(5)", "hydra.launcher.n_jobs=2", f"hydra.sweep.dir={sweep}"]
+    p = subprocess.Popen([sys.executable, "-m", "navexp.run", *args], cwd=tmp_path, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        running = wait_for(lambda: len(_running_jobs(sweep)) == 2 and _running_jobs(sweep), 180, "2 running jobs")
+        workers = _children(p.pid)
+        assert len(workers) >= 2
+        t0 = time.monotonic()
+        if to_group:
+            os.killpg(p.pid, sig)  # what a terminal's Ctrl-C does
+        else:
+            os.kill(p.pid, sig)
+        out, err = p.communicate(timeout=30)
+        took = time.monotonic() - t0
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    assert p.returncode == 128 + sig, out + err
+    assert took < 5.0, took
+    assert not [w for w in workers if _alive(w)]  # no worker outlives the sweep
+    started = sorted(p.parent for p in sweep.glob("*/summary.json"))
+    for d in running:
+        s = json.loads((d / "summary.json").read_text())
+        assert s["finished"] is True and s["status"] == "interrupted", s
+        assert signal.Signals(sig).name in s["reason"]
+        counts, _, _ = read_topics(d / "run.mcap")  # a closed, indexed log with the true step count
+        assert counts["/state"] == s["steps"] > 0
+    assert len(started) == 2  # no new job started after the signal
+    assert f"navexp sweep stopped by {signal.Signals(sig).name}" in out
+    assert "2 interrupted, 3 not started" in out, out
+    # the rerun completes the rest (the interrupted two and the three never started)
+    r = run_cli([a for a in args], tmp_path, timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    final = {p.parent.name: json.loads(p.read_text()) for p in sweep.glob("*/summary.json")}
+    assert len(final) == 5 and all(s["finished"] and s["status"] == "timeout" for s in final.values())
+
+
+def test_sigusr2_ends_a_run_interrupted_with_its_true_step_count(tmp_path):
+    """submitit's warning before a Slurm time limit (--signal=USR2@...) must not record `error` with 0 steps."""
+    run = tmp_path / "run"
+    p = subprocess.Popen([sys.executable, "-m", "navexp.run", *SHORT, "tracker.v_r=0.0002", "env.t_max_s=5000",
+                          f"hydra.run.dir={run}"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         text=True)
+    try:
+        wait_for(lambda: (run / "run.mcap").exists() and (run / "run.mcap").stat().st_size > 50_000, 120, "logging")
+        p.send_signal(signal.SIGUSR2)
+        p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    s = json.loads((run / "summary.json").read_text())
+    assert s["finished"] is True and s["status"] == "interrupted" and "SIGUSR2" in s["reason"], s
+    counts, _, meta = read_topics(run / "run.mcap")
+    assert counts["/state"] == s["steps"] > 100  # the bug recorded 0 steps
+    assert meta["navexp.result"]["status"] == "interrupted"

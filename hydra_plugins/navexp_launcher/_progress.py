@@ -104,11 +104,13 @@ def summarise(results: Sequence[Dict], overrides: Sequence[Sequence[str]], sweep
               wall_s: Optional[float] = None, stream=None, signal_name: Optional[str] = None) -> int:
     """Print the closing summary; return the number of jobs that ended error or interrupted."""
     stream = stream or sys.stdout
-    counts = Counter(r.get("status", "error") for r in results)
+    counts = Counter(r.get("status", "error") for r in results if r.get("reason") != "not started")
+    n_not_started = sum(r.get("reason") == "not started" for r in results)
     skipped = sum(bool(r.get("skipped")) for r in results)
     order = ["ok", "collision", "timeout", "diverged", "interrupted", "error"]
     parts = [f"{counts[s]} {s}" for s in order if counts.get(s)] + \
-            [f"{n} {s}" for s, n in sorted(counts.items()) if s not in order]
+            [f"{n} {s}" for s, n in sorted(counts.items()) if s not in order] + \
+            ([f"{n_not_started} not started"] if n_not_started else [])
     took = f" in {wall_s:.1f} s" if wall_s is not None else ""
     lines = [f"navexp sweep{' stopped by ' + signal_name if signal_name else ''}: {len(results)} jobs{took}: "
              f"{', '.join(parts) or 'none'}{f' ({skipped} of them skipped as already finished)' if skipped else ''}"]

@@ -17,6 +17,7 @@ parsing of the sweep, ``hydra.sweeper.params``, batching and ``multirun.yaml``).
 # no `from __future__ import annotations` here: Hydra's scan executes this module before it is in sys.modules,
 # and dataclasses then cannot resolve string annotations
 
+import copy
 import logging
 import sys
 import time
@@ -29,7 +30,7 @@ from hydra.core.config_store import ConfigStore
 from hydra.core.hydra_config import HydraConfig
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.errors import HydraException
-from omegaconf import OmegaConf
+from omegaconf import OmegaConf, open_dict
 from omegaconf.errors import OmegaConfBaseException
 
 from hydra_plugins.navexp_launcher._progress import (EXIT_FAILED_JOBS, SweepInterrupted, job_result,
@@ -99,7 +100,9 @@ class NavexpBasicSweeper(BasicSweeper):
         except ImportError:  # the sweeper used by another application
             return
         HydraConfig.instance().set_config(sweep_cfg)
-        task = OmegaConf.masked_copy(sweep_cfg, [k for k in sweep_cfg if k != "hydra"])
+        task = copy.deepcopy(sweep_cfg)  # as Hydra's run_job builds the task's config (keeps the schema type)
+        with open_dict(task):
+            del task["hydra"]
         try:
             obj = OmegaConf.to_object(task)
         except OmegaConfBaseException as e:
