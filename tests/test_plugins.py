@@ -201,3 +201,14 @@ def _drop_launcher(text: str) -> str:
                                         if not o.startswith(("hydra/launcher", "hydra.launcher"))]
     d["hydra"]["job"]["config"]["override_dirname"]["exclude_keys"].sort()
     return yaml.safe_dump(d)
+
+
+def test_plugins_discovered_in_a_fresh_process_of_this_install(tmp_path):
+    """The install the tests run in (editable in development): setuptools' editable finder once left only a path
+    hook on the hydra_plugins namespace, which Hydra's scan cannot list (pyproject lists hydra_plugins for that)."""
+    r = subprocess.run([sys.executable, "-c", DISCOVER], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr[-3000:]
+    got = json.loads(r.stdout.strip().splitlines()[-1])
+    assert {"hydra_plugins.navexp_launcher.navexp_launcher.NavexpLauncher",
+            "hydra_plugins.navexp_sweeper.navexp_sweeper.NavexpBasicSweeper"} <= set(got["found"])
+    assert not got["alias"]
