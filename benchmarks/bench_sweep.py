@@ -1,14 +1,22 @@
-"""Benchmark: a paper-scale ablation sweep, parallel efficiency and aggregation time.
+"""Benchmark: a paper-scale ablation sweep: launcher overhead, steps/s inside the runs, Slurm, aggregation.
 
-    python benchmarks/bench_sweep.py                 # the full 600-run sweep (issue 7), then efficiency
-    python benchmarks/bench_sweep.py --quick         # a 24-run version for a smoke test
+    python benchmarks/bench_sweep.py                      # the 600-run sweep (navexp_local, 2 workers)
+    python benchmarks/bench_sweep.py --quick              # a 24-run version for a smoke test
+    python benchmarks/bench_sweep.py --slurm 300          # also on the Slurm cluster, 300 runs per task
+    python benchmarks/bench_sweep.py --launcher joblib    # Hydra's plain joblib plugin, for comparison
+    python benchmarks/bench_sweep.py --efficiency --resume  # + 1-vs-2-worker efficiency, interrupted-then-resumed
 
-The sweep is 2 avoiders × 3 trackers × Rule 1 on/off × 5 layouts × 10 seeds
-on the fig14 scene (a straight reference with a random unknown obstacle
-layout across it). It runs through the real CLI (`python -m navexp.run -m`)
-with the joblib launcher. Parallel efficiency compares the same runs on 1
-and on 2 workers (by default the whole sweep): efficiency = t(1 worker) / (2 × t(2 workers)).
-Aggregation time is that of `analysis.aggregate` over the sweep's summaries.
+The sweep is 2 avoiders x 3 trackers x Rule 1 on/off x 5 layouts x 10 seeds on the fig14 scene (a straight
+reference with a random unknown obstacle layout across it), through the real CLI (`python -m navexp.run -m`).
+Printed:
+- overhead = (workers x sweep wall) / sum of the runs' `wall_time_s`; 1.0 would be a launcher that costs
+  nothing. A run's `wall_time_s` (summary.json) covers navexp.app.execute from the semantic validation to the
+  closed log and the saved plan: the started-summary write, MCAP set-up and close, the planner (cache read),
+  the step loop, `plan.npz`; not the launcher's composition of the job, Hydra's `.hydra/` files, the
+  skip-completed check, nor the final summary write.
+- steps/s inside the runs = sum of steps / sum of `wall_time_s` (the per-run fixed costs lower it).
+- the load average before and after: this machine is shared; a figure taken with a load above the core count
+  is marked UNDER LOAD.
 """
 import argparse
 import json
@@ -23,23 +31,45 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 
 
-def sweep(dir_, grid, n_jobs, extra=()):
-    cmd = [sys.executable, "-m", "navexp.run", "-m", *grid, f"hydra.sweep.dir={dir_}", "hydra/launcher=joblib",
-           f"hydra.launcher.n_jobs={n_jobs}", *extra]
+def sweep(dir_, grid, n_jobs, launcher="navexp_local", extra=()):
+    """Run the sweep; (wall s, runs, sum of wall_time_s, sum of steps, exit code)."""
+    cmd = [sys.executable, "-m", "navexp.run", "-m", *grid, f"hydra.sweep.dir={dir_}", f"hydra/launcher={launcher}",
+           *extra]
+    if launcher in ("navexp_local", "joblib"):
+        cmd.append(f"hydra.launcher.n_jobs={n_jobs}")
     t0 = time.perf_counter()
     r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
     dt = time.perf_counter() - t0
-    if r.returncode != 0:
+    if r.returncode not in (0, 3):
         sys.stderr.write(r.stderr[-3000:])
         raise SystemExit(f"sweep failed ({r.returncode})")
-    n = len(list(Path(dir_).glob("*/summary.json")))
-    return dt, n
+    wall = steps = 0.0
+    n = 0
+    for f in Path(dir_).glob("*/summary.json"):
+        s = json.loads(f.read_text())
+        n += 1
+        wall += s.get("wall_time_s") or 0.0
+        steps += s.get("steps") or 0
+    return dt, n, wall, steps, r.returncode
+
+
+def load() -> str:
+    one, five, _ = os.getloadavg()
+    cores = os.cpu_count() or 1
+    return f"load {one:.1f}/{five:.1f} on {cores} cores" + (" UNDER LOAD" if one > cores else "")
+
+
+def report(what, dt, n, wall, steps, workers, before):
+    print(f"{what}: {n} runs in {dt:.1f} s on {workers} workers ({n / dt:.2f} runs/s); "
+          f"sum of run wall_time_s {wall:.1f} s; overhead (workers x wall) / sum = {workers * dt / wall:.2f}; "
+          f"{steps / wall:,.0f} steps/s inside the runs ({steps:,.0f} steps) [{before} -> {load()}]")
 
 
 def interrupted_then_resumed(dir_, grid, n_total):
     """Start the sweep, stop the whole process group (SIGTERM, as a cluster preempts) once half of the runs
     have finished, rerun it into the same folder and check that it completes only the missing runs."""
-    cmd = [sys.executable, "-m", "navexp.run", "-m", *grid, f"hydra.sweep.dir={dir_}", "hydra.launcher.n_jobs=2"]
+    cmd = [sys.executable, "-m", "navexp.run", "-m", *grid, f"hydra.sweep.dir={dir_}", "hydra.launcher.n_jobs=2",
+           "hydra.launcher.progress=none"]
     p = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
 
     def finished():
@@ -60,7 +90,7 @@ def interrupted_then_resumed(dir_, grid, n_total):
     r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
     dt = time.perf_counter() - t0
     skipped = r.stdout.count("skipped, already finished")
-    from analysis.aggregate import load_runs  # noqa: PLC0415
+    from navexp.analysis.aggregate import load_runs  # noqa: PLC0415
 
     df = load_runs([Path(dir_)], progress=False)
     dup = int(df["run_dir"].duplicated().sum()) if "run_dir" in df.columns else int(df.index.duplicated().sum())
@@ -76,8 +106,12 @@ def main():
     ap.add_argument("--base", nargs="*", default=["experiment=fig14_rule1", "env.layout.kind=field"],
                     help="overrides shared by every run")
     ap.add_argument("--trackers", default="pd,rbf_rls,oracle")
-    ap.add_argument("--efficiency-runs", type=int, default=0,
-                    help="runs in the 1-vs-2-worker comparison (0: the whole sweep)")
+    ap.add_argument("--launcher", default="navexp_local", help="navexp_local (default) or joblib")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--slurm", type=int, default=0, metavar="K",
+                    help="also run the sweep on hydra/launcher=slurm with runs_per_task=K (needs a cluster)")
+    ap.add_argument("--efficiency", action="store_true", help="also run it on 1 worker (parallel efficiency)")
+    ap.add_argument("--resume", action="store_true", help="also interrupt it half-way and resume it")
     a = ap.parse_args()
     seeds = "range(2)" if a.quick else "range(10)"
     layouts = "range(1)" if a.quick else "range(5)"
@@ -85,29 +119,33 @@ def main():
             f"env.layout.seed={layouts}", f"seed={seeds}"]
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp) / "sweep"
-        wall, n = sweep(d, grid, 2)
-        print(f"sweep: {n} runs on 2 workers in {wall:.1f} s  ({n / wall:.2f} runs/s)")
-        rerun, _ = sweep(d, grid, 2)
-        print(f"rerun of the finished sweep (all skipped): {rerun:.1f} s")
-        from analysis.aggregate import load_runs, write_tables  # noqa: PLC0415
+        before = load()
+        dt, n, wall, steps, rc = sweep(d, grid, a.workers, a.launcher)
+        report(f"sweep ({a.launcher})", dt, n, wall, steps, a.workers, before)
+        local_dt = dt
+        before = load()
+        rerun, *_ = sweep(d, grid, a.workers, a.launcher)
+        print(f"rerun of the finished sweep (all skipped): {rerun:.1f} s [{before} -> {load()}]")
+        from navexp.analysis.aggregate import load_runs, write_tables  # noqa: PLC0415
 
         t0 = time.perf_counter()
         df = load_runs([d], progress=False)
         write_tables(df, d)
         print(f"aggregation (summaries -> table -> parquet + csv): {len(df)} rows in "
               f"{time.perf_counter() - t0:.2f} s")
-        # parallel efficiency: the same sweep on 1 worker (default: the whole paper-scale sweep)
-        k = a.efficiency_runs
-        if k:
-            sub = [*a.base, "avoider=emotional", "tracker=pd", "rule1=true,false",
-                   f"env.layout.seed=range({max(1, k // 20)})", "seed=range(10)"]
-            t2, _ = sweep(Path(tmp) / "two", sub, 2)
-        else:
-            sub, t2 = grid, wall
-        t1, n1 = sweep(Path(tmp) / "one", sub, 1)
-        print(f"parallel efficiency on {n1} runs: 1 worker {t1:.1f} s, 2 workers {t2:.1f} s; "
-              f"efficiency t1 / (2 t2) = {t1 / (2 * t2):.2f}")
-        interrupted_then_resumed(Path(tmp) / "resumed", grid, n)
+        if a.slurm:
+            before = load()
+            dt, n, wall, steps, rc = sweep(Path(tmp) / "slurm", grid, a.workers, "slurm",
+                                           [f"hydra.launcher.runs_per_task={a.slurm}", "hydra.launcher.timeout_min=60"])
+            report(f"Slurm, runs_per_task={a.slurm}", dt, n, wall, steps, a.workers, before)
+            print(f"Slurm / local sweep time: {dt / local_dt:.2f}")
+        if a.efficiency:
+            before = load()
+            t1, n1, *_ = sweep(Path(tmp) / "one", grid, 1, a.launcher)
+            print(f"parallel efficiency on {n1} runs: 1 worker {t1:.1f} s, {a.workers} workers {local_dt:.1f} s; "
+                  f"t1 / (workers t2) = {t1 / (a.workers * local_dt):.2f} [{before} -> {load()}]")
+        if a.resume:
+            interrupted_then_resumed(Path(tmp) / "resumed", grid, n)
 
 
 if __name__ == "__main__":
