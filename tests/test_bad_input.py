@@ -330,16 +330,13 @@ def test_bad_input_through_the_cli(tmp_path, yaml_dir, row_id, args, key):
         assert json.loads(s.read_text())["status"] == "error"
 
 
-def test_cli_multirun_bad_row_does_not_stop_the_sweep(tmp_path):
-    # one bad job in a sweep is refused (summary says error, no log); the good job still runs
+def test_cli_multirun_bad_row_refuses_the_whole_sweep(tmp_path):
+    # issue 14 item 4: an invalid swept value refuses the whole sweep up front (exit 2, one line naming it)
     r = run_cli(["-m", *SHORT, "env.T0=0.005,-1"], tmp_path, timeout=120)
-    summaries = {p.parent.name: json.loads(p.read_text()) for p in tmp_path.glob("runs/multirun/*/*/*/summary.json")}
-    assert len(summaries) == 2, (r.stdout, r.stderr)
-    bad = [s for n, s in summaries.items() if "env.T0=-1" in n][0]
-    good = [s for n, s in summaries.items() if "env.T0=0.005" in n][0]
-    assert bad["status"] == "error" and "env.T0" in bad["reason"]
-    assert good["status"] == "ok"
-    assert len(list(tmp_path.glob("runs/multirun/**/run.mcap"))) == 1
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    assert "env.T0=-1" in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert not list(tmp_path.glob("runs/multirun/**/summary.json"))  # no job started
+    assert not list(tmp_path.glob("runs/multirun/**/run.mcap"))
 
 
 # -- property-based: generated scenes never end in an unhandled exception -----------------------
