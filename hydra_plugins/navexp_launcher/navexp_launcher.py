@@ -179,11 +179,17 @@ class NavexpLauncher(Launcher):
             workers = [_Worker(ctx, state) for _ in range(k)]
             while True:
                 if stop["sig"] is None:
-                    for w in workers:
+                    for w in list(workers):
                         if w.job is None and todo:
                             pos = todo.pop()
-                            w.job, w.out_dir = pos, None
-                            w.conn.send((pos, initial_job_idx + pos, list(job_overrides[pos])))
+                            try:
+                                w.conn.send((pos, initial_job_idx + pos, list(job_overrides[pos])))
+                                w.job, w.out_dir = pos, None
+                            except (OSError, ValueError):  # an idle worker that died: replace it, job kept
+                                todo.append(pos)
+                                workers.remove(w)
+                                w.proc.join(0.1)
+                                workers.append(_Worker(ctx, state))
                 busy = [w for w in workers if w.job is not None]
                 if not busy:
                     if not todo or stop["sig"] is not None:
@@ -218,7 +224,18 @@ class NavexpLauncher(Launcher):
                             pass
                     if w.job is not None and (w.proc.sentinel in ready or not w.proc.is_alive()):
                         w.proc.join(1)
-                        if w.conn.poll():  # it answered just before dying
+                        try:  # it may have answered just before dying
+                            while w.job is not None and w.conn.poll():
+                                kind, pos, payload = w.conn.recv()
+                                if kind == "start":
+                                    w.out_dir = payload
+                                else:
+                                    results[pos] = payload
+                                    progress.update(payload)
+                                    w.job = None
+                        except (EOFError, OSError):
+                            pass
+                        if w.job is None:
                             continue
                         pos = w.job
                         killed_by_us = stop["sig"] is not None
