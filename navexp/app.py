@@ -28,7 +28,9 @@ from omegaconf import DictConfig, OmegaConf
 from .avoider import AvoiderParams
 from .config import Config, ConfigError, EnvConf, validate
 from .jobdir import register_job_dir_resolver
+from .status import COMPLETED
 from .planner.params import PlannerParams
+from .scenes import FIG10_CIRCLES
 from .tracker.kinematics import TrackerConf
 
 __all__ = ["register_configs", "run_task", "execute", "config_hash", "write_json_atomic", "RunFolderError"]
@@ -48,7 +50,10 @@ def _folder_error(out_dir, what, e: OSError) -> RunFolderError:
 
 
 def register_configs() -> None:
-    """Register the dataclass schemas with Hydra's ConfigStore."""
+    """Register the dataclass schemas with Hydra's ConfigStore, and the configs' resolvers:
+    ``${navexp.fig10_circle:I}`` is circle I (``[x, y, r]``) of :data:`navexp.scenes.FIG10_CIRCLES`."""
+    OmegaConf.register_new_resolver("navexp.fig10_circle", lambda i: [float(v) for v in FIG10_CIRCLES[int(i)]],
+                                    replace=True)
     cs = ConfigStore.instance()
     cs.store(name="base_config", node=Config)
     cs.store(group="env", name="base_env", node=EnvConf)
@@ -72,15 +77,16 @@ def config_hash(cfg_container: dict) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()
 
 
-def write_json_atomic(path: Path, obj) -> None:
-    """Write JSON to a temporary file in the same folder, fsync, then rename."""
+def write_json_atomic(path: Path, obj, fsync: bool = True) -> None:
+    """Write JSON to a temporary file in the same folder, fsync (unless told not to), then rename."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     with open(tmp, "w") as fh:
         json.dump(obj, fh, indent=2, sort_keys=False, default=_json_default, allow_nan=False)
         fh.write("\n")
         fh.flush()
-        os.fsync(fh.fileno())
+        if fsync:
+            os.fsync(fh.fileno())
     os.replace(tmp, path)
 
 
@@ -179,6 +185,7 @@ def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None =
     caller can exit non-zero before any simulation happened.
     """
     from .episode import run_episode  # noqa: PLC0415 - keeps `--help` and composition fast
+    from .cache import PlannerCache, resolve_cache_dir
     from .log.sink import McapSink
 
     out_dir = Path(out_dir)
@@ -206,8 +213,8 @@ def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None =
         raise
     # mark the run as started-but-unfinished, so a killed process is recognisable
     summary["status"], summary["reason"] = "interrupted", "run started and did not finish"
-    try:
-        write_json_atomic(out_dir / SUMMARY, _clean(summary))
+    try:  # a marker only (no fsync: ~35 ms per run here): lost in an OS crash, the folder reads unfinished anyway
+        write_json_atomic(out_dir / SUMMARY, _clean(summary), fsync=False)
     except OSError as e:  # nothing simulated yet: refuse to run what cannot be recorded
         raise _folder_error(out_dir, "write the summary", e) from e
     sink = None
@@ -220,7 +227,9 @@ def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None =
                 sink = McapSink(str(out_dir / MCAP), OmegaConf.to_yaml(resolved), meta,
                                 viz_every=cfg_dc.log.viz_every, chunk_size=cfg_dc.log.chunk_size)
             rng = np.random.default_rng(cfg_dc.seed)
-            result = run_episode(cfg_dc, rng, sink=sink, should_stop=stop, cache_dir=cfg_dc.cache_dir)
+            folder = resolve_cache_dir(cfg_dc.cache_dir)
+            cache = PlannerCache(folder) if folder is not None else None
+            result = run_episode(cfg_dc, rng, sink=sink, should_stop=stop, planner_cache=cache)
         if result.plan_arrays:
             np.savez_compressed(out_dir / PLAN, **result.plan_arrays)
         summary.update(status=result.status, reason=result.reason, steps=result.steps,
@@ -251,8 +260,6 @@ def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None =
     return summary
 
 
-#: Statuses of a run that finished and would finish the same way again.
-COMPLETED = ("ok", "collision", "timeout", "diverged")
 
 
 def completed_summary(out_dir: Path, chash: str):
