@@ -19,7 +19,7 @@ Private Hydra internals used here (no public API does this; hydra-core is pinned
 """
 from __future__ import annotations
 
-import pickle
+import copy
 from typing import Dict, List, Sequence, Tuple
 
 from hydra._internal.config_loader_impl import ConfigLoaderImpl, get_overrides_dirname
@@ -39,7 +39,9 @@ class JobComposer:
         self.enabled = enabled
         self._parser = OverridesParser.create()
         self._hydra_overrides = list(OmegaConf.to_container(master.hydra.overrides.hydra))
-        self._templates: Dict[Tuple[str, ...], bytes] = {}  # pickled: unpickling is ~7x faster than deepcopy
+        # (not kept pickled, though unpickling is ~7x faster than a deepcopy: Hydra's plugin scan re-executes the
+        # plugin modules, so a structured-config class in the config may no longer pickle by reference)
+        self._templates: Dict[Tuple[str, ...], DictConfig] = {}
         self._is_group: Dict[str, bool] = {}
         self.full_compositions = 0
 
@@ -68,10 +70,10 @@ class JobComposer:
         groups = [o for o in job_parsed if not self._plain_value(o)]
         values = [o for o in job_parsed if self._plain_value(o)]
         key = tuple(o.input_line for o in groups)
-        blob = self._templates.get(key)
-        if blob is None:
-            blob = self._templates[key] = pickle.dumps(self._full(list(key)), protocol=pickle.HIGHEST_PROTOCOL)
-        cfg = pickle.loads(blob)  # a private copy of the template (flags, types and all)
+        tmpl = self._templates.get(key)
+        if tmpl is None:
+            tmpl = self._templates[key] = self._full(list(key))
+        cfg = copy.deepcopy(tmpl)
         # as Hydra's _load_configuration_impl after composing the defaults list (the template has struct
         # mode on and a writable hydra node, as Hydra leaves them at that point):
         ConfigLoaderImpl._apply_overrides_to_config(values, cfg)
