@@ -1,5 +1,5 @@
 """Local obstacle avoider: Braitenberg's vehicle No.3c (NN1 + NN2) with and
-without the artificial amygdala (paper Section 4, Section 6.2; PAPER-NOTES section 3).
+without the artificial amygdala (paper Section 4, Section 6.2; paper notes §3).
 
 Sensor order: S1 is the leftmost sector, S5 the rightmost (with this order
 Table 3 repels and Table 4 attracts). Both networks connect the five readings
@@ -11,11 +11,40 @@ and in the emotional variant NN2's connection weights (not its biases) are
 multiplied by the amygdala's regulation output γ (Fig. 6b):
 
     f_{k+1} = ξ1 ΣW_i S_i + (1 + ξ2 ΣW_i S_i − b) f_k,  f ∈ [0, 18]   (eq. 13)
-    γ = −tanh(f − b_γ)   ("corrected", PAPER-NOTES 3: γ(0) ≈ +1)
+    γ = −tanh(f − b_γ)   ("corrected", paper notes §3: γ(0) ≈ +1)
     γ = −tanh(f + b_γ)   ("printed", eq. 14 as printed: γ(0) ≈ −1)
 
 The paper does not say how often eq. (13) runs: ``amygdala_period_s`` sets it
 (0 = on every call), with sample-and-hold of the current readings.
+
+``emotional_progress`` (navexp's variant, not in the paper) changes two
+things, each answering a failure measured in the paper's ``emotional``
+(``benchmarks/study_frustration.py``):
+
+1. Frustration also rises with lack of progress toward the goal and leaks
+   when progress resumes. Progress is judged over a time scale longer than
+   one avoidance manoeuvre: v̄ is the speed made good toward the goal (v cos
+   of the goal's bearing) averaged exponentially over τ =
+   ``progress_window_s``, ``u = clip(1 - v̄ / v_p, 0, 1)`` its lack
+   (v_p = ``progress_speed_mps``), and eq. (13) becomes
+
+       f_{k+1} = ξ1 ΣW_i S_i + (1 + ξ2 ΣW_i S_i − b − b_p (1 − u)) f_k + ξ3 u · [obstacle seen within τ]
+
+   (b_p = ``progress_leak``, ξ3 = ``xi3``): stagnation near an obstacle
+   builds frustration even when the readings stay below eq. (13)'s growth
+   threshold ΣWS > b/ξ2 = 0.4 or the contact is brief and repeated (a
+   vehicle circling in front of a wall: half of each circle heads to the
+   goal, none of it gets there), and progress drains it even while the
+   walls are in view. Without stagnation the term is zero and the leak is
+   eq. (13)'s.
+2. The mirror goal also exists when the goal is behind: for γ < 0 and the
+   goal detector dark, NN2 sees the goal reflected through the robot (now in
+   front) with weights × |γ|. In the paper's form γ·W·G is then zero and only
+   NN2's biases act, turning the robot back toward the real goal, so at
+   γ ≈ −1 the vehicle stalls with the goal at the detector's ±90° edge
+   (fig11_dead_end: f pinned at 18, ω flipping sign every step). With the
+   goal in front the paper's form is kept (weights × γ). At the ±90° edge
+   both forms turn the same way (away from the goal), so NN2 is continuous there.
 """
 from __future__ import annotations
 
@@ -72,6 +101,12 @@ class AvoiderParams:
     b_gamma: float = 5.0  # b_γ
     gamma_form: str = "corrected"  # corrected: -tanh(f - b_γ); printed: -tanh(f + b_γ) (eq. 14)
     amygdala_period_s: float = 0.1  # how often eq. (13) runs; 0 = every call (paper silent; measured, see report)
+    # emotional_progress only (navexp's variant; see the module docstring)
+    progress_speed_mps: float = 0.1  # v_p: speed made good toward the goal that counts as full progress
+    xi3: float = 1.0  # ξ3: frustration added per update at no progress near an obstacle (> b·b_γ = 0.6: sustained stagnation mirrors the goal)
+    progress_leak: float = 0.2  # b_p: extra leak per update at full progress
+    progress_window_s: float = 2.0  # τ: averaging time of the speed made good, and memory of the last contact
+    mirror_goal: bool = True  # for γ < 0 with the goal behind, NN2 sees the goal reflected through the robot
 
     def validate(self):
         AVOIDERS[self.name]  # noqa: B018 - refuses an unknown name, listing the variants
@@ -97,11 +132,19 @@ class AvoiderParams:
             raise ValueError(f"gamma_form: must be 'corrected' or 'printed', got {self.gamma_form!r}")
         if self.amygdala_period_s < 0:
             raise ValueError(f"amygdala_period_s: must be non-negative, got {self.amygdala_period_s}")
+        if not self.progress_speed_mps > 0:
+            raise ValueError(f"progress_speed_mps: must be positive, got {self.progress_speed_mps}")
+        if self.xi3 < 0:
+            raise ValueError(f"xi3: must be non-negative, got {self.xi3}")
+        if not self.progress_window_s > 0:
+            raise ValueError(f"progress_window_s: must be positive, got {self.progress_window_s}")
+        if not 0 <= self.progress_leak <= 1:
+            raise ValueError(f"progress_leak: must be in [0, 1], got {self.progress_leak}")
         return self
 
 
 def gamma_of(f: float, b_gamma: float = 5.0, form: str = "corrected") -> float:
-    """Regulation output γ(f) of the amygdala (eq. 14; sign per PAPER-NOTES 3)."""
+    """Regulation output γ(f) of the amygdala (eq. 14; sign per paper notes §3)."""
     return -math.tanh(f - b_gamma) if form == "corrected" else -math.tanh(f + b_gamma)
 
 
@@ -128,10 +171,13 @@ class Avoider:
 
     def __init__(self, params: AvoiderParams | None = None):
         self.params = p = (params or AvoiderParams()).validate()
-        vehicle = AVOIDERS.group_of(p.name)  # none | nn1 | nn2 | plain | emotional
-        self._use1 = vehicle in ("nn1", "plain", "emotional")
-        self._use2 = vehicle in ("nn2", "plain", "emotional")
-        self._emo = vehicle == "emotional"
+        vehicle = AVOIDERS.group_of(p.name)  # none | nn1 | nn2 | plain | emotional | emotional_progress
+        self._use1 = vehicle in ("nn1", "plain", "emotional", "emotional_progress")
+        self._use2 = vehicle in ("nn2", "plain", "emotional", "emotional_progress")
+        self._emo = vehicle in ("emotional", "emotional_progress")
+        #: the caller must pass ``vmg`` (and ``G_mirror``) to ``step`` / ``update_amygdala``
+        self.uses_progress = vehicle == "emotional_progress"
+        self._mirror = self.uses_progress and bool(p.mirror_goal)
         self._K = float(p.K)
         self._w1l, self._w1r = tuple(map(float, p.nn1_left_w)), tuple(map(float, p.nn1_right_w))
         self._w2l, self._w2r = tuple(map(float, p.nn2_left_w)), tuple(map(float, p.nn2_right_w))
@@ -151,31 +197,60 @@ class Avoider:
         self.v_right = 0.0
         self.v_left = 0.0
         self.amygdala_updates = 0
+        self.stagnation = 0.0  # emotional_progress: lack of progress u at the last update
+        self.vmg_mean = 0.0  # emotional_progress: speed made good toward the goal, mean over τ (m/s)
+        self._since_contact = math.inf  # time since an obstacle was last seen (s)
         self._since = math.inf  # the first call updates the amygdala
 
-    def update_amygdala(self, S, dt: float) -> float:
+    def update_amygdala(self, S, dt: float, vmg: float | None = None) -> float:
         """Advance eq. (13) by ``dt`` of time (runs once per ``amygdala_period_s``,
         sample-and-hold of ``S``) and return f. ``step`` calls it; an integrating
-        loop may also call it while the avoider is inactive so that f decays."""
+        loop may also call it while the avoider is inactive so that f decays.
+        ``vmg``: speed made good toward the goal, m/s (``emotional_progress`` only)."""
         self._since += dt
+        if self.uses_progress:  # running means over the window τ: speed made good, time since a contact
+            if vmg is None:
+                raise ValueError("emotional_progress needs vmg, the speed made good toward the goal")
+            a = min(1.0, dt / self.params.progress_window_s)
+            self.vmg_mean += a * (vmg - self.vmg_mean)
+            self._since_contact = 0.0 if max(S) > 0.0 else self._since_contact + dt
         if self._since >= self._period * (1.0 - 1e-9):
             self._since = 0.0 if (self._period == 0.0 or math.isinf(self._since)) else self._since - self._period
             p = self.params
             W = self._W
             s = W[0] * S[0] + W[1] * S[1] + W[2] * S[2] + W[3] * S[3] + W[4] * S[4]
-            f = p.xi1 * s + (1.0 + p.xi2 * s - p.b) * self.frustration  # eq. (13)
+            if self.uses_progress:
+                u = 1.0 - self.vmg_mean / p.progress_speed_mps
+                u = 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)  # lack of progress
+                self.stagnation = u
+                f = p.xi1 * s + (1.0 + p.xi2 * s - p.b - p.progress_leak * (1.0 - u)) * self.frustration
+                if self._since_contact <= p.progress_window_s:
+                    f += p.xi3 * u
+            else:
+                f = p.xi1 * s + (1.0 + p.xi2 * s - p.b) * self.frustration  # eq. (13)
             self.frustration = p.f_max if f > p.f_max else (p.f_min if f < p.f_min else f)
             self.gamma = -math.tanh(self.frustration + self._sign * p.b_gamma)  # eq. (14)
             self.amygdala_updates += 1
         return self.frustration
 
-    def step(self, S, G, dt: float) -> Tuple[float, float]:
+    def step(self, S, G, dt: float, vmg: float | None = None, G_mirror=None) -> Tuple[float, float]:
         """Target wheel linear velocities ``(v_right, v_left)`` in m/s from the
-        obstacle readings ``S`` (5,) and goal readings ``G`` (5,)."""
+        obstacle readings ``S`` (5,) and goal readings ``G`` (5,).
+        ``emotional_progress`` also needs ``vmg`` (speed made good toward the
+        goal, m/s) and ``G_mirror`` (the goal detector's readings of the goal
+        reflected through the robot)."""
         if not (self._use1 or self._use2):
             raise RuntimeError("avoider 'none' is never stepped: the tracker's Kanayama law stays in charge")
         S = S.tolist() if hasattr(S, "tolist") else S
-        self.update_amygdala(S, dt)
+        self.update_amygdala(S, dt, vmg)
+        gain = self.gamma
+        if self._mirror and gain < 0.0 and not any(G):
+            # the goal is behind: the mirror (false) goal, the goal reflected through the robot, is in
+            # front and attracts with |γ| (the paper's γ·W·G is dark here and NN2's biases turn the robot
+            # back toward the real goal)
+            if G_mirror is None:
+                raise ValueError("emotional_progress with mirror_goal needs G_mirror")
+            G, gain = G_mirror, -gain
         s1, s2, s3, s4, s5 = S
         if self._use1:
             w, v = self._w1r, self._w1l
@@ -189,8 +264,8 @@ class Avoider:
             ar = w[0] * g1 + w[1] * g2 + w[2] * g3 + w[3] * g4 + w[4] * g5
             al = v[0] * g1 + v[1] * g2 + v[2] * g3 + v[3] * g4 + v[4] * g5
             if self._emo:  # Fig. 6b: γ scales NN2's connection weights, not its biases
-                ar *= self.gamma
-                al *= self.gamma
+                ar *= gain
+                al *= gain
             n2r = math.tanh(ar + self._b2r)
             n2l = math.tanh(al + self._b2l)
         else:
@@ -214,3 +289,6 @@ AVOIDERS.add("emotional", Avoider, summary="No. 3c with the artificial amygdala,
                                            "sign of gamma (Fig. 6b)")
 AVOIDERS.add("emotional_paper", Avoider, group="emotional", paper=True,
              summary="the emotional vehicle with eq. (14) exactly as printed (gamma(0) = -1)")
+AVOIDERS.add("emotional_progress", Avoider,
+             summary="navexp's variant: frustration also from lack of progress toward the goal, leaking when "
+                     "progress resumes; a mirror goal also when the goal is behind")
