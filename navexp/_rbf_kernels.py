@@ -342,8 +342,12 @@ def fel_torques(vt_r, vt_l, vw_r, vw_l, st, par, xr, xl,
 
     ``st`` state: [has_prev, e_prev_r, e_prev_l, v_prev_r, v_prev_l, vdot_r, vdot_l]
     (has_prev: 0 before the first call, when the PD difference and the v̇
-    backward difference are 0). ``par``: [kP, kD, unused, a, 1/v_scale,
+    backward difference are 0). ``par``: [kP, kD, input set, a, 1/v_scale,
     1/vdot_scale, output_clip (NaN: none), tau_n_max (NaN: none), T0].
+    Input set 0 (Fig. 8, ``nnc_inputs = "measured"``): x = (v, v̇, v_t) with v̇
+    from the measured wheel velocity (``xr``, ``xl`` of length 3); 1
+    (``"desired"``, Gomi & Kawato): x = (v_t, v̇_t) with v̇_t from the target
+    wheel velocity (length 2); st[3:7] then hold the previous v_t and v̇_t.
     Returns (status, which, τ_PD,r, τ_PD,l, τ_n,r, τ_n,l, e_r, e_l): status is
     the failing net's ``IS_STATUS`` (0 ok) and ``which`` 0 for the right net, 1 for
     the left (the left net is not stepped when the right one fails).
@@ -361,22 +365,34 @@ def fel_torques(vt_r, vt_l, vw_r, vw_l, st, par, xr, xl,
     pl = kP * el_ + kD * de_l
     st[1] = er_
     st[2] = el_
-    # NNC inputs (v, v̇, v_t) per wheel, v̇ low-pass filtered
+    # NNC inputs per wheel, the derivative low-pass filtered
     a = par[3]
     iv = par[4]
     ia = par[5]
-    raw = 0.0 if first else (vw_r - st[3]) / T0
-    st[3] = vw_r
-    st[5] += a * (raw - st[5])
-    xr[0] = vw_r * iv
-    xr[1] = st[5] * ia
-    xr[2] = vt_r * iv
-    raw = 0.0 if first else (vw_l - st[4]) / T0
-    st[4] = vw_l
-    st[6] += a * (raw - st[6])
-    xl[0] = vw_l * iv
-    xl[1] = st[6] * ia
-    xl[2] = vt_l * iv
+    if par[2] == 0.0:  # Fig. 8: (v, v̇, v_t), v̇ of the measured wheel velocity
+        raw = 0.0 if first else (vw_r - st[3]) / T0
+        st[3] = vw_r
+        st[5] += a * (raw - st[5])
+        xr[0] = vw_r * iv
+        xr[1] = st[5] * ia
+        xr[2] = vt_r * iv
+        raw = 0.0 if first else (vw_l - st[4]) / T0
+        st[4] = vw_l
+        st[6] += a * (raw - st[6])
+        xl[0] = vw_l * iv
+        xl[1] = st[6] * ia
+        xl[2] = vt_l * iv
+    else:  # Gomi & Kawato: the desired (v_t, v̇_t), v̇_t of the target wheel velocity
+        raw = 0.0 if first else (vt_r - st[3]) / T0
+        st[3] = vt_r
+        st[5] += a * (raw - st[5])
+        xr[0] = vt_r * iv
+        xr[1] = st[5] * ia
+        raw = 0.0 if first else (vt_l - st[4]) / T0
+        st[4] = vt_l
+        st[6] += a * (raw - st[6])
+        xl[0] = vt_l * iv
+        xl[1] = st[6] * ia
     st[0] = 1.0
     clip = par[6]
     cap = par[7]

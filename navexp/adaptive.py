@@ -4,11 +4,25 @@ Paper Section 5.1 (Fig. 7, Fig. 8) and PAPER-NOTES §4. Per wheel w ∈ {r, l}:
 
 * CFC: the discrete PD of :class:`navexp.tracker.WheelPD`,
   ``τ_PD = k_P e(k) + k_D (e(k) − e(k−1))`` on ``e = v_t − v`` of that wheel.
-* NNC (Fig. 8): an :class:`navexp.rbf.RBFNet` with the three inputs
-  ``x = (v / v_scale, v̇ / vdot_scale, v_t / v_scale)`` of that wheel; v̇ is the
-  backward difference of the measured wheel velocity, low-pass filtered with
-  time constant ``vdot_filter_s`` (0 = the raw difference). Its output τ_n is
-  added to τ_PD (optionally capped at ``|τ_n| ≤ tau_n_max``).
+* NNC: an :class:`navexp.rbf.RBFNet` per wheel. Its inputs (``nnc_inputs``):
+  ``"measured"`` (Fig. 8) ``x = (v / v_scale, v̇ / vdot_scale, v_t / v_scale)``
+  of that wheel, v̇ the backward difference of the measured wheel velocity;
+  ``"desired"`` (Gomi & Kawato's feedback-error learning: the inverse model
+  sees the desired trajectory) ``x = (v_t / v_scale, v̇_t / vdot_scale)``, v̇_t
+  the backward difference of the target wheel velocity. Either derivative is
+  low-pass filtered with time constant ``vdot_filter_s`` (0 = the raw
+  difference). The output τ_n is added to τ_PD (optionally capped at
+  ``|τ_n| ≤ tau_n_max``).
+
+  Why "desired" is the default (README "Deviations"): with the measured v and
+  the target v_t both among the inputs, the PD torque k_P (v_t − v) + ... that
+  the net is trained on is a function of its own inputs, so the regression
+  never reaches an equilibrium while v ≠ v_t; it keeps adding the PD's
+  feedback to the net's (in the default run dτ_n/dv grew to −2 N·m/(m/s)
+  against k_P = 1), the loop through the net and the plant within one period
+  loses its margin at the Nyquist frequency and τ_n ends bang-bang at its cap.
+  With desired inputs the net is a feed-forward term: it cannot change the
+  loop gain, and the PD's torque is not a function of its inputs.
 * Feedback-error learning (Gomi & Kawato): after the torque is applied, the
   net is trained on the pair (x, τ) with τ = τ_n + τ_PD the total torque of
   this period (the applied τ_n, so with a cap the target is what was applied).
@@ -36,7 +50,7 @@ from .tracker import TrackerConf, WheelPD
 __all__ = ["FELLoop", "OracleLoop", "make_loop", "LEARNING_TRACKERS"]
 
 LEARNING_TRACKERS = ("rbf_rls", "rbf_rls_paper", "rbf_lms")
-N_INPUTS = 3  # (v, v̇, v_t) of one wheel, Fig. 8
+N_INPUTS = {"measured": 3, "desired": 2}  # (v, v̇, v_t) of one wheel (Fig. 8); (v_t, v̇_t) (Gomi & Kawato)
 
 
 class _Wheel:
@@ -68,13 +82,15 @@ class FELLoop:
         self.conf = conf
         self.T0 = float(T0)
         self.pd_r, self.pd_l = WheelPD(conf.kP, conf.kD), WheelPD(conf.kP, conf.kD)
-        self.net_r, self.net_l = RBFNet(N_INPUTS, conf.rbf), RBFNet(N_INPUTS, conf.rbf)
+        n_in = N_INPUTS[conf.nnc_inputs]
+        self._desired = conf.nnc_inputs == "desired"
+        self.net_r, self.net_l = RBFNet(n_in, conf.rbf), RBFNet(n_in, conf.rbf)
         self._w_r, self._w_l = _Wheel(), _Wheel()
         tf = conf.vdot_filter_s
         self._a = 1.0 if tf <= 0 else self.T0 / (tf + self.T0)  # first-order low pass, backward Euler
         self._iv, self._ia = 1.0 / conf.v_scale, 1.0 / conf.vdot_scale
         self._cap = conf.tau_n_max
-        self._xr, self._xl = np.zeros(N_INPUTS), np.zeros(N_INPUTS)
+        self._xr, self._xl = np.zeros(n_in), np.zeros(n_in)
         self._lms = conf.rbf.weights == "lms"
         self.tau_pd = (0.0, 0.0)
         self.tau_n = (0.0, 0.0)
@@ -83,7 +99,7 @@ class FELLoop:
         if self.fused:
             clip = conf.rbf.output_clip
             self._st = np.zeros(7)  # fel_torques state
-            self._par = np.array([float(conf.kP), float(conf.kD), 0.0, self._a, self._iv, self._ia,
+            self._par = np.array([float(conf.kP), float(conf.kD), float(self._desired), self._a, self._iv, self._ia,
                                   math.nan if clip is None else float(clip),
                                   math.nan if self._cap is None else float(self._cap), self.T0])
             br, bl = self.net_r.kernel_buffers(), self.net_l.kernel_buffers()
@@ -93,6 +109,13 @@ class FELLoop:
             self.torques = self._torques_fused  # instance attribute: no method lookup per step
 
     def _inputs(self, wh: _Wheel, x: np.ndarray, v: float, vt: float) -> None:
+        if self._desired:  # (v_t, v̇_t): ``wh`` differentiates the target
+            raw = 0.0 if wh.v_prev is None else (vt - wh.v_prev) / self.T0
+            wh.v_prev = vt
+            wh.vdot += self._a * (raw - wh.vdot)
+            x[0] = vt * self._iv
+            x[1] = wh.vdot * self._ia
+            return
         raw = 0.0 if wh.v_prev is None else (v - wh.v_prev) / self.T0
         wh.v_prev = v
         wh.vdot += self._a * (raw - wh.vdot)
@@ -165,12 +188,7 @@ class OracleLoop:
 
     def _mass(self):
         """(m, I) the plant integrates with in the coming period."""
-        p = self.plant
-        mc = p.mass_change
-        if mc.time_s is not None and p.m != mc.m_new and p.k * p.T0 >= mc.time_s - 1e-9 * p.T0:
-            rb = p.robot
-            return mc.m_new, (rb.I * mc.m_new / rb.m if mc.scale_inertia else rb.I)
-        return p.m, p.I
+        return self.plant.m, self.plant.I
 
     def torques(self, vt_r, vt_l, vw_r, vw_l):
         p = self.plant

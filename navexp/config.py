@@ -66,6 +66,10 @@ class EnvConf:
     sensors: SensorParams = field(default_factory=SensorParams)
     T0: float = 0.005  # controller period, s
     substeps: int = 4  # RK4 sub-steps of the plant per period
+    # A sub-step in which a wheel speed crosses zero or comes within refine_band·v_eps of it is redone as
+    # `refine` RK4 steps (navexp.plant.rk4_step_python; README "Deviations" 1 has the convergence data).
+    refine: int = 64
+    refine_band: float = 20.0  # in units of env.friction.v_eps (tanh'(20) ≈ 2e-17: smooth beyond it)
     goal_tolerance: float = 0.03  # reached when C is this close to the goal, m
     t_max_s: Optional[float] = None  # episode cap; None = 2 × reference arrival time + 10 s
     stop_on_collision: bool = True
@@ -200,6 +204,8 @@ def validate(cfg: Config) -> None:
     _check(env.disturbance.block_size <= MAX_DISTURBANCE_BLOCK, "env.disturbance.block_size",
            f"must be at most {MAX_DISTURBANCE_BLOCK}, got {env.disturbance.block_size}")
     _check(1 <= env.substeps <= 1000, "env.substeps", f"must be in [1, 1000], got {env.substeps}")
+    _check(1 <= env.refine <= 4096, "env.refine", f"must be in [1, 4096], got {env.refine}")
+    _check(0 <= env.refine_band <= 1e6, "env.refine_band", f"must be in [0, 1e6], got {env.refine_band}")
     _check(env.goal_tolerance > 0, "env.goal_tolerance", f"must be positive, got {env.goal_tolerance}")
     if env.t_max_s is not None:
         _check(env.t_max_s > 0, "env.t_max_s", f"must be positive, got {env.t_max_s}")

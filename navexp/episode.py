@@ -20,10 +20,10 @@ from .config import MAX_STEPS, Config
 from .metrics import compute_metrics
 from .plant import Plant
 from .reference import Reference
-from .tracker import kanayama, limit, make_velocity_loop, posture_error
+from .tracker import kanayama, limit, limit_scaled, make_velocity_loop, posture_error
 from .world import World
 
-__all__ = ["STATE_FIELDS", "STATE_DTYPE", "EpisodeResult", "run_episode", "STATUSES", "MODE_TRACK", "MODE_AVOID"]
+__all__ = ["STATE_FIELDS", "STATE_DTYPE", "EpisodeResult", "run_episode", "final_row", "STATUSES", "MODE_TRACK", "MODE_AVOID"]
 
 STATUSES = ("ok", "collision", "timeout", "diverged", "interrupted", "error")
 from .metrics import MODE_AVOID, MODE_TRACK  # noqa: E402
@@ -53,8 +53,9 @@ STATE_FIELDS = [
     ("e_rbf", (2,), "RBF a-priori error per net"),
     ("tau_n", (2,), "N·m, RBF feed-forward torque per wheel"),
     ("tau_pd", (2,), "N·m, PD torque per wheel"),
-    ("mass", (), "kg, plant mass (changes in Fig. 13)"),
-    ("disturbance", (2,), "disturbance on the v and ω equations"),
+    ("mass", (), "kg, plant mass in force during the step (changes in Fig. 13)"),
+    ("disturbance", (2,), "disturbance on the v and ω equations, held during the step"),
+    ("inertia", (), "kg·m², inertia about C in force during the step (scales with the mass change)"),
 ]
 STATE_DTYPE = np.dtype([(n, np.float64, s) for n, s, _ in STATE_FIELDS])
 
@@ -75,6 +76,9 @@ class EpisodeResult:
     wall_time_s: float = 0.0
     plan_arrays: dict = field(default_factory=dict)  # planner's path and net (for Fig. 10 drawings)
     layout: list = field(default_factory=list)  # unknown obstacles added by env.layout (ObstacleSpec)
+    # the state after the last step (t, posture, v, ω, wheel velocities, clearance, mass, inertia; the rest
+    # NaN): one STATE_DTYPE row, logged as /state_final
+    final: Optional[np.ndarray] = None
 
 
 class _Stop(Exception):
@@ -142,7 +146,8 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
         layout = random_layout(np.random.default_rng(env.layout.seed), env.layout.kind, path, env.bounds,
                                env.robot.radius)
         world = World(env.bounds, list(env.obstacles) + layout, env.robot.radius, env.sensors)
-    plant = Plant(env.robot, env.friction, env.disturbance, env.mass_change, T0=T0, substeps=env.substeps)
+    plant = Plant(env.robot, env.friction, env.disturbance, env.mass_change, T0=T0, substeps=env.substeps,
+                  refine=env.refine, refine_band=env.refine_band)
     plant.reset(np.array([env.start[0], env.start[1], env.start[2], 0.0, 0.0]), rng)
     if path is None:  # no path at all (e.g. the goal is walled in): nothing to track
         ref = None
@@ -152,7 +157,7 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
         result = EpisodeResult("error", f"planner: {plan_info.get('reason', plan_info.get('status'))}", 0, 0.0,
                                {"reached_goal": False, **_plan_metrics(plan_info)},
                                np.zeros(0, dtype=STATE_DTYPE), None, plan_info, time.perf_counter() - wall0,
-                               plan_arrays)
+                               plan_arrays, final=final_row(0.0, plant.state, env.robot.R, world, plant))
         if sink is not None:
             sink.end(result)
         return result
@@ -227,6 +232,8 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
                 v_t, w_t = 0.5 * (vt_r + vt_l), (vt_r - vt_l) / (2.0 * R)
                 if limit_in_avoid == "both":
                     v_t, w_t = limit(v_t, w_t, v_lim, omega_lim)
+                elif limit_in_avoid == "scale":
+                    v_t, w_t = limit_scaled(v_t, w_t, v_lim, omega_lim)
                 elif limit_in_avoid == "v":
                     v_t = max(-v_lim, min(v_lim, v_t))
             else:
@@ -250,14 +257,14 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
                 nn = (*avoider.nn1, *avoider.nn2) if mode == MODE_AVOID else nan4
             else:
                 amy, nn = nan2, nan4
-            m_now = plant.m
+            m_now, i_now = plant.m, plant.I  # what the coming plant step integrates with
             # -- advance the plant over one period -------------------------------
             s_old = (t, x, y, th, v, w)
             x, y, th, v, w = plant_step(tau_r, tau_l)
             # -- record the step (one row, STATE_FIELDS order) --------------------
             rows.append((*s_old, vw_r, vw_l, tau_r, tau_l, x_r, y_r, th_r, v_ref, ref_index(k), e1, e2, e3,
                          v_t, w_t, vt_r, vt_l, *S, *G, mode, clr, *amy, *nn, *loop_values(), m_now,
-                         *plant.disturbance))
+                         *plant.disturbance, i_now))
             nb += 1
             if nb == B:
                 flat[:] = rows
@@ -297,14 +304,25 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
         if sink is not None:
             sink.write(blocks[-1])
     trace = np.concatenate(blocks) if blocks else np.zeros(0, dtype=STATE_DTYPE)
-    final = np.array([x, y, th, v, w])
-    metrics = compute_metrics(trace, final, status, cfg, ref, world)
+    final = final_row(len(trace) * T0, (x, y, th, v, w), R, world, plant)
+    metrics = compute_metrics(trace, final, status, cfg, ref)
     metrics.update(_plan_metrics(plan_info))
     result = EpisodeResult(status, reason, len(trace), len(trace) * T0, metrics, trace, ref, plan_info,
-                           time.perf_counter() - wall0, plan_arrays, layout)
+                           time.perf_counter() - wall0, plan_arrays, layout, final)
     if sink is not None:
         sink.end(result)
     return result
+
+
+def final_row(t, state, R, world, plant) -> np.ndarray:
+    """The state after the last step as one ``STATE_DTYPE`` row (NaN where a field belongs to a step)."""
+    row = np.full(1, np.nan, dtype=STATE_DTYPE)
+    x, y, th, v, w = state
+    row["t"], row["x"], row["y"], row["theta"], row["v"], row["omega"] = t, x, y, th, v, w
+    row["v_wheel"] = (v + R * w, v - R * w)
+    row["clearance"] = world.clearance(x, y, t)
+    row["mass"], row["inertia"] = plant.m, plant.I
+    return row
 
 
 def _plan_metrics(plan_info: dict) -> dict:

@@ -4,6 +4,9 @@ Channels
 --------
 ``/state``            ``navexp.State`` (protobuf), one message per simulated step, every field of
                       :data:`navexp.episode.STATE_FIELDS`.
+``/state_final``      ``navexp.State``, one message at the end: the state after the last step (t, posture, v,
+                      ω, wheel velocities, clearance, mass, inertia; the other fields NaN), so that every
+                      metric can be recomputed from the log alone.
 ``/tf``               ``foxglove.FrameTransform`` world → robot (point C), every ``viz_every`` steps.
 ``/reference/pose``   ``foxglove.PoseInFrame``, the time-indexed reference point, every ``viz_every`` steps.
 ``/reference/path``   ``foxglove.PosesInFrame``, the planned polyline (once).
@@ -143,6 +146,7 @@ class McapSink:
         fds = state_file_descriptor_set()
         sid = self._w.register_schema(name=STATE_TYPE, encoding="protobuf", data=fds.SerializeToString())
         self._state_ch = self._w.register_channel("/state", "protobuf", sid)
+        self._state_sid, self._final_ch = sid, None
         self._step = 0
         self._sector_pts = None
         self._last_shade = None
@@ -286,6 +290,13 @@ class McapSink:
         self._w.flush_chunk()
 
     def end(self, result):
+        final = getattr(result, "final", None)
+        if final is not None:  # the state after the last step, same schema (navexp issue 11)
+            if self._final_ch is None:
+                self._final_ch = self._w.register_channel("/state_final", "protobuf", self._state_sid)
+            self._w.add_fixed_messages(self._final_ch, np.rint(final["t"] * 1e9).astype(np.int64),
+                                       encode_state_wire(final), first_sequence=0)
+            self.messages["/state_final"] = 1
         self._w.add_metadata("navexp.result", {"status": result.status, "reason": result.reason,
                                                "steps": str(result.steps)})
 

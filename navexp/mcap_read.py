@@ -66,6 +66,15 @@ class NavexpLog:
         return self._state
 
     @property
+    def final_state(self) -> Optional[np.ndarray]:
+        """``/state_final`` (the state after the last step) as a one-row array like :attr:`state`, or
+        None when the log has none (older logs, or a run killed before its end)."""
+        msgs = self._messages.get("/state_final")
+        if not msgs:
+            return None
+        return decode_state(self.state_schema, [msgs[0][1]])
+
+    @property
     def result(self) -> Dict[str, str]:
         return self.metadata.get("navexp.result", {})
 
@@ -304,7 +313,7 @@ def read_log(path, strict: bool = True) -> NavexpLog:
                     state_raw=[m[1] for m in msgs],
                     state_log_time=np.array([m[0] for m in msgs], dtype=np.int64),
                     topics={k: len(v) for k, v in messages.items()}, complete=complete,
-                    _messages={k: v for k, v in messages.items() if k == "/reference/path"},
+                    _messages={k: v for k, v in messages.items() if k in ("/reference/path", "/state_final")},
                     _schemas=topic_schemas)
     return log
 

@@ -3,10 +3,14 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["compute_metrics", "MODE_TRACK", "MODE_AVOID", "LAG_WINDOW_S"]
+__all__ = ["compute_metrics", "chatter_mask", "loop_metrics", "MODE_TRACK", "MODE_AVOID", "LAG_WINDOW_S",
+           "CHATTER_DOMEGA", "CHATTER_RUN", "HANDBACK_EXCLUDE_S"]
 
 MODE_TRACK, MODE_AVOID = 0, 1
 LAG_WINDOW_S = 2.0  # window after the last detour over which metrics.lag_after_detour_m averages
+CHATTER_DOMEGA = 1.0  # rad/s per step: an ω increment larger than this can be part of chatter
+CHATTER_RUN = 20  # consecutive alternating increments that make a run chatter
+HANDBACK_EXCLUDE_S = 2.0  # tracking-error metrics skip this long after each hand-back to the Kanayama law
 
 
 def _segments(mask):
@@ -16,16 +20,23 @@ def _segments(mask):
     return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)))
 
 
-def compute_metrics(trace, final, status, cfg, ref, world) -> dict:
+def compute_metrics(trace, final, status, cfg, ref) -> dict:
+    """Every metric of a run from its per-step ``trace`` and ``final`` (the state after the last step).
+
+    ``final`` is a one-row ``STATE_DTYPE`` record (what ``/state_final`` logs: t, posture, v, ω, wheel
+    velocities, clearance, mass, inertia); ``ref`` the run's :class:`navexp.reference.Reference` (only its
+    path, v_r and arrival time are used). So the log alone reproduces the metrics.
+    """
     env = cfg.env
     T0 = env.T0
     n = len(trace)
     reached = status == "ok"
-    pts = np.vstack([np.column_stack([trace["x"], trace["y"]]), final[None, :2]])
+    final = np.asarray(final).reshape(-1)[0]
+    fs = np.array([final["x"], final["y"], final["theta"], final["v"], final["omega"]], float)
+    pts = np.vstack([np.column_stack([trace["x"], trace["y"]]), fs[None, :2]])
     steps = np.diff(pts, axis=0)
     err = np.hypot(trace["x"] - trace["x_ref"], trace["y"] - trace["y_ref"])
-    final_clr = world.clearance(final[0], final[1], n * T0)
-    all_clr = np.append(trace["clearance"], final_clr)
+    all_clr = np.append(trace["clearance"], float(final["clearance"]))
     colliding = all_clr < 0
     collisions = int(np.count_nonzero(colliding[1:] & ~colliding[:-1]) + int(colliding[0]))
     t_goal = float(n * T0) if reached else None
@@ -43,6 +54,62 @@ def compute_metrics(trace, final, status, cfg, ref, world) -> dict:
     }
     out.update(avoider_metrics(trace, T0))
     out.update(adaptive_metrics(trace, T0, cfg, ref))
+    out.update(loop_metrics(trace, fs, T0, env.robot.omega_max))
+    return out
+
+
+def chatter_mask(omega) -> np.ndarray:
+    """Which increments Δω_k = ω_{k+1} − ω_k are chatter (one entry per increment).
+
+    An increment is chatter when it lies in a run of ≥ CHATTER_RUN consecutive increments that each exceed
+    CHATTER_DOMEGA in magnitude and alternate in sign. ``omega`` holds ω at the start of every step and,
+    last, the final ω, so increment k is step k's.
+    """
+    dw = np.diff(np.asarray(omega, float))
+    if len(dw) == 0:
+        return np.zeros(0, bool)
+    big = np.abs(dw) > CHATTER_DOMEGA
+    link = big[:-1] & big[1:] & (np.sign(dw[:-1]) * np.sign(dw[1:]) < 0)  # k and k+1 in one run
+    start = big & ~np.concatenate([[False], link])
+    run_id = np.cumsum(start) - 1  # run index of each big increment
+    length = np.bincount(run_id[big], minlength=int(start.sum()))
+    out = np.zeros(len(dw), bool)
+    out[big] = length[run_id[big]] >= CHATTER_RUN
+    return out
+
+
+def loop_metrics(trace, final, T0, omega_max) -> dict:
+    """Signals of the velocity loop (navexp issue 11).
+
+    * ``chatter_share``: share of steps whose ω increment is chatter (:func:`chatter_mask`).
+    * ``max_abs_omega_radps``: largest |ω| over the run (final state included).
+    * ``track_omega_over_share``: share of tracking-mode steps with |ω| > ω_max of eq. (1).
+    * ``track_rms_/track_max_lateral_error_m``, ``track_rms_/track_max_along_error_m``: the error to the
+      reference point resolved in the reference's frame (lateral: across θ_ref, along: along θ_ref), over
+      tracking-mode steps except the HANDBACK_EXCLUDE_S after each hand-back from the avoider (None when no
+      step is left).
+    """
+    n = len(trace)
+    if n == 0:
+        return {"chatter_share": None, "max_abs_omega_radps": None, "track_omega_over_share": None,
+                "track_rms_lateral_error_m": None, "track_max_lateral_error_m": None,
+                "track_rms_along_error_m": None, "track_max_along_error_m": None}
+    w = np.append(trace["omega"], final[4])
+    out = {"chatter_share": float(np.count_nonzero(chatter_mask(w)) / n),
+           "max_abs_omega_radps": float(np.nanmax(np.abs(w)))}
+    track = trace["mode"] == MODE_TRACK
+    out["track_omega_over_share"] = (float(np.count_nonzero(np.abs(trace["omega"][track]) > omega_max)
+                                           / np.count_nonzero(track)) if track.any() else None)
+    keep = track.copy()
+    ex = int(round(HANDBACK_EXCLUDE_S / T0))
+    for k in np.flatnonzero(track[1:] & ~track[:-1]) + 1:  # hand-backs: avoid at k-1, track at k
+        keep[k:k + ex] = False
+    dx, dy = trace["x_ref"] - trace["x"], trace["y_ref"] - trace["y"]
+    c, s = np.cos(trace["theta_ref"]), np.sin(trace["theta_ref"])
+    for name, e in (("lateral", -s * dx + c * dy), ("along", c * dx + s * dy)):
+        e = e[keep]
+        out[f"track_rms_{name}_error_m"] = float(np.sqrt(np.mean(e * e))) if len(e) else None
+        out[f"track_max_{name}_error_m"] = float(np.max(np.abs(e))) if len(e) else None
     return out
 
 

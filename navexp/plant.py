@@ -255,84 +255,110 @@ def reduced_rhs(
 
 
 def rk4_step_python(x, y, th, v, w, tau_r, tau_l, tdv, tdw,
-                    m, I_red, R, r, d, visc, fc, v_eps, h, n):
+                    m, I_red, R, r, d, visc, fc, v_eps, h, n, refine=1, band=0.0):
     """Advance [x, y, th, v, w] by n RK4 steps of size h.
 
     Arguments after the state: wheel torques, disturbance (tau_d,v,
     tau_d,omega), mass m, reduced inertia I - m d^2, R, r, d, viscous
     coefficient, Coulomb force per wheel fc = mu m g / 2, v_eps, h, n.
+
+    ``refine`` > 1: a sub-step in which a wheel speed changes sign, or comes
+    within ``band`` (m/s) of zero at any RK4 stage, is redone as ``refine``
+    steps of size h / refine. The Coulomb term tanh(v_w / v_eps) turns over in
+    a few v_eps, which a wheel crosses in a fraction of a millisecond; a fixed
+    step misplaces the crossing (the error the open-loop convergence test
+    measures), while away from zero the right-hand side is smooth and the
+    coarse step is converged. With ``refine`` = 1 this is plain fixed-step RK4.
     """
     fu = (tau_r + tau_l) / r + tdv  # driving force + disturbance
     mu_ = R * (tau_r - tau_l) / r + tdw  # driving torque + disturbance
     inv_m = 1.0 / m
     inv_i = 1.0 / I_red
     inv_e = 1.0 / v_eps
-    h2 = 0.5 * h
-    h6 = h / 6.0
     for _ in range(n):
-        # stage 1
-        vr = v + R * w
-        vl = v - R * w
-        fr = visc * vr + fc * math.tanh(vr * inv_e)
-        fl = visc * vl + fc * math.tanh(vl * inv_e)
-        a1 = (fu - fr - fl) * inv_m
-        b1 = (mu_ - R * (fr - fl)) * inv_i
-        c = math.cos(th)
-        s = math.sin(th)
-        x1 = v * c - d * w * s
-        y1 = v * s + d * w * c
-        t1 = w
-        # stage 2
-        v2 = v + h2 * a1
-        w2 = w + h2 * b1
-        th2 = th + h2 * t1
-        vr = v2 + R * w2
-        vl = v2 - R * w2
-        fr = visc * vr + fc * math.tanh(vr * inv_e)
-        fl = visc * vl + fc * math.tanh(vl * inv_e)
-        a2 = (fu - fr - fl) * inv_m
-        b2 = (mu_ - R * (fr - fl)) * inv_i
-        c = math.cos(th2)
-        s = math.sin(th2)
-        x2 = v2 * c - d * w2 * s
-        y2 = v2 * s + d * w2 * c
-        t2 = w2
-        # stage 3
-        v3 = v + h2 * a2
-        w3 = w + h2 * b2
-        th3 = th + h2 * t2
-        vr = v3 + R * w3
-        vl = v3 - R * w3
-        fr = visc * vr + fc * math.tanh(vr * inv_e)
-        fl = visc * vl + fc * math.tanh(vl * inv_e)
-        a3 = (fu - fr - fl) * inv_m
-        b3 = (mu_ - R * (fr - fl)) * inv_i
-        c = math.cos(th3)
-        s = math.sin(th3)
-        x3 = v3 * c - d * w3 * s
-        y3 = v3 * s + d * w3 * c
-        t3 = w3
-        # stage 4
-        v4 = v + h * a3
-        w4 = w + h * b3
-        th4 = th + h * t3
-        vr = v4 + R * w4
-        vl = v4 - R * w4
-        fr = visc * vr + fc * math.tanh(vr * inv_e)
-        fl = visc * vl + fc * math.tanh(vl * inv_e)
-        a4 = (fu - fr - fl) * inv_m
-        b4 = (mu_ - R * (fr - fl)) * inv_i
-        c = math.cos(th4)
-        s = math.sin(th4)
-        x4 = v4 * c - d * w4 * s
-        y4 = v4 * s + d * w4 * c
-        t4 = w4
-        # combine
-        x += h6 * (x1 + 2.0 * x2 + 2.0 * x3 + x4)
-        y += h6 * (y1 + 2.0 * y2 + 2.0 * y3 + y4)
-        th += h6 * (t1 + 2.0 * t2 + 2.0 * t3 + t4)
-        v += h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        w += h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+        x0, y0, th0, v0, w0 = x, y, th, v, w
+        reps = 1
+        hs = h
+        while True:
+            x, y, th, v, w = x0, y0, th0, v0, w0
+            near = 1e300  # smallest |wheel speed| seen at any stage of this sub-step
+            h2 = 0.5 * hs
+            h6 = hs / 6.0
+            for _j in range(reps):
+                # stage 1
+                vr = v + R * w
+                vl = v - R * w
+                near = min(near, abs(vr), abs(vl))
+                fr = visc * vr + fc * math.tanh(vr * inv_e)
+                fl = visc * vl + fc * math.tanh(vl * inv_e)
+                a1 = (fu - fr - fl) * inv_m
+                b1 = (mu_ - R * (fr - fl)) * inv_i
+                c = math.cos(th)
+                s = math.sin(th)
+                x1 = v * c - d * w * s
+                y1 = v * s + d * w * c
+                t1 = w
+                # stage 2
+                v2 = v + h2 * a1
+                w2 = w + h2 * b1
+                th2 = th + h2 * t1
+                vr = v2 + R * w2
+                vl = v2 - R * w2
+                near = min(near, abs(vr), abs(vl))
+                fr = visc * vr + fc * math.tanh(vr * inv_e)
+                fl = visc * vl + fc * math.tanh(vl * inv_e)
+                a2 = (fu - fr - fl) * inv_m
+                b2 = (mu_ - R * (fr - fl)) * inv_i
+                c = math.cos(th2)
+                s = math.sin(th2)
+                x2 = v2 * c - d * w2 * s
+                y2 = v2 * s + d * w2 * c
+                t2 = w2
+                # stage 3
+                v3 = v + h2 * a2
+                w3 = w + h2 * b2
+                th3 = th + h2 * t2
+                vr = v3 + R * w3
+                vl = v3 - R * w3
+                near = min(near, abs(vr), abs(vl))
+                fr = visc * vr + fc * math.tanh(vr * inv_e)
+                fl = visc * vl + fc * math.tanh(vl * inv_e)
+                a3 = (fu - fr - fl) * inv_m
+                b3 = (mu_ - R * (fr - fl)) * inv_i
+                c = math.cos(th3)
+                s = math.sin(th3)
+                x3 = v3 * c - d * w3 * s
+                y3 = v3 * s + d * w3 * c
+                t3 = w3
+                # stage 4
+                v4 = v + hs * a3
+                w4 = w + hs * b3
+                th4 = th + hs * t3
+                vr = v4 + R * w4
+                vl = v4 - R * w4
+                near = min(near, abs(vr), abs(vl))
+                fr = visc * vr + fc * math.tanh(vr * inv_e)
+                fl = visc * vl + fc * math.tanh(vl * inv_e)
+                a4 = (fu - fr - fl) * inv_m
+                b4 = (mu_ - R * (fr - fl)) * inv_i
+                c = math.cos(th4)
+                s = math.sin(th4)
+                x4 = v4 * c - d * w4 * s
+                y4 = v4 * s + d * w4 * c
+                t4 = w4
+                # combine
+                x += h6 * (x1 + 2.0 * x2 + 2.0 * x3 + x4)
+                y += h6 * (y1 + 2.0 * y2 + 2.0 * y3 + y4)
+                th += h6 * (t1 + 2.0 * t2 + 2.0 * t3 + t4)
+                v += h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+                w += h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+            if reps > 1 or refine <= 1:
+                break
+            crossed = ((v0 + R * w0) * (v + R * w) <= 0.0) or ((v0 - R * w0) * (v - R * w) <= 0.0)
+            if not (crossed or near < band):
+                break
+            reps = refine
+            hs = h / refine
     return x, y, th, v, w
 
 
@@ -452,6 +478,10 @@ class Plant:
         Controller period (s): torques and disturbance are held over it.
     substeps
         RK4 steps per period (step h = T0 / substeps).
+    refine, refine_band
+        A sub-step in which a wheel speed crosses zero or comes within
+        ``refine_band * v_eps`` of it is redone as ``refine`` steps of h / refine
+        (see :func:`rk4_step_python`); ``refine = 1``: plain fixed-step RK4.
     backend
         ``"numba"`` (default, falls back to ``"python"`` without numba) or
         ``"python"``: the same RK4 source, compiled or interpreted.
@@ -468,6 +498,8 @@ class Plant:
         T0: float = 0.005,
         substeps: int = 4,
         backend: str = "numba",
+        refine: int = 1,
+        refine_band: float = 20.0,
     ) -> None:
         self.robot = RobotParams() if robot is None else robot
         self.friction = FrictionParams() if friction is None else friction
@@ -482,9 +514,14 @@ class Plant:
             raise ValueError(f"substeps: must be a positive integer, got {substeps}")
         if backend not in ("numba", "python"):
             raise ValueError(f"backend: must be 'numba' or 'python', got {backend!r}")
+        if int(refine) != refine or refine < 1:
+            raise ValueError(f"refine: must be a positive integer, got {refine}")
+        _require_nonnegative("refine_band", refine_band)
         self.T0 = float(T0)
         self.substeps = int(substeps)
         self.h = self.T0 / self.substeps
+        self.refine = int(refine)
+        self.band = float(refine_band) * self.friction.v_eps  # m/s
         if backend == "numba" and not NUMBA_AVAILABLE:  # pragma: no cover
             backend = "python"
         self.backend = backend
@@ -500,13 +537,21 @@ class Plant:
                 )
             masses.append((m_new, I_new))
         for m, I in masses:
-            lam = self.stiffness(m, I)
+            # coarse steps see the friction slope outside the band, refined ones the slope at zero
+            lam = self.stiffness(m, I, self.band if self.refine > 1 else 0.0)
             if self.h * lam > _RK4_REAL_LIMIT:
                 need = math.ceil(self.T0 * lam / _RK4_REAL_LIMIT)
                 raise ValueError(
                     f"substeps: RK4 step T0/substeps = {self.h:g} s is too large for the "
                     f"friction stiffness {lam:.4g} 1/s (h*lambda = {self.h * lam:.3g} > "
                     f"{_RK4_REAL_LIMIT}); use substeps >= {need}"
+                )
+            lam0 = self.stiffness(m, I)
+            if self.refine > 1 and self.h / self.refine * lam0 > _RK4_REAL_LIMIT:
+                need = math.ceil(self.h * lam0 / _RK4_REAL_LIMIT)
+                raise ValueError(
+                    f"refine: refined RK4 step {self.h / self.refine:g} s is too large for the friction "
+                    f"stiffness {lam0:.4g} 1/s near zero wheel speed; use refine >= {need}"
                 )
         self._reset_done = False
 
@@ -516,14 +561,14 @@ class Plant:
         I_new = self.robot.I * mc.m_new / self.robot.m if mc.scale_inertia else self.robot.I
         return mc.m_new, I_new
 
-    def stiffness(self, m: float, I: float) -> float:
-        """Largest |eigenvalue| (1/s) of the linearised friction dynamics.
+    def stiffness(self, m: float, I: float, v_w: float = 0.0) -> float:
+        """Largest |eigenvalue| (1/s) of the linearised friction dynamics at wheel speeds |v_w| or more.
 
-        Per wheel dF/dv_w <= viscous + mu m g / (2 v_eps); the v mode has
-        2 k / m and the omega mode 2 R^2 k / (I - m d^2).
+        Per wheel dF/dv_w <= viscous + mu m g / (2 v_eps) sech^2(v_w / v_eps); the
+        v mode has 2 k / m and the omega mode 2 R^2 k / (I - m d^2).
         """
         f = self.friction
-        k = f.viscous + 0.5 * f.mu * m * f.g / f.v_eps
+        k = f.viscous + 0.5 * f.mu * m * f.g / f.v_eps / math.cosh(min(v_w / f.v_eps, 300.0)) ** 2
         r = self.robot
         return max(2.0 * k / m, 2.0 * r.R**2 * k / (I - m * r.d**2))
 
@@ -554,6 +599,7 @@ class Plant:
         self._k = 0
         self._set_mass(self.robot.m, self.robot.I)
         self._mass_changed = False
+        self._apply_mass_change()
         self._drng = np.random.default_rng(int(rng.integers(0, 2**63 - 1)))
         self._dblock = []
         self._dpos = 0
@@ -565,14 +611,6 @@ class Plant:
         """Advance one period T0 with wheel torques (N m) held; return the state."""
         if not self._reset_done:
             raise RuntimeError("Plant.step called before reset")
-        mc = self.mass_change
-        if (
-            not self._mass_changed
-            and mc.time_s is not None
-            and self._k * self.T0 >= mc.time_s - 1e-9 * self.T0
-        ):
-            self._set_mass(*self._changed_mass())
-            self._mass_changed = True
         if self._dpos >= len(self._dblock):
             self._refill()
         tdv, tdw = self._dblock[self._dpos]
@@ -584,10 +622,25 @@ class Plant:
             float(tau_r), float(tau_l), tdv, tdw,
             self._m, self._I_red, rb.R, rb.r, rb.d,
             self.friction.viscous, self._fc, self.friction.v_eps, self.h, self.substeps,
+            self.refine, self.band,
         )
         self._x, self._y, self._th, self._v, self._w = s
         self._k += 1
+        self._apply_mass_change()
         return s
+
+    def _apply_mass_change(self) -> None:
+        """Switch to the new mass when the coming period starts at or after ``mass_change.time_s``.
+
+        Called after reset and after every step, so :attr:`m` and :attr:`I` are
+        always the values the NEXT :meth:`step` integrates with (what the
+        episode logs for that step).
+        """
+        mc = self.mass_change
+        if (not self._mass_changed and mc.time_s is not None
+                and self._k * self.T0 >= mc.time_s - 1e-9 * self.T0):
+            self._set_mass(*self._changed_mass())
+            self._mass_changed = True
 
     @property
     def t(self) -> float:
@@ -606,12 +659,12 @@ class Plant:
 
     @property
     def m(self) -> float:
-        """Current mass (kg)."""
+        """Mass (kg) in force for the coming period (the next :meth:`step`)."""
         return self._m
 
     @property
     def I(self) -> float:  # noqa: E743 - the paper's name
-        """Current inertia about C (kg m^2)."""
+        """Inertia about C (kg m^2) in force for the coming period."""
         return self._I
 
     @property

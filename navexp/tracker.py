@@ -16,9 +16,10 @@ from typing import Optional
 
 from .rbf import RBFParams
 
-__all__ = ["TrackerConf", "posture_error", "kanayama", "limit", "WheelPD"]
+__all__ = ["TrackerConf", "posture_error", "kanayama", "limit", "limit_scaled", "WheelPD", "LIMIT_IN_AVOID"]
 
 TRACKERS = ("pd", "rbf_rls", "rbf_rls_paper", "rbf_lms", "oracle")  # conf/tracker/*.yaml
+LIMIT_IN_AVOID = ("both", "scale", "v", "none")  # TrackerConf.limit_in_avoid
 
 
 @dataclass
@@ -36,15 +37,20 @@ class TrackerConf:
     kP: float = 1.0  # CFC proportional gain, N·m per m/s
     kD: float = 0.5  # CFC derivative gain on the per-period error difference, N·m per m/s
     tau_max: Optional[float] = None  # actuator torque bound per wheel, N·m (None = unbounded)
-    # Which bounds apply to the avoider's command in avoid mode: "both" (the limiter as in tracking),
-    # "v" (only |v_t| ≤ v_lim, steering kept; PAPER-NOTES §3 saw the ω bound double collisions), "none".
-    limit_in_avoid: str = "v"
+    # Which bounds apply to the avoider's command in avoid mode: "both" (the limiter as in tracking: each
+    # of v_t, ω_t clipped), "scale" (both bounds, by one factor on (v_t, ω_t): the curvature the avoider asks
+    # for is kept, only slower), "v" (only |v_t| ≤ v_lim, steering kept; PAPER-NOTES §3 saw the ω bound
+    # double collisions), "none".
+    limit_in_avoid: str = "scale"
     # Adaptive variants (navexp.adaptive). Defaults are the paper's; conf/tracker/rbf_rls.yaml deviates.
     rbf: RBFParams = field(default_factory=RBFParams)  # NNC learner, Section 5.2, Tables 1-2
     v_scale: float = 1.0  # NNC inputs v/v_scale, v_t/v_scale (m/s; the paper does not scale)
     vdot_scale: float = 1.0  # NNC input v̇/vdot_scale (m/s²)
     vdot_filter_s: float = 0.0  # time constant of the low pass on the v̇ estimate, s (0 = raw difference)
     tau_n_max: Optional[float] = None  # |τ_n| cap per wheel, N·m (None = no cap)
+    # NNC inputs per wheel: "measured" (v, v̇, v_t) as in Fig. 8, or "desired" (v_t, v̇_t), the desired
+    # trajectory of Gomi & Kawato's feedback-error learning (navexp.adaptive says why rbf_rls uses it).
+    nnc_inputs: str = "measured"
 
     def validate(self):
         if self.name not in TRACKERS:
@@ -55,8 +61,8 @@ class TrackerConf:
                 raise ValueError(f"{f}: must be a positive finite number, got {val}")
         if not (math.isfinite(self.kD) and self.kD >= 0):
             raise ValueError(f"kD: must be a non-negative finite number, got {self.kD}")
-        if self.limit_in_avoid not in ("both", "v", "none"):
-            raise ValueError(f"limit_in_avoid: must be 'both', 'v' or 'none', got {self.limit_in_avoid!r}")
+        if self.limit_in_avoid not in LIMIT_IN_AVOID:
+            raise ValueError(f"limit_in_avoid: must be one of {', '.join(LIMIT_IN_AVOID)}, got {self.limit_in_avoid!r}")
         if self.tau_max is not None and not (math.isfinite(self.tau_max) and self.tau_max > 0):
             raise ValueError(f"tau_max: must be positive, got {self.tau_max}")
         for f in ("v_scale", "vdot_scale"):
@@ -65,6 +71,8 @@ class TrackerConf:
                 raise ValueError(f"{f}: must be a positive finite number, got {val}")
         if not (math.isfinite(self.vdot_filter_s) and self.vdot_filter_s >= 0):
             raise ValueError(f"vdot_filter_s: must be non-negative, got {self.vdot_filter_s}")
+        if self.nnc_inputs not in ("measured", "desired"):
+            raise ValueError(f"nnc_inputs: must be 'measured' or 'desired', got {self.nnc_inputs!r}")
         if self.tau_n_max is not None and not (math.isfinite(self.tau_n_max) and self.tau_n_max > 0):
             raise ValueError(f"tau_n_max: must be positive, got {self.tau_n_max}")
         try:
@@ -91,6 +99,18 @@ def kanayama(e1, e2, e3, v_r, omega_r, k1, k2, k3):
 def limit(v_t, omega_t, v_lim, omega_lim):
     """Velocity limiter: clip |v_t| ≤ v_lim and |ω_t| ≤ ω_lim."""
     return (max(-v_lim, min(v_lim, v_t)), max(-omega_lim, min(omega_lim, omega_t)))
+
+
+def limit_scaled(v_t, omega_t, v_lim, omega_lim):
+    """Both bounds of eq. (1) by one common factor: (s v_t, s ω_t) with the largest s ≤ 1 that satisfies
+    |v| ≤ v_lim and |ω| ≤ ω_lim, so the commanded curvature ω_t / v_t is kept."""
+    s = 1.0
+    if abs(v_t) > v_lim:
+        s = v_lim / abs(v_t)
+    if abs(omega_t) * s > omega_lim:
+        s = omega_lim / abs(omega_t)
+    # the clip only removes the rounding of s·x past the bound
+    return max(-v_lim, min(v_lim, s * v_t)), max(-omega_lim, min(omega_lim, s * omega_t))
 
 
 class WheelPD:

@@ -288,14 +288,17 @@ def test_mass_change_changes_mass_only_at_scheduled_time(scale_inertia):
     I_new = robot.I * 0.75 / robot.m if scale_inertia else robot.I
     for k, (tr, tl) in enumerate(torques):
         t_start = changed.t
-        a, b = changed.step(tr, tl), same.step(tr, tl)
-        assert changed.disturbance == same.disturbance  # disturbance stream untouched
+        # m and I read before a step are the ones that step integrates with (what the episode logs)
         if t_start < 0.5:
-            assert a == b and changed.m == robot.m and changed.I == robot.I
+            assert changed.m == robot.m and changed.I == robot.I
             assert not changed.mass_changed
         else:
             assert changed.m == 0.75 and changed.I == pytest.approx(I_new, rel=1e-15)
             assert changed.mass_changed
+        a, b = changed.step(tr, tl), same.step(tr, tl)
+        assert changed.disturbance == same.disturbance  # disturbance stream untouched
+        if t_start < 0.5:
+            assert a == b
     assert a != b  # the change had an effect on the motion
     assert same.m == robot.m and same.I == robot.I
     assert robot == robot_copy  # the parameter object (shared with controllers) is untouched
@@ -434,3 +437,49 @@ def test_rk4_stability_guard_is_where_rk4_diverges():
     # beyond the RK4 limit the rest state is unstable: the perturbation grows
     # into a spurious oscillation (bounded only by the tanh saturation)
     assert final_speed(3.2) > 100 * 1e-6
+
+
+# --------------------------------------------------------------------------
+# Convergence in the step where a wheel speed crosses zero (navexp issue 11)
+# --------------------------------------------------------------------------
+
+
+def _ringing_torques(n, seed):
+    """Torques like the velocity loop's ringing in avoid mode: the wheels reverse every few periods."""
+    rng = np.random.default_rng(seed)
+    k = np.arange(n)
+    diff = 0.3 * np.sign(np.sin(0.9 * k + 0.3)) * (0.5 + 0.5 * rng.random(n))
+    common = 0.05 * np.sin(0.02 * k) + 0.02 * rng.standard_normal(n)
+    return list(zip((common + diff).tolist(), (common - diff).tolist()))
+
+
+def _reduced_reference(robot, friction, state0, torques, dist, T0):
+    """The reduced model integrated period by period by scipy (rtol 1e-10): the yardstick."""
+    s = np.array(state0, float)
+    out = [s]
+    for (tr, tl), td in zip(torques, dist):
+        s = solve_ivp(lambda t, z: reduced_rhs(z, tr, tl, robot, friction, td), (0.0, T0), s,
+                      method="DOP853", rtol=1e-10, atol=1e-13).y[:, -1]
+        out.append(s)
+    return np.array(out)
+
+
+def test_refined_substeps_converge_where_wheels_cross_zero():
+    robot, friction, dist = RobotParams(), FrictionParams(), DisturbanceParams()
+    torques = _ringing_torques(300, seed=4)
+    state0 = (0.0, 0.0, 0.2, 0.0, 0.0)
+    runs = {rf: run_plant(Plant(robot, friction, dist, substeps=4, refine=rf), state0, torques, seed=3)
+            for rf in (1, 32, 64)}
+    red, dseq = runs[1][0], runs[1][1]
+    vr, vl = red[:, 3] + robot.R * red[:, 4], red[:, 3] - robot.R * red[:, 4]
+    crossings = np.count_nonzero(np.diff(np.sign(vr)) != 0) + np.count_nonzero(np.diff(np.sign(vl)) != 0)
+    assert crossings > 40  # a stiff segment: the wheels reverse again and again
+    ref = _reduced_reference(robot, friction, state0, torques, dseq, 0.005)
+    err = {rf: np.abs(s - ref).max(axis=0) for rf, (s, _) in runs.items()}
+    pos = {rf: np.hypot(*(runs[rf][0][:, :2] - ref[:, :2]).T).max() for rf in runs}
+    # refined: C within 1 um and θ within 1e-6 rad of the exact solution after 1.5 s of reversals
+    assert pos[64] < 1e-6 and err[64][2] < 1e-6 and err[64][4] < 1e-5
+    # the plain fixed step is far off on the same torques (the defect the refinement removes)...
+    assert pos[1] > 20 * pos[64] and err[1][4] > 20 * err[64][4]
+    # ...and halving the refined step moves the result by less than the 1 mm / 1e-3 rad budget by far
+    assert pos[32] < 1e-5 and err[32][2] < 1e-4

@@ -50,6 +50,8 @@ CONFS = {
         _project_tracker(), tau_n_max=None,
         rbf=dataclasses.replace(_project_tracker().rbf, output_clip=0.05, prune=True, M=5, r_threshold=0.3)),
     "paper": TrackerConf(name="rbf_rls_paper"),  # diverges or grows fast: the failure path is compared too
+    "project_measured_inputs": _project_tracker(nnc_inputs="measured"),  # Fig. 8's input set
+    "project_desired_inputs": _project_tracker(nnc_inputs="desired"),  # Gomi & Kawato's (conf/tracker default)
 }
 
 

@@ -7,6 +7,7 @@ v_scale: 0.5
 vdot_scale: 10.0
 vdot_filter_s: 0.05
 tau_n_max: 0.1
+nnc_inputs: desired
 rbf:
   width_rule: k_d
   k_rbf: 2.0
