@@ -11,7 +11,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from navexp import app
-from navexp.mcap_read import read_log
+from navexp.log.reader import read_log
 from navexp.metrics import compute_metrics
 from navexp.plant import NUMBA_AVAILABLE, rk4_step_numba, rk4_step_python
 
