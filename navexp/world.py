@@ -36,8 +36,14 @@ class SensorParams:
     from_surface: bool = True  # range measured from the robot's surface, not its centre
     sense_walls: bool = True  # the workspace walls are seen like obstacles
     goal_range_m: Optional[float] = None  # goal detector's D; None = workspace diagonal
+    # How the goal direction maps to G1..G5: "sector" (only the sector containing it lights; a jump from one
+    # sector to the next when the direction crosses an edge) or "linear" (the reading is shared between the
+    # two sectors whose centres bracket the direction, linearly in the angle: continuous in the heading).
+    goal_tuning: str = "sector"
 
     def validate(self):
+        if self.goal_tuning not in ("sector", "linear"):
+            raise ValueError(f"goal_tuning: must be 'sector' or 'linear', got {self.goal_tuning!r}")
         if self.range_m is not None and not self.range_m > 0:
             raise ValueError(f"range_m: must be positive, got {self.range_m}")
         if self.goal_range_m is not None and not self.goal_range_m > 0:
@@ -52,27 +58,47 @@ def obstacle_readings(dist, robot_radius, range_m, from_surface=True):
 
 
 def _goal_sector(x, y, theta, gx, gy, goal_range_m):
-    """(sector index, reading) of the goal detector, or None when the goal is behind."""
+    """(sector index, reading, direction in the robot frame) of the goal detector, or None when the goal
+    is behind."""
     dx, dy = gx - x, gy - y
     dist = math.hypot(dx, dy)
     if dist == 0.0:
-        return 2, 1.0
+        return 2, 1.0, 0.0
     rel = math.atan2(dy, dx) - theta
     rel = (rel + math.pi) % (2 * math.pi) - math.pi
     if -math.pi / 2 <= rel <= math.pi / 2:
         # S1 is leftmost: sector index grows as the angle decreases from +90°
         i = min(4, int((math.pi / 2 - rel) // (math.pi / 5)))
-        return i, max(0.0, min(1.0, 1.0 - dist / goal_range_m))
+        return i, max(0.0, min(1.0, 1.0 - dist / goal_range_m)), rel
     return None
 
 
-def goal_detector(x, y, theta, gx, gy, goal_range_m):
-    """Goal detector G1..G5: only the sector containing the goal direction
-    lights, with ``clip(1 - distance / D, 0, 1)``; none when the goal is behind."""
+def _goal_fill(g, hit, tuning):
+    """Write the reading of ``hit`` into the 5 entries of ``g`` (see SensorParams.goal_tuning)."""
+    i, reading, rel = hit
+    if tuning == "sector":
+        g[i] = reading
+        return
+    u = (math.pi / 2 - rel) / (math.pi / 5) - 0.5  # 0 at the centre of S1 ... 4 at the centre of S5
+    if u <= 0.0:
+        g[0] = reading
+    elif u >= 4.0:
+        g[4] = reading
+    else:
+        j = int(u)
+        w = u - j
+        g[j] = (1.0 - w) * reading
+        g[j + 1] = w * reading
+
+
+def goal_detector(x, y, theta, gx, gy, goal_range_m, tuning="sector"):
+    """Goal detector G1..G5 with ``clip(1 - distance / D, 0, 1)``: only the sector containing the goal
+    direction lights (``tuning="sector"``) or the two sectors whose centres bracket it share the reading
+    (``"linear"``); none when the goal is behind."""
     g = np.zeros(5)
     hit = _goal_sector(x, y, theta, gx, gy, goal_range_m)
     if hit is not None:
-        g[hit[0]] = hit[1]
+        _goal_fill(g, hit, tuning)
     return g
 
 
@@ -175,9 +201,9 @@ class World:
         g = [0.0, 0.0, 0.0, 0.0, 0.0]
         hit = _goal_sector(x, y, theta, gx, gy, self.goal_range_m)
         if hit is not None:
-            g[hit[0]] = hit[1]
+            _goal_fill(g, hit, self.sensors.goal_tuning)
         return g
 
     def goal(self, x: float, y: float, theta: float, gx: float, gy: float) -> np.ndarray:
         """Goal detector readings G1..G5 for the (virtual) goal (gx, gy)."""
-        return goal_detector(x, y, theta, gx, gy, self.goal_range_m)
+        return goal_detector(x, y, theta, gx, gy, self.goal_range_m, self.sensors.goal_tuning)
