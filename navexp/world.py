@@ -40,8 +40,13 @@ class SensorParams:
     # sector to the next when the direction crosses an edge) or "linear" (the reading is shared between the
     # two sectors whose centres bracket the direction, linearly in the angle: continuous in the heading).
     goal_tuning: str = "sector"
+    # "sector" tuning: the lit sector changes only once the goal direction is this far (rad) past the edge
+    # of the sector lit at the previous query (0 = none; World.goal_list keeps that state per episode)
+    goal_hysteresis_rad: float = 0.0
 
     def validate(self):
+        if not (0.0 <= self.goal_hysteresis_rad <= math.pi / 10):
+            raise ValueError(f"goal_hysteresis_rad: must be in [0, pi/10], got {self.goal_hysteresis_rad}")
         if self.goal_tuning not in ("sector", "linear"):
             raise ValueError(f"goal_tuning: must be 'sector' or 'linear', got {self.goal_tuning!r}")
         if self.range_m is not None and not self.range_m > 0:
@@ -110,6 +115,7 @@ class World:
         self.bounds = tuple(float(b) for b in bounds)
         self.robot_radius = float(robot_radius)
         self.sensors = sensors or SensorParams()
+        self._goal_prev = None  # sector lit at the last goal_list query (goal_hysteresis_rad)
         self.obstacles = list(obstacles)
         rows, vel, known, owner = [], [], [], []
         for k, ob in enumerate(self.obstacles):
@@ -200,6 +206,16 @@ class World:
         """:meth:`goal` as a list of 5 floats (the same arithmetic)."""
         g = [0.0, 0.0, 0.0, 0.0, 0.0]
         hit = _goal_sector(x, y, theta, gx, gy, self.goal_range_m)
+        hyst = self.sensors.goal_hysteresis_rad
+        if hit is not None and hyst > 0.0 and self.sensors.goal_tuning == "sector":
+            p = self._goal_prev
+            if p is not None and p != hit[0]:
+                lo, hi = math.pi / 2 - (p + 1) * math.pi / 5, math.pi / 2 - p * math.pi / 5
+                if lo - hyst <= hit[2] <= hi + hyst:  # not far enough past the edge: keep the lit sector
+                    hit = (p, hit[1], hit[2])
+            self._goal_prev = hit[0]
+        elif hit is None:
+            self._goal_prev = None
         if hit is not None:
             _goal_fill(g, hit, self.sensors.goal_tuning)
         return g

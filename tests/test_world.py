@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from navexp.geometry import SECTOR_EDGES, polyline_clearance, wedge_distances
-from navexp.world import ObstacleSpec, World, goal_detector
+from navexp.world import ObstacleSpec, SensorParams, World, goal_detector
 
 
 def brute_wedge(origin, heading, circles, n=400):
@@ -74,6 +74,42 @@ def test_goal_detector_sectors_and_behind():
     g = goal_detector(0, 0, 0, 0.1, -1.0, 4.0)  # far right
     assert g[4] > 0 and g[:4].sum() == 0
     assert goal_detector(0, 0, 0, -1.0, 0.1, 4.0).sum() == 0  # behind: nothing lights
+
+
+def _goal_at(w, rel, dist=1.0):
+    """goal_list for a goal at angle ``rel`` (robot frame) and distance ``dist`` from a robot at the origin."""
+    return w.goal_list(0.0, 0.0, 0.0, dist * math.cos(rel), dist * math.sin(rel))
+
+
+def test_goal_hysteresis_holds_the_lit_sector_near_an_edge_only():
+    edge = -math.pi / 10  # between S3 and S4
+    plain = World((-5, 5, -5, 5), [], 0.04, SensorParams(goal_hysteresis_rad=0.0))
+    hyst = World((-5, 5, -5, 5), [], 0.04, SensorParams(goal_hysteresis_rad=0.02))
+    wiggle = [edge + 0.01 * (-1) ** k for k in range(20)]  # the goal direction flips across the edge
+    lit_plain = [int(np.argmax(_goal_at(plain, r))) for r in wiggle]
+    lit_hyst = [int(np.argmax(_goal_at(hyst, r))) for r in wiggle]
+    assert set(lit_plain) == {2, 3} and lit_plain[0] == 2  # without: the lit sector follows every flip
+    assert set(lit_hyst) == {2}  # with: the first sector stays lit
+    g = _goal_at(hyst, edge - 0.021)  # 0.021 rad past the edge: S4
+    assert int(np.argmax(g)) == 3 and sum(g) == pytest.approx(max(g))
+    assert int(np.argmax(_goal_at(hyst, edge - 0.015))) == 3  # and it now holds S4 in turn
+    assert int(np.argmax(_goal_at(hyst, edge + 0.015))) == 3
+    assert sum(_goal_at(hyst, math.pi)) == 0  # behind: nothing, and the memory is cleared
+    assert int(np.argmax(_goal_at(hyst, edge + 0.005))) == 2  # fresh: the sector containing the direction
+
+
+def test_goal_linear_tuning_is_continuous_and_reduces_to_one_sector_at_centres():
+    w = World((-5, 5, -5, 5), [], 0.04, SensorParams(goal_tuning="linear"))
+    reading = 1.0 - 1.0 / w.goal_range_m
+    for i in range(5):  # sector centres: only that sector
+        g = _goal_at(w, math.pi / 2 - (i + 0.5) * math.pi / 5)
+        assert g[i] == pytest.approx(reading) and sum(g) == pytest.approx(reading)
+    g = _goal_at(w, -math.pi / 10)  # the S3/S4 edge: shared equally
+    assert g[2] == pytest.approx(reading / 2) and g[3] == pytest.approx(reading / 2)
+    rels = np.linspace(-math.pi / 2, math.pi / 2, 2001)
+    G = np.array([_goal_at(w, r) for r in rels])
+    assert np.allclose(G.sum(axis=1), reading)
+    assert np.abs(np.diff(G, axis=0)).max() < 0.01  # no jump anywhere in the front half-plane
 
 
 def test_moving_obstacle_and_collision():
