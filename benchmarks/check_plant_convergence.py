@@ -37,7 +37,9 @@ def _run(overrides):
         cfg = OmegaConf.to_object(compose("config", overrides=["hydra/launcher=basic", *overrides]))
     cfg.log.enabled = False
     validate(cfg)
-    return cfg, run_episode(cfg, np.random.default_rng(cfg.seed), cache_dir="/tmp/navexp_study_cache")
+    from navexp.cache import PlannerCache  # noqa: PLC0415
+
+    return cfg, run_episode(cfg, np.random.default_rng(cfg.seed), planner_cache=PlannerCache("/tmp/navexp_study_cache"))
 
 
 def _periods(cfg, tr):

@@ -54,6 +54,7 @@ def _compose(overrides):
 
 def one(job):
     """job = (overrides, fig15 shift or None, cache dir) -> the run's metrics and status."""
+    from navexp.cache import PlannerCache  # noqa: PLC0415
     from navexp.config import validate  # noqa: PLC0415
     from navexp.episode import run_episode  # noqa: PLC0415
 
@@ -65,7 +66,7 @@ def one(job):
     cfg.log.enabled = False
     validate(cfg)
     try:
-        r = run_episode(cfg, np.random.default_rng(cfg.seed), cache_dir=cache)
+        r = run_episode(cfg, np.random.default_rng(cfg.seed), planner_cache=PlannerCache(cache))
     except RuntimeError as e:  # e.g. random_layout found no valid layout
         return {"status": "error", "reason": str(e)}
     out = {"status": r.status, "reason": r.reason}

@@ -14,9 +14,8 @@ from typing import Optional
 
 from ..rbf.net import RBFParams
 
-__all__ = ["TRACKERS", "LIMIT_IN_AVOID", "TrackerConf", "posture_error", "kanayama", "limit", "limit_scaled"]
+__all__ = ["LIMIT_IN_AVOID", "TrackerConf", "posture_error", "kanayama", "limit", "limit_scaled"]
 
-TRACKERS = ("pd", "rbf_rls", "rbf_rls_paper", "rbf_lms", "oracle")  # conf/tracker/*.yaml
 LIMIT_IN_AVOID = ("both", "scale", "v", "none")  # TrackerConf.limit_in_avoid
 
 
@@ -24,7 +23,7 @@ LIMIT_IN_AVOID = ("both", "scale", "v", "none")  # TrackerConf.limit_in_avoid
 class TrackerConf:
     """Tracker parameters (PAPER-NOTES section 4 defaults)."""
 
-    name: str = "pd"
+    name: str = "pd"  # a variant of navexp.tracker.loops.VELOCITY_LOOPS (checked by navexp.config.validate)
     v_r: float = 0.25  # reference speed along the path, m/s
     k1: float = 10.0  # eq. (17), 1/s
     k2: float = 64.0  # eq. (17), 1/m^2
@@ -51,8 +50,6 @@ class TrackerConf:
     nnc_inputs: str = "measured"
 
     def validate(self):
-        if self.name not in TRACKERS:
-            raise ValueError(f"name: unknown tracker {self.name!r}; choose one of {', '.join(TRACKERS)}")
         for f in ("v_r", "k1", "k2", "k3", "v_lim", "omega_lim", "kP"):
             val = getattr(self, f)
             if not (math.isfinite(val) and val > 0):
