@@ -73,8 +73,8 @@ def test_plant_next_mass_is_the_mass_the_next_step_integrates_with():
     seen = []
     for _ in range(8):
         m, I = p.next_mass()
+        assert (m, I) == (p.m, p.I)  # p.m, p.I read before a step are that step's (what the episode logs)
         p.step(0.01, 0.01)
-        assert (m, I) == (p.m, p.I)
         seen.append(m)
     assert seen[:4] == [0.5] * 4 and seen[4:] == [0.75] * 4  # the change at the start of the period at t = 0.02
     assert math.isclose(p.I, 0.0006 * 0.75 / 0.5)
