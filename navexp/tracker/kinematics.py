@@ -21,7 +21,7 @@ LIMIT_IN_AVOID = ("both", "scale", "v", "none")  # TrackerConf.limit_in_avoid
 
 @dataclass
 class TrackerConf:
-    """Tracker parameters (PAPER-NOTES section 4 defaults)."""
+    """Tracker parameters (paper notes §4 defaults)."""
 
     name: str = "pd"  # a variant of navexp.tracker.loops.VELOCITY_LOOPS (checked by navexp.config.validate)
     v_r: float = 0.25  # reference speed along the path, m/s
@@ -36,7 +36,7 @@ class TrackerConf:
     tau_max: Optional[float] = None  # actuator torque bound per wheel, N·m (None = unbounded)
     # Which bounds apply to the avoider's command in avoid mode: "both" (the limiter as in tracking: each
     # of v_t, ω_t clipped), "scale" (both bounds, by one factor on (v_t, ω_t): the curvature the avoider asks
-    # for is kept, only slower), "v" (only |v_t| ≤ v_lim, steering kept; PAPER-NOTES §3 saw the ω bound
+    # for is kept, only slower), "v" (only |v_t| ≤ v_lim, steering kept; paper notes §3 saw the ω bound
     # double collisions), "none".
     limit_in_avoid: str = "scale"
     # Adaptive variants (navexp.tracker.loops). Defaults are the paper's; conf/tracker/rbf_rls.yaml deviates.
