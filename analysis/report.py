@@ -25,7 +25,7 @@ from typing import List, Optional, Sequence, Tuple
 import numpy as np
 import pandas as pd
 
-from .aggregate import _numeric, _progress, as_text, load_runs, override_columns, t_ci, write_tables
+from .aggregate import _numeric, _progress, as_text, load_runs, override_columns, t_ci, write_tables  # noqa: F401
 
 __all__ = ["Claim", "CLAIMS", "FIGURES", "evaluate_claim", "assign_sections", "build_report", "main"]
 
@@ -640,7 +640,7 @@ def build_report(folders: Sequence, out_dir, progress: bool = True, draw_logs: b
     df = load_runs(folders, progress=progress)
     if df.empty:
         raise ValueError("no runs found (no summary.json or .hydra/ under the folders)")
-    write_tables(df)
+    write_tables(df, out_dir)
     ovc = override_columns(df)
     df = _derived(df)
     df.attrs["override_columns"] = ovc

@@ -65,10 +65,11 @@ def test_table_one_row_per_run(synthetic):
     assert st["seed=92,tracker.k1=10"] == "missing" and st["seed=93,tracker.k1=10"] == "unreadable"
     bad = failures(df)
     assert len(bad) == 4 and set(bad["status"]) == {"diverged", "interrupted", "missing", "unreadable"}
-    written = write_tables(df)
-    back = pd.read_parquet(sweep / "runs.parquet")
-    assert len(back) == 16 and len(pd.read_csv(sweep / "runs.csv")) == 16
-    assert sweep / "runs.csv" in written
+    out = sweep.parent / "tables"
+    written = write_tables(df, out)
+    back = pd.read_parquet(out / "runs.parquet")
+    assert len(back) == 16 and len(pd.read_csv(out / "runs.csv")) == 16
+    assert out / "runs.csv" in written
 
 
 def test_group_stats_against_scipy(synthetic):
@@ -91,6 +92,7 @@ def test_aggregate_cli(synthetic, capsys):
     assert aggregate_main([str(sweep), "--by", "tracker.k1", "--metrics", "rms_tracking_error_m", "--quiet"]) == 0
     out = capsys.readouterr().out
     assert "16 runs, 12 valid, 4 failed" in out and out.count("FAILED") == 4
+    assert "tracker.k1" in out and "rms_tracking_error_m" in out
     assert aggregate_main([str(sweep / "nope")]) == 2
 
 
@@ -171,7 +173,7 @@ def test_report_on_a_real_sweep(real_sweep, tmp_path, capsys):
     assert any(p.endswith("_metrics.png") for p in pngs) and any(p.endswith("_trajectories.png") for p in pngs)
     for p in pngs:
         assert f"]({p})" in text
-    assert (real_sweep / "runs.parquet").exists()
+    assert (out / "runs.parquet").exists() and not (real_sweep / "runs.parquet").exists()  # only under -o
     err = capsys.readouterr().err
     assert "runs read 3/3" in err
 
