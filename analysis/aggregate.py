@@ -275,7 +275,6 @@ def main(argv=None) -> int:
         print(f"dataset {res['dataset']}: {res['runs']} runs, {res['read']} summaries read, "
               f"{res['parts_written']} parts written, {res['parts_removed']} removed, {res['seconds']:.2f} s")
         frames.append(read_dataset(res["dataset"]))
-    import pyarrow as pa  # noqa: F401
 
     df = frames[0] if len(frames) == 1 else pd.concat(frames, ignore_index=True)
     df = frame_from_pandas(df)

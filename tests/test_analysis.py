@@ -17,11 +17,13 @@ from navexp.app import execute
 from navexp.config import Config
 
 
-def _summary(status="ok", finished=True, seed=0, overrides=(), **metrics):
+def _summary(status="ok", finished=True, seed=0, overrides=(), config=None, **metrics):
+    cfg = {"seed": seed, "tracker": {"name": "pd", "limiter": True}}
+    for k, v in (config or {}).items():
+        cfg.setdefault(k, {}).update(v) if isinstance(v, dict) else cfg.__setitem__(k, v)
     return {"status": status, "reason": f"test {status}", "finished": finished, "seed": seed, "steps": 10,
             "sim_time_s": 0.05, "wall_time_s": 0.01, "overrides": list(overrides) + [f"seed={seed}"],
-            "config_hash": f"h{seed}", "config": {"seed": seed, "tracker": {"name": "pd", "limiter": True}},
-            "metrics": metrics}
+            "config_hash": f"h{seed}", "config": cfg, "metrics": metrics}
 
 
 def _write(folder: Path, name: str, summary) -> Path:
@@ -102,9 +104,9 @@ def _avoider_sweep(tmp_path, success_rates, n=20, seed=0):
     for name, p in success_rates.items():
         ok = rng.permutation(np.arange(n) < round(p * n))
         for s in range(n):
-            _write(sweep, f"avoider={name},experiment=fig11,seed={s}",
-                   _summary("ok" if ok[s] else "timeout", seed=s, overrides=["experiment=fig11", f"avoider={name}"],
-                            collisions=0, peak_frustration=5.0))
+            _write(sweep, f"avoider={name},experiment=fig11_field,seed={s}",
+                   _summary("ok" if ok[s] else "timeout", seed=s, overrides=["experiment=fig11_field", f"avoider={name}"],
+                            config={"avoider": {"name": name}}, collisions=0, peak_frustration=5.0))
     return sweep
 
 
@@ -113,20 +115,23 @@ def _claim(figure, metric):
 
 
 def test_claim_verdicts_follow_the_data(tmp_path):
-    """Emotional vs NN1+NN2 success: 18/20 vs 6/20 supported, 6/20 vs 18/20 not supported, equal inconclusive;
-    the verdict agrees with Fisher's exact test computed here."""
-    claim = _claim("fig11", "success") if _claim("fig11", "success").kind == "compare" else None
-    claim = next(c for c in CLAIMS if c.figure == "fig11" and c.metric == "success" and c.kind == "compare")
-    cases = {"supported": (0.9, 0.3), "not supported": (0.3, 0.9), "inconclusive": (0.5, 0.5)}
-    for i, (expect, (pe, pp)) in enumerate(cases.items()):
-        df = _derived(load_runs([_avoider_sweep(tmp_path, {"emotional": pe, "nn1_nn2": pp}, seed=i)],
+    """Emotional vs NN1+NN2 (plain) success over 20 shared seeds: 18/20 vs 6/20, 6/20 vs 18/20, 10/20 vs 10/20.
+    Runs share their seed, so the claim is judged by McNemar's exact test, computed here from the discordant
+    pairs; the verdict follows its p and the direction."""
+    claim = next(c for c in CLAIMS if c.figure == "fig11" and c.metric == "success" and c.kind == "compare"
+                 and not c.within)
+    for i, (pe, pp) in enumerate([(0.9, 0.3), (0.3, 0.9), (0.5, 0.5)]):
+        df = _derived(load_runs([_avoider_sweep(tmp_path, {"emotional": pe, "plain": pp}, seed=i)],
                                 progress=False))
-        (v,) = evaluate_claim(claim, df)
-        a, b = round(pe * 20), round(pp * 20)
-        p = stats.fisher_exact([[a, 20 - a], [b, 20 - b]])[1]
+        (v,) = evaluate_claim(claim, df, fixed_scene=False)
+        e = df[df["config.avoider.name"] == "emotional"].set_index("seed")["metrics.success"]
+        p_ = df[df["config.avoider.name"] == "plain"].set_index("seed")["metrics.success"].reindex(e.index)
+        n10, n01 = int(((e == 1) & (p_ == 0)).sum()), int(((e == 0) & (p_ == 1)).sum())
+        p = stats.binomtest(min(n10, n01), n10 + n01, 0.5).pvalue
+        expect = "inconclusive" if p >= 0.05 else ("supported" if n10 > n01 else "not supported")
         assert v["verdict"] == expect, v["detail"]
-        assert (p < 0.05) == (expect != "inconclusive")
-        assert f"n = 20" in v["detail"]
+        assert "McNemar" in v["detail"] and "n = 20" in v["detail"] and "20 pairs" in v["detail"]
+    assert {expect} <= {"inconclusive"}  # the last case: equal rates
 
 
 def test_bound_and_ratio_claims(tmp_path):
@@ -136,7 +141,8 @@ def test_bound_and_ratio_claims(tmp_path):
         for s in range(8):
             before = 0.002 + 1e-4 * rng.standard_normal()
             _write(sweep, f"tracker={tracker},seed={s}",
-                   _summary(seed=s, overrides=[f"tracker={tracker}", "experiment=fig13"],
+                   _summary(seed=s, overrides=[f"tracker={tracker}", "experiment=fig13_mass_change"],
+                            config={"tracker": {"name": tracker}},
                             rms_error_before_change_m=before,
                             rms_error_after_change_m=before * (ratio + 0.01 * rng.standard_normal())))
     df = _derived(load_runs([sweep], progress=False))
@@ -167,9 +173,10 @@ def test_report_on_a_real_sweep(real_sweep, tmp_path, capsys):
     assert report_main([str(real_sweep), "-o", str(out)]) == 0
     text = (out / "report.md").read_text()
     assert "3 runs, 3 valid" in text and "tracker.limiter" in text
-    assert "| true | 2 | 2 | 0 |" in text and "| false | 1 | 1 | 0 |" in text  # n runs per row
+    assert "| true | 2 | 2 |" in text and "| false | 1 | 1 |" in text  # runs and valid runs per cell
+    # no experiment bundle: an ablation section, whatever metrics the runs happen to have
+    assert "## Runs without an experiment bundle — ablation" in text and "## Fig. 12" not in text
     pngs = sorted(p.name for p in out.glob("*.png"))
-    # the section depends on which metrics the episode reports (generic, or fig12 once settling times exist)
     assert any(p.endswith("_metrics.png") for p in pngs) and any(p.endswith("_trajectories.png") for p in pngs)
     for p in pngs:
         assert f"]({p})" in text

@@ -1,0 +1,380 @@
+"""Figures of the report: metric panels per cell, two-factor grids, trajectory panels, the paper's drawings.
+
+Conventions every figure follows: axis labels with units (:func:`metric_label`), factor names on the
+ticks (``avoider = plain``), no bar for a missing value (a gap and "n = 0"), a log axis where the values
+span more than a decade, tick labels that neither overlap nor leave the figure (:func:`fit_ticklabels`,
+checked by the tests through their bounding boxes), legends outside the data area. Every function draws,
+saves and returns the figure (closed); ``None`` when there is nothing to draw.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+__all__ = ["metric_label", "metric_title", "bar_panels", "grid_panels", "trajectory_panels", "series_figure",
+           "fit_ticklabels", "tick_overlaps", "METRIC_INFO"]
+
+#: metric → (title, unit); unit "rate" = a fraction of runs, "1" = dimensionless, "count".
+METRIC_INFO: Dict[str, Tuple[str, str]] = {
+    "success": ("goal reached (status ok)", "rate"),
+    "collided": ("collided", "rate"),
+    "reached_goal": ("reached the goal", "rate"),
+    "time_to_goal_s": ("time to the goal", "s"),
+    "reference_arrival_s": ("reference's arrival", "s"),
+    "delay_s": ("delay (arrival − reference's)", "s"),
+    "lag_after_detour_m": ("lag after the last detour", "m"),
+    "path_length_m": ("path length", "m"),
+    "collisions": ("collisions", "count"),
+    "min_clearance_m": ("minimum clearance", "m"),
+    "rms_tracking_error_m": ("RMS tracking error", "m"),
+    "max_tracking_error_m": ("max tracking error", "m"),
+    "time_in_avoid_s": ("time in avoid mode", "s"),
+    "detours": ("detours", "count"),
+    "peak_frustration": ("peak frustration f", "1"),
+    "peak_wheel_speed_mps": ("peak wheel speed", "m/s"),
+    "settling_time_s": ("settling time (all jumps settled)", "s"),
+    "settling_time_lb_s": ("settling time (lower bound)", "s"),
+    "jumps_not_settled": ("jumps not settled", "count"),
+    "plan_collision_free": ("plan collision-free", "rate"),
+    "plan_length_m": ("plan length", "m"),
+    "plan_length_ratio": ("plan length / shortest path", "1"),
+    "plan_iterations": ("plan iterations", "count"),
+    "rms_error_before_change_m": ("RMS error before the mass change", "m"),
+    "rms_error_after_change_m": ("RMS error after the mass change", "m"),
+    "rbf_centers_final_r": ("RBF centres (right wheel)", "count"),
+    "rbf_centers_final_l": ("RBF centres (left wheel)", "count"),
+}
+
+
+def metric_title(name: str) -> str:
+    return METRIC_INFO.get(name, (name.replace("_", " "), ""))[0]
+
+
+def metric_unit(name: str) -> str:
+    if name in METRIC_INFO:
+        return METRIC_INFO[name][1]
+    for suf, unit in (("_mps", "m/s"), ("_s", "s"), ("_m", "m"), ("_rad", "rad"), ("_deg", "°")):
+        if name.endswith(suf):
+            return unit
+    return ""
+
+
+def metric_label(name: str) -> str:
+    """Axis label with the unit: ``delay (arrival − reference's) [s]``; rates read ``fraction of runs``."""
+    unit = metric_unit(name)
+    if unit == "rate":
+        return f"{metric_title(name)} [fraction of runs]"
+    if unit in ("", "1"):
+        return f"{metric_title(name)} [–]"
+    if unit == "count":
+        return f"{metric_title(name)} [count]"
+    return f"{metric_title(name)} [{unit}]"
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+# -- tick labels ------------------------------------------------------------------------------------------------
+def tick_overlaps(fig, ax) -> List[Tuple[str, str]]:
+    """Pairs of x tick labels of ``ax`` whose bounding boxes overlap (after drawing)."""
+    r = fig.canvas.get_renderer()
+    labels = [t for t in ax.get_xticklabels() if t.get_text() and t.get_visible()]
+    boxes = [t.get_window_extent(r) for t in labels]
+    out = []
+    for i in range(len(boxes)):
+        for j in range(i + 1, len(boxes)):
+            if boxes[i].overlaps(boxes[j]):
+                out.append((labels[i].get_text(), labels[j].get_text()))
+    return out
+
+
+def fit_ticklabels(fig, axes) -> None:
+    """Rotate (30°, then 90°) and shrink x tick labels until no two overlap on any of ``axes``."""
+    for ax in axes:
+        fig.canvas.draw()
+        for rot, size in ((None, None), (30, None), (90, None), (90, 6), (90, 5)):
+            if rot is not None:
+                for t in ax.get_xticklabels():
+                    t.set_rotation(rot)
+                    t.set_ha("right" if rot < 90 else "center")
+                    t.set_rotation_mode("anchor" if rot < 90 else "default")
+                    if size:
+                        t.set_fontsize(size)
+                fig.canvas.draw()
+            if not tick_overlaps(fig, ax):
+                break
+
+
+def _finish(fig, path: Path, axes=()):
+    plt = _plt()
+    fit_ticklabels(fig, list(axes))
+    fig.tight_layout(rect=(0, 0, 1, 0.95) if fig._suptitle is not None else None)
+    fig.canvas.draw()
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return fig
+
+
+def _log_wanted(values: Sequence[float]) -> bool:
+    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=float)
+    return len(v) >= 2 and bool(np.all(v > 0)) and float(v.max() / v.min()) > 10.0
+
+
+# -- metric panels ----------------------------------------------------------------------------------------------
+Stats = Tuple[float, float, int, float, float]  # mean, sd, n, lo, hi
+
+
+def bar_panels(cells: List[Tuple[str, Dict[str, Stats]]], metrics: List[str], title: str, path: Path,
+               max_panels: int = 12):
+    """One panel per metric, one bar per cell (mean and 95 % interval), "n = 0" and no bar where a cell has
+    no value. ``cells``: (tick label, {metric: stats}) with the factor names in the label."""
+    plt = _plt()
+    metrics = [m for m in metrics if any(s.get(m, (0, 0, 0))[2] > 0 for _k, s in cells)][:max_panels]
+    if not metrics or not cells:
+        return None
+    longest = max(len(line) for k, _ in cells for line in (k.split("\n") or [""]))
+    w = max(3.6, len(cells) * max(0.75, 0.062 * longest + 0.2) + 1.2)  # room for horizontal tick labels
+    ncol = max(1, min(3, len(metrics), int(16 // w)))
+    nrow = math.ceil(len(metrics) / ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(w * ncol, 3.4 * nrow + 0.6), squeeze=False)
+    used = []
+    for ax, m in zip(axes.flat, metrics):
+        x = np.arange(len(cells))
+        st = [s.get(m, (math.nan, math.nan, 0, math.nan, math.nan)) for _k, s in cells]
+        means = np.array([s[0] if s[2] > 0 else np.nan for s in st], dtype=float)
+        lo = np.array([s[3] for s in st], dtype=float)
+        hi = np.array([s[4] for s in st], dtype=float)
+        have = np.isfinite(means)
+        log = _log_wanted(list(means[have]) + [v for v in lo[have] if np.isfinite(v) and v > 0])
+        err = np.vstack([np.where(np.isfinite(lo), means - lo, 0), np.where(np.isfinite(hi), hi - means, 0)])
+        if log:
+            err[0] = np.minimum(err[0], means * 0.999)
+        ax.bar(x[have], means[have], yerr=err[:, have], capsize=3, color="tab:blue", alpha=0.8, width=0.65)
+        for i in np.flatnonzero(~have):
+            ax.text(x[i], 0.03, "n = 0", transform=ax.get_xaxis_transform(), ha="center", va="bottom",
+                    fontsize=7, color="0.3")
+        if log:
+            ax.set_yscale("log")
+        if metric_unit(m) == "rate":
+            ax.set_ylim(0, 1.05)
+        ax.set_xticks(x)
+        ax.set_xticklabels([f"{k}\nn = {s[2]}" for (k, _), s in zip(cells, st)], fontsize=7)
+        ax.set_xlim(-0.6, len(cells) - 0.4)
+        ax.set_ylabel(metric_label(m), fontsize=8)
+        ax.set_title(metric_title(m) + (" (log scale)" if log else ""), fontsize=9)
+        ax.tick_params(axis="y", labelsize=7)
+        used.append(ax)
+    for ax in list(axes.flat)[len(metrics):]:
+        ax.axis("off")
+    fig.suptitle(f"{title}: mean and 95 % interval per cell", fontsize=10)
+    return _finish(fig, path, used)
+
+
+def grid_panels(a_name: str, a_levels: List[str], b_name: str, b_levels: List[str],
+                stats: Dict[Tuple[str, str], Dict[str, Stats]], metrics: List[str], title: str, path: Path,
+                max_panels: int = 9):
+    """Two factors: per metric, bars grouped by ``a`` (ticks ``a = level``) and coloured by ``b`` (legend
+    outside the panels); a missing cell is a gap marked "n = 0"; the n of each bar is written above it."""
+    plt = _plt()
+    metrics = [m for m in metrics if any(s.get(m, (0, 0, 0))[2] > 0 for s in stats.values())][:max_panels]
+    if not metrics:
+        return None
+    longest = max(len(f"{a_name} = {al}") for al in a_levels)
+    w = max(3.8, len(a_levels) * max(0.5 * len(b_levels), 0.062 * longest + 0.2) + 1.2)
+    ncol = max(1, min(3, len(metrics), int(16 // w)))
+    nrow = math.ceil(len(metrics) / ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(w * ncol + 1.6, 3.4 * nrow + 0.6), squeeze=False)
+    width = 0.8 / max(1, len(b_levels))
+    used = []
+    handles = {}
+    for ax, m in zip(axes.flat, metrics):
+        allv = [s.get(m, (math.nan,) * 5)[0] for s in stats.values() if s.get(m, (0, 0, 0))[2] > 0]
+        log = _log_wanted(allv)
+        for j, bl in enumerate(b_levels):
+            for i, al in enumerate(a_levels):
+                s = stats.get((al, bl), {}).get(m, (math.nan, math.nan, 0, math.nan, math.nan))
+                xpos = i - 0.4 + width * (j + 0.5)
+                if s[2] == 0 or not np.isfinite(s[0]):
+                    ax.text(xpos, 0.03, "n = 0", transform=ax.get_xaxis_transform(), ha="center", va="bottom",
+                            fontsize=6, color="0.3", rotation=90)
+                    continue
+                lo = s[0] - s[3] if np.isfinite(s[3]) else 0.0
+                hi = s[4] - s[0] if np.isfinite(s[4]) else 0.0
+                if log:
+                    lo = min(lo, s[0] * 0.999)
+                h = ax.bar([xpos], [s[0]], width=width * 0.95, yerr=[[lo], [hi]], capsize=2, color=f"C{j}",
+                           alpha=0.85)
+                handles[bl] = h
+                ax.annotate(f"n={s[2]}", (xpos, s[0] + hi), xytext=(0, 2), textcoords="offset points",
+                            ha="center", va="bottom", fontsize=6)
+        if log:
+            ax.set_yscale("log")
+        if metric_unit(m) == "rate":
+            ax.set_ylim(0, 1.15)
+        else:
+            ax.margins(y=0.15)
+        ax.set_xticks(range(len(a_levels)))
+        ax.set_xticklabels([f"{a_name} = {al}" for al in a_levels], fontsize=7)
+        ax.set_xlim(-0.6, len(a_levels) - 0.4)
+        ax.set_ylabel(metric_label(m), fontsize=8)
+        ax.set_title(metric_title(m) + (" (log scale)" if log else ""), fontsize=9)
+        ax.tick_params(axis="y", labelsize=7)
+        used.append(ax)
+    for ax in list(axes.flat)[len(metrics):]:
+        ax.axis("off")
+    if handles:
+        fig.legend([handles[b] for b in b_levels if b in handles], [f"{b_name} = {b}" for b in b_levels if b in handles],
+                   loc="upper left", bbox_to_anchor=(1.0, 0.95), fontsize=8, frameon=False)
+    fig.suptitle(f"{title}: mean and 95 % interval per cell", fontsize=10)
+    return _finish(fig, path, used)
+
+
+# -- trajectories -----------------------------------------------------------------------------------------------
+def _as_list(v):
+    if v is None:
+        return None
+    if isinstance(v, str):
+        try:
+            return json.loads(v)
+        except ValueError:
+            return None
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, (list, tuple)):
+        return list(v)
+    return None
+
+
+def obstacles_of(row, summary_layout=None) -> List[dict]:
+    """Known and unknown obstacles of a run: its config's ``env.obstacles`` plus the generated layout."""
+    obs = []
+    for src in (_as_list(row.get("config.env.obstacles")), summary_layout):
+        for o in src or []:
+            if isinstance(o, dict):
+                obs.append(o)
+    return obs
+
+
+def _draw_obstacles(ax, obs, t_marks=None, t_end=None):
+    from matplotlib.patches import Circle
+
+    for o in obs:
+        known = bool(o.get("known"))
+        v = [float(x) for x in (o.get("velocity") or [0.0, 0.0])]
+        moving = any(x != 0 for x in v)
+        for c in o.get("circles", []):
+            x0, y0, r = float(c[0]), float(c[1]), float(c[2])
+            color = "0.45" if known else "tab:orange"
+            if not moving:
+                ax.add_patch(Circle((x0, y0), r, color=color, alpha=0.8, lw=0))
+                continue
+            T = t_end or 10.0
+            ax.plot([x0, x0 + v[0] * T], [y0, y0 + v[1] * T], ":", color=color, lw=1)
+            ax.add_patch(Circle((x0, y0), r, fill=False, ec=color, lw=1, ls="--"))
+            if t_marks is not None and t_end:
+                xe, ye = x0 + v[0] * t_end, y0 + v[1] * t_end
+                ax.add_patch(Circle((xe, ye), r, color="tab:red", alpha=0.9, lw=0))
+            for k, t in enumerate(t_marks or []):
+                ax.add_patch(Circle((x0 + v[0] * t, y0 + v[1] * t), r, color=color, alpha=0.25 + 0.5 * (k % 2), lw=0))
+                ax.annotate(f"{t:g}", (x0 + v[0] * t, y0 + v[1] * t), fontsize=5, ha="center", va="center")
+
+
+def trajectory_panels(examples: List[Tuple[str, str, dict, Optional[list]]], logs: Dict[str, object], title: str,
+                      path: Path, equal_time_s: Optional[float] = None, moving_marks_s: Optional[float] = None,
+                      max_panels: int = 8):
+    """One panel per variant: its example run over its own obstacles, the reference dashed.
+
+    ``examples``: (variant label, run folder, table row, generated layout). ``equal_time_s``: markers on the
+    robot and on the reference at the same times (every that many seconds). ``moving_marks_s``: moving
+    obstacles drawn at those times along their traces, with the robot marked at the same times."""
+    plt = _plt()
+    ex = [e for e in examples if e[1] in logs][:max_panels]
+    if not ex:
+        return None
+    ncol = min(4, len(ex))
+    nrow = math.ceil(len(ex) / ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(3.7 * ncol + 1.8, 3.7 * nrow + 0.5), squeeze=False)
+    handles = {}
+    for ax, (label, run, row, layout) in zip(axes.flat, ex):
+        s = logs[run].state
+        t = np.asarray(s["t"], dtype=float)
+        marks = None
+        step = equal_time_s or moving_marks_s
+        if step:
+            marks = [float(k) for k in np.arange(step, t[-1] if len(t) else 0, step)]
+        _draw_obstacles(ax, obstacles_of(row, layout), t_marks=marks if moving_marks_s else None,
+                        t_end=float(t[-1]) if len(t) else None)
+        h1, = ax.plot(s["x_ref"], s["y_ref"], "--", color="0.35", lw=1)
+        h2, = ax.plot(s["x"], s["y"], color="tab:blue", lw=1.3)
+        handles.setdefault("reference", h1)
+        handles.setdefault("robot (point C)", h2)
+        if marks:
+            idx = [int(np.searchsorted(t, m)) for m in marks]
+            idx = [i for i in idx if i < len(t)]
+            h3 = ax.scatter(np.asarray(s["x"])[idx], np.asarray(s["y"])[idx], s=14, color="tab:blue", zorder=3)
+            if moving_marks_s:
+                for m, i in zip(marks, idx):
+                    ax.annotate(f"{m:g}", (s["x"][i], s["y"][i]), xytext=(0, -8), textcoords="offset points",
+                                fontsize=5, ha="center", color="tab:blue")
+                handles.setdefault("moving obstacle at the end of the run", ax.scatter([], [], s=30, color="tab:red"))
+            handles.setdefault(f"robot every {step:g} s", h3)
+            if equal_time_s:
+                h4 = ax.scatter(np.asarray(s["x_ref"])[idx], np.asarray(s["y_ref"])[idx], s=14, facecolors="none",
+                                edgecolors="k", zorder=3)
+                handles.setdefault("reference at the same times", h4)
+                for i in idx:
+                    ax.plot([s["x"][i], s["x_ref"][i]], [s["y"][i], s["y_ref"][i]], color="0.6", lw=0.5)
+        if len(t):
+            handles.setdefault("start", ax.plot(s["x"][0], s["y"][0], "k^", ms=5, ls="none")[0])
+            handles.setdefault("end of the run", ax.plot(s["x"][-1], s["y"][-1], "ks", ms=4, ls="none")[0])
+        goal = _as_list(row.get("config.env.goal"))
+        if goal:
+            handles.setdefault("goal", ax.plot(goal[0], goal[1], "*", color="tab:green", ms=10, ls="none")[0])
+        b = _as_list(row.get("config.env.bounds"))
+        if b and len(b) == 4:
+            ax.set_xlim(b[0], b[1])
+            ax.set_ylim(b[2], b[3])
+        ax.set_aspect("equal")
+        ax.set_xlabel("x [m]", fontsize=8)
+        ax.set_ylabel("y [m]", fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.set_title(f"{label}\n{row.get('status')}, seed {row.get('seed')}", fontsize=8)
+    for ax in list(axes.flat)[len(ex):]:
+        ax.axis("off")
+    fig.legend(list(handles.values()), list(handles.keys()), loc="upper left", bbox_to_anchor=(1.0, 0.95),
+               fontsize=8, frameon=False)
+    fig.suptitle(f"{title}: one example run per variant (its own obstacles; grey known, orange unknown)",
+                 fontsize=10)
+    return _finish(fig, path)
+
+
+def series_figure(curves: List[Tuple[str, np.ndarray, np.ndarray]], xlabel: str, ylabel: str, title: str,
+                  path: Path, vline: Optional[float] = None, logy: bool = False):
+    """Time series (label, x, y), one colour per label, legend outside."""
+    plt = _plt()
+    if not curves:
+        return None
+    fig, ax = plt.subplots(figsize=(8.5, 4))
+    colors: Dict[str, str] = {}
+    for label, x, y in curves:
+        c = colors.setdefault(label, f"C{len(colors)}")
+        ax.plot(x, y, color=c, lw=0.9, label=label if label not in [h.get_label() for h in ax.lines] else None)
+    if vline is not None:
+        ax.axvline(vline, color="k", ls=":", lw=0.8)
+    if logy:
+        ax.set_yscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    ax.set_title(title, fontsize=9)
+    return _finish(fig, path)

@@ -1,0 +1,289 @@
+"""Report sections: which section a run belongs to, and the ablation analysis of any set of runs.
+
+A run's section is chosen by the experiment bundle it ran (the summary's ``experiment``; see
+:func:`analysis.table.experiment_of`): the paper's bundles map to their figure (``fig14_rule1`` → Fig. 14),
+any other bundle and runs without one get an ablation section of their own. Never by which metrics exist.
+
+The ablation analysis (:func:`ablation`) of a section: the factors are the overrides that vary across its
+runs (a key some runs do not override takes the value from their config); the constant overrides are
+listed once; the run seed and the layout seed are repetitions. One row per cell gives, per metric, the n
+of runs where the metric is defined beside its mean and 95 % interval. Comparisons of the levels of each
+factor pair runs that share seed, layout and the other factors' levels (McNemar for rates, paired t with
+Wilcoxon beside it for values, with effect sizes), unpaired (Fisher, Welch) where no such pairs exist; a
+factor with more than two levels also gets an overall test (Cochran's Q / Friedman over complete blocks,
+else χ² / Kruskal–Wallis).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from itertools import combinations
+from typing import Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+import pandas as pd
+
+from .aggregate import REPETITION_COLUMNS, _numeric, as_text, override_columns, varying_metrics
+from .claims import PAIR_KEYS
+from .stats import overall, paired, t_ci, unpaired
+
+__all__ = ["SECTION_OF_BUNDLE", "TITLES", "section_key", "figure_of", "section_title", "Ablation", "ablation", "derived"]
+
+SECTION_OF_BUNDLE = {"fig10_planner": "fig10", "fig11_avoider": "fig11", "fig11_dead_end": "fig11",
+                     "fig11_field": "fig11", "fig12_discontinuity": "fig12", "fig13_mass_change": "fig13",
+                     "fig14_rule1": "fig14", "fig15_moving": "fig15"}
+TITLES = {
+    "fig10": "Fig. 10 — planned path and collision-penalty surface",
+    "fig11": "Fig. 11 — avoider variants (NN1, NN2, NN1+NN2, emotional)",
+    "fig12": "Fig. 12 — heading jumps with and without the velocity limiter",
+    "fig13": "Fig. 13 — tracking error before and after the mass change",
+    "fig14": "Fig. 14 — Rule 1 with small and large obstacles",
+    "fig15": "Fig. 15 — moving obstacles",
+}
+#: the metrics each paper figure is about (shown in its section, in this order)
+FIGURE_METRICS = {
+    "fig10": ["plan_collision_free", "plan_length_ratio", "plan_length_m", "success", "collided"],
+    "fig11": ["success", "collided", "time_to_goal_s", "min_clearance_m", "time_in_avoid_s", "peak_frustration"],
+    "fig12": ["settling_time_lb_s", "jumps_not_settled", "peak_wheel_speed_mps", "max_tracking_error_m"],
+    "fig13": ["rms_error_before_change_m", "rms_error_after_change_m", "rms_tracking_error_m"],
+    "fig14": ["delay_s", "lag_after_detour_m", "success", "collided", "time_in_avoid_s", "detours"],
+    "fig15": ["success", "collided", "min_clearance_m", "delay_s", "time_in_avoid_s"],
+}
+#: the metrics a factor is about (always shown when the factor varies)
+FACTOR_METRICS = {
+    "avoider": ["success", "collided", "time_to_goal_s", "min_clearance_m", "time_in_avoid_s"],
+    "rule1": ["delay_s", "lag_after_detour_m", "success"],
+    "tracker": ["rms_tracking_error_m", "max_tracking_error_m", "rms_error_after_change_m"],
+    "tracker.limiter": ["peak_wheel_speed_mps", "settling_time_lb_s"],
+    "planner": ["plan_collision_free", "plan_length_ratio", "success"],
+    "env.layout.kind": ["success", "collided", "delay_s"],
+    "jump_deg": ["settling_time_lb_s", "peak_wheel_speed_mps"],
+}
+#: bookkeeping, not results: never chosen for being variable
+BOOKKEEPING = {"plan_time_s", "plan_cache_hit", "reference_arrival_s", "plan_status", "plan_iterations"}
+
+
+def section_key(experiment) -> str:
+    """The section of a run: its experiment bundle's name, or ``none`` (one section per bundle: the three
+    Fig. 11 bundles are three scenes, three sections)."""
+    if experiment is None or (isinstance(experiment, float) and math.isnan(experiment)) or experiment == "":
+        return "none"
+    return str(experiment)
+
+
+def figure_of(section: str) -> str:
+    """``fig10``..``fig15`` for the paper's bundles, else ``ablation``."""
+    return SECTION_OF_BUNDLE.get(section, "ablation")
+
+
+def section_title(section: str) -> str:
+    fig = figure_of(section)
+    if fig in TITLES:
+        return f"{TITLES[fig]} (`experiment={section}`)"
+    if section != "none":
+        return f"Experiment `{section}` — ablation"
+    return "Runs without an experiment bundle — ablation"
+
+
+def _jump_deg(path) -> float:
+    from .figures import _as_list
+
+    p = _as_list(path)
+    if not p or len(p) != 3:
+        return math.nan
+    try:
+        (x0, y0), (x1, y1), (x2, y2) = [(float(a), float(b)) for a, b in p]
+    except (TypeError, ValueError):
+        return math.nan
+    h1, h2 = math.atan2(y1 - y0, x1 - x0), math.atan2(y2 - y1, x2 - x1)
+    return round(abs(math.degrees((h2 - h1 + math.pi) % (2 * math.pi) - math.pi)), 1)
+
+
+def derived(df: pd.DataFrame) -> pd.DataFrame:
+    """Derived columns: ``metrics.success`` (status ok), ``metrics.collided`` (status collision or any
+    collision), ``jump_deg`` (the heading jump of a three-point reference polyline, Fig. 12)."""
+    df = df.copy()
+    ovc = override_columns(df)
+    df["metrics.success"] = (df["status"] == "ok").astype(float)
+    coll = df["status"] == "collision"
+    if "metrics.collisions" in df.columns:
+        coll = coll | (_numeric(df["metrics.collisions"]).fillna(0) > 0)
+    df["metrics.collided"] = coll.astype(float)
+    if "config.env.path" in df.columns:
+        df["jump_deg"] = df["config.env.path"].map(_jump_deg)
+    df.attrs["override_columns"] = ovc
+    return df
+
+
+# -- factors ----------------------------------------------------------------------------------------------------
+def _level_text(v) -> Optional[str]:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return None
+    if isinstance(v, (bool, np.bool_)):
+        return str(bool(v)).lower()
+    if isinstance(v, float) and v.is_integer():
+        return str(int(v))
+    return str(v)
+
+
+def levels(d: pd.DataFrame, key: str) -> pd.Series:
+    """The level of ``key`` per run as text: the override's value, else the run's config value."""
+    s = d[key].map(_level_text) if key in d.columns else pd.Series([None] * len(d), index=d.index, dtype=object)
+    for c in (f"config.{key}", f"config.{key}.name"):
+        if c in d.columns:
+            s = s.where(s.notna(), d[c].map(_level_text))
+    return s.map(lambda v: "–" if v is None or (isinstance(v, float) and math.isnan(v)) else str(v)).astype(object)
+
+
+def _sort_levels(values) -> List[str]:
+    def k(v):
+        try:
+            return (0, float(v), "")
+        except (TypeError, ValueError):
+            return (1, 0.0, str(v))
+
+    return sorted(set(values), key=k)
+
+
+@dataclass
+class Ablation:
+    factors: List[str]
+    constants: List[Tuple[str, str]]
+    levels: Dict[str, List[str]]
+    metrics: List[str]
+    cells: List[Tuple[Tuple[str, ...], pd.DataFrame]]
+    repetitions: str
+    disturbance_only: bool
+    frame: pd.DataFrame  # the runs with one text column per factor (named as the factor)
+    comparisons: List[dict] = field(default_factory=list)
+    overall: List[dict] = field(default_factory=list)
+
+
+def _factor_keys(d: pd.DataFrame) -> Tuple[List[str], List[Tuple[str, str]], Dict[str, pd.Series]]:
+    keys = [c for c in override_columns(d) if c not in REPETITION_COLUMNS and c not in ("experiment",)]
+    if "env.path" in keys and "jump_deg" in d.columns and d["jump_deg"].notna().all():
+        keys = [k if k != "env.path" else "jump_deg" for k in keys]
+    lev = {k: (d[k].map(_level_text).astype(object) if k == "jump_deg" else levels(d, k)) for k in keys}
+    factors, constants = [], []
+    for k in keys:
+        s = lev[k]
+        if s.nunique() < 2:
+            constants.append((k, str(s.iloc[0]) if len(s) else "–"))
+            continue
+        if factors:  # skip a column that does not split the cells already chosen any further
+            combo = pd.DataFrame({f: lev[f] for f in factors}).agg("\x1f".join, axis=1)
+            if pd.Series(list(zip(combo, s))).nunique() == combo.nunique():
+                continue
+        factors.append(k)
+    return factors, constants, lev
+
+
+def _repetitions(d: pd.DataFrame) -> Tuple[str, bool]:
+    seeds = d["config.seed"].nunique() if "config.seed" in d.columns else d["seed"].nunique()
+    kind = d["config.env.layout.kind"] if "config.env.layout.kind" in d.columns else pd.Series(dtype=object)
+    has_layout = kind.notna().any()
+    lseeds = d.loc[kind.notna(), "config.env.layout.seed"].nunique() if has_layout and \
+        "config.env.layout.seed" in d.columns else 0
+    parts = []
+    if seeds > 1:
+        parts.append(f"{seeds} run seeds")
+    if lseeds > 1:
+        parts.append(f"{lseeds} layout seeds (`env.layout.seed`: where the unknown obstacles are)")
+    text = " × ".join(parts) if parts else "one run per cell"
+    return text, seeds > 1 and lseeds <= 1
+
+
+def _pick_metrics(d: pd.DataFrame, factors: List[str], section: str) -> List[str]:
+    have = {c[len("metrics."):] for c in d.columns if c.startswith("metrics.") and _numeric(d[c]).notna().any()}
+    want: List[str] = []
+    for m in FIGURE_METRICS.get(section, []):
+        if m in have and m not in want:
+            want.append(m)
+    for f in factors:
+        for m in FACTOR_METRICS.get(f, []):
+            if m in have and m not in want:
+                want.append(m)
+    if section not in FIGURE_METRICS:  # an ablation: every metric that varies, bookkeeping aside
+        valid = d[d["valid"]]
+        for c in varying_metrics(valid, [f"metrics.{m}" for m in sorted(have)]):
+            m = c[len("metrics."):]
+            if m not in want and m not in BOOKKEEPING:
+                want.append(m)
+    return want
+
+
+def _pair_key(g: pd.DataFrame, others: List[str]) -> pd.Series:
+    cols = [k for k in PAIR_KEYS if k in g.columns] + others
+    if not cols:
+        return pd.Series("", index=g.index)
+    return as_text(g[cols]).agg("\x1f".join, axis=1)
+
+
+def _compare_levels(fr: pd.DataFrame, f: str, la: str, lb: str, metric: str, others: List[str]) -> dict:
+    valid = fr[fr["valid"]]
+    vals = _numeric(valid[f"metrics.{metric}"])
+    key = _pair_key(valid, others)
+    ma, mb = valid[f] == la, valid[f] == lb
+    ka, kb = key[ma], key[mb]
+    row = {"factor": f, "a": la, "b": lb, "metric": metric}
+    paired_ok = not ka.duplicated().any() and not kb.duplicated().any() and len(set(ka) & set(kb)) >= 2
+    if paired_ok:
+        common = sorted(set(ka) & set(kb))
+        ia, ib = pd.Series(ka.index, index=ka.values), pd.Series(kb.index, index=kb.values)
+        a = vals.loc[ia[common].values].to_numpy(float)
+        b = vals.loc[ib[common].values].to_numpy(float)
+        r = paired(a, b)
+        row.update(r, n=f"{r['n_pairs']} pairs", design="paired")
+    else:
+        r = unpaired(vals[ma], vals[mb])
+        row.update(r, n=f"{r['n_a']} vs {r['n_b']}", design="unpaired")
+    return row
+
+
+def ablation(d: pd.DataFrame, section: str = "none") -> Ablation:
+    """The ablation analysis of the runs ``d`` (derived columns included, see :func:`derived`)."""
+    factors, constants, lev = _factor_keys(d)
+    fr = d.assign(**{f: lev[f] for f in factors})
+    lv = {f: _sort_levels(fr[f]) for f in factors}
+    if factors:
+        order = {f: {v: i for i, v in enumerate(lv[f])} for f in factors}
+        cells = [((k if isinstance(k, tuple) else (k,)), g) for k, g in fr.groupby(factors, sort=False)]
+        cells.sort(key=lambda kg: tuple(order[f][v] for f, v in zip(factors, kg[0])))
+    else:
+        cells = [((), fr)]
+    reps, dist = _repetitions(d)
+    metrics = _pick_metrics(d, factors, section)
+    ab = Ablation(factors, constants, lv, metrics, cells, reps, dist, fr)
+    for f in factors:
+        others = [o for o in factors if o != f]
+        L = lv[f]
+        pairs = list(combinations(L, 2)) if len(L) <= 4 else [(L[0], x) for x in L[1:]]
+        for m in metrics:
+            for la, lb in pairs:
+                ab.comparisons.append(_compare_levels(fr, f, lb, la, m, others))
+            if len(L) > 2:
+                ab.overall.append(dict(_overall(fr, f, L, m, others), factor=f, metric=m))
+    return ab
+
+
+def _overall(fr: pd.DataFrame, f: str, L: List[str], metric: str, others: List[str]) -> dict:
+    valid = fr[fr["valid"]]
+    vals = _numeric(valid[f"metrics.{metric}"])
+    key = _pair_key(valid, others)
+    blocks = None
+    tab = pd.DataFrame({"key": key, "lev": valid[f], "v": vals}).dropna(subset=["v"])
+    if not tab.duplicated(["key", "lev"]).any():
+        wide = tab.pivot(index="key", columns="lev", values="v").reindex(columns=L).dropna()
+        if len(wide) >= 2:
+            blocks = wide.to_numpy(float)
+    groups = [vals[valid[f] == lvl].to_numpy(float) for lvl in L]
+    return overall(groups, blocks)
+
+
+def cell_stats(g: pd.DataFrame, metrics: Sequence[str]) -> Dict[str, tuple]:
+    gv = g[g["valid"]]
+    out = {}
+    for m in metrics:
+        c = f"metrics.{m}"
+        out[m] = t_ci(_numeric(gv[c])) if c in gv.columns else (math.nan, math.nan, 0, math.nan, math.nan)
+    return out
