@@ -19,7 +19,7 @@ from typing import List, Sequence, Tuple
 import numpy as np
 import pandas as pd
 
-from .aggregate import _numeric, as_text
+from .aggregate import _numeric, _text, as_text
 from .stats import is_rate, paired, t_ci, unpaired
 
 __all__ = ["Claim", "CLAIMS", "evaluate_claim", "ALPHA", "AVOIDER", "TRACKER", "RULE1", "LIMITER", "SIZE",
@@ -182,7 +182,8 @@ def evaluate_claim(claim: Claim, d: pd.DataFrame, others: Sequence[str] = (), no
         return [dict(base, verdict="not evaluated", detail=f"metric {claim.metric_b} not in the data")]
     strata = [("", d)]
     if claim.per and claim.per in d.columns and as_text(d[claim.per]).nunique() > 1:
-        strata = [(f"{_short(claim.per)} = {k}", g) for k, g in d.groupby(as_text(d[claim.per]), sort=True)]
+        lv = d[claim.per].map(lambda v: str(int(v)) if isinstance(v, float) and v.is_integer() else _text(v))
+        strata = [(f"{_short(claim.per)} = {k}", g) for k, g in d.groupby(lv, sort=True)]
         strata.sort(key=lambda kg: _num_key(kg[0]))
     col_f = claim.factor
     others = [o for o in others if col_f not in (f"config.{o}", f"config.{o}.name", o) and o != claim.per]

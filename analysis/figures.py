@@ -16,7 +16,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 __all__ = ["metric_label", "metric_title", "bar_panels", "grid_panels", "trajectory_panels", "series_figure",
-           "fit_ticklabels", "tick_overlaps", "METRIC_INFO"]
+           "fit_ticklabels", "tick_overlaps", "renderer", "METRIC_INFO"]
 
 #: metric → (title, unit); unit "rate" = a fraction of runs, "1" = dimensionless, "count".
 METRIC_INFO: Dict[str, Tuple[str, str]] = {
@@ -85,9 +85,19 @@ def _plt():
 
 
 # -- tick labels ------------------------------------------------------------------------------------------------
+def renderer(fig):
+    """The figure's renderer (a closed figure gets an Agg canvas again), after drawing it."""
+    if not hasattr(fig.canvas, "get_renderer"):
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+        FigureCanvasAgg(fig)
+    fig.canvas.draw()
+    return fig.canvas.get_renderer()
+
+
 def tick_overlaps(fig, ax) -> List[Tuple[str, str]]:
-    """Pairs of x tick labels of ``ax`` whose bounding boxes overlap (after drawing)."""
-    r = fig.canvas.get_renderer()
+    """Pairs of x tick labels of ``ax`` whose bounding boxes overlap."""
+    r = renderer(fig)
     labels = [t for t in ax.get_xticklabels() if t.get_text() and t.get_visible()]
     boxes = [t.get_window_extent(r) for t in labels]
     out = []
