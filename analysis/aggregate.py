@@ -32,6 +32,8 @@ BASE_COLUMNS = BASE_NAMES
 #: Columns that repeat an experiment rather than define a condition: the run seed (disturbance, and any
 #: other draw) and the layout seed (where the unknown obstacles are).
 REPETITION_COLUMNS = ("seed", "env.layout.seed", "config.seed", "config.env.layout.seed")
+#: bookkeeping, not results: never shown for merely varying
+BOOKKEEPING = frozenset({"plan_time_s", "plan_cache_hit", "reference_arrival_s", "plan_status", "plan_iterations"})
 
 
 def _progress(k: int, n: int, what: str = "runs read", stream=None):
@@ -118,9 +120,11 @@ def metric_columns(df: pd.DataFrame) -> List[str]:
 
 
 def varying_metrics(df: pd.DataFrame, candidates: Optional[Iterable[str]] = None) -> List[str]:
-    """Metric columns that take more than one value (missing counted as a value) over ``df``."""
+    """Metric columns that take more than one value (missing counted as a value) over ``df``; bookkeeping
+    metrics (:data:`BOOKKEEPING`) only when asked for by name."""
     out = []
-    for c in candidates if candidates is not None else metric_columns(df):
+    for c in candidates if candidates is not None else [m for m in metric_columns(df)
+                                                         if m[len("metrics."):] not in BOOKKEEPING]:
         s = _numeric(df[c])
         if s.round(12).nunique(dropna=False) > 1:
             out.append(c)

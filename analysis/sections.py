@@ -23,7 +23,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import numpy as np
 import pandas as pd
 
-from .aggregate import REPETITION_COLUMNS, _numeric, as_text, override_columns, varying_metrics
+from .aggregate import BOOKKEEPING, REPETITION_COLUMNS, _numeric, as_text, override_columns, varying_metrics
 from .claims import PAIR_KEYS
 from .stats import overall, paired, t_ci, unpaired
 
@@ -59,8 +59,6 @@ FACTOR_METRICS = {
     "env.layout.kind": ["success", "collided", "delay_s"],
     "jump_deg": ["settling_time_lb_s", "peak_wheel_speed_mps"],
 }
-#: bookkeeping, not results: never chosen for being variable
-BOOKKEEPING = {"plan_time_s", "plan_cache_hit", "reference_arrival_s", "plan_status", "plan_iterations"}
 
 
 def section_key(experiment) -> str:

@@ -96,17 +96,29 @@ def _read_summary_local(path: Path) -> dict:
     return d
 
 
+def _safe_reader():
+    """The run layer's safe summary reader (size, depth and type limits) when it exists, else ours."""
+    try:
+        from navexp.runfolder import SummaryError as _E
+        from navexp.runfolder import read_summary as _read
+    except ImportError:
+        return _read_summary_local, SummaryError
+    return _read, _E
+
+
 def read_summary(run_dir: Path) -> dict:
     """The run's summary as a dict; a missing or unusable one as a dict with status missing/unreadable.
 
-    The one place that opens summary.json (swap in the run layer's safe reader here)."""
+    Used for every summary the batch reader (:func:`build_table`) cannot take; through the run layer's safe
+    reader (``navexp.runfolder.read_summary``) where it exists."""
     p = Path(run_dir) / "summary.json"
     if not p.exists():
         return {"status": "missing", "reason": "no summary.json in a job folder (never started or killed early)",
                 "finished": False}
+    read, err = _safe_reader()
     try:
-        return _read_summary_local(p)
-    except SummaryError as e:
+        return read(p)
+    except (err, SummaryError) as e:
         return {"status": "unreadable", "reason": f"summary.json unreadable: {e}", "finished": False}
 
 

@@ -9,7 +9,6 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.dataset as pads
 import pyarrow.parquet as pq
-import pytest
 
 from analysis.aggregate import main as aggregate_main
 from analysis.dataset import open_dataset, update_dataset

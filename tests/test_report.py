@@ -130,6 +130,12 @@ def test_rule1_lag_and_delay_are_judged_apart(tmp_path):
     """Lag lower with Rule 1 and delay higher (as measured): lag supported, delay not supported."""
     _fig14(tmp_path, lag={"true": 0.02, "false": 0.13}, delay={"true": 0.79, "false": 0.16})
     d = derived(load_runs([tmp_path], progress=False))
+    # layout seeds are repetitions, not a factor (in the report and in aggregate's default grouping)
+    ab = ablation(d, "fig14")
+    assert ab.factors == ["rule1"] and "6 layout seeds" in ab.repetitions and not ab.disturbance_only
+    from analysis.aggregate import varying_columns
+
+    assert varying_columns(d) == ["rule1"]
     lag = next(c for c in CLAIMS if c.figure == "fig14" and c.metric == "lag_after_detour_m")
     delay = next(c for c in CLAIMS if c.figure == "fig14" and c.metric == "delay_s")
     (vl,) = evaluate_claim(lag, d, others=["rule1"], fixed_scene=False)

@@ -3,7 +3,7 @@
 # obstacles (coordinates chosen by navexp: the paper prints none; navexp/scenes.py FIG10_CIRCLES), 40x40
 # cells, S = 25 hidden units, N = 25 via points, k_L = k_C = 1, virtual T0 = 0.02 s (the planner
 # defaults). The robot then tracks the planned path with the PD tracker; no unknown obstacles.
-#   python -m navexp.run -m experiment=fig10_planner planner=nn_penalty,nn_escape
+#   python -m navexp.run -m experiment=fig10_planner      # the sweep in hydra.sweeper.params below
 # Metrics: plan_collision_free, plan_length_m, plan_length_ratio (to the exact shortest path),
 # plan_iterations, plan_time_s; plan.npz in the run folder holds the path and the trained penalty net.
 env:
@@ -16,3 +16,9 @@ defaults:
   - override /planner: nn_penalty
   - override /avoider: none
   - override /tracker: pd
+# The sweep (scripts/reproduce_paper.sh runs it; a key given on the command line replaces it):
+hydra:
+  sweeper:
+    params:
+      planner: 'nn_penalty,nn_escape'
+      seed: 'range(10)'

@@ -1,7 +1,7 @@
 # @package _global_
 # Fig. 11, fixed dead end (navexp.layouts.fig11_layout("dead_end")): a U of r = 0.04 m circles, base at
 # x = 1.1, inner width 0.24 m, arms 0.28 m toward the robot, straddling the line (0.2, 1) -> (1.8, 1).
-#   python -m navexp.run -m experiment=fig11_dead_end avoider=plain,emotional seed='range(10)'
+#   python -m navexp.run -m experiment=fig11_dead_end      # the sweep in hydra.sweeper.params below
 env:
   name: fig11_dead_end
   bounds: [0.0, 2.0, 0.0, 2.0]
@@ -21,3 +21,9 @@ defaults:
   - override /env: empty
   - override /planner: straight
   - override /avoider: emotional
+# The sweep (scripts/reproduce_paper.sh runs it; a key given on the command line replaces it):
+hydra:
+  sweeper:
+    params:
+      avoider: 'nn1,nn2,plain,emotional'
+      seed: 'range(10)'

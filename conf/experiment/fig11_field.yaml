@@ -1,7 +1,7 @@
 # @package _global_
 # Fig. 11, fixed circle field (navexp.layouts.fig11_layout("field")): seven circles across the diagonal
 # (0.2, 0.2) -> (1.8, 1.8). Fig. 11a/b/c/d: avoider=nn1 / nn2 / plain / emotional.
-#   python -m navexp.run -m experiment=fig11_field avoider=nn1,nn2,plain,emotional
+#   python -m navexp.run -m experiment=fig11_field      # the sweep in hydra.sweeper.params below
 env:
   name: fig11_field
   bounds: [0.0, 2.0, 0.0, 2.0]
@@ -21,3 +21,9 @@ defaults:
   - override /env: empty
   - override /planner: straight
   - override /avoider: emotional
+# The sweep (scripts/reproduce_paper.sh runs it; a key given on the command line replaces it):
+hydra:
+  sweeper:
+    params:
+      avoider: 'nn1,nn2,plain,emotional'
+      seed: 'range(10)'

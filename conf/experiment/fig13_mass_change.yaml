@@ -1,7 +1,7 @@
 # @package _global_
 # Fig. 13: the robot picks up an unknown load, mass 0.5 -> 0.75 kg in the middle of the run; no controller
 # is told (only the plant changes; the oracle yardstick reads it). Run it per tracker:
-#   python -m navexp.run -m experiment=fig13_mass_change tracker=pd,rbf_rls,oracle seed='range(10)'
+#   python -m navexp.run -m experiment=fig13_mass_change      # the sweep in hydra.sweeper.params below
 # Reference: the longest straight line in the workspace, the diagonal (-0.15, -0.15) -> (2.15, 2.15),
 # 3.25 m, 13 s at v_r = 0.25 m/s; the change at 6.5 s (its middle). Why a straight line: on every circuit
 # with corners tried (square spiral with 90° corners, 10°-step spiral) the Kanayama transient after a corner
@@ -21,3 +21,9 @@ defaults:
   - override /planner: straight
   - override /avoider: none
   - override /tracker: rbf_rls
+# The sweep (scripts/reproduce_paper.sh runs it; a key given on the command line replaces it):
+hydra:
+  sweeper:
+    params:
+      tracker: 'pd,rbf_rls,rbf_rls_paper,rbf_lms,oracle'
+      seed: 'range(10)'

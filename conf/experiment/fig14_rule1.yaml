@@ -3,8 +3,7 @@
 # obstacle; Rule 1 on or off. env.layout.kind picks it: small = one r = 0.04 m circle on the path (lateral
 # offset within +-0.02 m), large = a composite of r = 0.04 m circles (a row 0.2-0.4 m across the path or a
 # blob); env.layout.seed moves it (35-65 % along the path). The run seed changes only the disturbance.
-#   python -m navexp.run -m experiment=fig14_rule1 rule1=true,false env.layout.kind=small,large \
-#     env.layout.seed='range(10)' hydra/launcher=joblib
+#   python -m navexp.run -m experiment=fig14_rule1      # the sweep in hydra.sweeper.params below
 # Metrics: delay_s (arrival minus the reference's arrival), lag_after_detour_m (mean distance to the
 # time-indexed reference point over 2 s after the last detour), time_in_avoid_s, detours, collisions.
 env:
@@ -19,3 +18,10 @@ defaults:
   - override /env: empty
   - override /planner: straight
   - override /avoider: emotional
+# The sweep (scripts/reproduce_paper.sh runs it; a key given on the command line replaces it):
+hydra:
+  sweeper:
+    params:
+      rule1: 'true,false'
+      env.layout.kind: 'small,large'
+      env.layout.seed: 'range(10)'
