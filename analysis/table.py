@@ -365,8 +365,9 @@ _KEEP_TOP = ("status", "reason", "finished", "seed", "config_hash", "steps", "si
 
 
 def _lists_valid(table: pa.Table) -> bool:
+    """Every list column consistent (a list<null> column is read from its offsets alone: skipped)."""
     for col in _flat(table).columns:
-        if pa.types.is_list(col.type):
+        if pa.types.is_list(col.type) and not pa.types.is_null(col.type.value_type):
             try:
                 col.validate(full=True)
             except pa.ArrowInvalid:
