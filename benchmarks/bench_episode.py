@@ -46,6 +46,7 @@ def main():
     from omegaconf import OmegaConf
 
     from navexp import app
+    from navexp.cache import PlannerCache
     from navexp.config import validate
     from navexp.episode import run_episode
     from navexp.log.sink import McapSink
@@ -67,7 +68,7 @@ def main():
         with tempfile.TemporaryDirectory() as tmp:
             sink = McapSink(os.path.join(tmp, "run.mcap"), "x: 1\n", {}, c.log.viz_every, c.log.chunk_size) if log else None
             t0 = time.perf_counter()
-            res = run_episode(c, np.random.default_rng(c.seed), sink=sink, cache_dir=cache)
+            res = run_episode(c, np.random.default_rng(c.seed), sink=sink, planner_cache=PlannerCache(cache))
             if sink is not None:
                 sink.close()
             return time.perf_counter() - t0, res
@@ -151,7 +152,7 @@ def components(cfg, res, repeat, loop_on, loop_off):
 
     def tracker():
         p = Plant(env.robot, env.friction, env.disturbance, env.mass_change, T0=env.T0, substeps=env.substeps)
-        torques = make_velocity_loop(tc, env, p).torques
+        torques = make_velocity_loop(tc, env.T0, p).torques
         k1, k2, k3 = tc.k1, tc.k2, tc.k3
         for i in range(n):
             e1, e2, e3 = posture_error(X[i], Y[i], TH[i], XR[i], YR[i], THR[i])

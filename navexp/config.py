@@ -18,6 +18,7 @@ from .layouts import KINDS as LAYOUT_KINDS
 from .planner.params import PlannerParams
 from .plant import DisturbanceParams, FrictionParams, MassChangeParams, RobotParams
 from .tracker.kinematics import TrackerConf
+from .variants import REGISTRIES
 from .world import ObstacleSpec, SensorParams
 
 __all__ = ["ConfigError", "EnvConf", "LayoutConf", "LogConf", "Config", "validate"]
@@ -99,7 +100,9 @@ class Config:
     avoider_only: bool = False
     log: LogConf = field(default_factory=LogConf)
     force: bool = False  # rerun even when the job folder holds a finished run with the same config hash
-    cache_dir: Optional[str] = "runs/.cache"  # planner's trained-penalty cache (relative to the cwd); None = off
+    # the planner's trained-penalty cache: "auto" = $XDG_CACHE_HOME/navexp (~/.cache/navexp), shared by every
+    # working folder; a path = that folder; None = off (navexp.cache)
+    cache_dir: Optional[str] = "auto"
 
 
 def _finite(x) -> bool:
@@ -182,6 +185,10 @@ def validate(cfg: Config) -> None:
     """Semantic checks before any simulation; raises :class:`ConfigError`."""
     _check_types(cfg, type(cfg), "")
     _all_numbers_finite(cfg, "")
+    for family, registry in REGISTRIES.items():  # the variant names first: the other checks assume them
+        name = getattr(cfg, family).name
+        _check(name in registry, f"{family}.name",
+               f"unknown {family} {name!r}; choose one of {', '.join(registry.names())}")
     env = cfg.env
     _check(len(env.bounds) == 4, "env.bounds", f"needs 4 numbers (xmin, xmax, ymin, ymax), got {len(env.bounds)}")
     xmin, xmax, ymin, ymax = env.bounds
