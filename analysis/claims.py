@@ -35,9 +35,22 @@ SIZE = "config.env.layout.kind"
 #: what two runs must share to be a pair: the run seed and the layout (kind and seed)
 PAIR_KEYS = ("config.seed", "config.env.layout.seed")
 
-# Variant groupings (the one place to swap for the house team's registry)
-NN1, NN2, PLAIN, EMOTIONAL, NO_AVOIDER = ("nn1",), ("nn2",), ("plain",), ("emotional",), ("none",)
-RLS, PD = ("rbf_rls",), ("pd",)
+def members(family: str, group: str) -> Tuple[str, ...]:
+    """The variants of ``family`` in the registry group ``group`` (``navexp.variants.REGISTRIES``), the
+    ``*_paper`` presets left out (the paper's printed parameters are judged as their own variant, not pooled
+    with the working ones); ``(group,)`` where the registry is not installed."""
+    try:
+        from navexp.variants import REGISTRIES
+    except ImportError:
+        return (group,)
+    reg = REGISTRIES[family]
+    names = tuple(n for n in reg.names() if reg.group_of(n) == group and not reg[n].paper)
+    return names or (group,)
+
+
+NN1, NN2, PLAIN = members("avoider", "nn1"), members("avoider", "nn2"), members("avoider", "plain")
+EMOTIONAL, NO_AVOIDER = members("avoider", "emotional"), members("avoider", "none")
+RLS, PD = members("tracker", "rbf_rls"), members("tracker", "pd")
 
 
 @dataclass(frozen=True)
