@@ -93,6 +93,17 @@ def _read_summary_local(path: Path) -> dict:
         raise SummaryError(f"{type(e).__name__}: {str(e).splitlines()[0][:160] if str(e) else ''}") from None
     if not isinstance(d, dict):
         raise SummaryError(f"top level is {type(d).__name__}, not an object")
+    if "finished" in d and not isinstance(d["finished"], bool):
+        raise SummaryError(f"finished: must be true or false, got {d['finished']!r:.60}")
+    st = d.get("steps", 0)
+    if st is not None and (not isinstance(st, int) or isinstance(st, bool) or st < 0):
+        raise SummaryError(f"steps: must be a non-negative integer, got {st!r:.60}")
+    ov = d.get("overrides", [])
+    if ov is not None and (not isinstance(ov, list) or not all(isinstance(o, str) for o in ov)):
+        raise SummaryError("overrides: must be a list of strings")
+    for k in ("metrics", "config"):
+        if d.get(k) is not None and not isinstance(d[k], dict):
+            raise SummaryError(f"{k}: must be an object")
     return d
 
 
@@ -423,6 +434,27 @@ def _typed_column(name: str, col: pa.ChunkedArray) -> Optional[pa.ChunkedArray]:
     return col
 
 
+def _check_types(cols: Dict[str, pa.ChunkedArray]) -> None:
+    """The typed checks of the run layer's reader, on whole columns: ``finished`` bool, ``steps`` an int >= 0,
+    ``seed`` an int, ``overrides`` strings, ``metrics``/``config`` objects. A batch that fails them raises
+    ArrowInvalid, so its summaries go one by one through the safe reader (which names what is wrong)."""
+    import pyarrow.compute as pc
+
+    def kind_ok(name, pred):
+        c = cols.get(name)
+        return c is None or pa.types.is_null(c.type) or pred(c.type)
+
+    ok = (kind_ok("finished", pa.types.is_boolean) and kind_ok("steps", pa.types.is_integer)
+          and kind_ok("seed", pa.types.is_integer)
+          and kind_ok("overrides", lambda t: pa.types.is_list(t) and (pa.types.is_string(t.value_type)
+                                                                      or pa.types.is_null(t.value_type)))
+          and not any(k in cols for k in ("metrics", "config")))  # present unflattened: not objects
+    if ok and "steps" in cols and pa.types.is_integer(cols["steps"].type):
+        ok = not pc.any(pc.less(cols["steps"], 0)).as_py()
+    if not ok:
+        raise pa.ArrowInvalid("summary fields of the wrong type in the batch")
+
+
 def _base_column(name: str, col: Optional[pa.ChunkedArray], n: int) -> pa.Array:
     typ = _BASE_TYPES[name]
     if col is None or pa.types.is_null(col.type):
@@ -464,6 +496,7 @@ def _from_json_lines(lines: List[bytes], runs: List[Tuple[str, str, Optional[os.
     flat = _flat(raw)
     n = flat.num_rows
     cols = {c: flat.column(c) for c in flat.column_names}
+    _check_types(cols)
     arrays: Dict[str, pa.Array] = {}
     arrays["run_dir"] = pa.array([r for r, _s, _st in runs], pa.string())
     arrays["sweep"] = pa.array([s for _r, s, _st in runs], pa.string())

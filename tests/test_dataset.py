@@ -171,3 +171,14 @@ def test_aggregate_cli_on_a_root(tmp_path, capsys):
     empty.mkdir()
     assert aggregate_main([str(empty)]) == 2
     assert not any(empty.iterdir())  # nothing written
+
+
+def test_hostile_types_go_through_the_safe_reader(tmp_path):
+    """A summary that parses but has fields of the wrong type never makes a valid row."""
+    good = _summary(0, [], {"x": 1.0})
+    for i, bad in enumerate(({"finished": "true"}, {"steps": -5}, {"overrides": [3]}, {"metrics": [1, 2]})):
+        _write(tmp_path / "s" / f"bad{i}", dict(good, **bad))
+    _write(tmp_path / "s" / "good", good)
+    t = build_table([(str(r), str(r.parent)) for r in find_runs(tmp_path / "s")]).to_pylist()
+    valid = {r["job"]: r["valid"] for r in t}
+    assert valid == {"bad0": False, "bad1": False, "bad2": False, "bad3": False, "good": True}, t
