@@ -36,8 +36,19 @@ class SensorParams:
     from_surface: bool = True  # range measured from the robot's surface, not its centre
     sense_walls: bool = True  # the workspace walls are seen like obstacles
     goal_range_m: Optional[float] = None  # goal detector's D; None = workspace diagonal
+    # How the goal direction maps to G1..G5: "sector" (only the sector containing it lights; a jump from one
+    # sector to the next when the direction crosses an edge) or "linear" (the reading is shared between the
+    # two sectors whose centres bracket the direction, linearly in the angle: continuous in the heading).
+    goal_tuning: str = "sector"
+    # "sector" tuning: the lit sector changes only once the goal direction is this far (rad) past the edge
+    # of the sector lit at the previous query (0 = none; World.goal_list keeps that state per episode)
+    goal_hysteresis_rad: float = 0.0
 
     def validate(self):
+        if not (0.0 <= self.goal_hysteresis_rad <= math.pi / 10):
+            raise ValueError(f"goal_hysteresis_rad: must be in [0, pi/10], got {self.goal_hysteresis_rad}")
+        if self.goal_tuning not in ("sector", "linear"):
+            raise ValueError(f"goal_tuning: must be 'sector' or 'linear', got {self.goal_tuning!r}")
         if self.range_m is not None and not self.range_m > 0:
             raise ValueError(f"range_m: must be positive, got {self.range_m}")
         if self.goal_range_m is not None and not self.goal_range_m > 0:
@@ -52,27 +63,47 @@ def obstacle_readings(dist, robot_radius, range_m, from_surface=True):
 
 
 def _goal_sector(x, y, theta, gx, gy, goal_range_m):
-    """(sector index, reading) of the goal detector, or None when the goal is behind."""
+    """(sector index, reading, direction in the robot frame) of the goal detector, or None when the goal
+    is behind."""
     dx, dy = gx - x, gy - y
     dist = math.hypot(dx, dy)
     if dist == 0.0:
-        return 2, 1.0
+        return 2, 1.0, 0.0
     rel = math.atan2(dy, dx) - theta
     rel = (rel + math.pi) % (2 * math.pi) - math.pi
     if -math.pi / 2 <= rel <= math.pi / 2:
         # S1 is leftmost: sector index grows as the angle decreases from +90°
         i = min(4, int((math.pi / 2 - rel) // (math.pi / 5)))
-        return i, max(0.0, min(1.0, 1.0 - dist / goal_range_m))
+        return i, max(0.0, min(1.0, 1.0 - dist / goal_range_m)), rel
     return None
 
 
-def goal_detector(x, y, theta, gx, gy, goal_range_m):
-    """Goal detector G1..G5: only the sector containing the goal direction
-    lights, with ``clip(1 - distance / D, 0, 1)``; none when the goal is behind."""
+def _goal_fill(g, hit, tuning):
+    """Write the reading of ``hit`` into the 5 entries of ``g`` (see SensorParams.goal_tuning)."""
+    i, reading, rel = hit
+    if tuning == "sector":
+        g[i] = reading
+        return
+    u = (math.pi / 2 - rel) / (math.pi / 5) - 0.5  # 0 at the centre of S1 ... 4 at the centre of S5
+    if u <= 0.0:
+        g[0] = reading
+    elif u >= 4.0:
+        g[4] = reading
+    else:
+        j = int(u)
+        w = u - j
+        g[j] = (1.0 - w) * reading
+        g[j + 1] = w * reading
+
+
+def goal_detector(x, y, theta, gx, gy, goal_range_m, tuning="sector"):
+    """Goal detector G1..G5 with ``clip(1 - distance / D, 0, 1)``: only the sector containing the goal
+    direction lights (``tuning="sector"``) or the two sectors whose centres bracket it share the reading
+    (``"linear"``); none when the goal is behind."""
     g = np.zeros(5)
     hit = _goal_sector(x, y, theta, gx, gy, goal_range_m)
     if hit is not None:
-        g[hit[0]] = hit[1]
+        _goal_fill(g, hit, tuning)
     return g
 
 
@@ -84,6 +115,7 @@ class World:
         self.bounds = tuple(float(b) for b in bounds)
         self.robot_radius = float(robot_radius)
         self.sensors = sensors or SensorParams()
+        self._goal_prev = None  # sector lit at the last goal_list query (goal_hysteresis_rad)
         self.obstacles = list(obstacles)
         rows, vel, known, owner = [], [], [], []
         for k, ob in enumerate(self.obstacles):
@@ -174,10 +206,20 @@ class World:
         """:meth:`goal` as a list of 5 floats (the same arithmetic)."""
         g = [0.0, 0.0, 0.0, 0.0, 0.0]
         hit = _goal_sector(x, y, theta, gx, gy, self.goal_range_m)
+        hyst = self.sensors.goal_hysteresis_rad
+        if hit is not None and hyst > 0.0 and self.sensors.goal_tuning == "sector":
+            p = self._goal_prev
+            if p is not None and p != hit[0]:
+                lo, hi = math.pi / 2 - (p + 1) * math.pi / 5, math.pi / 2 - p * math.pi / 5
+                if lo - hyst <= hit[2] <= hi + hyst:  # not far enough past the edge: keep the lit sector
+                    hit = (p, hit[1], hit[2])
+            self._goal_prev = hit[0]
+        elif hit is None:
+            self._goal_prev = None
         if hit is not None:
-            g[hit[0]] = hit[1]
+            _goal_fill(g, hit, self.sensors.goal_tuning)
         return g
 
     def goal(self, x: float, y: float, theta: float, gx: float, gy: float) -> np.ndarray:
         """Goal detector readings G1..G5 for the (virtual) goal (gx, gy)."""
-        return goal_detector(x, y, theta, gx, gy, self.goal_range_m)
+        return goal_detector(x, y, theta, gx, gy, self.goal_range_m, self.sensors.goal_tuning)
