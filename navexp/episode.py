@@ -20,7 +20,8 @@ from .metrics import compute_metrics
 from .plant import Plant
 from .reference import Reference
 from .status import Diverged
-from .tracker.kinematics import kanayama, limit, posture_error
+from .steps import ModeSwitch, Targets, bound_torques
+from .tracker.kinematics import posture_error
 from .tracker.loops import make_velocity_loop
 from .world import World
 
@@ -162,12 +163,11 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
     R = env.robot.R
     loop = make_velocity_loop(tc, env.T0, plant)
     avoider = _make_avoider(cfg)
-    rule1_look = int(round(cfg.rule1_lookahead_s / T0))
     avoider_only = cfg.avoider_only
-    rule1 = cfg.rule1 and not avoider_only
-    hold_steps = int(round(cfg.avoid_hold_s / T0))
-    no_reverse = cfg.track_no_reverse and avoider is not None
-    last_seen = -1
+    has_avoider = avoider is not None
+    switch = ModeSwitch(has_avoider, avoider_only, int(round(cfg.avoid_hold_s / T0)),
+                        cfg.rule1 and not avoider_only, int(round(cfg.rule1_lookahead_s / T0)), ref)
+    targets = Targets(tc, avoider, R, T0, cfg.track_no_reverse and has_avoider)
     gx, gy = env.goal
     xmin, xmax, ymin, ymax = env.bounds
     if sink is not None:
@@ -182,9 +182,7 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
     status, reason = "timeout", f"goal not reached within {t_max:.3g} s"
     k = 0
     x, y, th, v, w = plant.state
-    prev_mode = MODE_TRACK
     clr = world.clearance(x, y, 0.0)  # clearance at the start of the current step
-    detour_from = 0  # reference index when the current detour began
     nan = math.nan
     nan2, nan4 = (nan, nan), (nan, nan, nan, nan)
     isfinite = math.isfinite
@@ -192,28 +190,14 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
     sense, goal, clearance_fast = world.sense_list, world.goal_list, world.clearance_fast
     ref_at, ref_index = ref.at, ref.index
     torques, plant_step = loop.torques, plant.step
-    k1, k2, k3 = tc.k1, tc.k2, tc.k3
-    limiter, v_lim, omega_lim, tau_max = tc.limiter, tc.v_lim, tc.omega_lim, tc.tau_max
-    limit_in_avoid = tc.limit_in_avoid
+    tau_max = tc.tau_max
     stop_on_collision, goal_tol = env.stop_on_collision, env.goal_tolerance
-    has_avoider = avoider is not None
     try:
         for k in range(n_max):
             t = k * T0
-            # -- sense (Section 2.1) -------------------------------------------
+            # -- sense (Section 2.1) and mode (Section 4, Fig. 9; Rule 1, Section 5.3) --
             S = sense(x, y, th, t)
-            # Mode (Section 4, Fig. 9): the avoider is in charge while any sector reads > 0 and, with
-            # avoid_hold_s > 0, until no sector has read > 0 for that long (hysteresis; 0 = the paper).
-            if has_avoider and (avoider_only or max(S) > 0.0):
-                mode, last_seen = MODE_AVOID, k
-            elif prev_mode == MODE_AVOID and k - last_seen < hold_steps:
-                mode = MODE_AVOID
-            else:
-                mode = MODE_TRACK
-            if mode == MODE_AVOID and prev_mode == MODE_TRACK:
-                detour_from = ref_index(k)
-            elif mode == MODE_TRACK and prev_mode == MODE_AVOID and rule1:
-                ref.rule1(k, x, y, detour_from, rule1_look)  # Rule 1 (Section 5.3)
+            mode = switch(k, S, x, y)
             # -- reference and target velocities, eqs. (15)-(17) or the avoider --
             x_r, y_r, th_r, v_ref, w_ref = ref_at(k)
             e1, e2, e3 = posture_error(x, y, th, x_r, y_r, th_r)
@@ -221,29 +205,11 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
                 G = goal(x, y, th, gx, gy)  # Fig. 11: the fixed goal
             else:
                 G = goal(x, y, th, x_r, y_r)  # virtual goal: the current reference point (Fig. 9)
-            if mode == MODE_AVOID:
-                vt_r, vt_l = avoider.step(S, G, T0)  # Fig. 6: target wheel velocities
-                v_t, w_t = 0.5 * (vt_r + vt_l), (vt_r - vt_l) / (2.0 * R)
-                if limit_in_avoid == "both":
-                    v_t, w_t = limit(v_t, w_t, v_lim, omega_lim)
-                elif limit_in_avoid == "v":
-                    v_t = max(-v_lim, min(v_lim, v_t))
-            else:
-                if has_avoider:
-                    avoider.update_amygdala(S, T0)  # frustration decays while no obstacle is seen
-                v_t, w_t = kanayama(e1, e2, e3, v_ref, w_ref, k1, k2, k3)
-                if no_reverse and v_t < 0.0:  # the sensors cover only the front half-plane: never back up blind
-                    v_t = 0.0
-                if limiter:
-                    v_t, w_t = limit(v_t, w_t, v_lim, omega_lim)
-            prev_mode = mode
+            v_t, w_t = targets(mode, S, G, e1, e2, e3, v_ref, w_ref)
             # -- velocity loop per wheel (CFC + NNC) ------------------------------
             vt_r, vt_l = v_t + R * w_t, v_t - R * w_t
             vw_r, vw_l = v + R * w, v - R * w
-            tau_r, tau_l = torques(vt_r, vt_l, vw_r, vw_l)
-            if tau_max is not None:
-                tau_r = max(-tau_max, min(tau_max, tau_r))
-                tau_l = max(-tau_max, min(tau_max, tau_l))
+            tau_r, tau_l = bound_torques(*torques(vt_r, vt_l, vw_r, vw_l), tau_max)
             if has_avoider:
                 amy = (avoider.frustration, avoider.gamma)
                 nn = (*avoider.nn1, *avoider.nn2) if mode == MODE_AVOID else nan4
