@@ -73,11 +73,16 @@ class Targets:
         self.limiter, self.v_lim, self.omega_lim = tc.limiter, tc.v_lim, tc.omega_lim
         self.limit_in_avoid = tc.limit_in_avoid
 
-    def __call__(self, mode: int, S, G, e1: float, e2: float, e3: float, v_ref: float,
-                 w_ref: float) -> Tuple[float, float]:
+    def __call__(self, mode: int, S, G, e1: float, e2: float, e3: float, v_ref: float, w_ref: float,
+                 vmg: Optional[float] = None, G_away=None) -> Tuple[float, float]:
+        """``vmg`` and ``G_away`` (speed made good, the mirrored goal's readings) only for an avoider that
+        uses progress (``emotional_progress``)."""
         avoider = self.avoider
         if mode == MODE_AVOID:
-            vt_r, vt_l = avoider.step(S, G, self.T0)  # Fig. 6: target wheel velocities
+            if G_away is not None:
+                vt_r, vt_l = avoider.step(S, G, self.T0, vmg, G_away)
+            else:
+                vt_r, vt_l = avoider.step(S, G, self.T0)  # Fig. 6: target wheel velocities
             v_t, w_t = 0.5 * (vt_r + vt_l), (vt_r - vt_l) / (2.0 * self.R)
             if self.limit_in_avoid == "both":
                 v_t, w_t = limit(v_t, w_t, self.v_lim, self.omega_lim)
@@ -86,7 +91,7 @@ class Targets:
                 v_t = max(-v_lim, min(v_lim, v_t))
             return v_t, w_t
         if avoider is not None:
-            avoider.update_amygdala(S, self.T0)  # frustration decays while no obstacle is seen
+            avoider.update_amygdala(S, self.T0, vmg)  # frustration decays while no obstacle is seen
         v_t, w_t = kanayama(e1, e2, e3, v_ref, w_ref, self.k1, self.k2, self.k3)
         if self.no_reverse and v_t < 0.0:  # the sensors cover only the front half-plane: never back up blind
             v_t = 0.0

@@ -50,7 +50,7 @@ class FakeAvoider:
     def step(self, S, G, dt):
         return self.wheels
 
-    def update_amygdala(self, S, dt):
+    def update_amygdala(self, S, dt, vmg=None):
         self.decays += 1
 
 

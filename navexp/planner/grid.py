@@ -107,7 +107,11 @@ def reachable(bounds, circles, robot_radius, start, goal, cell_m):
     yc = ymin + (np.arange(ny) + 0.5) * dy
     free = np.ones((ny, nx), dtype=bool)
     for cx, cy, r in np.asarray(circles, float).reshape(-1, 3):
-        free &= (xc[None, :] - cx) ** 2 + (yc[:, None] - cy) ** 2 >= (r + robot_radius) ** 2
+        R = r + robot_radius  # only the cells in the grown circle's bounding box can be blocked by it
+        i0, i1 = np.searchsorted(xc, cx - R), np.searchsorted(xc, cx + R, side="right")
+        j0, j1 = np.searchsorted(yc, cy - R), np.searchsorted(yc, cy + R, side="right")
+        if i0 < i1 and j0 < j1:
+            free[j0:j1, i0:i1] &= (xc[None, i0:i1] - cx) ** 2 + (yc[j0:j1, None] - cy) ** 2 >= R ** 2
     free &= (xc[None, :] >= xmin + robot_radius) & (xc[None, :] <= xmax - robot_radius)
     free &= (yc[:, None] >= ymin + robot_radius) & (yc[:, None] <= ymax - robot_radius)
 
