@@ -16,7 +16,7 @@ from __future__ import annotations
 from typing import Optional, Tuple
 
 from .metrics import MODE_AVOID, MODE_TRACK
-from .tracker.kinematics import kanayama, limit
+from .tracker.kinematics import kanayama, limit, limit_scaled
 
 __all__ = ["ModeSwitch", "Targets", "bound_torques"]
 
@@ -86,6 +86,8 @@ class Targets:
             v_t, w_t = 0.5 * (vt_r + vt_l), (vt_r - vt_l) / (2.0 * self.R)
             if self.limit_in_avoid == "both":
                 v_t, w_t = limit(v_t, w_t, self.v_lim, self.omega_lim)
+            elif self.limit_in_avoid == "scale":
+                v_t, w_t = limit_scaled(v_t, w_t, self.v_lim, self.omega_lim)
             elif self.limit_in_avoid == "v":
                 v_lim = self.v_lim
                 v_t = max(-v_lim, min(v_lim, v_t))
