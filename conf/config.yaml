@@ -8,9 +8,9 @@ defaults:
   - tracker: rbf_rls
   - experiment: none                        # a bundle of conf/experiment/ (none: the plain default run)
   - tracking: none                          # tracking=mlflow mirrors each finished job into MLflow
-  - override hydra/sweeper: navexp_basic    # the basic sweeper, checking a covering subset of jobs up front
+  - override hydra/sweeper: navexp_basic    # the basic sweeper + a semantic check of every swept value up front
   - override hydra/job_logging: navexp      # the run's lines into run.log, the console keeps the result
-  - override hydra/launcher: navexp_joblib  # -m: joblib on all cores, survives a killed worker (basic: serial)
+  - override hydra/launcher: navexp_local   # -m: warm workers on all cores (hydra/launcher=basic: one at a time)
   - _self_
 
 seed: 0
@@ -24,7 +24,7 @@ hydra:
     dir: runs/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}
   sweep:
     dir: runs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
-    subdir: ${hydra.job.override_dirname}
+    subdir: ${navexp.job_dir:${hydra.job.override_dirname}}  # the overrides; shortened with a hash past 200 bytes
   job:
     chdir: false
     config:

@@ -33,6 +33,7 @@ from omegaconf import DictConfig, OmegaConf
 from . import interrupt
 from .avoider import AvoiderParams
 from .config import UNHASHED_KEYS, Config, ConfigError, EnvConf, validate
+from .jobdir import register_job_dir_resolver
 from .status import COMPLETED
 from .planner.params import PlannerParams
 from .scenes import FIG10_CIRCLES
@@ -71,13 +72,13 @@ def register_configs() -> None:
     # `defaults: [/navexp_schema_<group>@_here_]`.
     for group, node in SCHEMAS.items():
         cs.store(name=f"navexp_schema_{group}", node=node)
-    from .launcher import NavexpJoblibLauncherConf  # noqa: PLC0415 - the -m launcher surviving a killed worker
-    cs.store(group="hydra/launcher", name="navexp_joblib", node=NavexpJoblibLauncherConf, provider="navexp")
-    from .sweeper import NavexpBasicSweeperConf  # noqa: PLC0415 - a cheaper up-front check of a sweep's configs
-    cs.store(group="hydra/sweeper", name="navexp_basic", node=NavexpBasicSweeperConf, provider="navexp")
+    # the launchers and the sweeper (hydra/launcher=navexp_local, navexp_slurm, hydra/sweeper=navexp_basic)
+    # are Hydra plugins (hydra_plugins/navexp_launcher, hydra_plugins/navexp_sweeper): Hydra's plugin scan
+    # registers their configs
 
 
 register_configs()
+register_job_dir_resolver()
 
 
 def config_hash(cfg_container: dict) -> str:
@@ -89,15 +90,16 @@ def config_hash(cfg_container: dict) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()
 
 
-def write_json_atomic(path: Path, obj) -> None:
-    """Write JSON to a temporary file in the same folder, fsync, then rename."""
+def write_json_atomic(path: Path, obj, fsync: bool = True) -> None:
+    """Write JSON to a temporary file in the same folder, fsync (unless told not to), then rename."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     with open(tmp, "w") as fh:
         json.dump(obj, fh, indent=2, sort_keys=False, default=_json_default, allow_nan=False)
         fh.write("\n")
         fh.flush()
-        os.fsync(fh.fileno())
+        if fsync:
+            os.fsync(fh.fileno())
     os.replace(tmp, path)
 
 
@@ -169,14 +171,15 @@ def git_commit():
         return None
 
 
-#: Signals that end a run cleanly (the log closed, the summary says ``interrupted``).
-STOP_SIGNALS = (signal.SIGTERM, signal.SIGINT)
+#: signals that end a run `interrupted` at its next block: SIGTERM (kill, scancel, a time limit), SIGINT
+#: (Ctrl-C) and SIGUSR2 (submitit's --signal=USR2@signal_delay_s warning before a Slurm time limit)
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGINT, signal.SIGUSR2)
 
 
 class _StopFlag:
-    """SIGTERM / SIGINT set a flag that the episode polls at each block of steps, and a stop request
-    (:mod:`navexp.interrupt`) that the planner's compiled training and flow loops poll every few ms; the
-    log is then closed properly."""
+    """A stop signal (STOP_SIGNALS) sets a flag that the episode polls at each block of steps, and a stop
+    request (:mod:`navexp.interrupt`) that the planner's compiled training and flow loops poll every few ms;
+    the log is then closed properly."""
 
     def __init__(self):
         self.signal = None
@@ -264,8 +267,8 @@ def _execute(cfg_dc: Config, out_dir: Path, overrides, resolved, experiment, ste
         raise
     # mark the run as started-but-unfinished, so a killed process is recognisable
     summary["status"], summary["reason"] = "interrupted", "run started and did not finish"
-    try:
-        write_json_atomic(out_dir / SUMMARY, _clean(summary))
+    try:  # a marker only (no fsync: ~35 ms per run here): lost in an OS crash, the folder reads unfinished anyway
+        write_json_atomic(out_dir / SUMMARY, _clean(summary), fsync=False)
     except OSError as e:  # nothing simulated yet: refuse to run what cannot be recorded
         raise _folder_error(out_dir, "write the summary", e) from e
     try:  # a salvaged copy of an earlier attempt's log would sit beside the new log and disagree with it
@@ -581,19 +584,19 @@ def run_task(cfg: DictConfig) -> dict | None:
         log.info("invalid config: %s", e)
         print(f"navexp: invalid config: {e}", file=sys.stderr)
         if multirun:
-            return {"status": "error", "reason": str(e)}
+            return {"status": "error", "reason": f"invalid config: {e}", "out_dir": str(out_dir)}
         sys.exit(2)
     except RunFolderBusy as e:
         log.info("refused: %s", e.strerror)
         print(f"navexp: invalid input: {e.strerror}", file=sys.stderr)
         if multirun:
-            return {"status": "error", "reason": e.strerror, "busy": True}
+            return {"status": "error", "reason": e.strerror, "busy": True, "out_dir": str(out_dir)}
         sys.exit(2)
     except (RunFolderError, OSError) as e:
         msg = e.strerror if isinstance(e, RunFolderError) else f"cannot use the run folder {out_dir}: {e}"
         print(f"navexp: error: {msg}", file=sys.stderr)
         if multirun:
-            return {"status": "error", "reason": msg}
+            return {"status": "error", "reason": msg, "out_dir": str(out_dir)}
         sys.exit(2)
     line = (f"navexp: {summary['status']} ({summary['reason']}); {summary['steps']} steps, "
             f"{summary['wall_time_s']:.2f} s wall; run folder: {out_dir}")
@@ -604,4 +607,5 @@ def run_task(cfg: DictConfig) -> dict | None:
         sys.exit(1)
     if summary["status"] == "interrupted" and not multirun:
         sys.exit(128 + int(signal.SIGTERM))  # as a process killed by SIGTERM would
-    return {"status": summary["status"], "out_dir": str(out_dir)}
+    return {"status": summary["status"], "reason": summary["reason"], "out_dir": str(out_dir),
+            "steps": summary["steps"], "wall_time_s": summary["wall_time_s"]}

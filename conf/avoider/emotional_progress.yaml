@@ -7,7 +7,7 @@
 # against 12/30 for emotional, but 6/30 collisions against 1/30. Constants below are NOT tuned (xi3 = 1.0 is
 # the smallest round value above b*b_gamma = 0.6, so that sustained stagnation mirrors the goal).
 defaults:
-  - base_avoider
+  - /navexp_schema_avoider@_here_
 name: emotional_progress
 progress_speed_mps: 0.1
 xi3: 1.0
