@@ -447,7 +447,7 @@ def _read_log(fh, size: int, path, strict: bool) -> NavexpLog:
                 if state_cid[0] is not None:
                     raise LogError("not a navexp log: more than one /state channel")
                 state_cid[0] = cid
-            if topic in ("/state", "/reference/path"):
+            if topic in ("/state", "/reference/path", "/state_final"):
                 if t > MAX_LOG_TIME:
                     raise LogError(f"corrupt file: {topic} log_time {t} ns is beyond the year 2262")
                 messages.setdefault(topic, []).append((t, c.raw(c.end - c.i)))
