@@ -161,7 +161,11 @@ def test_a_hard_killed_job_ends_the_sweep_with_a_message_naming_it(slurm, tmp_pa
 def test_a_time_limit_ends_the_run_interrupted_with_its_true_step_count(slurm, tmp_path):
     """timeout_min=1 with signal_delay_s=20: Slurm sends SIGUSR2 before the limit (submitit's --signal)."""
     sweep = tmp_path / "sweep"
-    r = subprocess.run(sweep_cmd(sweep, *LONG, "env.t_max_s=50000", "seed=0", "hydra.launcher.timeout_min=1",
+    r = subprocess.run(sweep_cmd(sweep, "tracker.v_r=0.00002", "env.t_max_s=50000", "seed=0", "hydra.launcher.timeout_min=1",
+                                 # a run far longer than the 1-minute limit on any machine (0.5 m at 0.02 mm/s:
+                                 # 5 M steps; at 0.2 mm/s an idle machine finished it inside the limit), above
+                                 # the default memory budget on paper (the trace is estimated for 10 M steps)
+                                 "budget.memory_gib=64", "budget.time_s=1000000",
                                  "hydra.launcher.signal_delay_s=20"), cwd=tmp_path, capture_output=True, text=True,
                        timeout=300)
     assert r.returncode == 3, r.stdout + r.stderr
