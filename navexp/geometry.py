@@ -184,8 +184,83 @@ def _min_surface_distance_py(c0, vel, moving, t, x, y):
     return m
 
 
+def _npmin(a, b):
+    """``np.minimum(a, b)`` of two floats (NaN if either is NaN)."""
+    return a if (a < b or a != a) else b
+
+
+def _sector_readings_py(c0, vel, moving, t, x, y, theta, reach, walls_on, xmin, xmax, ymin, ymax, edges,
+                        robot_radius, range_m, from_surface):
+    """``World.sense`` (the circles within ``reach`` at time t, the walls when ``walls_on``, then
+    :func:`wedge_distances` and ``obstacle_readings``) as a scalar loop: the same operations in the same order
+    on the same floats, so the same bits; 5 readings."""
+    ne = edges.shape[0]
+    lo = np.empty(ne)
+    hi = np.empty(ne)
+    for i in range(ne):
+        lo[i] = theta + edges[i, 0]
+        hi[i] = theta + edges[i, 1]
+    out = np.full(ne, np.inf)
+    two_pi = 2 * np.pi
+    for k in range(c0.shape[0]):
+        cx, cy, rho = c0[k, 0], c0[k, 1], c0[k, 2]
+        if moving:
+            cx = cx + vel[k, 0] * t
+            cy = cy + vel[k, 1] * t
+        dx = cx - x
+        dy = cy - y
+        dist_c = np.hypot(dx, dy)
+        if not dist_c - rho < reach:  # World.sense keeps only the circles within reach
+            continue
+        if dist_c <= rho:  # inside an obstacle: distance 0 in every sector
+            return _readings(np.zeros(ne), robot_radius, range_m, from_surface)
+        phi = np.arctan2(dy, dx)
+        for i in range(ne):
+            if np.mod(phi - lo[i], two_pi) <= hi[i] - lo[i]:
+                out[i] = _npmin(out[i], dist_c - rho)
+            for ang in (lo[i], hi[i]):
+                proj = math.cos(ang) * dx + math.sin(ang) * dy
+                h2 = dist_c * dist_c - proj * proj
+                if proj > 0 and h2 <= rho * rho:
+                    out[i] = _npmin(out[i], proj - math.sqrt(max(rho * rho - h2, 0.0)))
+    if walls_on:
+        for w in range(4):
+            if w == 0:
+                nx, ny, h = 1.0, 0.0, xmax - x
+            elif w == 1:
+                nx, ny, h = -1.0, 0.0, x - xmin
+            elif w == 2:
+                nx, ny, h = 0.0, 1.0, ymax - y
+            else:
+                nx, ny, h = 0.0, -1.0, y - ymin
+            if h <= 0:
+                return _readings(np.zeros(ne), robot_radius, range_m, from_surface)
+            phi = math.atan2(ny, nx)
+            for i in range(ne):
+                if np.mod(phi - lo[i], two_pi) <= (hi[i] - lo[i]):
+                    out[i] = _npmin(out[i], h)
+                for ang in (lo[i], hi[i]):
+                    cosang = nx * math.cos(ang) + ny * math.sin(ang)
+                    if cosang > 1e-12:
+                        out[i] = _npmin(out[i], h / cosang)
+    return _readings(out, robot_radius, range_m, from_surface)
+
+
+def _readings(dist, robot_radius, range_m, from_surface):
+    """``world.obstacle_readings`` in place: ``clip(1 - d / D, 0, 1)``, d from the surface (NaN stays NaN)."""
+    for i in range(dist.shape[0]):
+        d = dist[i] - robot_radius if from_surface else dist[i]
+        v = 1.0 - d / range_m
+        dist[i] = 0.0 if v < 0.0 else (1.0 if v > 1.0 else v)
+    return dist
+
+
 if _numba is not None:
     near_count = _numba.njit(cache=True)(_near_count_py)
     min_surface_distance = _numba.njit(cache=True)(_min_surface_distance_py)
+    _npmin = _numba.njit(cache=True, inline="always")(_npmin)
+    _readings = _numba.njit(cache=True)(_readings)
+    sector_readings = _numba.njit(cache=True)(_sector_readings_py)
 else:  # pragma: no cover
     near_count, min_surface_distance = _near_count_py, _min_surface_distance_py
+    sector_readings = _sector_readings_py

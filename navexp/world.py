@@ -13,7 +13,7 @@ from typing import List, Optional, Sequence
 
 import numpy as np
 
-from .geometry import SECTOR_EDGES, min_surface_distance, near_count, wedge_distances
+from .geometry import SECTOR_EDGES, min_surface_distance, near_count, sector_readings, wedge_distances
 
 __all__ = ["ObstacleSpec", "SensorParams", "World", "goal_detector", "obstacle_readings"]
 
@@ -43,8 +43,17 @@ class SensorParams:
     # "sector" tuning: the lit sector changes only once the goal direction is this far (rad) past the edge
     # of the sector lit at the previous query (0 = none; World.goal_list keeps that state per episode)
     goal_hysteresis_rad: float = 0.0
+    # "sector" tuning: within this angle (rad) of an edge between two sectors the reading is shared between
+    # them, linearly in the angle (a boundary layer around the relay's switching line; 0 = sharp edges as
+    # the paper, pi/10 = "linear" tuning). 0.05 rad (3°): without it the vehicle slides along an edge with
+    # the lit sector flipping every period (README Deviations 5)
+    goal_edge_rad: float = 0.05
 
     def validate(self):
+        if not (0.0 <= self.goal_edge_rad <= math.pi / 10):
+            raise ValueError(f"goal_edge_rad: must be in [0, pi/10], got {self.goal_edge_rad}")
+        if self.goal_hysteresis_rad > 0.0 and self.goal_edge_rad > 0.0:
+            raise ValueError("goal_hysteresis_rad: works on sharp sector edges only; set goal_edge_rad=0 with it")
         if not (0.0 <= self.goal_hysteresis_rad <= math.pi / 10):
             raise ValueError(f"goal_hysteresis_rad: must be in [0, pi/10], got {self.goal_hysteresis_rad}")
         if self.goal_tuning not in ("sector", "linear"):
@@ -78,10 +87,20 @@ def _goal_sector(x, y, theta, gx, gy, goal_range_m):
     return None
 
 
-def _goal_fill(g, hit, tuning):
-    """Write the reading of ``hit`` into the 5 entries of ``g`` (see SensorParams.goal_tuning)."""
+def _goal_fill(g, hit, tuning, edge=0.0):
+    """Write the reading of ``hit`` into the 5 entries of ``g`` (see SensorParams.goal_tuning and
+    goal_edge_rad)."""
     i, reading, rel = hit
     if tuning == "sector":
+        if edge > 0.0:
+            u = (math.pi / 2 - rel) / (math.pi / 5)  # sector coordinate: S(j+1) spans [j, j+1), edges at 1..4
+            e = min(4, max(1, int(round(u))))
+            d = edge / (math.pi / 5)
+            if abs(u - e) < d:
+                w = (u - e + d) / (2.0 * d)  # 0 at the layer's left border, 1 at its right
+                g[e - 1] = (1.0 - w) * reading
+                g[e] = w * reading
+                return
         g[i] = reading
         return
     u = (math.pi / 2 - rel) / (math.pi / 5) - 0.5  # 0 at the centre of S1 ... 4 at the centre of S5
@@ -96,14 +115,15 @@ def _goal_fill(g, hit, tuning):
         g[j + 1] = w * reading
 
 
-def goal_detector(x, y, theta, gx, gy, goal_range_m, tuning="sector"):
+def goal_detector(x, y, theta, gx, gy, goal_range_m, tuning="sector", edge=0.0):
     """Goal detector G1..G5 with ``clip(1 - distance / D, 0, 1)``: only the sector containing the goal
     direction lights (``tuning="sector"``) or the two sectors whose centres bracket it share the reading
-    (``"linear"``); none when the goal is behind."""
+    (``"linear"``); ``edge`` > 0 shares the reading within that angle of a sector edge (``"sector"`` only);
+    none when the goal is behind."""
     g = np.zeros(5)
     hit = _goal_sector(x, y, theta, gx, gy, goal_range_m)
     if hit is not None:
-        _goal_fill(g, hit, tuning)
+        _goal_fill(g, hit, tuning, edge)
     return g
 
 
@@ -190,16 +210,21 @@ class World:
         return obstacle_readings(dist, self.robot_radius, self.range_m, self.sensors.from_surface)
 
     def sense_list(self, x: float, y: float, theta: float, t: float = 0.0) -> list:
-        """:meth:`sense` as a list of 5 floats, bit-identical; nothing within reach (the
-        common case) is decided by a compiled scalar loop without numpy calls."""
+        """:meth:`sense` as a list of 5 floats, bit-identical, by compiled scalar loops: one decides that
+        nothing is within reach (the common case), the other computes the readings
+        (:func:`navexp.geometry.sector_readings`, the same operations as :meth:`sense`)."""
         reach = self._reach
         walls = self._wall_bounds
+        near_walls = False
         if walls is not None:
             xmin, xmax, ymin, ymax = walls
-            if min(x - xmin, xmax - x, y - ymin, ymax - y) < reach:
-                return self.sense(x, y, theta, t).tolist()
-        if self._n_circles and near_count(self.circles0, self.velocities, self.moving, t, x, y, reach):
-            return self.sense(x, y, theta, t).tolist()
+            near_walls = min(x - xmin, xmax - x, y - ymin, ymax - y) < reach
+        if near_walls or (self._n_circles and near_count(self.circles0, self.velocities, self.moving, t, x, y,
+                                                         reach)):
+            xmin, xmax, ymin, ymax = self.bounds
+            return sector_readings(self.circles0, self.velocities, self.moving, t, x, y, theta, reach, near_walls,
+                                   xmin, xmax, ymin, ymax, SECTOR_EDGES, self.robot_radius, self.range_m,
+                                   self.sensors.from_surface).tolist()
         return [0.0, 0.0, 0.0, 0.0, 0.0]
 
     def goal_list(self, x: float, y: float, theta: float, gx: float, gy: float) -> list:
@@ -217,9 +242,10 @@ class World:
         elif hit is None:
             self._goal_prev = None
         if hit is not None:
-            _goal_fill(g, hit, self.sensors.goal_tuning)
+            _goal_fill(g, hit, self.sensors.goal_tuning, self.sensors.goal_edge_rad)
         return g
 
     def goal(self, x: float, y: float, theta: float, gx: float, gy: float) -> np.ndarray:
         """Goal detector readings G1..G5 for the (virtual) goal (gx, gy)."""
-        return goal_detector(x, y, theta, gx, gy, self.goal_range_m, self.sensors.goal_tuning)
+        return goal_detector(x, y, theta, gx, gy, self.goal_range_m, self.sensors.goal_tuning,
+                             self.sensors.goal_edge_rad)

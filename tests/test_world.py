@@ -83,8 +83,8 @@ def _goal_at(w, rel, dist=1.0):
 
 def test_goal_hysteresis_holds_the_lit_sector_near_an_edge_only():
     edge = -math.pi / 10  # between S3 and S4
-    plain = World((-5, 5, -5, 5), [], 0.04, SensorParams(goal_hysteresis_rad=0.0))
-    hyst = World((-5, 5, -5, 5), [], 0.04, SensorParams(goal_hysteresis_rad=0.02))
+    plain = World((-5, 5, -5, 5), [], 0.04, SensorParams(goal_hysteresis_rad=0.0, goal_edge_rad=0.0))
+    hyst = World((-5, 5, -5, 5), [], 0.04, SensorParams(goal_hysteresis_rad=0.02, goal_edge_rad=0.0))
     wiggle = [edge + 0.01 * (-1) ** k for k in range(20)]  # the goal direction flips across the edge
     lit_plain = [int(np.argmax(_goal_at(plain, r))) for r in wiggle]
     lit_hyst = [int(np.argmax(_goal_at(hyst, r))) for r in wiggle]
@@ -110,6 +110,36 @@ def test_goal_linear_tuning_is_continuous_and_reduces_to_one_sector_at_centres()
     G = np.array([_goal_at(w, r) for r in rels])
     assert np.allclose(G.sum(axis=1), reading)
     assert np.abs(np.diff(G, axis=0)).max() < 0.01  # no jump anywhere in the front half-plane
+
+
+def test_goal_soft_edges_share_the_reading_only_near_an_edge():
+    """goal_edge_rad = d: within d of an edge the two sectors share the reading linearly (continuous there);
+    farther in, one sector as with sharp edges; d = pi/10 is the linear tuning."""
+    d = 0.05
+    sharp = World((-5, 5, -5, 5), [], 0.04, SensorParams(goal_edge_rad=0.0))
+    soft = World((-5, 5, -5, 5), [], 0.04, SensorParams(goal_edge_rad=d))
+    reading = 1.0 - 1.0 / soft.goal_range_m
+    for e in range(1, 5):  # the four inner edges, between S(e) and S(e+1)
+        edge = math.pi / 2 - e * math.pi / 5
+        g = _goal_at(soft, edge)
+        assert g[e - 1] == pytest.approx(reading / 2) and g[e] == pytest.approx(reading / 2)
+        g = _goal_at(soft, edge + d / 2)  # a quarter of the layer from its left border: 3/4 to the left sector
+        assert g[e - 1] == pytest.approx(0.75 * reading) and g[e] == pytest.approx(0.25 * reading)
+        for r in (edge + 1.001 * d, edge - 1.001 * d, edge + 0.3):  # outside the layer: as sharp
+            assert _goal_at(soft, r) == _goal_at(sharp, r)
+    rels = np.linspace(-math.pi / 2 + 0.01, math.pi / 2 - 0.01, 20001)
+    G = np.array([_goal_at(soft, r) for r in rels])
+    assert np.allclose(G.sum(axis=1), reading)
+    assert np.abs(np.diff(G, axis=0)).max() < 0.01  # no jump inside the front half-plane
+    assert np.abs(np.diff(np.array([_goal_at(sharp, r) for r in rels]), axis=0)).max() > 0.5  # sharp: jumps
+    lin = World((-5, 5, -5, 5), [], 0.04, SensorParams(goal_tuning="linear"))
+    wide = World((-5, 5, -5, 5), [], 0.04, SensorParams(goal_edge_rad=math.pi / 10))
+    for r in np.linspace(-math.pi / 2 + 0.2, math.pi / 2 - 0.2, 41):  # between the outer sector centres
+        assert _goal_at(wide, r) == pytest.approx(_goal_at(lin, r))
+    for r in (math.pi / 10 + 0.01, -0.3 * math.pi + 0.04, 0.2):  # World.goal (the array form) the same
+        assert soft.goal(0.0, 0.0, 0.0, math.cos(r), math.sin(r)).tolist() == _goal_at(soft, r)
+    with pytest.raises(ValueError, match="goal_edge_rad"):
+        SensorParams(goal_edge_rad=0.4).validate()
 
 
 def test_moving_obstacle_and_collision():
