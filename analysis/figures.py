@@ -15,6 +15,8 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from navexp.plots import draw_obstacles, obstacle_arrays, pyplot
+
 __all__ = ["metric_label", "metric_title", "bar_panels", "grid_panels", "trajectory_panels", "series_figure",
            "fit_ticklabels", "tick_overlaps", "renderer", "METRIC_INFO"]
 
@@ -75,15 +77,6 @@ def metric_label(name: str) -> str:
     return f"{metric_title(name)} [{unit}]"
 
 
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 # -- tick labels ------------------------------------------------------------------------------------------------
 def renderer(fig):
     """The figure's renderer (a closed figure gets an Agg canvas again), after drawing it."""
@@ -126,7 +119,7 @@ def fit_ticklabels(fig, axes) -> None:
 
 
 def _finish(fig, path: Path, axes=()):
-    plt = _plt()
+    plt = pyplot()
     fit_ticklabels(fig, list(axes))
     fig.tight_layout(rect=(0, 0, 1, 0.95) if fig._suptitle is not None else None)
     fig.canvas.draw()
@@ -136,6 +129,8 @@ def _finish(fig, path: Path, axes=()):
 
 
 def _log_wanted(values: Sequence[float]) -> bool:
+    """A log axis for positive values spanning more than a decade (never for rates: callers keep those on
+    their 0-1 axis, where a 4 % bar beside a 78 % one reads as it is)."""
     v = np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=float)
     return len(v) >= 2 and bool(np.all(v > 0)) and float(v.max() / v.min()) > 10.0
 
@@ -148,7 +143,7 @@ def bar_panels(cells: List[Tuple[str, Dict[str, Stats]]], metrics: List[str], ti
                max_panels: int = 12):
     """One panel per metric, one bar per cell (mean and 95 % interval), "n = 0" and no bar where a cell has
     no value. ``cells``: (tick label, {metric: stats}) with the factor names in the label."""
-    plt = _plt()
+    plt = pyplot()
     metrics = [m for m in metrics if any(s.get(m, (0, 0, 0))[2] > 0 for _k, s in cells)][:max_panels]
     if not metrics or not cells:
         return None
@@ -165,7 +160,7 @@ def bar_panels(cells: List[Tuple[str, Dict[str, Stats]]], metrics: List[str], ti
         lo = np.array([s[3] for s in st], dtype=float)
         hi = np.array([s[4] for s in st], dtype=float)
         have = np.isfinite(means)
-        log = _log_wanted(list(means[have]) + [v for v in lo[have] if np.isfinite(v) and v > 0])
+        log = metric_unit(m) != "rate" and _log_wanted(list(means[have]) + [v for v in lo[have] if np.isfinite(v) and v > 0])
         err = np.vstack([np.where(np.isfinite(lo), means - lo, 0), np.where(np.isfinite(hi), hi - means, 0)])
         if log:
             err[0] = np.minimum(err[0], means * 0.999)
@@ -173,21 +168,11 @@ def bar_panels(cells: List[Tuple[str, Dict[str, Stats]]], metrics: List[str], ti
         for i in np.flatnonzero(~have):
             ax.text(x[i], 0.03, "n = 0", transform=ax.get_xaxis_transform(), ha="center", va="bottom",
                     fontsize=7, color="0.3")
-        if log:
-            ax.set_yscale("log")
+        _metric_axis(ax, m, log, [f"{k}\nn = {s[2]}" for (k, _), s in zip(cells, st)])
         if metric_unit(m) == "rate":
             ax.set_ylim(0, 1.05)
-        ax.set_xticks(x)
-        ax.set_xticklabels([f"{k}\nn = {s[2]}" for (k, _), s in zip(cells, st)], fontsize=7)
-        ax.set_xlim(-0.6, len(cells) - 0.4)
-        ax.set_ylabel(metric_label(m), fontsize=8)
-        ax.set_title(metric_title(m) + (" (log scale)" if log else ""), fontsize=9)
-        ax.tick_params(axis="y", labelsize=7)
         used.append(ax)
-    for ax in list(axes.flat)[len(metrics):]:
-        ax.axis("off")
-    fig.suptitle(f"{title}: mean and 95 % interval per cell", fontsize=10)
-    return _finish(fig, path, used)
+    return _close_panels(fig, axes, used, title, path)
 
 
 def grid_panels(a_name: str, a_levels: List[str], b_name: str, b_levels: List[str],
@@ -195,7 +180,7 @@ def grid_panels(a_name: str, a_levels: List[str], b_name: str, b_levels: List[st
                 max_panels: int = 9):
     """Two factors: per metric, bars grouped by ``a`` (ticks ``a = level``) and coloured by ``b`` (legend
     outside the panels); a missing cell is a gap marked "n = 0"; the n of each bar is written above it."""
-    plt = _plt()
+    plt = pyplot()
     metrics = [m for m in metrics if any(s.get(m, (0, 0, 0))[2] > 0 for s in stats.values())][:max_panels]
     if not metrics:
         return None
@@ -209,7 +194,7 @@ def grid_panels(a_name: str, a_levels: List[str], b_name: str, b_levels: List[st
     handles = {}
     for ax, m in zip(axes.flat, metrics):
         allv = [s.get(m, (math.nan,) * 5)[0] for s in stats.values() if s.get(m, (0, 0, 0))[2] > 0]
-        log = _log_wanted(allv)
+        log = metric_unit(m) != "rate" and _log_wanted(allv)
         for j, bl in enumerate(b_levels):
             for i, al in enumerate(a_levels):
                 s = stats.get((al, bl), {}).get(m, (math.nan, math.nan, 0, math.nan, math.nan))
@@ -227,24 +212,34 @@ def grid_panels(a_name: str, a_levels: List[str], b_name: str, b_levels: List[st
                 handles[bl] = h
                 ax.annotate(f"n={s[2]}", (xpos, s[0] + hi), xytext=(0, 2), textcoords="offset points",
                             ha="center", va="bottom", fontsize=6)
-        if log:
-            ax.set_yscale("log")
+        _metric_axis(ax, m, log, [f"{a_name} = {al}" for al in a_levels])
         if metric_unit(m) == "rate":
             ax.set_ylim(0, 1.15)
         else:
             ax.margins(y=0.15)
-        ax.set_xticks(range(len(a_levels)))
-        ax.set_xticklabels([f"{a_name} = {al}" for al in a_levels], fontsize=7)
-        ax.set_xlim(-0.6, len(a_levels) - 0.4)
-        ax.set_ylabel(metric_label(m), fontsize=8)
-        ax.set_title(metric_title(m) + (" (log scale)" if log else ""), fontsize=9)
-        ax.tick_params(axis="y", labelsize=7)
         used.append(ax)
-    for ax in list(axes.flat)[len(metrics):]:
-        ax.axis("off")
     if handles:
         fig.legend([handles[b] for b in b_levels if b in handles], [f"{b_name} = {b}" for b in b_levels if b in handles],
                    loc="upper left", bbox_to_anchor=(1.0, 0.95), fontsize=8, frameon=False)
+    return _close_panels(fig, axes, used, title, path)
+
+
+def _metric_axis(ax, m: str, log: bool, ticklabels: List[str]) -> None:
+    """A metric panel's scale, ticks (one per group, at 0, 1, ...), y label with the unit and title."""
+    if log:
+        ax.set_yscale("log")
+    ax.set_xticks(range(len(ticklabels)))
+    ax.set_xticklabels(ticklabels, fontsize=7)
+    ax.set_xlim(-0.6, len(ticklabels) - 0.4)
+    ax.set_ylabel(metric_label(m), fontsize=8)
+    ax.set_title(metric_title(m) + (" (log scale)" if log else ""), fontsize=9)
+    ax.tick_params(axis="y", labelsize=7)
+
+
+def _close_panels(fig, axes, used, title: str, path: Path):
+    """Blank the unused panels, title the figure, save it."""
+    for ax in list(axes.flat)[len(used):]:
+        ax.axis("off")
     fig.suptitle(f"{title}: mean and 95 % interval per cell", fontsize=10)
     return _finish(fig, path, used)
 
@@ -275,30 +270,6 @@ def obstacles_of(row, summary_layout=None) -> List[dict]:
     return obs
 
 
-def _draw_obstacles(ax, obs, t_marks=None, t_end=None):
-    from matplotlib.patches import Circle
-
-    for o in obs:
-        known = bool(o.get("known"))
-        v = [float(x) for x in (o.get("velocity") or [0.0, 0.0])]
-        moving = any(x != 0 for x in v)
-        for c in o.get("circles", []):
-            x0, y0, r = float(c[0]), float(c[1]), float(c[2])
-            color = "0.45" if known else "tab:orange"
-            if not moving:
-                ax.add_patch(Circle((x0, y0), r, color=color, alpha=0.8, lw=0))
-                continue
-            T = t_end or 10.0
-            ax.plot([x0, x0 + v[0] * T], [y0, y0 + v[1] * T], ":", color=color, lw=1)
-            ax.add_patch(Circle((x0, y0), r, fill=False, ec=color, lw=1, ls="--"))
-            if t_marks is not None and t_end:
-                xe, ye = x0 + v[0] * t_end, y0 + v[1] * t_end
-                ax.add_patch(Circle((xe, ye), r, color="tab:red", alpha=0.9, lw=0))
-            for k, t in enumerate(t_marks or []):
-                ax.add_patch(Circle((x0 + v[0] * t, y0 + v[1] * t), r, color=color, alpha=0.25 + 0.5 * (k % 2), lw=0))
-                ax.annotate(f"{t:g}", (x0 + v[0] * t, y0 + v[1] * t), fontsize=5, ha="center", va="center")
-
-
 def trajectory_panels(examples: List[Tuple[str, str, dict, Optional[list]]], logs: Dict[str, object], title: str,
                       path: Path, equal_time_s: Optional[float] = None, moving_marks_s: Optional[float] = None,
                       max_panels: int = 8):
@@ -307,7 +278,7 @@ def trajectory_panels(examples: List[Tuple[str, str, dict, Optional[list]]], log
     ``examples``: (variant label, run folder, table row, generated layout). ``equal_time_s``: markers on the
     robot and on the reference at the same times (every that many seconds). ``moving_marks_s``: moving
     obstacles drawn at those times along their traces, with the robot marked at the same times."""
-    plt = _plt()
+    plt = pyplot()
     ex = [e for e in examples if e[1] in logs][:max_panels]
     if not ex:
         return None
@@ -322,8 +293,8 @@ def trajectory_panels(examples: List[Tuple[str, str, dict, Optional[list]]], log
         step = equal_time_s or moving_marks_s
         if step:
             marks = [float(k) for k in np.arange(step, t[-1] if len(t) else 0, step)]
-        _draw_obstacles(ax, obstacles_of(row, layout), t_marks=marks if moving_marks_s else None,
-                        t_end=float(t[-1]) if len(t) else None)
+        draw_obstacles(ax, *obstacle_arrays(obstacles_of(row, layout)), t_end=float(t[-1]) if len(t) else None,
+                       t_marks=marks if moving_marks_s else None)
         h1, = ax.plot(s["x_ref"], s["y_ref"], "--", color="0.35", lw=1)
         h2, = ax.plot(s["x"], s["y"], color="tab:blue", lw=1.3)
         handles.setdefault("reference", h1)
@@ -371,7 +342,7 @@ def trajectory_panels(examples: List[Tuple[str, str, dict, Optional[list]]], log
 def series_figure(curves: List[Tuple[str, np.ndarray, np.ndarray]], xlabel: str, ylabel: str, title: str,
                   path: Path, vline: Optional[float] = None, logy: bool = False):
     """Time series (label, x, y), one colour per label, legend outside."""
-    plt = _plt()
+    plt = pyplot()
     if not curves:
         return None
     fig, ax = plt.subplots(figsize=(8.5, 4))

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 __all__ = ["BudgetConf", "estimate", "check"]
 
-BYTES_PER_STEP = 3 * 424  # STATE_DTYPE row, held in blocks, concatenated, then read by the metrics
+from .metrics import BYTES_PER_STEP  # noqa: E402 - the streamed metrics' per-step arrays (the run layer keeps no trace)
 BYTES_PER_REF_SAMPLE = 2 * 6 * 8  # x, y, theta, v, cumulative arc... per reference sample, and a copy
 BYTES_PER_GRID_CELL = 30  # boolean map, float64 distance temporaries, int32 labels (reachability, seed grids)
 BYTES_PER_DISTURBANCE = 120  # one period of the disturbance block as Python floats in a list
@@ -24,6 +24,8 @@ S_PER_TRAIN_OP = 8e-9  # one training pair x one hidden unit x one epoch (traing
 S_PER_FLOW_OP = 8e-9  # one via point (or segment sample) x one hidden unit x one iteration of eq. (12)
 S_PER_STEP = 60e-6  # one controller period of the step loop with logging (sensing, avoider, tracker, plant)
 S_PER_RBF_OP = 3e-9  # per centre^2 per net per step (Givens-QR RLS update)
+LOG_BYTES_PER_STEP = 300  # the MCAP log at the default log settings: 268-284 B/step measured (default run, fig14, fig15)
+MAX_LOG_BYTES = 4 * 2**30  # the largest log navexp's reader (replay, --verify, salvage, report) accepts
 
 
 @dataclass

@@ -27,17 +27,9 @@ from typing import List, Optional
 import numpy as np
 
 from .log.reader import LogError, NavexpLog, decode_state, read_log
+from .plots import draw_bounds, draw_circles, draw_obstacles, pyplot
 
 __all__ = ["main", "draw_figures", "animate", "verify", "VerifyResult"]
-
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def _finite_any(a) -> bool:
@@ -46,35 +38,35 @@ def _finite_any(a) -> bool:
 
 
 def _scene(log: NavexpLog):
-    """(config or None, World or None): obstacles come from the stored config."""
+    """(config or None, World or None): the stored config's obstacles plus the unknown ones its ``env.layout``
+    places along the logged path (regenerated as the episode generated them)."""
     try:
         cfg = log.config()
     except LogError:
         return None, None
+    from .episode import layout_obstacles
     from .world import World
 
     env = cfg.env
-    return cfg, World(env.bounds, env.obstacles, env.robot.radius, env.sensors)
+    path = log.reference_path()
+    try:
+        layout = layout_obstacles(env, path) if path is not None and len(path) >= 2 else []
+    except RuntimeError:  # the run itself ended `error` for this: nothing was placed
+        layout = []
+    return cfg, World(env.bounds, list(env.obstacles) + layout, env.robot.radius, env.sensors)
 
 
-def _draw_world(ax, world, t: float, cfg, alpha=1.0):
-    from matplotlib.patches import Circle, Rectangle
-
-    artists = []
+def _draw_world(ax, world, t: float):
+    """The walls and the obstacles where they are at ``t``; returns the obstacle patches."""
     if world is None:
-        return artists
-    xmin, xmax, ymin, ymax = world.bounds
-    ax.add_patch(Rectangle((xmin, ymin), xmax - xmin, ymax - ymin, fill=False, lw=1.0, color="k"))
-    for (cx, cy, r), known in zip(world.circles_at(t), world.known):
-        p = Circle((cx, cy), r, color="0.45" if known else "tab:orange", alpha=alpha, lw=0)
-        ax.add_patch(p)
-        artists.append(p)
-    return artists
+        return []
+    draw_bounds(ax, world.bounds)
+    return draw_circles(ax, world.circles_at(t), world.known)
 
 
 def draw_figures(log: NavexpLog, out_dir: Path) -> List[Path]:
     """Write trajectory.png and signals.png for ``log`` into ``out_dir``; return the paths."""
-    plt = _plt()
+    plt = pyplot()
     from matplotlib.patches import Circle
 
     out_dir = Path(out_dir)
@@ -86,14 +78,10 @@ def draw_figures(log: NavexpLog, out_dir: Path) -> List[Path]:
     written = []
 
     fig, ax = plt.subplots(figsize=(6.5, 6.5))
-    if world is not None and world.moving:
-        for tt, a in ((0.0, 0.25), (float(t[-1]) if len(t) else 0.0, 0.9)):
-            _draw_world(ax, world, tt, cfg, alpha=a)
-        c0, c1 = world.circles_at(0.0), world.circles_at(float(t[-1]) if len(t) else 0.0)
-        for a, b in zip(c0, c1):
-            ax.annotate("", xy=b[:2], xytext=a[:2], arrowprops=dict(arrowstyle="->", color="tab:orange", lw=0.8))
-    else:
-        _draw_world(ax, world, 0.0, cfg)
+    if world is not None:
+        draw_bounds(ax, world.bounds)
+        draw_obstacles(ax, world.circles0, world.velocities, world.known, t_end=float(t[-1]) if len(t) else None,
+                       t_marks=())
     path = log.reference_path()
     if path is not None and len(path):
         ax.plot(path[:, 0], path[:, 1], "o-", color="tab:green", ms=3, lw=1, label="planned path")
@@ -165,7 +153,7 @@ def draw_figures(log: NavexpLog, out_dir: Path) -> List[Path]:
 
 def animate(log: NavexpLog, out_dir: Path, frames: int = 60) -> List[Path]:
     """Write replay.gif (subsampled to at most ``frames`` frames), and replay.mp4 when ffmpeg exists."""
-    plt = _plt()
+    plt = pyplot()
     from matplotlib.patches import Circle
     from PIL import Image
 
@@ -178,7 +166,7 @@ def animate(log: NavexpLog, out_dir: Path, frames: int = 60) -> List[Path]:
     idx = np.unique(np.linspace(0, len(s) - 1, max(2, min(frames, len(s)))).round().astype(int))
     rr = cfg.env.robot.radius if cfg is not None else 0.04
     fig, ax = plt.subplots(figsize=(4.5, 4.5), dpi=80)
-    obst = _draw_world(ax, world, 0.0, cfg)
+    obst = _draw_world(ax, world, 0.0)
     path = log.reference_path()
     if path is not None and len(path):
         ax.plot(path[:, 0], path[:, 1], "o-", color="tab:green", ms=2, lw=0.8)

@@ -230,3 +230,20 @@ def test_cli_subprocess_no_traceback(tmp_path):
     p.write_bytes(MAGIC + b"\x01" + b"\xff" * 30)
     r = subprocess.run([sys.executable, "-m", "navexp.replay", str(p)], capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "Traceback" not in r.stderr and r.stderr.count("\n") == 1
+
+
+def test_replay_scene_holds_the_generated_layout(tmp_path):
+    """A run whose unknown obstacles come from env.layout: the replay's world (drawn in trajectory.png) has
+    exactly the circles the summary says the episode placed, besides the configured ones."""
+    from navexp.replay import _scene
+
+    cfg = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(Config), {
+        "env": {"start": [0.2, 1.0, 0.0], "goal": [1.8, 1.0], "obstacles": [], "layout": {"kind": "large", "seed": 4},
+                "t_max_s": 1.0},
+        "planner": {"name": "straight"}}))
+    s = execute(cfg, tmp_path, ["env.layout.kind=large", "env.layout.seed=4"])
+    placed = [c for o in s["layout"] for c in o["circles"]]
+    assert placed
+    _cfg, world = _scene(read_log(tmp_path / "run.mcap"))
+    assert np.allclose(world.circles0, np.array(placed, float), rtol=0, atol=0)
+    assert not world.known.any()

@@ -91,3 +91,16 @@ def test_stiffness_check_is_the_plants_own(composer):
             ok = False
         assert ok == plant_ok, T0
     assert not plant_ok  # the sweep does cross the stability limit
+
+
+
+def test_a_run_whose_log_the_reader_would_refuse_is_refused_before_it_starts(composer):
+    """Steps x the measured bytes per step above the reader's 4 GiB cap: refused naming log.enabled (with the
+    estimate), unless logging is off. 20 M steps: ~6 GB of log at ~300 B/step."""
+    from navexp.budget import LOG_BYTES_PER_STEP, MAX_LOG_BYTES
+
+    ov = ["tracker=pd", "env.t_max_s=100000", "budget.time_s=1e6", "budget.memory_gib=20"]
+    assert 100000 / 0.005 * LOG_BYTES_PER_STEP > MAX_LOG_BYTES
+    with pytest.raises(ConfigError, match=r"^log\.enabled: .*5\.59 GiB \(20000000 steps.*log\.enabled=false"):
+        validate(composer(ov))
+    validate(composer([*ov, "log.enabled=false"]))  # the same run without a log passes

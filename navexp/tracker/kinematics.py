@@ -39,6 +39,10 @@ class TrackerConf:
     # for is kept, only slower), "v" (only |v_t| ≤ v_lim, steering kept; paper notes §3 saw the ω bound
     # double collisions), "none".
     limit_in_avoid: str = "scale"
+    # Time constant (s) of a first-order lag on the avoider's wheel command before the bounds (the motor
+    # neurons' response time; it starts from the command in force when the avoider takes over). 0 = none (the
+    # paper); 0.02 s: README Deviations 14
+    avoid_lag_s: float = 0.02
     # Adaptive variants (navexp.tracker.loops). Defaults are the paper's; conf/tracker/rbf_rls.yaml deviates.
     rbf: RBFParams = field(default_factory=RBFParams)  # NNC learner, Section 5.2, Tables 1-2
     v_scale: float = 1.0  # NNC inputs v/v_scale, v_t/v_scale (m/s; the paper does not scale)
@@ -58,6 +62,8 @@ class TrackerConf:
             raise ValueError(f"kD: must be a non-negative finite number, got {self.kD}")
         if self.limit_in_avoid not in LIMIT_IN_AVOID:
             raise ValueError(f"limit_in_avoid: must be one of {', '.join(LIMIT_IN_AVOID)}, got {self.limit_in_avoid!r}")
+        if not (math.isfinite(self.avoid_lag_s) and self.avoid_lag_s >= 0):
+            raise ValueError(f"avoid_lag_s: must be non-negative, got {self.avoid_lag_s}")
         if self.tau_max is not None and not (math.isfinite(self.tau_max) and self.tau_max > 0):
             raise ValueError(f"tau_max: must be positive, got {self.tau_max}")
         for f in ("v_scale", "vdot_scale"):
