@@ -6,8 +6,9 @@ avoider taking over near obstacles, Rule 1, the tracker's defaults), on two scen
 generated dead ends, layout seeds 0..N-1) and ``fig14`` = ``experiment=fig14_rule1`` with
 ``env.layout.kind=small`` and ``large`` (layout seeds 0..M-1). Swept, each alone, the others at their
 defaults: the wheel-speed scale K (both emotional avoiders), the amygdala period (both), and the variant's
-ξ3, b_p and v_p (emotional_progress). Prints goal-reached and collision rates (Wilson 95 %) per setting
-and family and writes the sensitivity figure (goal rate against each constant, one panel per constant).
+ξ3, b_p, v_p and b_d (emotional_progress); a setting equal to the shipped default runs once per avoider
+and is shared by the panels. Prints goal-reached and collision rates (Wilson 95 %) per setting
+and family and writes the sensitivity figure (goal and collision rates against each constant, one column per constant).
 
     python benchmarks/study_tuning.py [--dead-ends 20] [--fig14 10] [--jobs 2] [--out runs/studies/tuning.png]
         [--set k=v ...]   (e.g. --set tracker.limit_in_avoid=scale)
@@ -25,12 +26,13 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from study_dead_ends import compose, set_dotted, wilson  # noqa: E402
 
-GRID = {  # constant -> (avoiders it applies to, values)
+GRID = {  # constant -> (avoiders it applies to, values); each grid holds the shipped default
     "avoider.K": (("emotional", "emotional_progress"), (0.55, 0.7, 0.85)),
     "avoider.amygdala_period_s": (("emotional", "emotional_progress"), (0.02, 0.1, 0.2)),
     "avoider.xi3": (("emotional_progress",), (0.0, 0.5, 1.0, 2.0)),
     "avoider.progress_leak": (("emotional_progress",), (0.0, 0.2, 0.5)),
     "avoider.progress_speed_mps": (("emotional_progress",), (0.05, 0.1, 0.2)),
+    "avoider.detour_leak": (("emotional_progress",), (0.01, 0.03, 0.12)),
 }
 FAMILIES = {"dead_end": ("experiment=fig11_avoider", "avoider_only=false", "env.layout.kind=dead_end_mix"),
             "fig14_small": ("experiment=fig14_rule1", "env.layout.kind=small"),
@@ -78,8 +80,15 @@ def main(argv=None):
         for av in avs:
             for v in values:
                 settings.append((av, key, v))
+    # a setting equal to the shipped default runs once per avoider (key None) and is shared by every panel
+    base = {av: compose((*FAMILIES["dead_end"], f"avoider={av}")).avoider for av in ("emotional", "emotional_progress")}
+
+    def run_key(av, key, v):
+        return (av, None, None) if getattr(base[av], key.split(".")[-1]) == v else (av, key, v)
+
+    runs = list(dict.fromkeys(run_key(*st) for st in settings))
     jobs, tags = [], []
-    for av, key, v in settings:
+    for av, key, v in runs:
         for fam, n in n_of.items():
             for s in range(n):
                 jobs.append((fam, av, key, v, s, sets))
@@ -87,44 +96,52 @@ def main(argv=None):
     t0 = time.perf_counter()
     if a.jobs > 1:
         with ProcessPoolExecutor(a.jobs) as ex:
-            res = list(ex.map(run_one, jobs, chunksize=4))
+            res = list(ex.map(run_one, jobs, chunksize=2))
     else:
         res = [run_one(j) for j in jobs]
     print(f"{len(jobs)} episodes in {time.perf_counter() - t0:.0f} s (load average {os.getloadavg()[0]:.2f}); "
-          f"dead ends {a.dead_ends}, fig14 {a.fig14} layouts per size; overrides {sets or 'none'}")
+          f"dead ends {a.dead_ends}, fig14 {a.fig14} layouts per size; overrides {sets or 'none'}; "
+          f"* = the shipped default")
     print(f"{'avoider':19s} {'constant':28s} {'value':>6s} " + " ".join(f"{f + ' goal / coll.':>24s}" for f in n_of))
     table = {}
     for av, key, v in settings:
         cells = []
+        rk = run_key(av, key, v)
         for fam in n_of:
-            rs = [r for r, t in zip(res, tags) if t == (av, key, v, fam)]
+            rs = [r for r, t in zip(res, tags) if t == (*rk, fam)]
             k, c = sum(r["reached"] for r in rs), sum(r["collision"] for r in rs)
             table[(av, key, v, fam)] = (k, c, len(rs))
             cells.append(f"{k:3d}/{len(rs):<3d} {c:3d}/{len(rs):<3d}")
-        print(f"{av:19s} {key:28s} {v:6.3g} " + " ".join(f"{c:>24s}" for c in cells), flush=True)
+        mark = "*" if rk[1] is None else " "
+        print(f"{av:19s} {key:28s} {v:6.3g}{mark}" + " ".join(f"{c:>24s}" for c in cells), flush=True)
     import matplotlib  # noqa: PLC0415
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt  # noqa: PLC0415
 
-    fig, axs = plt.subplots(1, len(keys), figsize=(4.2 * len(keys), 3.8), squeeze=False)
+    fig, axs = plt.subplots(2, len(keys), figsize=(4.2 * len(keys), 7.2), squeeze=False)
     for j, key in enumerate(keys):
-        ax = axs[0, j]
         avs, values = GRID[key]
-        for av in avs:
-            for fam, ls in zip(n_of, ("-", "--", ":")):
-                y, lo, hi = [], [], []
-                for v in values:
-                    k, c, n = table[(av, key, v, fam)]
-                    w = wilson(k, n)
-                    y.append(k / max(n, 1))
-                    lo.append(y[-1] - w[0])
-                    hi.append(w[1] - y[-1])
-                ax.errorbar(values, y, yerr=[lo, hi], ls=ls, marker="o", capsize=2, label=f"{av}, {fam}")
-        ax.set_xlabel(key.replace("avoider.", ""))
-        ax.set_ylabel("goal reached (Wilson 95 %)")
-        ax.set_ylim(-0.02, 1.02)
-        ax.legend(fontsize=6)
+        for row, (idx, what) in enumerate(((0, "goal reached"), (1, "collided"))):
+            ax = axs[row, j]
+            for av, color in zip(avs, ("C0", "C3") if len(avs) == 2 else ("C3",)):
+                for fam, ls in zip(n_of, ("-", "--", ":")):
+                    y, lo, hi = [], [], []
+                    for v in values:
+                        cnt = table[(av, key, v, fam)]
+                        k, n = cnt[idx], cnt[2]
+                        w = wilson(k, n)
+                        y.append(k / max(n, 1))
+                        lo.append(y[-1] - w[0])
+                        hi.append(w[1] - y[-1])
+                    ax.errorbar(values, y, yerr=[lo, hi], ls=ls, color=color, marker="o", capsize=2,
+                                label=f"{av}, {fam}")
+            ax.axvline(getattr(base[avs[-1]], key.split(".")[-1]), color="0.6", lw=0.8, ls="-.")
+            ax.set_xlabel(key.replace("avoider.", "") + " (grey: default)")
+            ax.set_ylabel(f"{what} (Wilson 95 %)")
+            ax.set_ylim(-0.02, 1.02)
+            if row == 0:
+                ax.legend(fontsize=6)
     fig.tight_layout()
     os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
     fig.savefig(a.out, dpi=80)

@@ -17,34 +17,46 @@ multiplied by the amygdala's regulation output γ (Fig. 6b):
 The paper does not say how often eq. (13) runs: ``amygdala_period_s`` sets it
 (0 = on every call), with sample-and-hold of the current readings.
 
-``emotional_progress`` (navexp's variant, not in the paper) changes two
+``emotional_progress`` (navexp's variant, not in the paper) changes three
 things, each answering a failure measured in the paper's ``emotional``
-(``benchmarks/study_frustration.py``):
+(``benchmarks/study_frustration.py``, ``study_dead_ends.py``):
 
 1. Frustration also rises with lack of progress toward the goal and leaks
-   when progress resumes. Progress is judged over a time scale longer than
-   one avoidance manoeuvre: v̄ is the speed made good toward the goal (v cos
-   of the goal's bearing) averaged exponentially over τ =
-   ``progress_window_s``, ``u = clip(1 - v̄ / v_p, 0, 1)`` its lack
-   (v_p = ``progress_speed_mps``), and eq. (13) becomes
+   at the paper's rate only when progress resumes. Progress is judged over
+   a time scale longer than one avoidance manoeuvre: v̄ is the speed made
+   good toward the goal (v cos of the goal's bearing) averaged
+   exponentially over τ = ``progress_window_s``, ``u = clip(1 - v̄ / v_p, 0, 1)``
+   its lack (v_p = ``progress_speed_mps``), and eq. (13) becomes
 
-       f_{k+1} = ξ1 ΣW_i S_i + (1 + ξ2 ΣW_i S_i − b − b_p (1 − u)) f_k + ξ3 u · [obstacle seen within τ]
+       f_{k+1} = ξ1 ΣW_i S_i + (1 + ξ2 ΣW_i S_i − b(1 − u) − b_d u − b_p (1 − u)) f_k + ξ3 u · [obstacle seen within τ]
 
-   (b_p = ``progress_leak``, ξ3 = ``xi3``): stagnation near an obstacle
-   builds frustration even when the readings stay below eq. (13)'s growth
-   threshold ΣWS > b/ξ2 = 0.4 or the contact is brief and repeated (a
-   vehicle circling in front of a wall: half of each circle heads to the
-   goal, none of it gets there), and progress drains it even while the
-   walls are in view. Without stagnation the term is zero and the leak is
-   eq. (13)'s.
-2. The mirror goal also exists when the goal is behind: for γ < 0 and the
-   goal detector dark, NN2 sees the goal reflected through the robot (now in
-   front) with weights × |γ|. In the paper's form γ·W·G is then zero and only
-   NN2's biases act, turning the robot back toward the real goal, so at
-   γ ≈ −1 the vehicle stalls with the goal at the detector's ±90° edge
-   (fig11_dead_end: f pinned at 18, ω flipping sign every step). With the
-   goal in front the paper's form is kept (weights × γ). At the ±90° edge
-   both forms turn the same way (away from the goal), so NN2 is continuous there.
+   (b_d = ``detour_leak``, b_p = ``progress_leak``, ξ3 = ``xi3``):
+   stagnation near an obstacle builds frustration even when the readings
+   stay below eq. (13)'s growth threshold ΣWS > b/ξ2 = 0.4 or the contact
+   is brief and repeated (a vehicle circling in front of a wall), progress
+   drains it even while the walls are in view, and a detour (moving away
+   from or across the goal direction, u = 1) keeps it for ~1/b_d updates
+   instead of 1/b if b_d < b (the default b_d = b: study_tuning.py found the
+   longer memory helps the vehicle alone in nested dead ends but leaves the
+   integrated robot behind its reference in fig14).
+2. The goal is turned, not only weakened (``goal_turn="turn"``): NN2 (its
+   weights × 1) follows the goal turned about the robot by φ = σ·arccos γ,
+   σ = the more open side (S1 + S2 against S4 + S5) chosen while γ > 0.99
+   and then held. φ = 0 at γ = 1 (the paper's form), a quarter turn at
+   γ = 0, the paper's "mirror goal" at γ = −1; when the turned goal falls
+   behind, the detector's σ-side edge sector lights instead (the detector
+   is dark behind; the paper's γ·W·G is then zero and only NN2's biases
+   act, a standstill against NN1 at a wall in front: fig11_dead_end, f
+   pinned at 18, ω flipping sign every step). One side held for a whole
+   detour makes the vehicle go round the obstacle instead of back and forth.
+   ``goal_turn="mirror"`` is the earlier form (for γ < 0 with the goal
+   behind the goal reflected through the robot, weights × |γ|), ``"none"``
+   the paper's.
+3. Near contact the goal's pull yields (``contact_yield``): NN2's weights
+   also × (1 − max S). Table 4's outer goal weights (0.72 for G4) outweigh
+   Table 3's outer obstacle weights (−0.33 for S5): with the goal just
+   beyond a thin wall on the side, NN1 + NN2 steer into it (the
+   collisions of the earlier form).
 """
 from __future__ import annotations
 
@@ -103,10 +115,16 @@ class AvoiderParams:
     amygdala_period_s: float = 0.1  # how often eq. (13) runs; 0 = every call (paper silent; measured, see report)
     # emotional_progress only (navexp's variant; see the module docstring)
     progress_speed_mps: float = 0.1  # v_p: speed made good toward the goal that counts as full progress
-    xi3: float = 1.0  # ξ3: frustration added per update at no progress near an obstacle (> b·b_γ = 0.6: sustained stagnation mirrors the goal)
+    xi3: float = 1.0  # ξ3: frustration added per update at no progress near an obstacle (> b·b_γ = 0.6: drives f to b_γ)
     progress_leak: float = 0.2  # b_p: extra leak per update at full progress
+    detour_leak: float = 0.12  # b_d: the leak at no progress (u = 1) instead of b; = b by default (study_tuning.py)
     progress_window_s: float = 2.0  # τ: averaging time of the speed made good, and memory of the last contact
-    mirror_goal: bool = True  # for γ < 0 with the goal behind, NN2 sees the goal reflected through the robot
+    # what NN2 follows while frustrated: "turn" (the goal turned about the robot by φ = arccos γ toward the
+    # more open side, weights × 1), "mirror" (the earlier form: for γ < 0 with the goal behind, the goal
+    # reflected through the robot, weights × |γ|; elsewhere weights × γ), "none" (the paper's weights × γ)
+    goal_turn: str = "turn"
+    seek_gate: bool = True  # ξ3's term only while γ > 0 (goal-seeking), not while fleeing
+    contact_yield: bool = True  # NN2's weights also × (1 − max S): near contact the goal's pull yields to NN1
 
     def validate(self):
         AVOIDERS[self.name]  # noqa: B018 - refuses an unknown name, listing the variants
@@ -138,6 +156,10 @@ class AvoiderParams:
             raise ValueError(f"xi3: must be non-negative, got {self.xi3}")
         if not self.progress_window_s > 0:
             raise ValueError(f"progress_window_s: must be positive, got {self.progress_window_s}")
+        if self.goal_turn not in ("turn", "mirror", "none"):
+            raise ValueError(f"goal_turn: must be 'turn', 'mirror' or 'none', got {self.goal_turn!r}")
+        if not 0 <= self.detour_leak <= 1:
+            raise ValueError(f"detour_leak: must be in [0, 1], got {self.detour_leak}")
         if not 0 <= self.progress_leak <= 1:
             raise ValueError(f"progress_leak: must be in [0, 1], got {self.progress_leak}")
         return self
@@ -177,7 +199,10 @@ class Avoider:
         self._emo = vehicle in ("emotional", "emotional_progress")
         #: the caller must pass ``vmg`` (and ``G_mirror``) to ``step`` / ``update_amygdala``
         self.uses_progress = vehicle == "emotional_progress"
-        self._mirror = self.uses_progress and bool(p.mirror_goal)
+        self._mirror = self.uses_progress and p.goal_turn == "mirror"
+        self._turn = self.uses_progress and p.goal_turn == "turn"
+        self._yield = self.uses_progress and bool(p.contact_yield)
+        self._seek_gate = bool(p.seek_gate)
         self._K = float(p.K)
         self._w1l, self._w1r = tuple(map(float, p.nn1_left_w)), tuple(map(float, p.nn1_right_w))
         self._w2l, self._w2r = tuple(map(float, p.nn2_left_w)), tuple(map(float, p.nn2_right_w))
@@ -201,6 +226,26 @@ class Avoider:
         self.vmg_mean = 0.0  # emotional_progress: speed made good toward the goal, mean over τ (m/s)
         self._since_contact = math.inf  # time since an obstacle was last seen (s)
         self._since = math.inf  # the first call updates the amygdala
+        self.turn_side = 1.0  # goal_turn="turn": +1 turns the goal to the left (counter-clockwise), −1 right
+        self._turn_cs = (1.0, 0.0)  # (cos φ, sin φ) of the signed turn σ·arccos γ
+
+    def away_point(self, x: float, y: float, theta: float, gx: float, gy: float) -> Tuple[float, float]:
+        """The point NN2 follows instead of the goal (gx, gy) while frustrated (``emotional_progress``),
+        for the robot at (x, y) heading ``theta``: the goal turned about the robot by σ·arccos γ, held at
+        the detector's σ-side edge (±90°) when that falls behind (``goal_turn="turn"``), or reflected
+        through the robot (``"mirror"``). The caller passes the goal detector's readings of it to ``step``
+        as ``G_mirror``."""
+        if self._turn:
+            dx, dy = gx - x, gy - y
+            c, s = self._turn_cs
+            vx, vy = c * dx - s * dy, s * dx + c * dy
+            ch, sh = math.cos(theta), math.sin(theta)
+            if vx * ch + vy * sh < 0.0:  # behind: the detector is dark there; turn toward σ instead
+                d = math.hypot(dx, dy)
+                q = self.turn_side
+                vx, vy = (1e-3 * ch - q * sh) * d, (1e-3 * sh + q * ch) * d  # just inside the edge
+            return x + vx, y + vy
+        return 2.0 * x - gx, 2.0 * y - gy
 
     def update_amygdala(self, S, dt: float, vmg: float | None = None) -> float:
         """Advance eq. (13) by ``dt`` of time (runs once per ``amygdala_period_s``,
@@ -223,13 +268,21 @@ class Avoider:
                 u = 1.0 - self.vmg_mean / p.progress_speed_mps
                 u = 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)  # lack of progress
                 self.stagnation = u
-                f = p.xi1 * s + (1.0 + p.xi2 * s - p.b - p.progress_leak * (1.0 - u)) * self.frustration
-                if self._since_contact <= p.progress_window_s:
-                    f += p.xi3 * u
+                leak = p.b * (1.0 - u) + p.detour_leak * u + p.progress_leak * (1.0 - u)
+                f = p.xi1 * s + (1.0 + p.xi2 * s - leak) * self.frustration
+                if self._since_contact <= p.progress_window_s and (self.gamma > 0.0 or not self._seek_gate):
+                    f += p.xi3 * u  # stagnation while still seeking the goal (γ > 0: turned by < 90°)
             else:
                 f = p.xi1 * s + (1.0 + p.xi2 * s - p.b) * self.frustration  # eq. (13)
             self.frustration = p.f_max if f > p.f_max else (p.f_min if f < p.f_min else f)
-            self.gamma = -math.tanh(self.frustration + self._sign * p.b_gamma)  # eq. (14)
+            self.gamma = g = -math.tanh(self.frustration + self._sign * p.b_gamma)  # eq. (14)
+            if self._turn:
+                if g > 0.99:  # not yet frustrated: σ is the more open side (ties keep it); then it is held
+                    left, right = S[0] + S[1], S[3] + S[4]
+                    if left != right:
+                        self.turn_side = 1.0 if right > left else -1.0
+                phi = self.turn_side * math.acos(max(-1.0, min(1.0, g)))
+                self._turn_cs = (math.cos(phi), math.sin(phi))
             self.amygdala_updates += 1
         return self.frustration
 
@@ -244,7 +297,11 @@ class Avoider:
         S = S.tolist() if hasattr(S, "tolist") else S
         self.update_amygdala(S, dt, vmg)
         gain = self.gamma
-        if self._mirror and gain < 0.0 and not any(G):
+        if self._turn:  # NN2 follows the turned goal with its weights × 1 (φ = 0 at γ = 1: the paper's form)
+            if G_mirror is None:
+                raise ValueError("emotional_progress with goal_turn='turn' needs G_mirror")
+            G, gain = G_mirror, 1.0
+        elif self._mirror and gain < 0.0 and not any(G):
             # the goal is behind: the mirror (false) goal, the goal reflected through the robot, is in
             # front and attracts with |γ| (the paper's γ·W·G is dark here and NN2's biases turn the robot
             # back toward the real goal)
@@ -264,6 +321,8 @@ class Avoider:
             ar = w[0] * g1 + w[1] * g2 + w[2] * g3 + w[3] * g4 + w[4] * g5
             al = v[0] * g1 + v[1] * g2 + v[2] * g3 + v[3] * g4 + v[4] * g5
             if self._emo:  # Fig. 6b: γ scales NN2's connection weights, not its biases
+                if self._yield:
+                    gain *= 1.0 - max(S)
                 ar *= gain
                 al *= gain
             n2r = math.tanh(ar + self._b2r)

@@ -16,6 +16,7 @@ from typing import List, Optional
 
 from .avoider import AvoiderParams
 from .budget import BudgetConf
+from .budget import LOG_BYTES_PER_STEP, MAX_LOG_BYTES
 from .budget import check as check_budget
 from .layouts import KINDS as LAYOUT_KINDS
 from .planner.params import PlannerParams
@@ -390,6 +391,11 @@ def validate(cfg: Config) -> None:
     _check(1024 <= cfg.log.chunk_size <= 64 * 2**20, "log.chunk_size", f"must be in [1 KiB, 64 MiB], got {cfg.log.chunk_size}")
     _sub(cfg.budget, "budget")
     try:  # last: the estimate relies on the checks above
-        check_budget(cfg, cfg.budget, MAX_STEPS)
+        est = check_budget(cfg, cfg.budget, MAX_STEPS)
     except ValueError as e:
         raise ConfigError(f"budget.{e}") from None
+    log_bytes = est["steps"] * LOG_BYTES_PER_STEP
+    _check(not cfg.log.enabled or log_bytes <= MAX_LOG_BYTES, "log.enabled",
+           f"the run's MCAP log would be an estimated {log_bytes / 2**30:.3g} GiB ({est['steps']} steps x "
+           f"~{LOG_BYTES_PER_STEP} B), above the {MAX_LOG_BYTES / 2**30:g} GiB navexp's log reader accepts "
+           "(replay, --verify, report); shorten the run (env.t_max_s) or set log.enabled=false")

@@ -345,11 +345,22 @@ def test_progress_frustration_builds_below_eq13_threshold_to_its_fixed_point():
         emo.update_amygdala(S, DT)
     assert emo.frustration == pytest.approx(0.003 * s / (0.12 - 0.3 * s), rel=1e-6)
     for xi3 in (0.1, 0.5):
-        av = _progress_av(xi3=xi3)
+        av = _progress_av(xi3=xi3, detour_leak=0.12, seek_gate=False)  # at no progress the leak is b_d (here = b)
         for _ in range(600):
             av.update_amygdala(S, DT, vmg=0.0)
         assert av.frustration == pytest.approx(min(18.0, (0.003 * s + xi3) / (0.12 - 0.3 * s)), rel=1e-6)
-    assert av.gamma < 0  # f beyond b_γ = 5: the goal is mirrored
+    assert av.gamma < 0  # f beyond b_γ = 5: the goal is turned away
+    # with the seek gate ξ3 acts only while γ > 0: f is held at the edge f = b_γ (γ ≈ 0, a quarter turn)
+    # instead of the fixed point 8.3 beyond it
+    av = _progress_av(xi3=0.5, detour_leak=0.12)
+    fs = []
+    for _ in range(600):
+        fs.append(av.update_amygdala(S, DT, vmg=0.0))
+    assert 5.0 - 0.6 < min(fs[-100:]) and max(fs[-100:]) < 5.0 + 0.6
+    av = _progress_av(xi3=0.1, detour_leak=0.03)  # b_d = 0.03 < ξ2·s = 0.06: no fixed point, f grows to f_max
+    for _ in range(600):
+        av.update_amygdala(S, DT, vmg=0.0)
+    assert av.frustration == 18.0
 
 
 def test_progress_drains_frustration_even_with_walls_in_view():
@@ -395,9 +406,10 @@ def test_mirror_goal_behind_turns_away_from_the_real_goal():
     emo._since = -1e9  # hold f: no amygdala update in this step
     vr, vl = emo.step(S, G, DT)
     assert vr < vl  # paper's form: biases turn right (clockwise)
-    av = Avoider(AvoiderParams(name="emotional_progress"))
+    av = Avoider(AvoiderParams(name="emotional_progress", goal_turn="mirror"))
     av.frustration, av.gamma = 18.0, gamma_of(18.0)
     av._since = -1e9
+    assert av.away_point(x, y, th, *g) == pytest.approx((1.0, 0.6))
     vr, vl = av.step(S, G, DT, vmg=-0.2, G_mirror=Gm)
     assert vr > vl  # mirror goal: turns left, away from the real goal
     # with the goal in front the variant is the paper's form
@@ -414,7 +426,10 @@ def test_progress_variant_equals_emotional_without_obstacles_at_progress():
     for _ in range(50):
         G = np.zeros(5)
         G[rng.integers(5)] = rng.uniform(0.1, 1.0)
-        assert a.step(np.zeros(5), G, DT) == pytest.approx(b.step(np.zeros(5), G, DT, vmg=0.3, G_mirror=np.zeros(5)))
+        # f = 0: turned by arccos γ(0) = arccos(tanh 5) = 0.013 rad only (1.4 m away: < 0.02 m)
+        assert b.away_point(0.3, -0.2, 1.0, 1.5, 0.7) == pytest.approx((1.5, 0.7), abs=0.02)
+        # the variant's NN2 weights are × 1 where the paper's are × γ(0) = tanh(5) = 0.99991
+        assert a.step(np.zeros(5), G, DT) == pytest.approx(b.step(np.zeros(5), G, DT, vmg=0.3, G_mirror=G), abs=5e-5)
     assert b.frustration == 0.0
 
 
@@ -437,3 +452,42 @@ def test_progress_frustration_accumulates_over_repeated_brief_contacts_without_n
             t += DT
     assert peak_emo < 0.1
     assert peak_av > 5.0 and gamma_of(peak_av) < 0
+
+
+def test_turned_goal_geometry_and_side():
+    """goal_turn="turn": the point NN2 follows is the goal turned about the robot by σ·arccos γ; at γ = 0
+    (f = b_γ) it is a quarter turn toward the more open side chosen before frustration; once the turn
+    puts it behind, it is held just inside the detector's σ-side edge (the goal detector's ±90°)."""
+    world = World((-5, 5, -5, 5), [], robot_radius=ROBOT_R)
+    for S_before, side in (([0.0, 0.0, 0.0, 0.0, 0.3], 1.0), ([0.3, 0.0, 0.0, 0.0, 0.0], -1.0)):
+        av = _progress_av(xi3=0.0, detour_leak=0.03)
+        av.update_amygdala(S_before, DT, vmg=0.3)  # not frustrated: the wall on one side fixes σ
+        assert av.turn_side == side
+        av.frustration = 5.0
+        av._since = math.inf
+        av.update_amygdala([0.0] * 5, DT, vmg=0.0)  # no progress: f = 5 (1 − b_d) = 4.85, γ = 0.15
+        assert 0.0 < av.gamma < 0.3
+        px, py = av.away_point(0.0, 0.0, 0.0, 2.0, 0.0)  # goal 2 m straight ahead
+        assert math.hypot(px, py) == pytest.approx(2.0)
+        assert math.atan2(py, px) == pytest.approx(side * math.acos(av.gamma))  # turned toward σ by arccos γ
+        # fully frustrated, goal straight ahead: turned by π it is behind -> held at the σ-side edge
+        av.frustration = 18.0
+        av._since = math.inf
+        av.update_amygdala([0.0] * 5, DT, vmg=0.0)
+        assert av.gamma == pytest.approx(-1.0, abs=1e-6)
+        px, py = av.away_point(0.0, 0.0, 0.0, 2.0, 0.0)
+        assert math.hypot(px, py) == pytest.approx(2.0, rel=1e-5) and 0 < px < 0.01 and py * side > 0
+        Gv = world.goal(0.0, 0.0, 0.0, px, py)
+        assert Gv[0 if side > 0 else 4] > 0 and Gv.sum() == Gv[0 if side > 0 else 4]
+
+
+def test_contact_yield_leaves_only_nn2_biases_at_contact():
+    """contact_yield: NN2's weights × (1 − max S); at a reading of 1 NN2 is its biases alone (Table 4)."""
+    av = _progress_av()
+    S = [0.0, 0.0, 1.0, 0.0, 0.0]
+    G = [0.0, 0.0, 0.0, 0.8, 0.0]
+    av.step(S, G, DT, vmg=0.3, G_mirror=G)
+    assert av.nn2 == pytest.approx((math.tanh(-0.1), math.tanh(0.1)))
+    av2 = _progress_av(contact_yield=False)
+    av2.step(S, G, DT, vmg=0.3, G_mirror=G)
+    assert av2.nn2 == pytest.approx((math.tanh(-0.32 * 0.8 - 0.1), math.tanh(0.72 * 0.8 + 0.1)))
