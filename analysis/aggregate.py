@@ -283,7 +283,7 @@ def main(argv=None) -> int:
     df = frames[0] if len(frames) == 1 else pd.concat(frames, ignore_index=True)
     df = frame_from_pandas(df)
     bad = failures(df)
-    print(f"{len(df)} runs, {int(df['valid'].sum())} valid, {len(bad)} failed/unfinished/unreadable")
+    print(f"{len(df)} runs, {int(df['valid'].sum())} valid, {len(bad)} failed/unfinished/missing/unreadable")
     for status, n in df["status"].value_counts().items():
         print(f"  status {status}: {n}")
     for _, r in bad.iterrows():

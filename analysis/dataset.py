@@ -32,7 +32,7 @@ import pyarrow as pa
 import pyarrow.dataset as pads
 import pyarrow.parquet as pq
 
-from .table import SCHEMA_VERSION, SKIP_DIRS, build_table, conform, promote, unify
+from .table import JOBS, SCHEMA_VERSION, SKIP_DIRS, build_table, conform, expected_jobs, promote, unify
 
 __all__ = ["DATASET_DIR", "update_dataset", "open_dataset", "read_dataset", "dataset_schema"]
 
@@ -69,10 +69,12 @@ def _atomic_write_table(path: Path, table: pa.Table):
     os.replace(tmp, path)
 
 
-def _scan(root: Path) -> Dict[str, Dict[str, Tuple[int, int]]]:
+def _scan(root: Path) -> Dict[str, Dict[str, Tuple[int, ...]]]:
     """parent folder (relative to root, "" for the root itself) → {run folder name: (mtime_ns, size) of its
-    summary, or (-1, -1) for a job folder without one}. Same folders as :func:`analysis.table.find_runs`."""
-    out: Dict[str, Dict[str, Tuple[int, int]]] = {}
+    summary and of its ``run.mcap`` (-1, -1 for an absent file; a summary is checked against its log)}. Same
+    folders as :func:`analysis.table.find_runs`, the jobs a sweep's ``jobs.json`` lists included (a job that
+    never started: all -2)."""
+    out: Dict[str, Dict[str, Tuple[int, ...]]] = {}
     base = str(root)
     stack = [("", base)]
     while stack:
@@ -82,6 +84,7 @@ def _scan(root: Path) -> Dict[str, Dict[str, Tuple[int, int]]]:
         except OSError:
             continue
         sig = None
+        log = (-1, -1)
         hydra = False
         for e in entries:
             name = e.name
@@ -91,15 +94,26 @@ def _scan(root: Path) -> Dict[str, Dict[str, Tuple[int, int]]]:
                     sig = (st.st_mtime_ns, st.st_size)
                 except OSError:
                     sig = (-1, -1)
+            elif name == "run.mcap":
+                try:
+                    st = e.stat()
+                    log = (st.st_mtime_ns, st.st_size)
+                except OSError:
+                    pass
             elif name == ".hydra":
                 hydra = True
+            elif name == JOBS:
+                for d in expected_jobs(path):
+                    full = f"{rel}/{d}" if rel else d
+                    parent, _, leaf = full.rpartition("/")
+                    out.setdefault(parent, {}).setdefault(leaf, (-2, -2, -2, -2))
             elif not name.startswith(".") and name not in SKIP_DIRS and e.is_dir(follow_symlinks=False):
                 stack.append((f"{rel}/{name}" if rel else name, e.path))
         if sig is not None or hydra:
             parent, _, leaf = rel.rpartition("/")
             if rel == "":
                 parent, leaf = "", "."
-            out.setdefault(parent, {})[leaf] = sig if sig is not None else (-1, -1)
+            out.setdefault(parent, {})[leaf] = (sig if sig is not None else (-1, -1)) + log
     return out
 
 

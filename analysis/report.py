@@ -16,20 +16,26 @@ touched. No runs found: nothing is written, exit 2.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
+import os
 import re
+import shutil
+import signal
 import sys
+import tempfile
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 import pandas as pd
 
+from navexp.plots import draw_obstacles, obstacle_arrays, pyplot
+
 from .aggregate import _numeric, _progress, find_runs, load_runs, write_tables
 from .claims import ALPHA, CLAIMS, Claim, evaluate_claim
-from .figures import (_as_list, _draw_obstacles, _plt, bar_panels, grid_panels, metric_label,
-                      obstacles_of, series_figure, trajectory_panels)
+from .figures import _as_list, bar_panels, grid_panels, metric_label, obstacles_of, series_figure, trajectory_panels
 from .sections import SECTION_OF_BUNDLE, TITLES, Ablation, ablation, cell_stats, derived, figure_of, section_key, section_title
 from .stats import t_ci
 
@@ -175,7 +181,7 @@ def _mass_change_figure(ab: Ablation, out: Path, progress: bool, per_cell: int =
 
 def _plan_figure(d: pd.DataFrame, out: Path) -> Tuple[Optional[Path], str]:
     """Penalty surface and path from ``plan.npz`` (or the summary's ``plan``) of the first run that has one."""
-    plt = _plt()
+    plt = pyplot()
     for run in d.sort_values("run_dir")["run_dir"]:
         p = Path(run) / "plan.npz"
         grid = path = None
@@ -228,7 +234,7 @@ def _plan_figure(d: pd.DataFrame, out: Path) -> Tuple[Optional[Path], str]:
             fig.colorbar(im, ax=a0, shrink=0.8, label="C(x, y) [–]")
             a0.set_title("(a) collision penalty C(x, y)", fontsize=9)
             ax.imshow(grid, origin="lower", extent=bounds, cmap="Greys", alpha=0.5)
-        _draw_obstacles(ax, obstacles_of(row))
+        draw_obstacles(ax, *obstacle_arrays(obstacles_of(row)))
         if path is not None:
             ax.plot(path[:, 0], path[:, 1], "o-", color="k", lw=2, ms=4, label="planned path")
             ax.plot([path[0, 0], path[-1, 0]], [path[0, 1], path[-1, 1]], "--", color="0.3", lw=1,
@@ -356,7 +362,11 @@ def _section(lines: List[str], section: str, d: pd.DataFrame, out_dir: Path, ver
 
 
 def build_report(folders: Sequence, out_dir, progress: bool = True, draw_logs: bool = True) -> Path:
-    """Aggregate ``folders`` and write ``report.md``, its PNGs and runs.parquet/csv into ``out_dir``."""
+    """Aggregate ``folders`` and write ``report.md``, its PNGs and runs.parquet/csv into ``out_dir``.
+
+    Everything is written into a staging folder inside ``out_dir`` first and moved into place at the end
+    (signals blocked for those renames; ``report.md`` last), so an exception or a stop signal part-way
+    (:func:`main`) leaves the previous report in ``out_dir`` as it was."""
     out_dir = Path(out_dir)
     for f in folders:
         if not Path(f).is_dir():
@@ -366,10 +376,36 @@ def build_report(folders: Sequence, out_dir, progress: bool = True, draw_logs: b
     df = load_runs(folders, progress=progress)
     df = derived(df)
     out_dir.mkdir(parents=True, exist_ok=True)
-    old = out_dir / "report.md"
-    if old.exists():  # the figures of the previous report in this folder (never anything else)
-        for name in re.findall(r"\]\(([A-Za-z0-9_.-]+\.png)\)", old.read_text(errors="replace")):
-            (out_dir / name).unlink(missing_ok=True)
+    stage = Path(tempfile.mkdtemp(prefix=STAGING, dir=out_dir))
+    try:
+        _build(df, folders, stage, progress, draw_logs)
+        return _commit(stage, out_dir)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+
+
+STAGING = ".report-staging-"
+
+
+def _commit(stage: Path, out_dir: Path) -> Path:
+    """Replace the previous report in ``out_dir`` (its figures, tables, report.md; never anything else) by
+    the staged one, with SIGINT/SIGTERM held off for the few renames."""
+    held = {signal.SIGINT, signal.SIGTERM}
+    old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        old = out_dir / "report.md"
+        if old.exists():  # the figures of the previous report in this folder
+            for name in re.findall(r"\]\(([A-Za-z0-9_.-]+\.png)\)", old.read_text(errors="replace")):
+                (out_dir / name).unlink(missing_ok=True)
+        names = sorted(p.name for p in stage.iterdir() if p.name != "report.md")
+        for name in names + ["report.md"]:
+            os.replace(stage / name, out_dir / name)
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
+    return out_dir / "report.md"
+
+
+def _build(df: pd.DataFrame, folders: Sequence, out_dir: Path, progress: bool, draw_logs: bool) -> None:
     write_tables(df, out_dir)
     keys = df["experiment"].map(section_key)
     lines = ["# navexp report", "",
@@ -409,9 +445,7 @@ def build_report(folders: Sequence, out_dir, progress: bool = True, draw_logs: b
         counts = pd.Series([v["verdict"] + (" (deterministic)" if v.get("deterministic") else "")
                             for _k, v in verdicts]).value_counts()
         lines += ["## Claims summary", "", ", ".join(f"{n} {k}" for k, n in counts.items()) + ".", ""]
-    report = out_dir / "report.md"
-    report.write_text("\n".join(lines))
-    return report
+    (out_dir / "report.md").write_text("\n".join(lines))
 
 
 def main(argv=None) -> int:
@@ -422,13 +456,45 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     out = Path(args.out) if args.out else Path(args.folders[0]) / "report"
     try:
-        p = build_report(args.folders, out, draw_logs=not args.no_logs)
+        with _stop_signals():
+            p = build_report(args.folders, out, draw_logs=not args.no_logs)
     except (FileNotFoundError, ValueError) as e:
         print(f"analysis.report: error: {e}", file=sys.stderr)
         return 2
+    except Interrupted as e:
+        print(f"analysis.report: interrupted by {signal.Signals(e.signum).name}; the previous report in {out} "
+              "(if any) is unchanged", file=sys.stderr)
+        return 128 + e.signum
     print(f"wrote {p}")
     return 0
 
 
+class Interrupted(BaseException):
+    """SIGINT/SIGTERM during a report (a BaseException: no ``except Exception`` on the way swallows it)."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+@contextlib.contextmanager
+def _stop_signals():
+    """SIGINT and SIGTERM raise :class:`Interrupted` in the main thread at its next bytecode (within a
+    long C call, when it returns); the staged report is then removed (:func:`build_report`)."""
+    def raise_(signum, _frame):
+        raise Interrupted(signum)
+
+    old = {s: signal.signal(s, raise_) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    rc = main()
+    import gc
+
+    gc.freeze()  # the interpreter's final collection skips what is alive now (pandas, pyarrow, matplotlib)
+    sys.exit(rc)

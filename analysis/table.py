@@ -33,7 +33,8 @@ from typing import Dict, Iterable, List, Optional, Sequence, Tuple
 import pyarrow as pa
 
 __all__ = ["SCHEMA_VERSION", "BASE_FIELDS", "COUNT_METRICS", "VALID_STATUSES", "find_runs", "read_summary",
-           "summary_row", "rows_to_table", "build_table", "unify", "conform", "experiment_of", "SummaryError"]
+           "summary_row", "rows_to_table", "build_table", "unify", "conform", "experiment_of", "SummaryError",
+           "expected_jobs", "check_logs"]
 
 SCHEMA_VERSION = 1
 VALID_STATUSES = ("ok", "collision", "timeout")
@@ -66,21 +67,40 @@ class SummaryError(ValueError):
 
 # -- finding and reading ----------------------------------------------------------------------------------------
 SKIP_DIRS = (".hydra", "replay", "report", "_dataset")
+JOBS = "jobs.json"  # a sweep's expected jobs (navexp.runfolder.write_job_list)
 
 
 def find_runs(folder) -> List[Path]:
-    """Run folders under ``folder`` (itself included): those with a summary.json or a .hydra/ folder.
+    """Run folders under ``folder`` (itself included): those with a summary.json or a .hydra/ folder, and
+    every job a sweep folder's ``jobs.json`` lists (the launcher's expected jobs), whether its folder exists
+    or not (:func:`read_summary` makes a job that never started a ``missing`` row). An unreadable
+    ``jobs.json`` is returned as itself (a row ``unreadable``).
 
     Hidden folders, ``.hydra``, ``replay``, ``report`` and ``_dataset`` (outputs of the analysis) are
     not searched."""
     folder = Path(folder)
-    out = []
+    out = set()
     for root, dirs, files in os.walk(folder):
         has_hydra = ".hydra" in dirs
         dirs[:] = sorted(d for d in dirs if d not in SKIP_DIRS and not d.startswith("."))
         if "summary.json" in files or has_hydra:
-            out.append(Path(root))
+            out.add(Path(root))
+        if JOBS in files:
+            out.update(Path(root) / d for d in expected_jobs(root))
     return sorted(out)
+
+
+def expected_jobs(sweep) -> List[str]:
+    """The job folders (relative) that ``<sweep>/jobs.json`` lists; ``[JOBS]`` when it cannot be read."""
+    try:
+        from navexp.runfolder import SummaryError as _E
+        from navexp.runfolder import read_job_list
+    except ImportError:
+        return []
+    try:
+        return [j["dir"] for j in read_job_list(sweep)]
+    except _E:
+        return [JOBS]
 
 
 def _read_summary_local(path: Path) -> dict:
@@ -122,8 +142,21 @@ def read_summary(run_dir: Path) -> dict:
 
     Used for every summary the batch reader (:func:`build_table`) cannot take; through the run layer's safe
     reader (``navexp.runfolder.read_summary``) where it exists."""
-    p = Path(run_dir) / "summary.json"
-    if not p.exists():
+    run_dir = Path(run_dir)
+    if run_dir.name == JOBS and os.path.lexists(run_dir):
+        try:
+            from navexp.runfolder import SummaryError as _E
+            from navexp.runfolder import read_job_list
+            read_job_list(run_dir.parent)
+            why = "no error on a second read"
+        except _E as e:
+            why = str(e)
+        return {"status": "unreadable", "reason": f"the sweep's job list is unreadable: {why}", "finished": False}
+    p = run_dir / "summary.json"
+    if not os.path.lexists(run_dir):
+        return {"status": "missing", "finished": False,
+                "reason": f"never started: listed in the sweep's {JOBS}, no job folder{_job_text(run_dir)}"}
+    if not os.path.lexists(p):
         return {"status": "missing", "reason": "no summary.json in a job folder (never started or killed early)",
                 "finished": False}
     read, err = _safe_reader()
@@ -131,6 +164,40 @@ def read_summary(run_dir: Path) -> dict:
         return read(p)
     except (err, SummaryError) as e:
         return {"status": "unreadable", "reason": f"summary.json unreadable: {e}", "finished": False}
+
+
+def _job_text(run_dir: Path) -> str:
+    """`` (job #N: overrides)`` of a job ``jobs.json`` lists, for the reason of a job that never started."""
+    sweep, rel = run_dir.parent, run_dir.name
+    for _ in range(8):  # the listing sweep folder: the nearest parent holding jobs.json
+        if (sweep / JOBS).exists():
+            break
+        rel, sweep = f"{sweep.name}/{rel}", sweep.parent
+    j = _job_index(str(sweep)).get(rel)
+    return f" (job #{j['num']}: {' '.join(j['overrides'])[:200]})" if j else ""
+
+
+def _job_index(sweep: str) -> dict:
+    """dir → job of ``<sweep>/jobs.json`` ({} when unreadable); cached on the file's mtime and size."""
+    from navexp.runfolder import SummaryError as _E
+    from navexp.runfolder import read_job_list
+
+    try:
+        st = os.stat(os.path.join(sweep, JOBS))
+    except OSError:
+        return {}
+    key = (sweep, st.st_mtime_ns, st.st_size)
+    if _JOB_INDEX.get("key") != key:
+        try:
+            idx = {j["dir"]: j for j in read_job_list(sweep)}
+        except _E:
+            idx = {}
+        _JOB_INDEX.clear()
+        _JOB_INDEX.update(key=key, idx=idx)
+    return _JOB_INDEX["idx"]
+
+
+_JOB_INDEX: dict = {}
 
 
 def split_override(o: str) -> Tuple[str, Optional[str]]:
@@ -604,6 +671,38 @@ def build_table(runs: Sequence[Tuple[str, str]]) -> pa.Table:
     if not tables:
         return rows_to_table([])
     if len(tables) == 1:
-        return tables[0]
+        return check_logs(tables[0])
     s = unify([t.schema for t in tables])
-    return pa.concat_tables([conform(t, s) for t in tables])
+    return check_logs(pa.concat_tables([conform(t, s) for t in tables]))
+
+
+def check_logs(table: pa.Table) -> pa.Table:
+    """Each valid run whose folder holds a ``run.mcap`` checked against it (``navexp.runfolder.log_mismatch``:
+    complete, same number of ``/state`` messages as steps, same config hash and result); a run whose log does
+    not back its summary becomes invalid, the mismatch its reason. A run folder without a log (logging off,
+    or summaries copied without their logs) is not checked."""
+    try:
+        from navexp.runfolder import log_mismatch
+    except ImportError:
+        return table
+    valid = table.column("valid").to_pylist()
+    dirs = table.column("run_dir").to_pylist()
+    todo = [i for i, v in enumerate(valid) if v and os.path.lexists(os.path.join(dirs[i], "run.mcap"))]
+    if not todo:
+        return table
+    steps, chash, status = (table.column(c).to_pylist() for c in ("steps", "config_hash", "status"))
+    enabled = (table.column("config.log.enabled").to_pylist() if "config.log.enabled" in table.column_names
+               else [None] * len(valid))
+    reason = table.column("reason").to_pylist()
+    changed = False
+    for i in todo:
+        why = log_mismatch(dirs[i], {"steps": steps[i], "config_hash": chash[i], "status": status[i],
+                                     "config": {"log": {"enabled": enabled[i] is not False}}})
+        if why is not None:
+            valid[i], reason[i], changed = False, f"summary not backed by its log: {why}", True
+    if not changed:
+        return table
+    for name, vals in (("valid", valid), ("reason", reason)):
+        k = table.schema.get_field_index(name)
+        table = table.set_column(k, table.schema.field(k), pa.array(vals, type=table.schema.field(k).type))
+    return table

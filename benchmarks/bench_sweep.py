@@ -2,6 +2,7 @@
 
     python benchmarks/bench_sweep.py                      # the 600-run sweep (navexp_local, 2 workers)
     python benchmarks/bench_sweep.py --quick              # a 24-run version for a smoke test
+    python benchmarks/bench_sweep.py --seeds 2            # 120 runs (2 seeds per cell instead of 10)
     python benchmarks/bench_sweep.py --slurm 300          # also on the Slurm cluster, 300 runs per task
     python benchmarks/bench_sweep.py --launcher joblib    # Hydra's plain joblib plugin, for comparison
     python benchmarks/bench_sweep.py --efficiency --resume  # + 1-vs-2-worker efficiency, interrupted-then-resumed
@@ -15,12 +16,16 @@ Printed:
   the step loop, `plan.npz`; not the launcher's composition of the job, Hydra's `.hydra/` files, the
   skip-completed check, nor the final summary write.
 - steps/s inside the runs = sum of steps / sum of `wall_time_s` (the per-run fixed costs lower it).
+- CPU of the whole sweep (the launcher and its workers, from getrusage of the finished child) and steps per
+  CPU second of it: less sensitive to other jobs on the machine than the wall-clock figures (not zero: two
+  busy hyperthreads slow each other's instructions too).
 - the load average before and after: this machine is shared; a figure taken with a load above the core count
   is marked UNDER LOAD.
 """
 import argparse
 import json
 import os
+import resource
 import signal
 import subprocess
 import sys
@@ -32,14 +37,16 @@ REPO = Path(__file__).resolve().parent.parent
 
 
 def sweep(dir_, grid, n_jobs, launcher="navexp_local", extra=()):
-    """Run the sweep; (wall s, runs, sum of wall_time_s, sum of steps, exit code)."""
+    """Run the sweep; (wall s, runs, sum of wall_time_s, sum of steps, exit code, CPU s of the sweep)."""
     cmd = [sys.executable, "-m", "navexp.run", "-m", *grid, f"hydra.sweep.dir={dir_}", f"hydra/launcher={launcher}",
            *extra]
     if launcher in ("navexp_local", "joblib"):
         cmd.append(f"hydra.launcher.n_jobs={n_jobs}")
+    cpu0 = _children_cpu()
     t0 = time.perf_counter()
     r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
     dt = time.perf_counter() - t0
+    cpu_s = _children_cpu() - cpu0
     if r.returncode not in (0, 3):
         sys.stderr.write(r.stderr[-3000:])
         raise SystemExit(f"sweep failed ({r.returncode})")
@@ -50,7 +57,12 @@ def sweep(dir_, grid, n_jobs, launcher="navexp_local", extra=()):
         n += 1
         wall += s.get("wall_time_s") or 0.0
         steps += s.get("steps") or 0
-    return dt, n, wall, steps, r.returncode
+    return dt, n, wall, steps, r.returncode, cpu_s
+
+
+def _children_cpu() -> float:
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)  # waited-for children and, through them, their workers
+    return ru.ru_utime + ru.ru_stime
 
 
 def load() -> str:
@@ -59,10 +71,18 @@ def load() -> str:
     return f"load {one:.1f}/{five:.1f} on {cores} cores" + (" UNDER LOAD" if one > cores else "")
 
 
-def report(what, dt, n, wall, steps, workers, before):
+WALL_TIME_COVERS = ("a run's wall_time_s covers navexp.app.execute from the semantic validation to the closed log "
+                    "and the saved plan (started-summary write, MCAP set-up and close, planning, step loop, "
+                    "plan.npz); not the job's composition, Hydra's .hydra/ files, the skip-completed check, the "
+                    "final summary write")
+
+
+def report(what, dt, n, wall, steps, workers, before, cpu_s=None):
+    cpu = (f"; CPU of the whole sweep {cpu_s:.1f} s = {steps / cpu_s:,.0f} steps per CPU second"
+           if cpu_s else "")
     print(f"{what}: {n} runs in {dt:.1f} s on {workers} workers ({n / dt:.2f} runs/s); "
           f"sum of run wall_time_s {wall:.1f} s; overhead (workers x wall) / sum = {workers * dt / wall:.2f}; "
-          f"{steps / wall:,.0f} steps/s inside the runs ({steps:,.0f} steps) [{before} -> {load()}]")
+          f"{steps / wall:,.0f} steps/s inside the runs ({steps:,.0f} steps){cpu} [{before} -> {load()}]")
 
 
 def interrupted_then_resumed(dir_, grid, n_total):
@@ -106,6 +126,7 @@ def main():
     ap.add_argument("--base", nargs="*", default=["experiment=fig14_rule1", "env.layout.kind=field"],
                     help="overrides shared by every run")
     ap.add_argument("--trackers", default="pd,rbf_rls,oracle")
+    ap.add_argument("--seeds", type=int, default=10, help="run seeds per cell (10: the 600-run sweep)")
     ap.add_argument("--launcher", default="navexp_local", help="navexp_local (default) or joblib")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--slurm", type=int, default=0, metavar="K",
@@ -113,15 +134,16 @@ def main():
     ap.add_argument("--efficiency", action="store_true", help="also run it on 1 worker (parallel efficiency)")
     ap.add_argument("--resume", action="store_true", help="also interrupt it half-way and resume it")
     a = ap.parse_args()
-    seeds = "range(2)" if a.quick else "range(10)"
+    seeds = "range(2)" if a.quick else f"range({a.seeds})"
     layouts = "range(1)" if a.quick else "range(5)"
     grid = [*a.base, "avoider=plain,emotional", f"tracker={a.trackers}", "rule1=true,false",
             f"env.layout.seed={layouts}", f"seed={seeds}"]
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp) / "sweep"
         before = load()
-        dt, n, wall, steps, rc = sweep(d, grid, a.workers, a.launcher)
-        report(f"sweep ({a.launcher})", dt, n, wall, steps, a.workers, before)
+        print(WALL_TIME_COVERS)
+        dt, n, wall, steps, rc, cpu_s = sweep(d, grid, a.workers, a.launcher)
+        report(f"sweep ({a.launcher})", dt, n, wall, steps, a.workers, before, cpu_s)
         local_dt = dt
         before = load()
         rerun, *_ = sweep(d, grid, a.workers, a.launcher)
@@ -135,7 +157,7 @@ def main():
               f"{time.perf_counter() - t0:.2f} s")
         if a.slurm:
             before = load()
-            dt, n, wall, steps, rc = sweep(Path(tmp) / "slurm", grid, a.workers, "slurm",
+            dt, n, wall, steps, rc, _ = sweep(Path(tmp) / "slurm", grid, a.workers, "slurm",
                                            [f"hydra.launcher.runs_per_task={a.slurm}", "hydra.launcher.timeout_min=60"])
             report(f"Slurm, runs_per_task={a.slurm}", dt, n, wall, steps, a.workers, before)
             print(f"Slurm / local sweep time: {dt / local_dt:.2f}")

@@ -31,6 +31,7 @@ from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
 from . import interrupt
+from .console import silence, write_line
 from .avoider import AvoiderParams
 from .config import UNHASHED_KEYS, Config, ConfigError, EnvConf, validate
 from .jobdir import register_job_dir_resolver
@@ -300,7 +301,8 @@ def _execute(cfg_dc: Config, out_dir: Path, overrides, resolved, experiment, ste
                 def should_stop():  # polled once per block of B steps
                     polls[0] += 1
                     return stop() or polls[0] * B > step_cap
-            result = run_episode(cfg_dc, rng, sink=sink, should_stop=should_stop, planner_cache=cache)
+            result = run_episode(cfg_dc, rng, sink=sink, should_stop=should_stop, planner_cache=cache,
+                                 keep_trace=False)  # the log holds it; the metrics are streamed
         if result.plan_arrays:
             np.savez_compressed(out_dir / PLAN, **result.plan_arrays)
         summary.update(status=result.status, reason=result.reason, steps=result.steps,
@@ -311,6 +313,7 @@ def _execute(cfg_dc: Config, out_dir: Path, overrides, resolved, experiment, ste
         if stop.signal is not None:
             summary["status"] = "interrupted"
             summary["reason"] = f"{result.reason}: signal {signal.Signals(stop.signal).name}"
+            summary["signal"] = signal.Signals(stop.signal).name
         p = result.plan or {}
         log.info("plan: %s", ", ".join(f"{k} {v}" for k, v in p.items()
                                         if not isinstance(v, (list, dict))) or "none")
@@ -476,6 +479,9 @@ def cli(hydra_main) -> None:
         hydra_main()
     except SystemExit:
         raise
+    except BrokenPipeError:  # stdout's reader went away (`... | head -1`): quiet, as a process ended by SIGPIPE
+        silence(sys.stdout)
+        sys.exit(128 + int(signal.SIGPIPE))
     except KeyboardInterrupt:
         print("navexp: interrupted", file=sys.stderr)
         sys.exit(128 + int(signal.SIGINT))
@@ -576,7 +582,7 @@ def run_task(cfg: DictConfig) -> dict | None:
                 if done is not None:
                     msg = f"navexp: skipped, already finished ({done['status']}); run folder: {out_dir}"
                     log.info(msg)
-                    print(msg)
+                    write_line(msg)
                     return {"status": done["status"], "out_dir": str(out_dir), "skipped": True}
             cfg_dc = OmegaConf.to_object(cfg)
             summary = execute(cfg_dc, out_dir, overrides, resolved, experiment=experiment)
@@ -601,11 +607,11 @@ def run_task(cfg: DictConfig) -> dict | None:
     line = (f"navexp: {summary['status']} ({summary['reason']}); {summary['steps']} steps, "
             f"{summary['wall_time_s']:.2f} s wall; run folder: {out_dir}")
     log.info(line)
-    print(line, file=sys.stderr if summary["status"] == "error" else sys.stdout)
+    write_line(line, sys.stderr if summary["status"] == "error" else sys.stdout)  # a closed pipe fails no run
     if summary["status"] == "error" and not multirun:
         print(summary.get("traceback", ""), file=sys.stderr)
         sys.exit(1)
-    if summary["status"] == "interrupted" and not multirun:
-        sys.exit(128 + int(signal.SIGTERM))  # as a process killed by SIGTERM would
+    if summary["status"] == "interrupted" and not multirun:  # as a process killed by the signal would
+        sys.exit(128 + int(getattr(signal, str(summary.get("signal")), signal.SIGTERM)))
     return {"status": summary["status"], "reason": summary["reason"], "out_dir": str(out_dir),
             "steps": summary["steps"], "wall_time_s": summary["wall_time_s"]}

@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Optional
 
 __all__ = ["LOCK", "RunFolderBusy", "lock_run_folder", "SummaryError", "read_summary", "log_mismatch",
-           "read_job_list", "MAX_SUMMARY_BYTES", "STATUSES"]
+           "read_job_list", "write_job_list", "JOBS", "MAX_SUMMARY_BYTES", "STATUSES"]
 
 LOCK = ".navexp.lock"
 SUMMARY = "summary.json"
@@ -279,9 +279,10 @@ MAX_JOBS_BYTES = 64 * 2**20
 
 def read_job_list(sweep_dir) -> list:
     """The jobs a sweep launched or was about to launch (``<sweep dir>/jobs.json``, written by the launcher
-    before it starts them), as a list of ``{"dir": str, "overrides": [str]}``; [] when the file is absent.
-    Read like a summary (regular file, bounded size and depth); each ``dir`` must be a relative path inside
-    the sweep folder. Raises :class:`SummaryError`."""
+    before it starts them: :func:`write_job_list`), as a list of ``{"num": int or None, "dir": str,
+    "overrides": [str]}``; [] when the file is absent. Read like a summary (regular file, bounded size and
+    depth); each ``dir`` must be a relative path inside the sweep folder, the overrides strings (they are only
+    shown, never parsed into columns). Raises :class:`SummaryError`."""
     p = Path(sweep_dir) / JOBS
     if not os.path.lexists(p):
         return []
@@ -301,10 +302,45 @@ def read_job_list(sweep_dir) -> list:
             raise SummaryError(f"{JOBS}: every job needs a 'dir' string")
         rel = j["dir"]
         parts = Path(rel).parts
-        if not rel or os.path.isabs(rel) or ".." in parts or "\x00" in rel:
+        if not rel or os.path.isabs(rel) or ".." in parts or "\x00" in rel or rel in (".", JOBS):
             raise SummaryError(f"{JOBS}: job dir {rel[:80]!r} is not a relative path inside the sweep")
         ov = j.get("overrides", [])
-        if not isinstance(ov, list):
-            raise SummaryError(f"{JOBS}: overrides of {rel[:80]!r} must be a list")
-        out.append({"dir": rel, "overrides": [check_override(o) for o in ov]})
+        if not isinstance(ov, list) or not all(isinstance(o, str) for o in ov):
+            raise SummaryError(f"{JOBS}: overrides of {rel[:80]!r} must be a list of strings")
+        num = j.get("num")
+        if num is not None and (not isinstance(num, int) or isinstance(num, bool)):
+            raise SummaryError(f"{JOBS}: num of {rel[:80]!r} must be an integer")
+        out.append({"num": num, "dir": rel, "overrides": ov})
     return out
+
+
+def write_job_list(sweep_dir, jobs: list) -> Path:
+    """Add ``jobs`` (``{"num", "dir", "overrides"}`` dicts) to ``<sweep dir>/jobs.json``, replacing listed jobs
+    with the same ``dir``; atomic (temporary file, rename) and serialised between processes by a lock on
+    ``<sweep dir>/.jobs.lock``. An unreadable existing list is replaced."""
+    import fcntl  # noqa: PLC0415
+
+    sweep_dir = Path(sweep_dir)
+    sweep_dir.mkdir(parents=True, exist_ok=True)
+    p = sweep_dir / JOBS
+    fd = os.open(str(sweep_dir / ".jobs.lock"), os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW
+                 | getattr(os, "O_CLOEXEC", 0), 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        try:
+            old = read_job_list(sweep_dir)
+        except SummaryError:
+            old = []
+        new_dirs = {j["dir"] for j in jobs}
+        merged = [j for j in old if j["dir"] not in new_dirs] + [
+            {"num": j.get("num"), "dir": str(j["dir"]), "overrides": [str(o) for o in j.get("overrides", [])]}
+            for j in jobs]
+        tmp = p.with_name(f".{JOBS}.tmp{os.getpid()}")
+        with open(tmp, "w") as fh:
+            json.dump({"jobs": merged}, fh, indent=0)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, p)
+    finally:
+        os.close(fd)
+    return p

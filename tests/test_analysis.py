@@ -195,7 +195,8 @@ def test_report_survives_a_corrupt_log_and_summary(real_sweep, tmp_path):
     (jobs[1] / "summary.json").write_text("{not json")
     rep = build_report([sweep], tmp_path / "rep", progress=False)
     text = rep.read_text()
-    assert "unreadable" in text and "log not used" in text
+    assert "unreadable" in text  # the summary; the log's run is invalid, the reason names its log:
+    assert f"`{jobs[0]}`: **ok** — summary not backed by its log: log unusable" in text
 
 
 def test_missing_override_values_form_their_own_group_not_dropped():

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
-from conftest import SHORT, run_cli
+from conftest import SHORT, run_cli, signal_single_run, wait_for
 
 import navexp.app
 import navexp.log.sink
@@ -45,16 +45,6 @@ def pids_writing(path: Path):
         except OSError:
             continue
     return out
-
-
-def wait_for(cond, timeout, what):
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        v = cond()
-        if v:
-            return v
-        time.sleep(0.1)
-    raise AssertionError(f"timed out waiting for {what}")
 
 
 def summary(run: Path) -> dict:
@@ -218,18 +208,8 @@ def test_navexp_local_conf_validates():
 
 # -- (b) SIGTERM ---------------------------------------------------------------------------------------
 def test_sigterm_single_run_log_complete_and_salvage_is_lossless(tmp_path):
-    run = tmp_path / "run"
-    p = subprocess.Popen([sys.executable, "-m", "navexp.run", *SHORT, LONG, "env.t_max_s=5000",
-                          f"hydra.run.dir={run}"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                         text=True)
-    try:
-        wait_for(lambda: (run / "run.mcap").exists() and (run / "run.mcap").stat().st_size > 50_000, 120, "logging")
-        p.send_signal(signal.SIGTERM)
-        p.communicate(timeout=60)
-    finally:
-        if p.poll() is None:
-            p.kill()
-    assert p.returncode == 128 + signal.SIGTERM
+    rc, run = signal_single_run(tmp_path, [*SHORT, LONG, "env.t_max_s=5000"], signal.SIGTERM)
+    assert rc == 128 + signal.SIGTERM
     s = summary(run)
     assert s["finished"] is True and s["status"] == "interrupted" and "SIGTERM" in s["reason"]
     summ = indexed_summary(run / "run.mcap")

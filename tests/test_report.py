@@ -209,6 +209,19 @@ def test_bar_panels_gap_for_missing_values_labels_and_no_overlap(tmp_path):
         _inside(fig, ax)
 
 
+def test_rates_stay_on_a_linear_axis_even_across_decades(tmp_path):
+    """A goal rate of 4 % beside 78 % (fig11: NN2 against emotional) spans more than a decade; a rate panel
+    keeps its linear 0-1 axis in both panel kinds, a metric in metres over the same span goes log."""
+    st = {(a, "x"): {"success": (r, 0.1, 50, r * 0.8, min(1.0, r * 1.2)), "min_clearance_m": (r, 0.1, 50, r * 0.8, r * 1.2)}
+          for a, r in (("nn2", 0.04), ("emotional", 0.78))}
+    fig = grid_panels("avoider", ["nn2", "emotional"], "kind", ["x"], st, ["success", "min_clearance_m"], "t",
+                      tmp_path / "g.png")
+    assert [ax.get_yscale() for ax in fig.axes[:2]] == ["linear", "log"]
+    cells = [(f"avoider = {a}", st[(a, "x")]) for a in ("nn2", "emotional")]
+    fig = bar_panels(cells, ["success", "min_clearance_m"], "t", tmp_path / "b.png")
+    assert [ax.get_yscale() for ax in fig.axes[:2]] == ["linear", "log"]
+
+
 def test_grid_panels_two_factors(tmp_path):
     st = {(a, b): {"success": (0.5, 0.5, 6, 0.2, 0.8)} for a in ("plain", "emotional") for b in ("false", "true")}
     st[("plain", "true")] = {"success": (math.nan, math.nan, 0, math.nan, math.nan)}

@@ -9,8 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import SHORT, run_cli
-from test_faults import wait_for
+from conftest import SHORT, run_cli, signal_single_run, wait_for
 from test_app import read_topics
 
 
@@ -59,6 +58,8 @@ def test_submitit_local_launcher_runs_the_cluster_path(cli):
     got = summaries(sweep)
     assert len(got) == 2 and all(s["status"] == "ok" for s in got.values())
     assert (sweep / ".submitit").is_dir()
+    from navexp.runfolder import read_job_list  # the expected job list (issue 17): the folders the tasks made
+    assert {j["dir"] for j in read_job_list(sweep)} == set(got)
 
 
 def test_covering_subset_checks_every_override_value_once():
@@ -198,17 +199,7 @@ def test_signal_stops_the_sweep_and_a_rerun_completes_it(tmp_path, sig, to_group
 
 def test_sigusr2_ends_a_run_interrupted_with_its_true_step_count(tmp_path):
     """submitit's warning before a Slurm time limit (--signal=USR2@...) must not record `error` with 0 steps."""
-    run = tmp_path / "run"
-    p = subprocess.Popen([sys.executable, "-m", "navexp.run", *SHORT, "tracker.v_r=0.0002", "env.t_max_s=5000",
-                          f"hydra.run.dir={run}"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                         text=True)
-    try:
-        wait_for(lambda: (run / "run.mcap").exists() and (run / "run.mcap").stat().st_size > 50_000, 120, "logging")
-        p.send_signal(signal.SIGUSR2)
-        p.communicate(timeout=60)
-    finally:
-        if p.poll() is None:
-            p.kill()
+    _rc, run = signal_single_run(tmp_path, [*SHORT, "tracker.v_r=0.0002", "env.t_max_s=5000"], signal.SIGUSR2)
     s = json.loads((run / "summary.json").read_text())
     assert s["finished"] is True and s["status"] == "interrupted" and "SIGUSR2" in s["reason"], s
     counts, _, meta = read_topics(run / "run.mcap")

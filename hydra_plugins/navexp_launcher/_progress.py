@@ -3,16 +3,26 @@ from __future__ import annotations
 
 import os
 import shlex
+import signal
 import sys
 import time
 from collections import Counter
 from typing import Dict, List, Optional, Sequence
 
-__all__ = ["Progress", "job_result", "summarise", "FAILED_STATUSES", "EXIT_FAILED_JOBS", "SweepInterrupted"]
+__all__ = ["Progress", "job_result", "summarise", "signal_name", "FAILED_STATUSES", "EXIT_FAILED_JOBS",
+           "SweepInterrupted"]
 
 #: statuses that make the sweep exit EXIT_FAILED_JOBS (collision, timeout, diverged are results, not failures)
 FAILED_STATUSES = ("error", "interrupted")
 EXIT_FAILED_JOBS = 3
+
+
+def signal_name(signum: int) -> str:
+    """``SIGTERM`` for 15; ``signal 99`` for a number that names no signal."""
+    try:
+        return signal.Signals(signum).name
+    except ValueError:
+        return f"signal {signum}"
 
 
 class SweepInterrupted(SystemExit):
@@ -102,8 +112,11 @@ class Progress:
 
 def summarise(results: Sequence[Dict], overrides: Sequence[Sequence[str]], sweep_dir: str,
               wall_s: Optional[float] = None, stream=None, signal_name: Optional[str] = None) -> int:
-    """Print the closing summary; return the number of jobs that ended error or interrupted."""
-    stream = stream or sys.stdout
+    """Print the closing summary (on stderr when stdout's reader went away); return the number of jobs that
+    ended error or interrupted."""
+    from navexp.console import output_gone  # noqa: PLC0415
+
+    stream = stream or (sys.stderr if output_gone() else sys.stdout)
     counts = Counter(r.get("status", "error") for r in results if r.get("reason") != "not started")
     n_not_started = sum(r.get("reason") == "not started" for r in results)
     skipped = sum(bool(r.get("skipped")) for r in results)

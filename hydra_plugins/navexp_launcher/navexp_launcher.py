@@ -13,6 +13,8 @@ callbacks as every Hydra launcher).
   forwarded and repeated) and end ``interrupted`` at their next block with a closed log; a worker still busy
   after ``stop_grace_s`` is killed; no worker outlives the launcher, which exits 130 (SIGINT) or 143 (SIGTERM)
   after the closing summary. Rerunning into the same ``hydra.sweep.dir`` completes the rest.
+- Its stdout a pipe whose reader went away (``... | head -1`` has its line): the same, as after SIGPIPE (the
+  runs are told by SIGTERM), the summary on stderr, exit 141 (:mod:`navexp.console`).
 - Progress (n/N, failures, time left) on stderr: a tqdm bar on a terminal, else a line at most every 10 s.
 """
 from __future__ import annotations
@@ -32,10 +34,12 @@ from hydra.core.singleton import Singleton
 from hydra.core.utils import JobReturn, JobStatus, configure_log, filter_overrides, run_job, setup_globals
 from hydra.plugins.launcher import Launcher
 from hydra.types import HydraContext, TaskFunction
+from navexp.console import output_gone
 from omegaconf import DictConfig, open_dict
 
 from ._compose import JobComposer
-from ._progress import Progress, SweepInterrupted, job_result
+from ._jobs import record_jobs
+from ._progress import Progress, SweepInterrupted, job_result, signal_name
 
 log = logging.getLogger(__name__)
 
@@ -44,18 +48,11 @@ __all__ = ["NavexpLauncher", "run_one_job"]
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
-def _signal_name(signum: int) -> str:
-    try:
-        return signal.Signals(signum).name
-    except ValueError:
-        return f"signal {signum}"
-
-
 def _death(exitcode: Optional[int]) -> str:
     if exitcode is None:
         return "died"
     if exitcode < 0:
-        return f"killed by {_signal_name(-exitcode)}"
+        return f"killed by {signal_name(-exitcode)}"
     return f"exited with code {exitcode}"
 
 
@@ -67,10 +64,10 @@ def run_one_job(composer: JobComposer, hydra_context: HydraContext, task_functio
         with open_dict(sweep_config):
             sweep_config.hydra.job.id = f"{sweep_config.hydra.job.name}_{idx}"
             sweep_config.hydra.job.num = idx
+        HydraConfig.instance().set_config(sweep_config)  # ${hydra:...} in the subdir resolves against this job
         if on_start is not None:
             on_start(os.path.abspath(os.path.join(str(sweep_config.hydra.sweep.dir),
-                                                  str(_subdir(sweep_config)))))
-        HydraConfig.instance().set_config(sweep_config)
+                                                  str(sweep_config.hydra.sweep.subdir))))
         ret = run_job(hydra_context=hydra_context, config=sweep_config, task_function=task_function,
                       job_dir_key="hydra.sweep.dir", job_subdir_key="hydra.sweep.subdir")
         out = dict(job_result(ret))
@@ -79,11 +76,6 @@ def run_one_job(composer: JobComposer, hydra_context: HydraContext, task_functio
         return out
     except Exception as e:  # noqa: BLE001 - a job that cannot even start is an error result, not a crash
         return {"status": "error", "reason": f"{type(e).__name__}: {e}", "finished": False}
-
-
-def _subdir(cfg: DictConfig):
-    HydraConfig.instance().set_config(cfg)  # ${hydra:...} in subdir resolves against this job's config
-    return cfg.hydra.sweep.subdir
 
 
 # -- worker process ----------------------------------------------------------------------------------
@@ -153,6 +145,7 @@ class NavexpLauncher(Launcher):
         configure_log(self.config.hydra.hydra_logging, self.config.hydra.verbose)
         sweep_dir = Path(str(self.config.hydra.sweep.dir))
         sweep_dir.mkdir(parents=True, exist_ok=True)
+        record_jobs(self.config, self.hydra_context, job_overrides, initial_job_idx)  # jobs.json
         n = len(job_overrides)
         k = self._workers_for(n)
         log.info(f"navexp_local: launching {n} jobs on {k} worker processes, sweep output dir: {sweep_dir}")
@@ -173,11 +166,27 @@ class NavexpLauncher(Launcher):
             if stop["sig"] is None:
                 stop["sig"], stop["at"] = signum, time.monotonic()
 
+        def receive(w: _Worker) -> None:
+            """Read what the worker sent: its job's folder ("start"), its job's result ("done": the worker is idle)."""
+            try:
+                while w.conn.poll():
+                    kind, pos, payload = w.conn.recv()
+                    if kind == "start":
+                        w.out_dir = payload
+                    else:
+                        results[pos] = payload
+                        progress.update(payload)
+                        w.job = None
+            except (EOFError, OSError):
+                pass
+
         old = {s: signal.signal(s, on_stop) for s in STOP_SIGNALS}
         last_forward = 0.0
         try:
             workers = [_Worker(ctx, state) for _ in range(k)]
             while True:
+                if stop["sig"] is None and output_gone():  # `| head -1` has its line: stop as after SIGPIPE
+                    on_stop(signal.SIGPIPE, None)
                 if stop["sig"] is None:
                     for w in list(workers):
                         if w.job is None and todo:
@@ -199,49 +208,29 @@ class NavexpLauncher(Launcher):
                     if now - stop["at"] > self.stop_grace_s:
                         for w in busy:
                             log.warning(f"job #{initial_job_idx + w.job} still running {self.stop_grace_s:.0f} s "
-                                        f"after {_signal_name(stop['sig'])}: killing its worker {w.proc.pid}")
+                                        f"after {signal_name(stop['sig'])}: killing its worker {w.proc.pid}")
                             w.proc.kill()
                     elif now - last_forward >= 0.5:  # forwarded, and repeated in case it arrived between steps
                         last_forward = now
                         for w in busy:
-                            try:
-                                os.kill(w.proc.pid, stop["sig"])
+                            try:  # (SIGPIPE is ignored by Python: the runs are told by SIGTERM)
+                                os.kill(w.proc.pid, signal.SIGTERM if stop["sig"] == signal.SIGPIPE else stop["sig"])
                             except ProcessLookupError:
                                 pass
                 ready = mp_wait([w.conn for w in busy] + [w.proc.sentinel for w in busy], timeout=0.2)
                 for w in list(busy):
                     if w.conn in ready:
-                        try:
-                            while w.conn.poll():
-                                kind, pos, payload = w.conn.recv()
-                                if kind == "start":
-                                    w.out_dir = payload
-                                else:
-                                    results[pos] = payload
-                                    progress.update(payload)
-                                    w.job = None
-                        except (EOFError, OSError):
-                            pass
+                        receive(w)
                     if w.job is not None and (w.proc.sentinel in ready or not w.proc.is_alive()):
                         w.proc.join(1)
-                        try:  # it may have answered just before dying
-                            while w.job is not None and w.conn.poll():
-                                kind, pos, payload = w.conn.recv()
-                                if kind == "start":
-                                    w.out_dir = payload
-                                else:
-                                    results[pos] = payload
-                                    progress.update(payload)
-                                    w.job = None
-                        except (EOFError, OSError):
-                            pass
+                        receive(w)  # it may have answered just before dying
                         if w.job is None:
                             continue
                         pos = w.job
                         killed_by_us = stop["sig"] is not None
                         reason = (f"worker process {w.proc.pid} {_death(w.proc.exitcode)} while running this job"
                                   + (f" (still running {self.stop_grace_s:.0f} s after "
-                                     f"{_signal_name(stop['sig'])})" if killed_by_us else "; not rerun"))
+                                     f"{signal_name(stop['sig'])})" if killed_by_us else "; not rerun"))
                         res = {"status": "interrupted", "finished": False, "reason": reason}
                         if w.out_dir:
                             res["out_dir"] = w.out_dir

@@ -14,8 +14,9 @@ classes):
 - A task that ends without a result (killed hard, node failure): its runs are reported ``error`` naming the
   Slurm job and its log, never a hang (needs Slurm accounting: submitit asks ``sacct``).
 - Progress on the submitting side (n/N, failures, time left) and the sweeper's closing summary and exit code.
-- SIGINT/SIGTERM to the submitting process: the sweep's Slurm jobs are cancelled (their runs end
-  ``interrupted``), the results that arrive within ``stop_grace_s`` are collected, exit 130/143.
+- SIGINT/SIGTERM to the submitting process, or its stdout a pipe whose reader went away (``| head -1``): the
+  sweep's Slurm jobs are cancelled (their runs end ``interrupted``), the results that arrive within
+  ``stop_grace_s`` are collected, exit 130/143 (141 for the closed pipe).
 """
 from __future__ import annotations
 
@@ -28,8 +29,10 @@ from typing import Any, Dict, List, Optional, Sequence
 from hydra.core.singleton import Singleton
 from hydra.core.utils import JobReturn, JobStatus, filter_overrides, setup_globals
 from hydra_plugins.hydra_submitit_launcher.submitit_launcher import LocalLauncher, SlurmLauncher
+from navexp.console import output_gone
 
 from ._compose import JobComposer
+from ._jobs import record_jobs
 from ._progress import Progress, SweepInterrupted
 from .navexp_launcher import run_one_job
 
@@ -41,13 +44,6 @@ __all__ = ["NavexpSlurmLauncher", "NavexpSubmititLocalLauncher", "TASK_STOP_SIGN
 #: and scancel's / the time limit's SIGTERM
 TASK_STOP_SIGNALS = (signal.SIGUSR2, signal.SIGTERM, signal.SIGINT)
 NAVEXP_KEYS = ("runs_per_task", "progress", "stop_grace_s", "fast_compose")
-
-
-def _sig(signum: int) -> str:
-    try:
-        return signal.Signals(signum).name
-    except ValueError:
-        return f"signal {signum}"
 
 
 class _NavexpSubmitit:
@@ -122,6 +118,7 @@ class _NavexpSubmitit:
                                       for x, y in params.items() if x not in init_keys})
         sweep_dir = Path(str(self.config.hydra.sweep.dir))
         sweep_dir.mkdir(parents=True, exist_ok=True)
+        record_jobs(self.config, self.hydra_context, job_overrides, initial_job_idx)  # jobs.json
         k = self.runs_per_task
         chunks = [[(initial_job_idx + p, list(job_overrides[p])) for p in range(s, min(n, s + k))]
                   for s in range(0, n, k)]
@@ -143,6 +140,8 @@ class _NavexpSubmitit:
         pending = dict(enumerate(jobs))
         try:
             while pending:
+                if stop["sig"] is None and output_gone():  # `| head -1` has its line: stop as after SIGPIPE
+                    on_stop(signal.SIGPIPE, None)
                 if stop["sig"] is not None:
                     if stop.get("cancelled") is None:
                         stop["cancelled"] = True

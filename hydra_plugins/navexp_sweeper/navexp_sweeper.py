@@ -19,6 +19,7 @@ parsing of the sweep, ``hydra.sweeper.params``, batching and ``multirun.yaml``).
 
 import copy
 import logging
+import signal
 import sys
 import time
 from dataclasses import dataclass
@@ -34,7 +35,7 @@ from omegaconf import OmegaConf, open_dict
 from omegaconf.errors import OmegaConfBaseException
 
 from hydra_plugins.navexp_launcher._progress import (EXIT_FAILED_JOBS, SweepInterrupted, job_result,
-                                                      summarise)
+                                                      signal_name, summarise)
 
 __all__ = ["NavexpBasicSweeper", "NavexpBasicSweeperConf", "covering_subset", "SweepRefused"]
 
@@ -145,21 +146,14 @@ class NavexpBasicSweeper(BasicSweeper):
             returns.append(results)
         flat = [job_result(r) for rs in returns for r in rs]
         bad = summarise(flat, all_overrides, str(sweep_dir), wall_s=time.perf_counter() - t0,
-                        signal_name=None if stopped is None else _sig(stopped.signum))
+                        signal_name=None if stopped is None else signal_name(stopped.signum)
+                        + (" (its output pipe closed)" if stopped.signum == signal.SIGPIPE else ""))
         if stopped is not None:
             raise stopped
         if bad:
             sys.stdout.flush()
             raise SystemExit(EXIT_FAILED_JOBS)
         return returns
-
-
-def _sig(signum: int) -> str:
-    import signal  # noqa: PLC0415
-    try:
-        return signal.Signals(signum).name
-    except ValueError:
-        return f"signal {signum}"
 
 
 @dataclass

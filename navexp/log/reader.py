@@ -23,13 +23,14 @@ from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
+from ..budget import MAX_LOG_BYTES
 from .mcap_format import (MAGIC, OP_CHANNEL, OP_CHUNK, OP_DATA_END, OP_FOOTER, OP_HEADER, OP_MESSAGE,
                           OP_METADATA, OP_SCHEMA)
 
 __all__ = ["LogError", "NavexpLog", "read_log", "parse_config", "decode_state", "MAGIC",
            "REQUIRED_STATE_FIELDS", "LogIndex", "read_log_index", "open_regular"]
 
-MAX_FILE_BYTES = 4 * 2**30  # refuse logs above 4 GiB
+MAX_FILE_BYTES = MAX_LOG_BYTES  # refuse logs above 4 GiB (validate refuses runs whose log would be larger)
 MAX_CHUNK_BYTES = 256 * 2**20  # refuse a chunk that declares more than 256 MiB uncompressed
 MAX_RECORD_BYTES = 256 * 2**20  # refuse a top-level record (e.g. a chunk) longer than this
 MAX_CHUNK_RATIO = 64  # a chunk may declare at most this many times its compressed bytes (+ 64 KiB) uncompressed

@@ -57,7 +57,7 @@ class _CutShort(Exception):
 class PlanResult:
     """What the planner returns (see :func:`plan`)."""
 
-    status: str  # "ok" | "collision" | "no_path"
+    status: str  # "ok" | "collision" | "no_path" | "interrupted" (a stop request during training: no path)
     path: Optional[np.ndarray]  # (M, 2) start, via points, goal; None when no_path
     collision_free: bool
     length_m: float
@@ -139,17 +139,20 @@ def plan(params: PlannerParams, bounds, start, goal, known_circles, robot_radius
             raise _CutShort(value)
         return value
 
-    if cache is None:
-        (net, snet, info), hit = train(), False
-    else:
-        try:
+    try:
+        if cache is None:
+            (net, snet, info), hit = train(), False
+        else:
             (net, snet, info), hit = cache.get_or_create(cache_key(params, bounds, circles, robot_radius),
                                                          params.hidden, train)
-        except _CutShort as cut:  # stopped by a signal: use the net as it is, never cache it
-            (net, snet, info), hit = cut.value, False
+    except _CutShort as cut:  # stopped by a signal: the net as it is, never cached
+        (net, snet, info), hit = cut.value, False
     train_time = time.perf_counter() - t0
     res_kw = dict(train_time_s=train_time, cache_hit=hit, net=net, train_epochs=info.epochs,
                   train_mse=info.mse, train_misclassified=info.misclassified)
+    if interrupt.requested():  # a stop request: no path from a net cut short (the run ends interrupted)
+        return PlanResult("interrupted", None, False, 0.0, 0, time.perf_counter() - t_all, method=params.name,
+                          **res_kw)
     if not reach:
         return PlanResult("no_path", None, False, 0.0, 0, time.perf_counter() - t_all, method=params.name,
                           **res_kw)
