@@ -18,7 +18,8 @@ satisfies. Ratios are to that yardstick; ``ratio0`` is to the margin-free shorte
 touching), for comparison.
 
 Each planner has its own fresh net cache, so each scene's time is cold (training + flows); the numba
-kernels are compiled on a throw-away scene first.
+kernels are compiled on a throw-away scene first. Times: wall (``t_*``, inflated by other load) and this
+process's CPU time (``cpu_*``).
 
     python benchmarks/eval_planner_scenes.py --scenes random,blocked --n 100
 """
@@ -131,7 +132,9 @@ def main(argv=None):
             n_solvable += solvable
             for name in names:
                 p = PlannerParams(name=name, **overrides)
+                cpu0 = time.process_time()
                 r = plan(p, DEFAULT_BOUNDS, s, g, c, a.robot_radius, cache=PlannerCache(caches[name]))
+                cpu = time.process_time() - cpu0  # this process's CPU: the time a loaded machine does not inflate
                 co, cw = clearances(r.path, c, a.robot_radius, p.check_step_m) if r.path is not None \
                     else (np.nan, np.nan)
                 ok = bool(solvable and r.collision_free)
@@ -139,7 +142,7 @@ def main(argv=None):
                 ratio = r.length_m / ref.length_m if ok else np.nan
                 ratio0 = r.length_m / ref0.length_m if ok else np.nan
                 rows[name].append(dict(solvable=solvable, status=r.status, ok=ok, keep=keep, ratio=ratio,
-                                       ratio0=ratio0, co=co, cw=cw, time=r.time_s, it=r.iterations,
+                                       ratio0=ratio0, co=co, cw=cw, time=r.time_s, cpu=cpu, it=r.iterations,
                                        cands={k: (v[0], v[1] / ref.length_m if solvable else np.nan)
                                               for k, v in r.candidates.items()}))
                 methods[name][r.method] += 1
@@ -152,7 +155,7 @@ def main(argv=None):
               f"wall time {time.time() - t_start:.0f} s; load average {os.getloadavg()[0]:.2f}")
         print(f"{'planner':11s} {'coll.free':>10s} {'share':>6s} {'margin kept':>11s} {'med.ratio':>9s} "
               f"{'p90':>6s} {'max':>6s} {'med.ratio0':>10s} {'med.clr':>7s} {'no_path ok':>10s} "
-              f"{'t_med s':>7s} {'t_max s':>7s}")
+              f"{'t_med s':>7s} {'t_max s':>7s} {'cpu_med':>7s} {'cpu_max':>7s}")
         for name in names:
             R = rows[name]
             sol = [r for r in R if r["solvable"]]
@@ -163,6 +166,7 @@ def main(argv=None):
             r0 = np.array([r["ratio0"] for r in sol if r["ok"]])
             clr = np.array([min(r["co"], r["cw"]) for r in sol if r["ok"]])
             t = np.array([r["time"] for r in R])
+            tc = np.array([r["cpu"] for r in R])
 
             def q(x, f):
                 return f(x) if len(x) else np.nan
@@ -171,7 +175,7 @@ def main(argv=None):
                   f"{q(ratios, np.median):9.3f} {q(ratios, lambda x: np.percentile(x, 90)):6.3f} "
                   f"{q(ratios, np.max):6.3f} {q(r0, np.median):10.3f} {q(clr, np.median):7.3f} "
                   f"{sum(r['status'] == 'no_path' for r in unsol):4d}/{len(unsol):<5d} "
-                  f"{np.median(t):7.3f} {t.max():7.3f}")
+                  f"{np.median(t):7.3f} {t.max():7.3f} {np.median(tc):7.3f} {tc.max():7.3f}")
         for name in names:
             print(f"  {name}: path from {dict(methods[name])}")
         for name in names:

@@ -14,7 +14,7 @@ Runs the real episode (``navexp.episode.run_episode``, logging off) for each tra
 and prints per (scene, tracker): runs, status counts, the largest ``chatter_share`` (in %), the largest
 |ω|, the median share of tracking-mode steps with |ω| > ω_max, the median of the tracking-mode RMS and
 max lateral / along-track errors (2 s after each hand-back excluded; ``navexp.metrics.loop_metrics``) and
-the largest peak wheel speed. A run that diverges says so in the status counts. Then the acceptance checks
+the largest peak wheel speed (and, ``av>wmax``, the median share of avoid-mode steps with |ω| > ω_max). A run that diverges says so in the status counts. Then the acceptance checks
 of issue 11: chatter < 1 % in every run of pd, oracle, rbf_rls, rbf_lms; fig13 after-change RMS error of
 rbf_rls at least 5× below pd's; the median over the fig14 layouts of the tracking-mode RMS error of rbf_rls
 no worse than pd's. Nothing is written except the planner cache (``--cache``).
@@ -70,6 +70,9 @@ def one(job):
     except RuntimeError as e:  # e.g. random_layout found no valid layout
         return {"status": "error", "reason": str(e)}
     out = {"status": r.status, "reason": r.reason}
+    avoid = r.trace["mode"] == 1  # share of avoid-mode steps with |ω| > ω_max (eq. 1), None without any
+    out["avoid_omega_over_share"] = (float(np.mean(np.abs(r.trace["omega"][avoid]) > cfg.env.robot.omega_max))
+                                     if avoid.any() else None)
     out.update({k: r.metrics.get(k) for k in (
         "chatter_share", "max_abs_omega_radps", "track_omega_over_share", "track_rms_lateral_error_m",
         "track_max_lateral_error_m", "track_rms_along_error_m", "track_max_along_error_m", "peak_wheel_speed_mps",
@@ -136,7 +139,7 @@ def main(argv=None):
     print(f"tracker × scene ({' '.join(a.set) or 'defaults'}); medians over layouts except max columns; errors in "
           "tracking mode without 2 s after each hand-back")
     hdr = (f"{'scene':24s} {'tracker':14s} {'n':>3s} {'status':24s} {'chat%max':>8s} {'|w|max':>7s} "
-           f"{'w>wmax%':>7s} {'latRMS':>7s} {'latMax':>7s} {'alRMS':>7s} {'alMax':>7s} {'vw_max':>6s}")
+           f"{'w>wmax%':>7s} {'av>wmax':>7s} {'latRMS':>7s} {'latMax':>7s} {'alRMS':>7s} {'alMax':>7s} {'vw_max':>6s}")
     print(hdr + "\n" + "-" * len(hdr) + "   (errors in mm, ω in rad/s, wheel speed in m/s)")
     by = {}
     for (scene, tr, _), rs in zip(groups, per):
@@ -144,6 +147,7 @@ def main(argv=None):
         st = ",".join(f"{k}:{v}" for k, v in sorted(Counter(r["status"] for r in rs).items()))
         print(f"{scene:24s} {tr:14s} {len(rs):3d} {st:24s} {_max(rs, 'chatter_share', 100):8.2f} "
               f"{_max(rs, 'max_abs_omega_radps'):7.1f} {_med(rs, 'track_omega_over_share', 100):7.2f} "
+              f"{_med(rs, 'avoid_omega_over_share', 100):7.2f} "
               f"{_med(rs, 'track_rms_lateral_error_m', 1e3):7.2f} {_med(rs, 'track_max_lateral_error_m', 1e3):7.1f} "
               f"{_med(rs, 'track_rms_along_error_m', 1e3):7.2f} {_med(rs, 'track_max_along_error_m', 1e3):7.1f} "
               f"{_max(rs, 'peak_wheel_speed_mps'):6.2f}", flush=True)

@@ -2,6 +2,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import pytest
@@ -31,3 +32,31 @@ def cli(tmp_path):
         return run_cli(list(args), tmp_path, **kw)
     _run.cwd = tmp_path
     return _run
+
+
+def wait_for(cond, timeout, what):
+    """Poll ``cond`` every 0.1 s until it returns something true (returned); AssertionError after ``timeout`` s."""
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        v = cond()
+        if v:
+            return v
+        time.sleep(0.1)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def signal_single_run(tmp_path, args, sig, log_bytes=50_000):
+    """Start ``python -m navexp.run *args`` into ``tmp_path/run``, send ``sig`` once its log holds ``log_bytes``
+    and wait for it to end; returns (exit code, run folder)."""
+    run = tmp_path / "run"
+    p = subprocess.Popen([sys.executable, "-m", "navexp.run", *args, f"hydra.run.dir={run}"], cwd=tmp_path,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        wait_for(lambda: (run / "run.mcap").exists() and (run / "run.mcap").stat().st_size > log_bytes, 120,
+                 "logging")
+        p.send_signal(sig)
+        p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    return p.returncode, run
