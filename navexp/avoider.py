@@ -125,6 +125,11 @@ class AvoiderParams:
     goal_turn: str = "turn"
     seek_gate: bool = True  # ξ3's term only while γ > 0 (goal-seeking), not while fleeing
     contact_yield: bool = True  # NN2's weights also × (1 − max S): near contact the goal's pull yields to NN1
+    # goal_turn="turn" only: a stall (both wheel commands below stall_speed_mps for stall_time_s while an obstacle
+    # is in view and the vehicle is frustrated, γ < 0.99) flips the held side σ; stall_time_s = 0: never flips
+    stall_time_s: float = 1.0
+    stall_speed_mps: float = 0.02
+    escape_time_s: float = 3.0
 
     def validate(self):
         AVOIDERS[self.name]  # noqa: B018 - refuses an unknown name, listing the variants
@@ -162,6 +167,12 @@ class AvoiderParams:
             raise ValueError(f"detour_leak: must be in [0, 1], got {self.detour_leak}")
         if not 0 <= self.progress_leak <= 1:
             raise ValueError(f"progress_leak: must be in [0, 1], got {self.progress_leak}")
+        if self.stall_time_s < 0:
+            raise ValueError(f"stall_time_s: must be non-negative, got {self.stall_time_s}")
+        if not self.stall_speed_mps > 0:
+            raise ValueError(f"stall_speed_mps: must be positive, got {self.stall_speed_mps}")
+        if not self.escape_time_s > 0:
+            raise ValueError(f"escape_time_s: must be positive, got {self.escape_time_s}")
         return self
 
 
@@ -211,6 +222,7 @@ class Avoider:
         self._W = tuple(map(float, p.W))
         self._sign = -1.0 if p.gamma_form == "corrected" else 1.0  # γ = −tanh(f + sign·b_γ)
         self._period = float(p.amygdala_period_s)
+        self._stall_time = float(p.stall_time_s)
         self.reset()
 
     def reset(self):
@@ -228,6 +240,14 @@ class Avoider:
         self._since = math.inf  # the first call updates the amygdala
         self.turn_side = 1.0  # goal_turn="turn": +1 turns the goal to the left (counter-clockwise), −1 right
         self._turn_cs = (1.0, 0.0)  # (cos φ, sin φ) of the signed turn σ·arccos γ
+        self._stalled = 0.0  # goal_turn="turn": how long the wheel commands have been a stall (s)
+        self._escape = 0.0  # goal_turn="turn": time left of the stall escape in progress (s)
+        self.escapes = 0  # goal_turn="turn": stall escapes started
+
+    def _flip_side(self):
+        self.turn_side = -self.turn_side
+        phi = self.turn_side * math.acos(max(-1.0, min(1.0, self.gamma)))
+        self._turn_cs = (math.cos(phi), math.sin(phi))
 
     def away_point(self, x: float, y: float, theta: float, gx: float, gy: float) -> Tuple[float, float]:
         """The point NN2 follows instead of the goal (gx, gy) while frustrated (``emotional_progress``),
@@ -295,6 +315,30 @@ class Avoider:
         if not (self._use1 or self._use2):
             raise RuntimeError("avoider 'none' is never stepped: the tracker's Kanayama law stays in charge")
         S = S.tolist() if hasattr(S, "tolist") else S
+        if self._turn and self._stall_time > 0.0:
+            if self._escape > 0.0:  # stall escape: turn in place toward σ until the front three sectors are clear
+                self._escape -= dt
+                if S[1] == 0.0 and S[2] == 0.0 and S[3] == 0.0:
+                    self._escape = 0.0
+                elif self._escape <= 1e-12:  # a whole escape without a clear front: the next one turns the other way
+                    self._escape = 0.0
+                    self._flip_side()
+                else:
+                    self.update_amygdala(S, dt, vmg)
+                    q = self.turn_side * math.tanh(max(self._b1r, self._b1l))
+                    self.nn1 = (q, -q)
+                    self.nn2 = (0.0, 0.0)
+                    self.v_right, self.v_left = self._K * q, -self._K * q
+                    return self.v_right, self.v_left
+            vs = self.params.stall_speed_mps
+            if abs(self.v_right) < vs and abs(self.v_left) < vs and max(S) > 0.0 and self.gamma < 0.99:
+                self._stalled += dt
+                if self._stalled >= self._stall_time * (1.0 - 1e-9):  # a stall: start an escape
+                    self._stalled = 0.0
+                    self._escape = self.params.escape_time_s
+                    self.escapes += 1
+            else:
+                self._stalled = 0.0
         self.update_amygdala(S, dt, vmg)
         gain = self.gamma
         if self._turn:  # NN2 follows the turned goal with its weights × 1 (φ = 0 at γ = 1: the paper's form)

@@ -27,3 +27,6 @@ progress_window_s: 2.0
 seek_gate: true
 goal_turn: turn
 contact_yield: true
+stall_time_s: 1.0
+stall_speed_mps: 0.02
+escape_time_s: 3.0
