@@ -491,3 +491,67 @@ def test_contact_yield_leaves_only_nn2_biases_at_contact():
     av2 = _progress_av(contact_yield=False)
     av2.step(S, G, DT, vmg=0.3, G_mirror=G)
     assert av2.nn2 == pytest.approx((math.tanh(-0.32 * 0.8 - 0.1), math.tanh(0.72 * 0.8 + 0.1)))
+
+
+def _v_apex(half_deg, arm=0.45, apex=(1.1, 1.0), r=0.04):
+    """A symmetric V of touching r = 0.04 m circles, apex at ``apex`` pointing at the goal (+x), arms of
+    ``arm`` m opening toward the start at ±half_deg."""
+    a = math.radians(half_deg)
+    n = int(arm / r) + 1
+    return [[apex[0] - k * r * math.cos(a), apex[1] + s * k * r * math.sin(a), r] for s in (1, -1) for k in range(n)]
+
+
+@pytest.mark.parametrize("half_deg", [15.0, 25.0])
+def test_stall_escape_gets_the_variant_out_of_a_v_apex(half_deg):
+    """A vehicle driving straight into a narrow V stops in the apex: NN1's backing off, NN2's pull and the
+    turn toward σ balance (nothing moves by 1 cm in the last 10 s of 40). The stall escape (wheel commands
+    < stall_speed_mps for stall_time_s) turns it in place until the front is clear: it leaves the V and
+    reaches the goal behind it without touching a wall."""
+    from navexp.config import Config, EnvConf, validate
+    from navexp.episode import run_episode
+    from navexp.planner.params import PlannerParams
+
+    out = {}
+    for stall in (0.0, 1.0):
+        cfg = Config(env=EnvConf(bounds=[0.0, 2.0, 0.0, 2.0], start=[0.2, 1.0, 0.0], goal=[1.8, 1.0], t_max_s=40.0,
+                                 obstacles=[ObstacleSpec(circles=_v_apex(half_deg), known=False, name="v")]),
+                     planner=PlannerParams(name="straight"),
+                     avoider=AvoiderParams(name="emotional_progress", stall_time_s=stall), avoider_only=True)
+        cfg.log.enabled = False
+        validate(cfg)
+        r = run_episode(cfg, np.random.default_rng(0))
+        last = r.trace[-2000:]
+        out[stall] = (r.status, float(np.hypot(np.diff(last["x"]), np.diff(last["y"])).sum()),
+                      float(np.nanmin(r.trace["clearance"])))
+    status, moved, _ = out[0.0]
+    assert status == "timeout" and moved < 0.01  # without the escape: a standstill in the apex
+    status, _, clr = out[1.0]
+    assert status == "ok" and clr > 0.0
+
+
+def test_stall_escape_turns_in_place_toward_sigma_until_the_front_is_clear():
+    """Frustrated (γ = −1) with the previous wheel commands at rest and a wall ahead: after stall_time_s the
+    command is a pure rotation (v = 0) toward the held side σ at NN1's cruise wheel speed K·tanh(0.3); it
+    stops as soon as sectors S2..S4 read nothing, and never starts while the vehicle moves."""
+    wall = [0.3, 0.4, 0.5, 0.4, 0.3]
+    for side in (1.0, -1.0):
+        av = _progress_av(stall_time_s=0.5, escape_time_s=3.0)
+        av.frustration = 18.0
+        av.update_amygdala(wall, DT, vmg=0.0)
+        assert av.gamma < -0.99
+        av.turn_side = side
+        for _ in range(int(0.5 / DT) + 1):  # the nets are bypassed: hold the command at rest
+            av.v_right = av.v_left = 0.0
+            av.step(wall, [0.0] * 5, DT, vmg=0.0, G_mirror=[0.0] * 5)
+        assert av.escapes == 1
+        vr, vl = av.step(wall, [0.0] * 5, DT, vmg=0.0, G_mirror=[0.0] * 5)
+        q = 0.7 * math.tanh(0.3)
+        assert (vr, vl) == pytest.approx((side * q, -side * q))
+        vr, vl = av.step([0.3, 0.0, 0.0, 0.0, 0.3], [0.0] * 5, DT, vmg=0.0, G_mirror=[0.0] * 5)  # front clear
+        assert vr != pytest.approx(-vl)  # the nets drive again
+    av = _progress_av(stall_time_s=0.5)
+    av.frustration = 18.0
+    for _ in range(400):  # 2 s of contact while the vehicle moves: no escape
+        av.v_right = av.v_left = 0.1
+        av.step(wall, [0.0] * 5, DT, vmg=0.0, G_mirror=[0.0] * 5)
+    assert av.escapes == 0
