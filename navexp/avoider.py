@@ -57,6 +57,17 @@ things, each answering a failure measured in the paper's ``emotional``
    Table 3's outer obstacle weights (−0.33 for S5): with the goal just
    beyond a thin wall on the side, NN1 + NN2 steer into it (the
    collisions of the earlier form).
+4. A stall is escaped by turning in place (``stall_time_s``, ``goal_turn="turn"``
+   only). Deep in a narrow pocket (a V apex) NN1's backing off, NN2's pull
+   toward the σ-side edge and NN2's own biases (which turn right) can balance
+   exactly: the wheel commands settle at zero and f stays pinned at 18 (13 of
+   the 28 failures on the 100 generated dead ends before this item). When both
+   wheel commands have stayed below ``stall_speed_mps`` for ``stall_time_s``
+   while an obstacle is in view and the vehicle is frustrated (γ < 0.99), the
+   vehicle turns in place toward σ at NN1's cruise wheel speed K·tanh(0.3)
+   (a round robot turning on the spot sweeps no new area) until the three
+   front sectors S2..S4 read nothing, then the nets drive again; an escape that
+   has not cleared the front after ``escape_time_s`` flips σ for the next one.
 """
 from __future__ import annotations
 
@@ -129,7 +140,7 @@ class AvoiderParams:
     # is in view and the vehicle is frustrated, γ < 0.99) flips the held side σ; stall_time_s = 0: never flips
     stall_time_s: float = 1.0
     stall_speed_mps: float = 0.02
-    escape_time_s: float = 3.0
+    escape_time_s: float = 3.0  # longest in-place turn of one escape; one that leaves the front blocked flips σ
 
     def validate(self):
         AVOIDERS[self.name]  # noqa: B018 - refuses an unknown name, listing the variants
@@ -394,4 +405,4 @@ AVOIDERS.add("emotional_paper", Avoider, group="emotional", paper=True,
              summary="the emotional vehicle with eq. (14) exactly as printed (gamma(0) = -1)")
 AVOIDERS.add("emotional_progress", Avoider,
              summary="navexp's variant: frustration also from lack of progress toward the goal, leaking when "
-                     "progress resumes; a mirror goal also when the goal is behind")
+                     "progress resumes; the goal turned toward the open side; a stall escaped by turning in place")
