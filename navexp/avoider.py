@@ -137,7 +137,8 @@ class AvoiderParams:
     seek_gate: bool = True  # ξ3's term only while γ > 0 (goal-seeking), not while fleeing
     contact_yield: bool = True  # NN2's weights also × (1 − max S): near contact the goal's pull yields to NN1
     # goal_turn="turn" only: a stall (both wheel commands below stall_speed_mps for stall_time_s while an obstacle
-    # is in view and the vehicle is frustrated, γ < 0.99) flips the held side σ; stall_time_s = 0: never flips
+    # is in view and the vehicle is frustrated, γ < 0.99) starts an in-place turn toward the held side σ until
+    # the front three sectors are clear; stall_time_s = 0: no stall escape (the form before)
     stall_time_s: float = 1.0
     stall_speed_mps: float = 0.02
     escape_time_s: float = 3.0  # longest in-place turn of one escape; one that leaves the front blocked flips σ
