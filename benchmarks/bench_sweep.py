@@ -25,6 +25,7 @@ Printed:
 import argparse
 import json
 import os
+import re
 import resource
 import signal
 import subprocess
@@ -34,6 +35,9 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
+#: the run layer's log line at the end of an episode (navexp.app): "episode: ...; N steps, T s simulated, W s wall"
+EPISODE_LINE = re.compile(r"episode: .*; \d+ steps, [0-9.e+-]+ s simulated, ([0-9.e+-]+) s wall")
+SWEEPS = {}  # sweep folder -> [sum of the episodes' own wall time, runs that logged it]
 
 
 def sweep(dir_, grid, n_jobs, launcher="navexp_local", extra=()):
@@ -52,11 +56,20 @@ def sweep(dir_, grid, n_jobs, launcher="navexp_local", extra=()):
         raise SystemExit(f"sweep failed ({r.returncode})")
     wall = steps = 0.0
     n = 0
+    episode = [0.0, 0]  # the episode's own wall time (set-up + step loop, from run.log), and how many runs had it
     for f in Path(dir_).glob("*/summary.json"):
         s = json.loads(f.read_text())
         n += 1
         wall += s.get("wall_time_s") or 0.0
         steps += s.get("steps") or 0
+        try:
+            m = EPISODE_LINE.findall((f.parent / "run.log").read_text())
+        except OSError:
+            m = []
+        if m:
+            episode[0] += float(m[-1])
+            episode[1] += 1
+    SWEEPS[str(dir_)] = episode
     return dt, n, wall, steps, r.returncode, cpu_s
 
 
@@ -77,12 +90,16 @@ WALL_TIME_COVERS = ("a run's wall_time_s covers navexp.app.execute from the sema
                     "final summary write")
 
 
-def report(what, dt, n, wall, steps, workers, before, cpu_s=None):
+def report(what, dt, n, wall, steps, workers, before, cpu_s=None, dir_=None):
     cpu = (f"; CPU of the whole sweep {cpu_s:.1f} s = {steps / cpu_s:,.0f} steps per CPU second"
            if cpu_s else "")
+    ep_wall, ep_n = SWEEPS.get(str(dir_), (0.0, 0))
+    ep = (f"; the episodes themselves (set-up + step loop, run.log): {steps / ep_wall:,.0f} steps/s, so the "
+          f"runs' fixed costs outside the episode are {1000 * (wall - ep_wall) / n:.0f} ms per run"
+          if ep_n == n and ep_wall > 0 else "")
     print(f"{what}: {n} runs in {dt:.1f} s on {workers} workers ({n / dt:.2f} runs/s); "
           f"sum of run wall_time_s {wall:.1f} s; overhead (workers x wall) / sum = {workers * dt / wall:.2f}; "
-          f"{steps / wall:,.0f} steps/s inside the runs ({steps:,.0f} steps){cpu} [{before} -> {load()}]")
+          f"{steps / wall:,.0f} steps/s inside the runs ({steps:,.0f} steps){ep}{cpu} [{before} -> {load()}]")
 
 
 def interrupted_then_resumed(dir_, grid, n_total):
@@ -133,6 +150,8 @@ def main():
                     help="also run the sweep on hydra/launcher=slurm with runs_per_task=K (needs a cluster)")
     ap.add_argument("--efficiency", action="store_true", help="also run it on 1 worker (parallel efficiency)")
     ap.add_argument("--resume", action="store_true", help="also interrupt it half-way and resume it")
+    ap.add_argument("--extra", nargs="*", default=[], metavar="OVERRIDE",
+                    help="Hydra overrides of the launcher, e.g. hydra.launcher.lean_jobs=false (Hydra's run_job)")
     a = ap.parse_args()
     seeds = "range(2)" if a.quick else f"range({a.seeds})"
     layouts = "range(1)" if a.quick else "range(5)"
@@ -142,11 +161,12 @@ def main():
         d = Path(tmp) / "sweep"
         before = load()
         print(WALL_TIME_COVERS)
-        dt, n, wall, steps, rc, cpu_s = sweep(d, grid, a.workers, a.launcher)
-        report(f"sweep ({a.launcher})", dt, n, wall, steps, a.workers, before, cpu_s)
+        dt, n, wall, steps, rc, cpu_s = sweep(d, grid, a.workers, a.launcher, a.extra)
+        report(f"sweep ({a.launcher}{' ' + ' '.join(a.extra) if a.extra else ''})", dt, n, wall, steps, a.workers,
+               before, cpu_s, d)
         local_dt = dt
         before = load()
-        rerun, *_ = sweep(d, grid, a.workers, a.launcher)
+        rerun, *_ = sweep(d, grid, a.workers, a.launcher, a.extra)
         print(f"rerun of the finished sweep (all skipped): {rerun:.1f} s [{before} -> {load()}]")
         from navexp.analysis.aggregate import load_runs, write_tables  # noqa: PLC0415
 
@@ -159,7 +179,7 @@ def main():
             before = load()
             dt, n, wall, steps, rc, _ = sweep(Path(tmp) / "slurm", grid, a.workers, "slurm",
                                            [f"hydra.launcher.runs_per_task={a.slurm}", "hydra.launcher.timeout_min=60"])
-            report(f"Slurm, runs_per_task={a.slurm}", dt, n, wall, steps, a.workers, before)
+            report(f"Slurm, runs_per_task={a.slurm}", dt, n, wall, steps, a.workers, before, dir_=Path(tmp) / "slurm")
             print(f"Slurm / local sweep time: {dt / local_dt:.2f}")
         if a.efficiency:
             before = load()

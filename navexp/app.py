@@ -39,6 +39,7 @@ from .status import COMPLETED
 from .planner.params import PlannerParams
 from .scenes import FIG10_CIRCLES
 from .tracker.kinematics import TrackerConf
+from .yamldump import to_yaml
 
 __all__ = ["register_configs", "run_task", "execute", "config_hash", "write_json_atomic", "RunFolderError", "cli",
            "input_error_message", "check_overrides"]
@@ -288,7 +289,7 @@ def _execute(cfg_dc: Config, out_dir: Path, overrides, resolved, experiment, ste
                         "backend": summary["backend"],
                         "seed": str(cfg_dc.seed), "overrides": list(overrides),
                         "git_commit": summary["git_commit"] or ""}
-                sink = McapSink(str(out_dir / MCAP), OmegaConf.to_yaml(resolved), meta,
+                sink = McapSink(str(out_dir / MCAP), to_yaml(resolved), meta,
                                 viz_every=cfg_dc.log.viz_every, chunk_size=cfg_dc.log.chunk_size)
             rng = np.random.default_rng(cfg_dc.seed)
             folder = resolve_cache_dir(cfg_dc.cache_dir)
@@ -514,13 +515,19 @@ def _all_bool_keys() -> frozenset:
     return frozenset(_bool_fields(Config))
 
 
+@functools.lru_cache(maxsize=1)
+def _override_parser():
+    """Hydra's override parser, built once per process (a sweep worker checks every job's overrides)."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser  # noqa: PLC0415
+
+    return OverridesParser.create()
+
+
 def check_overrides(overrides) -> None:
     """Refuse command-line values that OmegaConf would silently coerce to a boolean (``yes``, ``on``, ``1``,
     ``-5``, ...): a boolean key takes ``true``, ``false`` or ``null`` only. Raises ConfigError."""
-    from hydra.core.override_parser.overrides_parser import OverridesParser  # noqa: PLC0415
-
     bools = _all_bool_keys()
-    parsed = OverridesParser.create().parse_overrides([str(o) for o in overrides])
+    parsed = _override_parser().parse_overrides([str(o) for o in overrides])
     for o in parsed:
         key = o.key_or_group
         if key not in bools or o.is_delete():

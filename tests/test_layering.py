@@ -7,7 +7,8 @@ import pytest
 
 NAVEXP = Path(__file__).resolve().parent.parent / "navexp"
 # the I/O layer: dotted module names under navexp (a package name covers its modules)
-IO_LAYER = {"app", "run", "paths", "cache", "log", "replay", "plots", "jobdir", "tracking", "runfolder", "console"}  # launcher, sweeper: hydra_plugins/navexp_*
+IO_LAYER = {"app", "run", "paths", "cache", "log", "replay", "plots", "jobdir", "tracking", "runfolder", "console",
+            "yamldump"}  # launcher, sweeper: hydra_plugins/navexp_*
 FORBIDDEN = ("hydra", "hydra_plugins", "omegaconf", "mcap", "mcap_protobuf", "foxglove_schemas_protobuf",
              "matplotlib", "mlflow")
 

@@ -212,3 +212,78 @@ def test_plugins_discovered_in_a_fresh_process_of_this_install(tmp_path):
     assert {"hydra_plugins.navexp_launcher.navexp_launcher.NavexpLauncher",
             "hydra_plugins.navexp_sweeper.navexp_sweeper.NavexpBasicSweeper"} <= set(got["found"])
     assert not got["alias"]
+
+
+LEAN_CASES = CASES + [
+    ["seed=5", "hydra.sweep.subdir=job${hydra:job.num}_${seed}"],  # ${hydra:...} in the folder name
+    ["seed=6", "hydra.job.chdir=true"],
+    ["seed=8", "hydra.output_subdir=null"],
+    ["seed=9", "+hydra.job.env_set.NAVEXP_TEST_ENV_SET=abc"],
+]
+
+
+@pytest.mark.parametrize("job", LEAN_CASES, ids=lambda c: " ".join(c)[:40] or "none")
+def test_lean_job_runs_the_job_as_hydras_run_job(job, tmp_path):
+    """hydra.launcher.lean_jobs (navexp's run_job_lean) hands the task the same config, sets the same
+    HydraConfig, writes the same .hydra/ bytes and log file, returns the same JobReturn and restores HydraConfig
+    and the working folder, as Hydra's run_job (the launchers' other path) on the same composed job."""
+    from hydra import initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.core.utils import run_job, setup_globals
+    from hydra.types import HydraContext, RunMode
+    from hydra._internal.callbacks import Callbacks
+    from omegaconf import OmegaConf, open_dict
+
+    import navexp.app  # noqa: F401 - the schemas
+    from hydra_plugins.navexp_launcher._compose import JobComposer
+    from hydra_plugins.navexp_launcher._run import run_job_lean
+
+    seen = {}
+
+    def task(cfg):
+        hc = HydraConfig.get()
+        seen[mode] = {
+            "cfg": OmegaConf.to_yaml(cfg), "resolved": OmegaConf.to_yaml(cfg, resolve=True),
+            "type": type(OmegaConf.to_object(cfg)).__name__, "struct": OmegaConf.is_struct(cfg),
+            "readonly": OmegaConf.is_readonly(cfg), "hydra_in_task": "hydra" in cfg,
+            "hc": OmegaConf.to_yaml(hc), "hc_resolved": OmegaConf.to_yaml(hc.runtime, resolve=True),
+            "hc_readonly": OmegaConf.is_readonly(hc), "cwd": os.getcwd(),
+            "env": os.environ.get("NAVEXP_TEST_ENV_SET")}
+        return {"status": "ok"}
+
+    cwd0 = os.getcwd()
+    setup_globals()
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        cl = GlobalHydra.instance().config_loader()
+        sweep = tmp_path / "sweep"
+        master = cl.load_configuration("config", [f"hydra.sweep.dir={sweep}", "seed=0"], RunMode.MULTIRUN)
+        HydraConfig.instance().set_config(master)
+        before = HydraConfig.instance().cfg
+        ctx = HydraContext(config_loader=cl, callbacks=Callbacks(master))
+        composer = JobComposer(cl, master)
+        files, rets = {}, {}
+        for mode in ("run_job", "lean"):
+            cfg = composer.compose(job)
+            with open_dict(cfg):
+                cfg.hydra.job.id, cfg.hydra.job.num = "navexp_run_3", 3
+            if mode == "lean":
+                ret = run_job_lean(ctx, cfg, task)
+            else:
+                HydraConfig.instance().set_config(cfg)
+                ret = run_job(hydra_context=ctx, config=cfg, task_function=task, job_dir_key="hydra.sweep.dir",
+                              job_subdir_key="hydra.sweep.subdir")
+            assert HydraConfig.instance().cfg is before or mode == "run_job"
+            HydraConfig.instance().cfg = before
+            assert os.getcwd() == cwd0
+            rets[mode] = {"overrides": ret.overrides, "status": ret.status, "value": ret.return_value,
+                          "working_dir": ret.working_dir, "task_name": ret.task_name,
+                          "hydra_cfg": OmegaConf.to_yaml(ret.hydra_cfg), "cfg": OmegaConf.to_yaml(ret.cfg)}
+            files[mode] = {str(p.relative_to(sweep)): p.read_bytes() for p in sorted(sweep.rglob("*")) if p.is_file()}
+            os.rename(sweep, tmp_path / mode)
+    assert seen["run_job"] == seen["lean"]
+    assert rets["run_job"] == rets["lean"]
+    assert files["run_job"] == files["lean"]
+    assert files["lean"], "the job wrote nothing"
+    if "hydra.output_subdir=null" not in job:
+        assert any(k.endswith(".hydra/config.yaml") for k in files["lean"])

@@ -17,6 +17,7 @@ class NavexpLocalLauncherConf:
     progress: str = "auto"      # auto (a bar on a terminal, else a line at most every 10 s) | bar | plain | none
     fast_compose: bool = True   # compose the defaults once per group choice (same configs as Hydra's per job)
     stop_grace_s: float = 3.0   # after SIGINT/SIGTERM, how long running jobs get to close their logs
+    lean_jobs: bool = True      # run each job with navexp's lean copy of Hydra's run_job (same files; _run.py)
 
 
 ConfigStore.instance().store(group="hydra/launcher", name="navexp_local", node=NavexpLocalLauncherConf,
@@ -29,6 +30,7 @@ class _NavexpSubmititFields:
     progress: str = "auto"
     stop_grace_s: float = 5.0   # after SIGINT/SIGTERM: the jobs are cancelled, results collected this long
     fast_compose: bool = True
+    lean_jobs: bool = True
 
 
 @dataclass

@@ -3,8 +3,9 @@
 A pool of forked worker processes, each kept for the whole sweep (warm imports and numba kernels), each
 composing its jobs through :class:`~hydra_plugins.navexp_launcher._compose.JobComposer` (the defaults once per
 group choice, the value overrides applied by Hydra's own code: the same config as Hydra's per-job
-composition) and running them through Hydra's public ``run_job`` (same folder, same ``.hydra/`` files, same
-callbacks as every Hydra launcher).
+composition) and running them as Hydra's ``run_job`` does (same folder, same ``.hydra/`` files, same
+callbacks as every Hydra launcher), by default through its lean copy
+:func:`~hydra_plugins.navexp_launcher._run.run_job_lean` (``hydra.launcher.lean_jobs``; false: ``run_job``).
 
 - A worker that dies (SIGKILL, OOM killer, segfault) costs only its own job: that run stays as it is on disk
   (``summary.json`` says ``finished: false``), the job is reported ``interrupted`` with the cause, a fresh
@@ -37,6 +38,7 @@ from hydra.types import HydraContext, TaskFunction
 from navexp.console import output_gone
 from omegaconf import DictConfig, open_dict
 
+from . import _run
 from ._compose import JobComposer
 from ._jobs import record_jobs
 from ._progress import Progress, SweepInterrupted, job_result, signal_name
@@ -57,19 +59,23 @@ def _death(exitcode: Optional[int]) -> str:
 
 
 def run_one_job(composer: JobComposer, hydra_context: HydraContext, task_function: TaskFunction, idx: int,
-                overrides: Sequence[str], on_start=None) -> Dict:
-    """Compose job ``idx`` and run it through Hydra's ``run_job``; the run's outcome as a dict (never raises)."""
+                overrides: Sequence[str], on_start=None, lean: bool = True) -> Dict:
+    """Compose job ``idx`` and run it as Hydra's ``run_job`` does (``lean``: through
+    :func:`~hydra_plugins.navexp_launcher._run.run_job_lean`, else ``run_job`` itself); the run's outcome as a
+    dict (never raises)."""
     try:
         sweep_config = composer.compose(overrides)
         with open_dict(sweep_config):
             sweep_config.hydra.job.id = f"{sweep_config.hydra.job.name}_{idx}"
             sweep_config.hydra.job.num = idx
-        HydraConfig.instance().set_config(sweep_config)  # ${hydra:...} in the subdir resolves against this job
-        if on_start is not None:
-            on_start(os.path.abspath(os.path.join(str(sweep_config.hydra.sweep.dir),
-                                                  str(sweep_config.hydra.sweep.subdir))))
-        ret = run_job(hydra_context=hydra_context, config=sweep_config, task_function=task_function,
-                      job_dir_key="hydra.sweep.dir", job_subdir_key="hydra.sweep.subdir")
+        if lean and _run.usable():
+            ret = _run.run_job_lean(hydra_context, sweep_config, task_function, on_start=on_start)
+        else:
+            HydraConfig.instance().set_config(sweep_config)  # ${hydra:...} in the subdir resolves against this job
+            if on_start is not None:
+                on_start(_run.job_output_dir(sweep_config))
+            ret = run_job(hydra_context=hydra_context, config=sweep_config, task_function=task_function,
+                          job_dir_key="hydra.sweep.dir", job_subdir_key="hydra.sweep.subdir")
         out = dict(job_result(ret))
         if ret.hydra_cfg is not None:
             out.setdefault("out_dir", str(ret.hydra_cfg.hydra.runtime.output_dir))
@@ -88,10 +94,9 @@ def _worker_main(conn, state) -> None:
 
     for s in STOP_SIGNALS:
         signal.signal(s, on_stop)
-    hydra_context, config, task_function, singleton_state, fast = state
+    hydra_context, config, task_function, singleton_state, composer, lean = state
     setup_globals()
     Singleton.set_state(singleton_state)
-    composer = JobComposer(hydra_context.config_loader, config, enabled=fast)
     while True:
         try:
             msg = conn.recv()
@@ -104,7 +109,7 @@ def _worker_main(conn, state) -> None:
             conn.send(("done", pos, {"status": "interrupted", "reason": "not started", "finished": False}))
             continue
         result = run_one_job(composer, hydra_context, task_function, idx, overrides,
-                             on_start=lambda d: conn.send(("start", pos, d)))
+                             on_start=lambda d: conn.send(("start", pos, d)), lean=lean)
         conn.send(("done", pos, result))
     conn.close()
 
@@ -121,18 +126,29 @@ class _Worker:
 
 class NavexpLauncher(Launcher):
     def __init__(self, n_jobs: int = -1, progress: str = "auto", fast_compose: bool = True,
-                 stop_grace_s: float = 3.0) -> None:
+                 stop_grace_s: float = 3.0, lean_jobs: bool = True) -> None:
         if not isinstance(n_jobs, int) or isinstance(n_jobs, bool) or n_jobs == 0:
             raise ValueError(f"hydra.launcher.n_jobs: must be a non-zero integer (-1: every core), got {n_jobs!r}")
         if progress not in ("auto", "bar", "plain", "none"):
             raise ValueError(f"hydra.launcher.progress: must be auto, bar, plain or none, got {progress!r}")
         self.n_jobs, self.progress, self.fast_compose, self.stop_grace_s = n_jobs, progress, fast_compose, stop_grace_s
+        self.lean_jobs = lean_jobs
+        self._composer: Optional[JobComposer] = None
         self.config: Optional[DictConfig] = None
         self.task_function: Optional[TaskFunction] = None
         self.hydra_context: Optional[HydraContext] = None
 
     def setup(self, *, hydra_context: HydraContext, task_function: TaskFunction, config: DictConfig) -> None:
         self.config, self.hydra_context, self.task_function = config, hydra_context, task_function
+        self._composer = None
+
+    def job_composer(self) -> JobComposer:
+        """The sweep's composer, made once: navexp's sweeper composes its up-front check with it, and the
+        workers, forked afterwards, inherit its templates (each group choice composed once, in the parent)."""
+        if self._composer is None:
+            assert self.hydra_context is not None and self.config is not None
+            self._composer = JobComposer(self.hydra_context.config_loader, self.config, enabled=self.fast_compose)
+        return self._composer
 
     def _workers_for(self, n: int) -> int:
         cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
@@ -153,7 +169,8 @@ class NavexpLauncher(Launcher):
             log.debug("\t#{} : {}".format(initial_job_idx + pos, " ".join(filter_overrides(ovr))))
         results: List[Optional[Dict]] = [None] * n
         progress = Progress(n, self.progress)
-        state = (self.hydra_context, self.config, self.task_function, Singleton.get_state(), self.fast_compose)
+        state = (self.hydra_context, self.config, self.task_function, Singleton.get_state(), self.job_composer(),
+                 self.lean_jobs)
         ctx = mp.get_context("fork")  # workers inherit the composed sweep and the imported modules
         sys.stdout.flush()
         sys.stderr.flush()

@@ -43,21 +43,21 @@ __all__ = ["NavexpSlurmLauncher", "NavexpSubmititLocalLauncher", "TASK_STOP_SIGN
 #: what a Slurm task may receive before it is killed: the pre-time-limit warning (submitit's --signal=USR2@...)
 #: and scancel's / the time limit's SIGTERM
 TASK_STOP_SIGNALS = (signal.SIGUSR2, signal.SIGTERM, signal.SIGINT)
-NAVEXP_KEYS = ("runs_per_task", "progress", "stop_grace_s", "fast_compose")
+NAVEXP_KEYS = ("runs_per_task", "progress", "stop_grace_s", "fast_compose", "lean_jobs")
 
 
 class _NavexpSubmitit:
     """Mixin over the submitit plugin's LocalLauncher / SlurmLauncher."""
 
     def __init__(self, runs_per_task: int = 1, progress: str = "auto", stop_grace_s: float = 5.0,
-                 fast_compose: bool = True, **params: Any) -> None:
+                 fast_compose: bool = True, lean_jobs: bool = True, **params: Any) -> None:
         if not isinstance(runs_per_task, int) or isinstance(runs_per_task, bool) or runs_per_task < 1:
             raise ValueError(f"hydra.launcher.runs_per_task: must be a positive integer, got {runs_per_task!r}")
         if progress not in ("auto", "bar", "plain", "none"):
             raise ValueError(f"hydra.launcher.progress: must be auto, bar, plain or none, got {progress!r}")
         super().__init__(**params)
         self.runs_per_task, self.progress, self.stop_grace_s = runs_per_task, progress, stop_grace_s
-        self.fast_compose = fast_compose
+        self.fast_compose, self.lean_jobs = fast_compose, lean_jobs
 
     # -- in the Slurm task ----------------------------------------------------------------------------
     def __call__(self, chunk: List[Any], job_dir_key: str, singleton_state: Dict[type, Singleton]) -> List[Dict]:
@@ -86,7 +86,8 @@ class _NavexpSubmitit:
                     out.append({"status": "interrupted", "finished": False, "reason": "not started",
                                 "slurm_job": task_id})
                     continue
-                res = run_one_job(composer, self.hydra_context, self.task_function, idx, overrides)
+                res = run_one_job(composer, self.hydra_context, self.task_function, idx, overrides,
+                                  lean=self.lean_jobs)
                 res["slurm_job"] = task_id
                 if stop["sig"] is None and res.get("status") == "interrupted":
                     stop["sig"] = signal.SIGTERM  # the run layer took the signal: stop this task too

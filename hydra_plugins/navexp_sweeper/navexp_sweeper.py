@@ -84,9 +84,14 @@ class NavexpBasicSweeper(BasicSweeper):
         cl = self.hydra_context.config_loader
         sub = covering_subset(batch)
         t0 = time.perf_counter()
+        # navexp's launchers hand out their JobComposer (the same configs as load_sweep_config, tested): its
+        # templates made here are the ones the forked workers then start from (composed once, in the parent)
+        composer = getattr(self.launcher, "job_composer", None)
+        compose = composer().compose if callable(composer) else (
+            lambda o: cl.load_sweep_config(master_config=self.config, sweep_overrides=o))
         for overrides in sub:
             try:
-                sweep_cfg = cl.load_sweep_config(master_config=self.config, sweep_overrides=list(overrides))
+                sweep_cfg = compose(list(overrides))
             except (HydraException, OmegaConfBaseException) as e:
                 first = next((ln.strip() for ln in str(e).splitlines() if ln.strip()), type(e).__name__)
                 raise SweepRefused(f"navexp: invalid sweep, no job started: {first} "
