@@ -523,11 +523,17 @@ def _override_parser():
     return OverridesParser.create()
 
 
+@functools.lru_cache(maxsize=4096)
+def _parsed_override(line: str):
+    """One override parsed (once per distinct string and process; a sweep repeats most of them)."""
+    return _override_parser().parse_overrides([line])[0]
+
+
 def check_overrides(overrides) -> None:
     """Refuse command-line values that OmegaConf would silently coerce to a boolean (``yes``, ``on``, ``1``,
     ``-5``, ...): a boolean key takes ``true``, ``false`` or ``null`` only. Raises ConfigError."""
     bools = _all_bool_keys()
-    parsed = _override_parser().parse_overrides([str(o) for o in overrides])
+    parsed = [_parsed_override(str(o)) for o in overrides]
     for o in parsed:
         key = o.key_or_group
         if key not in bools or o.is_delete():

@@ -287,3 +287,31 @@ def test_lean_job_runs_the_job_as_hydras_run_job(job, tmp_path):
     assert files["lean"], "the job wrote nothing"
     if "hydra.output_subdir=null" not in job:
         assert any(k.endswith(".hydra/config.yaml") for k in files["lean"])
+
+
+def test_templates_are_copied_by_unpickling_when_that_round_trips():
+    """A shipped config's template is kept pickled (the fast copy test_fast_composition_is_hydras_composition then
+    checks against Hydra); a config whose schema class cannot be pickled by reference is deep copied instead."""
+    import dataclasses
+
+    from hydra import initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.types import RunMode
+    from omegaconf import OmegaConf
+
+    import navexp.app  # noqa: F401
+    from hydra_plugins.navexp_launcher._compose import JobComposer, _pickled
+
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        cl = GlobalHydra.instance().config_loader()
+        master = cl.load_configuration("config", [], RunMode.MULTIRUN)
+        composer = JobComposer(cl, master)
+        composer.compose(["experiment=fig14_rule1", "seed=1"])
+        assert list(composer._blobs.values()) and all(b is not None for b in composer._blobs.values())
+
+    @dataclasses.dataclass
+    class Local:  # defined in a function: pickle cannot find it by name
+        x: int = 1
+
+    cfg = OmegaConf.create({"a": OmegaConf.structured(Local), "hydra": {"k": 1}})
+    assert _pickled(cfg) is None

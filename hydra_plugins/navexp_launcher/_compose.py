@@ -20,12 +20,13 @@ Private Hydra internals used here (no public API does this; hydra-core is pinned
 from __future__ import annotations
 
 import copy
-from typing import Dict, List, Sequence, Tuple
+import pickle
+from typing import Dict, List, Optional, Sequence, Tuple
 
 from hydra._internal.config_loader_impl import ConfigLoaderImpl, get_overrides_dirname
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.core.override_parser.types import Override, OverrideType
-from omegaconf import DictConfig, OmegaConf, open_dict
+from omegaconf import DictConfig, ListConfig, OmegaConf, open_dict
 
 __all__ = ["JobComposer"]
 
@@ -39,9 +40,12 @@ class JobComposer:
         self.enabled = enabled
         self._parser = OverridesParser.create()
         self._hydra_overrides = list(OmegaConf.to_container(master.hydra.overrides.hydra))
-        # (not kept pickled, though unpickling is ~7x faster than a deepcopy: Hydra's plugin scan re-executes the
-        # plugin modules, so a structured-config class in the config may no longer pickle by reference)
         self._templates: Dict[Tuple[str, ...], DictConfig] = {}
+        # each template also pickled when it round-trips: a job's copy is then unpickled, ~5x faster than a
+        # deepcopy (2 ms against 13 ms for a fig14 job here). Hydra's plugin scan executes plugin modules, so a
+        # structured-config class may not pickle by reference: such a template is deep copied instead.
+        self._blobs: Dict[Tuple[str, ...], Optional[bytes]] = {}
+        self._parsed: Dict[str, Override] = {}  # override string -> Hydra's parse of it (parsing is ANTLR, ~3 ms)
         self._is_group: Dict[str, bool] = {}
         self.full_compositions = 0
 
@@ -63,7 +67,7 @@ class JobComposer:
         job_overrides = list(job_overrides)
         if not self.enabled:
             return self._full(job_overrides)
-        parsed = self._parser.parse_overrides(self._hydra_overrides + job_overrides)
+        parsed = self._parse(self._hydra_overrides + job_overrides)
         job_parsed = parsed[len(self._hydra_overrides):]
         if any(o.type != OverrideType.CHANGE or o.package is not None for o in job_parsed):
             return self._full(job_overrides)
@@ -73,7 +77,9 @@ class JobComposer:
         tmpl = self._templates.get(key)
         if tmpl is None:
             tmpl = self._templates[key] = self._full(list(key))
-        cfg = copy.deepcopy(tmpl)
+            self._blobs[key] = _pickled(tmpl)
+        blob = self._blobs.get(key)
+        cfg = pickle.loads(blob) if blob is not None else copy.deepcopy(tmpl)
         # as Hydra's _load_configuration_impl after composing the defaults list (the template has struct
         # mode on and a writable hydra node, as Hydra leaves them at that point):
         ConfigLoaderImpl._apply_overrides_to_config(values, cfg)
@@ -87,6 +93,46 @@ class JobComposer:
         OmegaConf.copy_cache(from_config=self.master, to_config=cfg)
         return cfg
 
+    def _parse(self, lines: List[str]) -> List[Override]:
+        """``OverridesParser.parse_overrides(lines)``, each distinct string parsed once (an Override is not
+        modified by composing); a string that does not parse raises as parse_overrides does."""
+        missing = [ln for ln in dict.fromkeys(lines) if ln not in self._parsed]
+        if missing:
+            for ln, o in zip(missing, self._parser.parse_overrides(missing)):
+                self._parsed[ln] = o
+        return [self._parsed[ln] for ln in lines]
+
     def _full(self, overrides: List[str]) -> DictConfig:
         self.full_compositions += 1
         return self.config_loader.load_sweep_config(self.master, overrides)
+
+
+def _node_types(cfg) -> list:
+    """Every container node's key path and schema type (the classes themselves, compared by identity)."""
+    out, stack = [], [("", cfg)]
+    while stack:
+        path, node = stack.pop()
+        out.append((path, OmegaConf.get_type(node)))
+        if node._is_none() or node._is_missing() or node._is_interpolation():
+            continue
+        for k in (list(node.keys()) if isinstance(node, DictConfig) else range(len(node))):
+            child = node._get_node(k)
+            if isinstance(child, (DictConfig, ListConfig)):
+                stack.append((f"{path}.{k}", child))
+    return out
+
+
+def _pickled(tmpl: DictConfig) -> Optional[bytes]:
+    """The template pickled, if unpickling gives it back (same YAML, flags and schema classes); else None."""
+    try:
+        blob = pickle.dumps(tmpl, protocol=pickle.HIGHEST_PROTOCOL)
+        back = pickle.loads(blob)
+        types_back, types_tmpl = _node_types(back), _node_types(tmpl)
+        same = (OmegaConf.to_yaml(back) == OmegaConf.to_yaml(tmpl)
+                and OmegaConf.is_struct(back) == OmegaConf.is_struct(tmpl)
+                and OmegaConf.is_readonly(back.hydra) == OmegaConf.is_readonly(tmpl.hydra)
+                and len(types_back) == len(types_tmpl)
+                and all(a[0] == b[0] and a[1] is b[1] for a, b in zip(types_back, types_tmpl)))
+    except Exception:  # noqa: BLE001 - e.g. a class that no longer pickles by reference: deep copy instead
+        return None
+    return blob if same else None
