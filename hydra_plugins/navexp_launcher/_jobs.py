@@ -39,8 +39,13 @@ def _job_dirs(config: DictConfig, hydra_context, job_overrides: Sequence[Sequenc
         hydra_ov = list(OmegaConf.to_container(config.hydra.overrides.hydra))
         od = config.hydra.job.config.override_dirname
         out = []
+        parsed = {}  # each distinct override string parsed once (a sweep repeats most of them; ANTLR, ~1 ms each)
         for ovr in job_overrides:  # as JobComposer.compose (tests/test_plugins.py: == Hydra's composition)
-            app = [o for o in parser.parse_overrides(hydra_ov + list(ovr)) if not o.is_hydra_override()]
+            lines = hydra_ov + list(ovr)
+            missing = [ln for ln in dict.fromkeys(lines) if ln not in parsed]
+            if missing:
+                parsed.update(zip(missing, parser.parse_overrides(missing)))
+            app = [parsed[ln] for ln in lines if not parsed[ln].is_hydra_override()]
             out.append(job_dir_name(get_overrides_dirname(overrides=app, kv_sep=od.kv_sep, item_sep=od.item_sep,
                                                           exclude_keys=od.exclude_keys)))
         return out
