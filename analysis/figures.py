@@ -49,17 +49,34 @@ METRIC_INFO: Dict[str, Tuple[str, str]] = {
     "rms_error_after_change_m": ("RMS error after the mass change", "m"),
     "rbf_centers_final_r": ("RBF centres (right wheel)", "count"),
     "rbf_centers_final_l": ("RBF centres (left wheel)", "count"),
+    "chatter_share": ("share of steps in chatter", "1"),
+    "max_abs_omega_radps": ("max |ω|", "rad/s"),
+    "track_omega_over_share": ("tracking-mode steps with |ω| above its bound", "1"),
+    "track_rms_lateral_error_m": ("RMS lateral error in tracking mode", "m"),
+    "track_max_lateral_error_m": ("max lateral error in tracking mode", "m"),
+    "track_rms_along_error_m": ("RMS along-track error in tracking mode", "m"),
+    "track_max_along_error_m": ("max along-track error in tracking mode", "m"),
 }
 
 
+_UNIT_SUFFIXES = (("_mps", "m/s"), ("_radps", "rad/s"), ("_s", "s"), ("_m", "m"), ("_rad", "rad"), ("_deg", "°"))
+
+
 def metric_title(name: str) -> str:
-    return METRIC_INFO.get(name, (name.replace("_", " "), ""))[0]
+    """A metric's title: METRIC_INFO's, else its name without the unit suffix, in words."""
+    if name in METRIC_INFO:
+        return METRIC_INFO[name][0]
+    for suf, _ in _UNIT_SUFFIXES:
+        if name.endswith(suf):
+            name = name[: -len(suf)]
+            break
+    return name.replace("_", " ")
 
 
 def metric_unit(name: str) -> str:
     if name in METRIC_INFO:
         return METRIC_INFO[name][1]
-    for suf, unit in (("_mps", "m/s"), ("_s", "s"), ("_m", "m"), ("_rad", "rad"), ("_deg", "°")):
+    for suf, unit in _UNIT_SUFFIXES:
         if name.endswith(suf):
             return unit
     return ""

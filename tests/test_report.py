@@ -265,3 +265,25 @@ def test_empty_input_writes_nothing_and_exits_2(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and all("no runs found" in e for e in err)
+
+
+def test_every_metric_a_run_records_has_a_label_with_its_unit_once():
+    """The report's column and axis labels: every metric of a real run's summary (fig13 with rbf_rls: the
+    velocity-loop and RBF metrics too) reads as words with its unit in brackets, never the raw key with the
+    unit suffix repeated ("track max along error m [m]" before METRIC_INFO knew the tracking-mode metrics)."""
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    import navexp.app  # noqa: F401 - registers the schemas the YAML files extend
+    from analysis.figures import metric_label, metric_title
+    from navexp.episode import run_episode
+
+    with initialize_config_dir(config_dir=str(Path(__file__).resolve().parent.parent / "conf"), version_base="1.3"):
+        cfg = OmegaConf.to_object(compose("config", overrides=["experiment=fig13_mass_change", "env.t_max_s=1"]))
+    res = run_episode(cfg, np.random.default_rng(0))
+    names = [k for k, v in res.metrics.items() if isinstance(v, (int, float, bool)) or v is None]
+    assert {"chatter_share", "max_abs_omega_radps", "track_rms_lateral_error_m", "peak_wheel_speed_mps"} <= set(names)
+    for name in names:
+        title, label = metric_title(name), metric_label(name)
+        assert "_" not in label, label
+        assert not title.endswith((" m", " s", " mps", " radps", " rad")), (name, title)
