@@ -3,8 +3,9 @@
 Hydra 1.3's ``hydra.core.utils.run_job`` sets ``HydraConfig`` twice (each a deep copy of the hydra node), deep
 copies the whole job config for the task and the hydra node a third time for the ``JobReturn``, and writes
 the three ``.hydra/*.yaml`` files with PyYAML's pure-Python emitter; on top of that the launcher set
-``HydraConfig`` once more to name the job's folder. For a 0.1-0.5 s episode that was ~65 ms per job on the
-2-core benchmark machine (``benchmarks/bench_sweep.py --jobs-only``), against ~20 ms here. :func:`run_job_lean`
+``HydraConfig`` once more to name the job's folder: ~65 ms per job on the 2-core benchmark machine (timed
+in-process on the same composed fig14 jobs with a task that does nothing), against ~15 ms here, beside
+0.1-0.5 s episodes. :func:`run_job_lean`
 does the same, in the same order, with the same effects, except:
 
 - ``HydraConfig`` is set once, before the output folder is resolved (so ``${hydra:...}`` in
@@ -20,8 +21,9 @@ does the same, in the same order, with the same effects, except:
 Kept as in ``run_job``: the job's logging is configured from ``hydra.job_logging``; ``hydra.job.chdir``,
 ``hydra.output_subdir``, ``hydra.job.env_set`` and the callbacks (``on_job_start``, ``on_job_end`` with the
 full config) are honoured; ``HydraConfig`` and the working folder are restored afterwards.
-``tests/test_plugins.py`` compares the job folders of both paths (``.hydra/`` bytes, summaries, logs) and the
-configs they hand the task. OmegaConf internals used (omegaconf 2.3, hydra-core 1.3): a container's
+``tests/test_plugins.py`` runs both paths on the same jobs and compares the config handed to the task, the
+``HydraConfig`` it sees, every file written (``.hydra/``, the job's log), the ``JobReturn`` and the state left
+behind; navexp_local's ``.hydra/`` files are also compared with Hydra's basic launcher's. OmegaConf internals used (omegaconf 2.3, hydra-core 1.3): a container's
 ``_content`` dict and the ``no_deepcopy_set_nodes`` flag. ``hydra.launcher.lean_jobs=false`` runs Hydra's own
 ``run_job``.
 """
