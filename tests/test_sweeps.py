@@ -205,3 +205,19 @@ def test_sigusr2_ends_a_run_interrupted_with_its_true_step_count(tmp_path):
     counts, _, meta = read_topics(run / "run.mcap")
     assert counts["/state"] == s["steps"] > 100  # the bug recorded 0 steps
     assert meta["navexp.result"]["status"] == "interrupted"
+
+
+def test_the_closing_next_command_runs_from_another_folder(tmp_path):
+    """The sweep's last line names the aggregation to run next; copied as printed into a shell in another
+    folder (not the repository root, where `analysis` is no importable module) it works."""
+    sweep = tmp_path / "sw"
+    r = run_cli(["-m", *SHORT, "env.t_max_s=0.2", "seed=0,1", f"hydra.sweep.dir={sweep}"], tmp_path, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    nxt = [ln for ln in (r.stdout + r.stderr).splitlines() if ln.startswith("next: ")]
+    assert len(nxt) == 1, r.stdout + r.stderr
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    cmd = nxt[0][len("next: "):].replace("python ", f"{sys.executable} ", 1)
+    a = subprocess.run(cmd, shell=True, cwd=elsewhere, capture_output=True, text=True, timeout=300)
+    assert a.returncode == 0, a.stderr[-2000:]
+    assert "2 runs" in a.stdout + a.stderr, a.stdout[-2000:]
