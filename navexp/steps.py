@@ -19,7 +19,7 @@ import math
 from typing import Optional, Tuple
 
 from .metrics import MODE_AVOID, MODE_TRACK
-from .tracker.kinematics import kanayama, limit, limit_scaled
+from .tracker.kinematics import HOME_SLOW_M, kanayama, limit, limit_scaled
 
 __all__ = ["ModeSwitch", "GoalSense", "Targets", "bound_torques", "EndCheck", "EpisodeEnd",
            "RUNAWAY_SPEED", "RUNAWAY_MARGIN"]
@@ -96,7 +96,7 @@ class Targets:
     """
 
     __slots__ = ("avoider", "R", "T0", "k1", "k2", "k3", "limiter", "v_lim", "omega_lim", "limit_in_avoid",
-                 "no_reverse", "lag", "cmd")
+                 "no_reverse", "lag", "cmd", "home_v")
 
     def __init__(self, tc, avoider, R: float, T0: float, no_reverse: bool):
         self.avoider, self.R, self.T0, self.no_reverse = avoider, R, T0, no_reverse
@@ -106,6 +106,7 @@ class Targets:
         # avoid_lag_s: y += a (u - y) per period, a = 1 - exp(-T0/τ) (exact for u held over the period)
         self.lag = 1.0 - math.exp(-T0 / tc.avoid_lag_s) if tc.avoid_lag_s > 0.0 else None
         self.cmd = (0.0, 0.0)  # the wheel command (right, left) in force: the lag's state
+        self.home_v = tc.v_r if tc.terminal == "home" else None  # terminal="home": the virtual reference speed
 
     def __call__(self, mode: int, S, G, e1: float, e2: float, e3: float, v_ref: float, w_ref: float,
                  vmg: Optional[float] = None, G_away=None) -> Tuple[float, float]:
@@ -133,6 +134,12 @@ class Targets:
             return v_t, w_t
         if avoider is not None:
             avoider.update_amygdala(S, self.T0, vmg)  # frustration decays while no obstacle is seen
+        if self.home_v is not None and v_ref == 0.0 and (e1 != 0.0 or e2 != 0.0):
+            # terminal="home": the reference has stopped at the goal, which lies at (e1, e2) in the robot's frame;
+            # eq. (17) with the reference heading turned toward the goal (e3 = its bearing α) and a virtual speed
+            rho = math.hypot(e1, e2)
+            e3 = math.atan2(e2, e1)
+            v_ref = self.home_v * min(1.0, rho / HOME_SLOW_M)
         v_t, w_t = kanayama(e1, e2, e3, v_ref, w_ref, self.k1, self.k2, self.k3)
         if self.no_reverse and v_t < 0.0:  # the sensors cover only the front half-plane: never back up blind
             v_t = 0.0

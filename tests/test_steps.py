@@ -192,3 +192,23 @@ def test_recorder_polls_stop_after_each_full_block_and_add_last_never_flushes():
     rec.add_last(row)
     rec.add_last(row)  # fills a block, but neither flushes nor polls
     assert len(polls) == 2 and len(rec.finish()) == 6
+
+
+def test_terminal_stop_leaves_a_lateral_offset_and_home_turns_toward_the_goal():
+    """After the reference has stopped at the goal (v_r = 0), eq. (17) gives ω = 0 whatever the lateral error
+    (terminal="stop", the paper's law as it stands); terminal="home" steers toward the goal: a goal 5 cm to the
+    left turns the robot left (ω > 0) without driving (cos 90° = 0), a goal ahead drives toward it, and within
+    0.1 m the virtual speed falls with the distance; while the reference moves, both are eq. (17) exactly."""
+    stop = Targets(TrackerConf(limiter=False), None, R, T0, no_reverse=False)
+    home = Targets(TrackerConf(limiter=False, terminal="home"), None, R, T0, no_reverse=False)
+    tc = TrackerConf()
+    assert stop(MODE_TRACK, CLEAR, CLEAR, 0.0, 0.05, 0.0, 0.0, 0.0) == (0.0, 0.0)
+    v, w = home(MODE_TRACK, CLEAR, CLEAR, 0.0, 0.05, 0.0, 0.0, 0.0)
+    rho, alpha, v_h = 0.05, math.pi / 2, tc.v_r * 0.05 / 0.1
+    assert abs(v) < 1e-12 and math.isclose(w, v_h * (tc.k2 * 0.05 + tc.k3 * math.sin(alpha)))
+    v, w = home(MODE_TRACK, CLEAR, CLEAR, 0.3, 0.0, 0.7, 0.0, 0.0)  # goal 0.3 m ahead, the old heading ignored
+    assert math.isclose(v, tc.v_r + tc.k1 * 0.3) and w == 0.0
+    for e in ((0.01, -0.02, 0.3, 0.25, 0.1), (-0.05, 0.04, -1.0, 0.25, 0.0)):  # a moving reference: unchanged
+        assert home(MODE_TRACK, CLEAR, CLEAR, *e) == stop(MODE_TRACK, CLEAR, CLEAR, *e)
+    with pytest.raises(ValueError, match="terminal"):
+        TrackerConf(terminal="park").validate()

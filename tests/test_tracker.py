@@ -93,3 +93,29 @@ def test_mass_change_increases_the_pd_lag():
     assert before == pytest.approx(r * fw(0.5) / (kP * k1), rel=0.03)
     assert after == pytest.approx(r * fw(0.75) / (kP * k1), rel=0.03)
     assert res.trace["mass"][0] == 0.5 and res.trace["mass"][-1] == 0.75
+
+
+def test_a_lateral_offset_left_when_the_reference_stops_parks_the_robot_unless_terminal_home():
+    """A reference of 0.15 m (0.6 s at 0.25 m/s) with the robot starting 6 cm beside it: when the reference stops
+    at the goal the lateral error is not gone, and eq. (17) with v_r = 0 cannot steer, so the robot parks beside
+    the goal until the time limit (terminal="stop"); with terminal="home" it drives on to the goal."""
+    out = {}
+    for terminal in ("stop", "home"):
+        cfg = Config()
+        cfg.env.start = [0.0, 1.94, 0.0]
+        cfg.env.goal = [0.15, 2.0]
+        cfg.env.path = [[0.0, 2.0], [0.15, 2.0]]
+        cfg.env.t_max_s = 10.0
+        cfg.tracker.terminal = terminal
+        cfg.log.enabled = False
+        validate(cfg)
+        res = run_episode(cfg, np.random.default_rng(0))
+        x, y = res.trace["x"], res.trace["y"]
+        dist = np.hypot(x - 0.15, y - 2.0)
+        out[terminal] = (res.status, dist, res.trace["t"])
+    status, dist, t = out["stop"]
+    assert status == "timeout" and dist[-1] > cfg.env.goal_tolerance
+    late = t > 5.0
+    assert np.ptp(dist[late]) < 1e-3  # parked: the distance no longer changes
+    status, dist, t = out["home"]
+    assert status == "ok" and t[-1] < 3.0  # (the trace's last row is the state before the step that arrived)

@@ -14,9 +14,11 @@ from typing import Optional
 
 from ..rbf.net import RBFParams
 
-__all__ = ["LIMIT_IN_AVOID", "TrackerConf", "posture_error", "kanayama", "limit", "limit_scaled"]
+__all__ = ["LIMIT_IN_AVOID", "TERMINAL", "HOME_SLOW_M", "TrackerConf", "posture_error", "kanayama", "limit", "limit_scaled"]
 
 LIMIT_IN_AVOID = ("both", "scale", "v", "none")  # TrackerConf.limit_in_avoid
+TERMINAL = ("stop", "home")  # TrackerConf.terminal
+HOME_SLOW_M = 0.1  # terminal="home": the virtual reference speed falls linearly within this distance of the goal, m
 
 
 @dataclass
@@ -52,6 +54,11 @@ class TrackerConf:
     # NNC inputs per wheel: "measured" (v, v̇, v_t) as in Fig. 8, or "desired" (v_t, v̇_t), the desired
     # trajectory of Gomi & Kawato's feedback-error learning (navexp.tracker.loops says why rbf_rls uses it).
     nnc_inputs: str = "measured"
+    # After the reference has stopped at the goal (v_r = 0 from its last sample on): "stop", eq. (17) as it
+    # stands (with v_r = 0 it steers no more, so a lateral offset left by a detour stays); "home": eq. (17) with
+    # the reference heading turned toward the goal and the reference speed v_r·min(1, ρ/0.1 m) (ρ = distance to
+    # the goal), so the robot drives on to it (README Deviations 14).
+    terminal: str = "stop"
 
     def validate(self):
         for f in ("v_r", "k1", "k2", "k3", "v_lim", "omega_lim", "kP"):
@@ -60,6 +67,8 @@ class TrackerConf:
                 raise ValueError(f"{f}: must be a positive finite number, got {val}")
         if not (math.isfinite(self.kD) and self.kD >= 0):
             raise ValueError(f"kD: must be a non-negative finite number, got {self.kD}")
+        if self.terminal not in TERMINAL:
+            raise ValueError(f"terminal: must be one of {', '.join(TERMINAL)}, got {self.terminal!r}")
         if self.limit_in_avoid not in LIMIT_IN_AVOID:
             raise ValueError(f"limit_in_avoid: must be one of {', '.join(LIMIT_IN_AVOID)}, got {self.limit_in_avoid!r}")
         if not (math.isfinite(self.avoid_lag_s) and self.avoid_lag_s >= 0):
