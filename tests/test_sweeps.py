@@ -105,7 +105,7 @@ def test_summary_counts_statuses_and_exit_3_names_the_failed_job(cli):
     err_line = next(ln for ln in out.splitlines() if ln.strip().startswith("error: job #1"))
     assert "seed=1" in err_line and "Not a directory" in err_line or "File exists" in err_line
     assert str(blocker) in err_line  # its folder
-    assert f"python -m analysis.aggregate {sweep}" in out
+    assert f"python -m navexp.analysis.aggregate {sweep}" in out
     assert f"hydra.sweep.dir={sweep}" in out  # how to redo only the failed job
     assert "navexp sweep: 3/3 done, 1 failed" in r.stderr  # the plain progress line (not a terminal)
 
