@@ -256,10 +256,14 @@ class Avoider:
         self._escape = 0.0  # goal_turn="turn": time left of the stall escape in progress (s)
         self.escapes = 0  # goal_turn="turn": stall escapes started
 
+    def _set_turn(self, g: float) -> None:
+        """(cos φ, sin φ) of the signed turn φ = σ·arccos γ of the goal NN2 follows (goal_turn="turn")."""
+        phi = self.turn_side * math.acos(max(-1.0, min(1.0, g)))
+        self._turn_cs = (math.cos(phi), math.sin(phi))
+
     def _flip_side(self):
         self.turn_side = -self.turn_side
-        phi = self.turn_side * math.acos(max(-1.0, min(1.0, self.gamma)))
-        self._turn_cs = (math.cos(phi), math.sin(phi))
+        self._set_turn(self.gamma)
 
     def away_point(self, x: float, y: float, theta: float, gx: float, gy: float) -> Tuple[float, float]:
         """The point NN2 follows instead of the goal (gx, gy) while frustrated (``emotional_progress``),
@@ -313,8 +317,7 @@ class Avoider:
                     left, right = S[0] + S[1], S[3] + S[4]
                     if left != right:
                         self.turn_side = 1.0 if right > left else -1.0
-                phi = self.turn_side * math.acos(max(-1.0, min(1.0, g)))
-                self._turn_cs = (math.cos(phi), math.sin(phi))
+                self._set_turn(g)
             self.amygdala_updates += 1
         return self.frustration
 
