@@ -34,9 +34,11 @@ if C_EMITTER:
 _PLAIN = (str, int, float, bool, type(None))
 
 
-def _plain(obj: Any) -> bool:
+def _plain(obj: Any, wrapped: bool) -> bool:
     """Only the types OmegaConf.to_container yields for navexp's configs (no enums, bytes, paths, tuples), and
-    ASCII strings only."""
+    ASCII strings only. ``wrapped`` false (``obj`` is the caller's plain container, not a config's): no ``${`` in a
+    string value either — OmegaConf.to_yaml would parse it as an interpolation when it wraps the container
+    (resolving it, or reading an escape), so such a container is left to OmegaConf.to_yaml itself."""
     stack = [obj]
     while stack:
         o = stack.pop()
@@ -51,6 +53,8 @@ def _plain(obj: Any) -> bool:
         elif t is str:
             if not o.isascii():  # libyaml escapes characters beyond the BMP where PyYAML writes them
                 return False
+            if not wrapped and "${" in o:
+                return False
         elif t not in _PLAIN:
             return False
     return True
@@ -63,28 +67,9 @@ def to_yaml(cfg: Any, resolve: bool = False) -> str:
     ``OmegaConf.to_container`` returns), which ``OmegaConf.to_yaml`` would wrap and unwrap unchanged."""
     if not C_EMITTER:
         return OmegaConf.to_yaml(cfg, resolve=resolve)
-    if isinstance(cfg, (DictConfig, ListConfig)):
-        container = OmegaConf.to_container(cfg, resolve=resolve, enum_to_str=True)
-    else:
-        container = cfg
-    if not isinstance(container, (dict, list)) or not _plain(container) or _has_interpolation(container, cfg):
+    wrapped = isinstance(cfg, (DictConfig, ListConfig))
+    container = OmegaConf.to_container(cfg, resolve=resolve, enum_to_str=True) if wrapped else cfg
+    if not isinstance(container, (dict, list)) or not _plain(container, wrapped):
         return OmegaConf.to_yaml(cfg, resolve=resolve)
     return yaml.dump(container, default_flow_style=False, allow_unicode=True, sort_keys=False,
                      Dumper=_OmegaConfCDumper)
-
-
-def _has_interpolation(container: Any, original: Any) -> bool:
-    """A plain container with ``${`` in a string: OmegaConf.to_yaml would parse it as an interpolation when it
-    wraps the container (resolving it, or reading an escape); left to OmegaConf.to_yaml itself."""
-    if isinstance(original, (DictConfig, ListConfig)):
-        return False
-    stack = [container]
-    while stack:
-        o = stack.pop()
-        if isinstance(o, dict):
-            stack.extend(o.values())
-        elif isinstance(o, list):
-            stack.extend(o)
-        elif isinstance(o, str) and "${" in o:
-            return True
-    return False
