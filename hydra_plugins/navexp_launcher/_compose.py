@@ -39,7 +39,7 @@ class JobComposer:
         self.master = master
         self.enabled = enabled
         self._parser = OverridesParser.create()
-        self._hydra_overrides = list(OmegaConf.to_container(master.hydra.overrides.hydra))
+        self.hydra_overrides = list(OmegaConf.to_container(master.hydra.overrides.hydra))
         self._templates: Dict[Tuple[str, ...], DictConfig] = {}
         # each template also pickled when it round-trips: a job's copy is then unpickled, ~5x faster than a
         # deepcopy (2 ms against 13 ms for a fig14 job here). Hydra's plugin scan executes plugin modules, so a
@@ -67,8 +67,8 @@ class JobComposer:
         job_overrides = list(job_overrides)
         if not self.enabled:
             return self._full(job_overrides)
-        parsed = self._parse(self._hydra_overrides + job_overrides)
-        job_parsed = parsed[len(self._hydra_overrides):]
+        parsed = self.parse(self.hydra_overrides + job_overrides)
+        job_parsed = parsed[len(self.hydra_overrides):]
         if any(o.type != OverrideType.CHANGE or o.package is not None for o in job_parsed):
             return self._full(job_overrides)
         groups = [o for o in job_parsed if not self._plain_value(o)]
@@ -93,7 +93,7 @@ class JobComposer:
         OmegaConf.copy_cache(from_config=self.master, to_config=cfg)
         return cfg
 
-    def _parse(self, lines: List[str]) -> List[Override]:
+    def parse(self, lines: List[str]) -> List[Override]:
         """``OverridesParser.parse_overrides(lines)``, each distinct string parsed once (an Override is not
         modified by composing); a string that does not parse raises as parse_overrides does."""
         missing = [ln for ln in dict.fromkeys(lines) if ln not in self._parsed]

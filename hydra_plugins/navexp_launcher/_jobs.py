@@ -27,34 +27,28 @@ DEFAULT_SUBDIR = "${navexp.job_dir:${hydra.job.override_dirname}}"
 
 
 def _job_dirs(config: DictConfig, hydra_context, job_overrides: Sequence[Sequence[str]],
-              initial_job_idx: int) -> List[str]:
+              initial_job_idx: int, composer=None) -> List[str]:
+    from ._compose import JobComposer  # noqa: PLC0415
+
+    if composer is None:
+        composer = JobComposer(hydra_context.config_loader, config)
     raw = OmegaConf.to_container(config.hydra.sweep, resolve=False).get("subdir")
     if raw == DEFAULT_SUBDIR:
         from hydra._internal.config_loader_impl import get_overrides_dirname  # noqa: PLC0415
-        from hydra.core.override_parser.overrides_parser import OverridesParser  # noqa: PLC0415
 
         from navexp.jobdir import job_dir_name  # noqa: PLC0415
 
-        parser = OverridesParser.create()
-        hydra_ov = list(OmegaConf.to_container(config.hydra.overrides.hydra))
+        hydra_ov = composer.hydra_overrides
         od = config.hydra.job.config.override_dirname
         out = []
-        parsed = {}  # each distinct override string parsed once (a sweep repeats most of them; ANTLR, ~1 ms each)
         for ovr in job_overrides:  # as JobComposer.compose (tests/test_plugins.py: == Hydra's composition)
-            lines = hydra_ov + list(ovr)
-            missing = [ln for ln in dict.fromkeys(lines) if ln not in parsed]
-            if missing:
-                parsed.update(zip(missing, parser.parse_overrides(missing)))
-            app = [parsed[ln] for ln in lines if not parsed[ln].is_hydra_override()]
+            app = [o for o in composer.parse(hydra_ov + list(ovr)) if not o.is_hydra_override()]
             out.append(job_dir_name(get_overrides_dirname(overrides=app, kv_sep=od.kv_sep, item_sep=od.item_sep,
                                                           exclude_keys=od.exclude_keys)))
         return out
     from hydra.core.hydra_config import HydraConfig  # noqa: PLC0415
     from omegaconf import open_dict  # noqa: PLC0415
 
-    from ._compose import JobComposer  # noqa: PLC0415
-
-    composer = JobComposer(hydra_context.config_loader, config)
     out = []
     before = HydraConfig.instance().cfg
     try:
@@ -71,15 +65,17 @@ def _job_dirs(config: DictConfig, hydra_context, job_overrides: Sequence[Sequenc
 
 
 def record_jobs(config: DictConfig, hydra_context, job_overrides: Sequence[Sequence[str]],
-                initial_job_idx: int) -> None:
-    """Add this launch's jobs to ``<hydra.sweep.dir>/jobs.json`` (see the module docstring)."""
+                initial_job_idx: int, composer=None) -> None:
+    """Add this launch's jobs to ``<hydra.sweep.dir>/jobs.json`` (see the module docstring). ``composer``: the
+    launcher's :class:`~hydra_plugins.navexp_launcher._compose.JobComposer` (its parses and templates reused),
+    else a new one."""
     try:
         from navexp.runfolder import write_job_list  # noqa: PLC0415
     except ImportError:  # the launcher used by another application
         return
     sweep_dir = Path(str(config.hydra.sweep.dir))
     try:
-        dirs = _job_dirs(config, hydra_context, job_overrides, initial_job_idx)
+        dirs = _job_dirs(config, hydra_context, job_overrides, initial_job_idx, composer)
         jobs = []
         for pos, (d, ovr) in enumerate(zip(dirs, job_overrides)):
             rel = os.path.normpath(d)

@@ -161,7 +161,7 @@ class NavexpLauncher(Launcher):
         configure_log(self.config.hydra.hydra_logging, self.config.hydra.verbose)
         sweep_dir = Path(str(self.config.hydra.sweep.dir))
         sweep_dir.mkdir(parents=True, exist_ok=True)
-        record_jobs(self.config, self.hydra_context, job_overrides, initial_job_idx)  # jobs.json
+        record_jobs(self.config, self.hydra_context, job_overrides, initial_job_idx, self.job_composer())  # jobs.json
         n = len(job_overrides)
         k = self._workers_for(n)
         log.info(f"navexp_local: launching {n} jobs on {k} worker processes, sweep output dir: {sweep_dir}")
