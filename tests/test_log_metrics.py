@@ -3,12 +3,11 @@ MCAP log alone (``/state``, ``/state_final``, ``/reference/path`` and the stored
 step k carries the mass the plant integrated step k with."""
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
+
+from conftest import compose_config
 
 from navexp import app
 from navexp.log.reader import read_log
@@ -18,12 +17,7 @@ from navexp.plant import NUMBA_AVAILABLE, rk4_step_numba, rk4_step_python
 Plant_kernel = rk4_step_numba if NUMBA_AVAILABLE else rk4_step_python  # what navexp.plant.Plant runs
 from navexp.reference import Reference
 
-CONF = Path(__file__).resolve().parent.parent / "conf"
-
-
-def _cfg(*overrides):
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        return OmegaConf.to_object(compose("config", overrides=list(overrides)))
+_cfg = compose_config
 
 
 def _close(a, b):

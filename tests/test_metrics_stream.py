@@ -3,12 +3,11 @@ bit, whatever the block sizes, on real episodes and on synthetic traces built to
 (avoid segments, hand-backs, chatter runs, collisions, NaN signals) across block boundaries; the chatter
 count and the hand-back exclusion are also checked against plain definitions written here."""
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
+
+from conftest import compose_config
 
 from navexp import app  # noqa: F401 - registers the config schemas
 from navexp.episode import run_episode
@@ -17,12 +16,7 @@ from navexp.metrics import (CHATTER_DOMEGA, HANDBACK_EXCLUDE_S, MODE_AVOID, MODE
 from navexp.reference import Reference
 from navexp.trace import STATE_DTYPE
 
-CONF = Path(__file__).resolve().parent.parent / "conf"
-
-
-def _cfg(*overrides):
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        return OmegaConf.to_object(compose("config", overrides=list(overrides)))
+_cfg = compose_config
 
 
 def _same(a, b) -> bool:

@@ -271,15 +271,11 @@ def test_every_metric_a_run_records_has_a_label_with_its_unit_once():
     """The report's column and axis labels: every metric of a real run's summary (fig13 with rbf_rls: the
     velocity-loop and RBF metrics too) reads as words with its unit in brackets, never the raw key with the
     unit suffix repeated ("track max along error m [m]" before METRIC_INFO knew the tracking-mode metrics)."""
-    from hydra import compose, initialize_config_dir
-    from omegaconf import OmegaConf
-
-    import navexp.app  # noqa: F401 - registers the schemas the YAML files extend
     from analysis.figures import metric_label, metric_title
+    from conftest import compose_config
     from navexp.episode import run_episode
 
-    with initialize_config_dir(config_dir=str(Path(__file__).resolve().parent.parent / "conf"), version_base="1.3"):
-        cfg = OmegaConf.to_object(compose("config", overrides=["experiment=fig13_mass_change", "env.t_max_s=1"]))
+    cfg = compose_config("experiment=fig13_mass_change", "env.t_max_s=1")
     res = run_episode(cfg, np.random.default_rng(0))
     names = [k for k, v in res.metrics.items() if isinstance(v, (int, float, bool)) or v is None]
     assert {"chatter_share", "max_abs_omega_radps", "track_rms_lateral_error_m", "peak_wheel_speed_mps"} <= set(names)
