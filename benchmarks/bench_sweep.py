@@ -37,7 +37,6 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 #: the run layer's log line at the end of an episode (navexp.app): "episode: ...; N steps, T s simulated, W s wall"
 EPISODE_LINE = re.compile(r"episode: .*; \d+ steps, [0-9.e+-]+ s simulated, ([0-9.e+-]+) s wall")
-SWEEPS = {}  # sweep folder -> [sum of the episodes' own wall time, runs that logged it]
 
 
 def sweep(dir_, grid, n_jobs, launcher="navexp_local", extra=()):
@@ -56,21 +55,24 @@ def sweep(dir_, grid, n_jobs, launcher="navexp_local", extra=()):
         raise SystemExit(f"sweep failed ({r.returncode})")
     wall = steps = 0.0
     n = 0
-    episode = [0.0, 0]  # the episode's own wall time (set-up + step loop, from run.log), and how many runs had it
     for f in Path(dir_).glob("*/summary.json"):
         s = json.loads(f.read_text())
         n += 1
         wall += s.get("wall_time_s") or 0.0
         steps += s.get("steps") or 0
-        try:
-            m = EPISODE_LINE.findall((f.parent / "run.log").read_text())
-        except OSError:
-            m = []
-        if m:
-            episode[0] += float(m[-1])
-            episode[1] += 1
-    SWEEPS[str(dir_)] = episode
     return dt, n, wall, steps, r.returncode, cpu_s
+
+
+def episode_wall(dir_):
+    """The episodes' own wall time summed over the sweep's runs (set-up + step loop, from each run.log's last
+    episode line), and how many runs logged one."""
+    total, n = 0.0, 0
+    for log in Path(dir_).glob("*/run.log"):
+        m = EPISODE_LINE.findall(log.read_text())
+        if m:
+            total += float(m[-1])
+            n += 1
+    return total, n
 
 
 def _children_cpu() -> float:
@@ -93,7 +95,7 @@ WALL_TIME_COVERS = ("a run's wall_time_s covers navexp.app.execute from the sema
 def report(what, dt, n, wall, steps, workers, before, cpu_s=None, dir_=None):
     cpu = (f"; CPU of the whole sweep {cpu_s:.1f} s = {steps / cpu_s:,.0f} steps per CPU second"
            if cpu_s else "")
-    ep_wall, ep_n = SWEEPS.get(str(dir_), (0.0, 0))
+    ep_wall, ep_n = episode_wall(dir_) if dir_ is not None else (0.0, 0)
     ep = (f"; the episodes themselves (set-up + step loop, run.log): {steps / ep_wall:,.0f} steps/s, so the "
           f"runs' fixed costs outside the episode are {1000 * (wall - ep_wall) / n:.0f} ms per run"
           if ep_n == n and ep_wall > 0 else "")
