@@ -1,13 +1,14 @@
 """Planner quality on seeded scenes of two families: random and blocked-line.
 
-``random`` (scene i: Generator seeded with (seed, 0, i); ``navexp.scenes.random_known_scene``):
-2..6 circles of radius 0.1..0.3 m uniform over the default workspace, start (0, 2), goal (2, 0);
-the straight line is often free.
-``blocked`` (scene i: Generator seeded with (seed, 1, i); ``navexp.scenes.random_blocked_scene``):
-start and goal drawn anywhere in the workspace (>= 1.2 m apart, so the segment lies at a random angle),
-2..6 circles of radius 0.07..0.33 m centred along the segment, so the straight line is ALWAYS blocked.
-Blocked scenes the yardstick cannot solve (walled-in goal) are counted and replaced by the next draw, so
-``--n`` solvable blocked scenes are measured.
+The families are ``navexp.scenes.generated_scene``'s (``env.scene.kind``): scene i here is the scene of
+``python -m navexp.run experiment=planner_scenes env.scene.kind=KIND env.scene.seed=i``, so this script and
+the report's section on that bundle measure the same scenes.
+``random`` (Generator seeded with (2024, 0, i)): 2..6 circles of radius 0.1..0.3 m uniform over the default
+workspace, start (0, 2), goal (2, 0); the straight line is often free; walled-in goals can occur.
+``blocked`` (Generator seeded with (2024, 1, i)): start and goal drawn anywhere in the workspace (>= 1.2 m
+apart, so the segment lies at a random angle), 2..6 circles of radius 0.07..0.33 m centred along the
+segment, so the straight line is ALWAYS blocked; a draw the yardstick cannot pass with 0.02 m to obstacles
+and walls is replaced by the generator (none among the first 400).
 
 The yardstick is the exact shortest path (``navexp.planner.yardstick``) with the planner's own growth: circles
 grown by the robot radius PLUS the planner's tolerance ``grow_tolerance_m`` (the margin), walls moved in
@@ -42,35 +43,19 @@ from navexp.geometry import circle_surface_distance, densify, wall_distance  # n
 from navexp.planner.params import PlannerParams  # noqa: E402
 from navexp.planner.plan import plan  # noqa: E402
 from navexp.planner.yardstick import shortest_path  # noqa: E402
-from navexp.scenes import (DEFAULT_BOUNDS, DEFAULT_GOAL, DEFAULT_START, random_blocked_scene,  # noqa: E402
-                           random_known_scene)
+from navexp.scenes import DEFAULT_BOUNDS, DEFAULT_GOAL, DEFAULT_START, SCENE_KINDS, generated_scene  # noqa: E402
 
-FAMILIES = ("random", "blocked")
+FAMILIES = SCENE_KINDS
 
 
-def scenes(family, n, seed, a):
-    """Yield (i, start, goal, circles, solvable, yard, yard0); for 'blocked' only solvable ones (n of them)."""
-    i = j = 0
-    while i < n:
-        if family == "random":
-            rng = np.random.default_rng([seed, 0, j])
-            k = int(rng.integers(2, 7))
-            c = random_known_scene(rng, k, r_min=a.r_min, r_max=a.r_max, robot_radius=a.robot_radius)
-            s, g = np.array(DEFAULT_START, float), np.array(DEFAULT_GOAL, float)
-        else:
-            rng = np.random.default_rng([seed, 1, j])
-            s, g, c = random_blocked_scene(rng, robot_radius=a.robot_radius, margin=a.margin)
-        j += 1
+def scenes(family, n, a):
+    """Yield (i, start, goal, circles, solvable, yard, yard0) for scenes 0..n-1 of the family."""
+    for i in range(n):
+        s3, g, c = generated_scene(family, i, DEFAULT_BOUNDS, a.robot_radius)
+        s = s3[:2]
         yard = yardstick(s, g, c, a.robot_radius, a.margin)
         yard0 = shortest_path(s, g, c, DEFAULT_BOUNDS, a.robot_radius)
-        if family == "blocked" and not yard.found:
-            scenes.unsolvable[family] += 1
-            continue
         yield i, s, g, c, yard.found, yard, yard0
-        i += 1
-
-
-scenes.unsolvable = collections.Counter()
 
 
 def yardstick(s, g, c, rr, margin):
@@ -90,10 +75,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n", type=int, default=100, help="number of scenes per family")
     ap.add_argument("--scenes", default="random,blocked", help=f"families, comma-separated: {FAMILIES}")
-    ap.add_argument("--seed", type=int, default=2024, help="scene seed")
     ap.add_argument("--planners", default="straight,nn_penalty,nn_escape")
-    ap.add_argument("--r-min", type=float, default=0.1, help="random family: smallest obstacle radius (m)")
-    ap.add_argument("--r-max", type=float, default=0.3, help="random family: largest obstacle radius (m)")
     ap.add_argument("--robot-radius", type=float, default=0.04)
     ap.add_argument("--set", action="append", default=[],
                     help="override a PlannerParams field for every planner, e.g. --set max_step_m=0.01")
@@ -128,7 +110,7 @@ def main(argv=None):
         methods = collections.defaultdict(collections.Counter)
         n_solvable = 0
         t_start = time.time()
-        for i, s, g, c, solvable, ref, ref0 in scenes(fam, a.n, a.seed, a):
+        for i, s, g, c, solvable, ref, ref0 in scenes(fam, a.n, a):
             n_solvable += solvable
             for name in names:
                 p = PlannerParams(name=name, **overrides)
@@ -150,8 +132,7 @@ def main(argv=None):
                     print(f"{fam} scene {i:3d} k={len(c)} {name:10s} {r.status:9s} ratio={ratio:6.3f} "
                           f"clr obst={co:7.4f} wall={cw:7.4f} t={r.time_s:5.2f}s it={r.iterations} "
                           f"method={r.method} {'' if solvable else '(unsolvable)'}", flush=True)
-        extra = f", {scenes.unsolvable[fam]} unsolvable draws replaced" if fam == "blocked" else ""
-        print(f"\n== {fam} scenes: {a.n} (seed {a.seed}), {n_solvable} solvable by the yardstick{extra}; "
+        print(f"\n== {fam} scenes: {a.n} (env.scene.seed 0..{a.n - 1}), {n_solvable} solvable by the yardstick; "
               f"wall time {time.time() - t_start:.0f} s; load average {os.getloadavg()[0]:.2f}")
         print(f"{'planner':11s} {'coll.free':>10s} {'share':>6s} {'margin kept':>11s} {'med.ratio':>9s} "
               f"{'p90':>6s} {'max':>6s} {'med.ratio0':>10s} {'med.clr':>7s} {'no_path ok':>10s} "

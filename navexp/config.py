@@ -20,6 +20,7 @@ from .budget import LOG_BYTES_PER_STEP, MAX_LOG_BYTES
 from .budget import check as check_budget
 from .layouts import KINDS as LAYOUT_KINDS
 from .planner.params import PlannerParams
+from .scenes import SCENE_KINDS
 from .plant import DisturbanceParams, FrictionParams, MassChangeParams, RobotParams
 from .tracker.kinematics import TrackerConf
 from .variants import REGISTRIES
@@ -56,6 +57,22 @@ class LayoutConf:
 
 
 @dataclass
+class SceneConf:
+    """A generated scene of KNOWN obstacles for the planner (``navexp.scenes.generated_scene``): when ``kind``
+    is set it replaces ``env.start`` and ``env.goal`` and adds its circles to ``env.obstacles`` as known
+    obstacles. ``seed`` is the scene's index in its family, so ``env.scene.seed=range(100)`` is 100 scenes."""
+
+    kind: Optional[str] = None  # None | random | blocked
+    seed: int = 0
+
+    def validate(self):
+        if self.kind is not None and self.kind not in SCENE_KINDS:
+            raise ValueError(f"kind: must be null or one of {', '.join(SCENE_KINDS)}, got {self.kind!r}")
+        if self.seed < 0:
+            raise ValueError(f"seed: must be non-negative, got {self.seed}")
+
+
+@dataclass
 class EnvConf:
     """Workspace, scene and plant (paper notes §§1 and 3)."""
 
@@ -65,6 +82,7 @@ class EnvConf:
     goal: List[float] = field(default_factory=lambda: [2.0, 0.0])
     obstacles: List[ObstacleSpec] = field(default_factory=list)
     layout: LayoutConf = field(default_factory=LayoutConf)
+    scene: SceneConf = field(default_factory=SceneConf)
     robot: RobotParams = field(default_factory=RobotParams)
     friction: FrictionParams = field(default_factory=FrictionParams)
     disturbance: DisturbanceParams = field(default_factory=DisturbanceParams)
@@ -279,6 +297,24 @@ def _check_cache_dir(cache_dir) -> None:
         p = parent
 
 
+def with_scene(cfg: Config) -> Config:
+    """``cfg`` with ``env.scene``'s generated start, goal and known obstacles in ``env`` (and ``env.scene.kind``
+    cleared, so applying it again changes nothing); ``cfg`` itself when no scene is set."""
+    from dataclasses import replace  # noqa: PLC0415
+
+    from .scenes import generated_scene  # noqa: PLC0415
+
+    env = cfg.env
+    if env.scene.kind is None:
+        return cfg
+    start, goal, circles = generated_scene(env.scene.kind, env.scene.seed, env.bounds, env.robot.radius)
+    known = [ObstacleSpec(circles=[[float(x) for x in c]], known=True, name=f"scene_{i}")
+             for i, c in enumerate(circles)]
+    env = replace(env, start=[float(x) for x in start], goal=[float(x) for x in goal],
+                  obstacles=list(env.obstacles) + known, scene=SceneConf(None, env.scene.seed))
+    return replace(cfg, env=env)
+
+
 def validate(cfg: Config) -> None:
     """Semantic checks before any simulation; raises :class:`ConfigError`."""
     _check_types(cfg, type(cfg), "")
@@ -298,6 +334,15 @@ def validate(cfg: Config) -> None:
     _sub(env.mass_change, "env.mass_change")
     _sub(env.sensors, "env.sensors")
     _sub(env.layout, "env.layout")
+    _sub(env.scene, "env.scene")
+    if env.scene.kind is not None:  # the checks below see the generated start, goal and obstacles
+        _check(env.path is None, "env.scene", "generates a scene for the planner, but env.path replaces the "
+               "planner's path: set one of them")
+        try:
+            cfg = with_scene(cfg)
+        except RuntimeError as e:
+            raise ConfigError(f"env.scene: {e}") from None
+        env = cfg.env
     rr = env.robot.radius
     _check(env.T0 > 0, "env.T0", f"must be positive, got {env.T0}")
     _check(env.T0 <= 1.0, "env.T0", f"controller period above 1 s, got {env.T0}")

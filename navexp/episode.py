@@ -15,7 +15,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from .config import MAX_STEPS, Config
+from .config import MAX_STEPS, Config, with_scene
 from .metrics import MetricsStream
 from .plant import Plant
 from .reference import Reference
@@ -67,7 +67,9 @@ def _plan(cfg: Config, world: World, planner_cache=None):
     info = {"planner": cfg.planner.name, "status": res.status, "method": res.method,
             "collision_free": bool(res.collision_free), "length_m": res.length_m, "iterations": res.iterations,
             "time_s": res.time_s, "train_time_s": res.train_time_s, "cache_hit": bool(res.cache_hit),
-            "min_clearance_m": res.min_clearance_m, "train_epochs": res.train_epochs,
+            "min_clearance_m": res.min_clearance_m,
+            "margin_kept": bool(res.path is not None and res.min_clearance_m >= cfg.planner.grow_tolerance_m - 1e-9),
+            "train_epochs": res.train_epochs,
             "train_mse": res.train_mse, "train_misclassified": res.train_misclassified}
     if res.status == "no_path":
         info["reason"] = "no collision-free path to the goal among the known obstacles"
@@ -75,7 +77,9 @@ def _plan(cfg: Config, world: World, planner_cache=None):
     tol = cfg.planner.grow_tolerance_m
     yard = shortest_path(start, goal, known, env.bounds, env.robot.radius, margin=tol, wall_margin=tol)
     info["yardstick_length_m"] = yard.length_m if yard.found else None
-    info["length_ratio"] = (res.length_m / yard.length_m) if (yard.found and res.path is not None) else None
+    # a path that collides is not a candidate for "how short": its ratio is left undefined
+    info["length_ratio"] = (res.length_m / yard.length_m) if (yard.found and res.path is not None
+                                                              and res.collision_free) else None
     arrays = res.to_arrays() if res.net is not None else {}
     return res.path, info, arrays
 
@@ -131,6 +135,7 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
     keeps no trace in memory (``result.trace`` empty), so a long run's memory stays ~100 B per step.
     """
     wall0 = time.perf_counter()
+    cfg = with_scene(cfg)  # env.scene's generated start, goal and known obstacles (navexp.scenes)
     env, tc = cfg.env, cfg.tracker
     T0, R = env.T0, env.robot.R
     world, path, plan_info, plan_arrays, layout, setup_error = _world_and_path(cfg, planner_cache)
@@ -232,4 +237,6 @@ def _free_path_error(env, world: World) -> Optional[str]:
 
 def _plan_metrics(plan_info: dict) -> dict:
     return {f"plan_{k}": v for k, v in plan_info.items()
-            if k in ("collision_free", "length_m", "length_ratio", "iterations", "time_s", "status", "cache_hit")}
+            if k in ("collision_free", "margin_kept", "min_clearance_m", "length_m", "length_ratio", "yardstick_length_m",
+                     "iterations",
+                     "time_s", "status", "cache_hit")}

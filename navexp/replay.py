@@ -38,11 +38,14 @@ def _finite_any(a) -> bool:
 
 
 def _scene(log: NavexpLog):
-    """(config or None, World or None): the stored config's obstacles plus the unknown ones its ``env.layout``
-    places along the logged path (regenerated as the episode generated them)."""
+    """(config or None, World or None): the stored config's obstacles (with its ``env.scene``'s start, goal and
+    known obstacles) plus the unknown ones its ``env.layout`` places along the logged path (regenerated as the
+    episode generated them)."""
+    from .config import with_scene
+
     try:
-        cfg = log.config()
-    except LogError:
+        cfg = with_scene(log.config())
+    except (LogError, RuntimeError):
         return None, None
     from .episode import layout_obstacles
     from .world import World

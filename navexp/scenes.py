@@ -13,7 +13,7 @@ from typing import Sequence, Tuple
 import numpy as np
 
 __all__ = ["DEFAULT_BOUNDS", "DEFAULT_START", "DEFAULT_GOAL", "FIG10_CIRCLES", "fig10_scene", "random_blocked_scene",
-           "random_known_scene"]
+           "random_known_scene", "SCENE_KINDS", "SCENE_SEED", "SCENE_MARGIN", "generated_scene"]
 
 DEFAULT_BOUNDS: Tuple[float, float, float, float] = (-0.2, 2.2, -0.2, 2.2)  # Sec. 6.1
 DEFAULT_START = (0.0, 2.0)  # Sec. 6.1
@@ -117,3 +117,45 @@ def random_blocked_scene(rng: np.random.Generator, bounds: Sequence[float] = DEF
             continue
         out.append([float(c[0]), float(c[1]), float(r)])
     return s, g, np.array(out, dtype=float).reshape(-1, 3)
+
+
+#: the families of generated known-obstacle scenes (``env.scene.kind``; ``benchmarks/eval_planner_scenes.py``)
+SCENE_KINDS = ("random", "blocked")
+SCENE_SEED = 2024  # the families' own seed: scene ``i`` of a family is the same in every run and benchmark
+#: the clearance a blocked scene must leave for a path (the planners' default tolerance ``grow_tolerance_m``):
+#: a draw the exact shortest path cannot pass with it is replaced (never handed to a run)
+SCENE_MARGIN = 0.02
+MAX_SCENE_DRAWS = 1000
+
+
+def generated_scene(kind: str, index: int, bounds: Sequence[float] = DEFAULT_BOUNDS, robot_radius: float = 0.04):
+    """Scene ``index`` of a seeded family: ``(start (x, y, theta), goal (x, y), circles (K, 3))``, all known.
+
+    ``random``: the Generator seeded with ``(SCENE_SEED, 0, index)`` draws 2..6 circles of radius 0.1..0.3 m
+    (:func:`random_known_scene`) between the paper's start (0, 2) and goal (2, 0); the straight line is often
+    free and a walled-in goal can occur (the planner's ``no_path`` case). ``blocked``: the Generator seeded
+    with ``(SCENE_SEED, 1, index)`` draws :func:`random_blocked_scene` (the straight line is always blocked); a
+    draw whose goal the exact shortest path cannot reach with ``SCENE_MARGIN`` to obstacles and walls is
+    replaced by the draw of ``(SCENE_SEED, 1, index, k)``, k = 1, 2, ... . The start heading faces the goal.
+    """
+    from .planner.yardstick import shortest_path  # noqa: PLC0415
+
+    if kind not in SCENE_KINDS:
+        raise ValueError(f"kind: must be one of {', '.join(SCENE_KINDS)}, got {kind!r}")
+    if index < 0:
+        raise ValueError(f"index: must be non-negative, got {index}")
+    if kind == "random":
+        rng = np.random.default_rng([SCENE_SEED, 0, index])
+        k = int(rng.integers(2, 7))
+        c = random_known_scene(rng, k, bounds=bounds, robot_radius=robot_radius)
+        s, g = np.array(DEFAULT_START, float), np.array(DEFAULT_GOAL, float)
+    else:
+        for k in range(MAX_SCENE_DRAWS):
+            rng = np.random.default_rng([SCENE_SEED, 1, index] + ([k] if k else []))
+            s, g, c = random_blocked_scene(rng, bounds=bounds, robot_radius=robot_radius, margin=SCENE_MARGIN)
+            if shortest_path(s, g, c, bounds, robot_radius, margin=SCENE_MARGIN, wall_margin=SCENE_MARGIN).found:
+                break
+        else:
+            raise RuntimeError(f"generated_scene: no solvable blocked scene in {MAX_SCENE_DRAWS} draws")
+    theta = math.atan2(g[1] - s[1], g[0] - s[0])
+    return np.array([s[0], s[1], theta]), np.asarray(g, float), np.asarray(c, float).reshape(-1, 3)
