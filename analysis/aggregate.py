@@ -30,10 +30,12 @@ __all__ = ["find_runs", "load_runs", "write_tables", "group_stats", "failures", 
 
 BASE_COLUMNS = BASE_NAMES
 #: Columns that repeat an experiment rather than define a condition: the run seed (disturbance, and any
-#: other draw) and the layout seed (where the unknown obstacles are).
-REPETITION_COLUMNS = ("seed", "env.layout.seed", "config.seed", "config.env.layout.seed")
+#: other draw), the layout seed (where the unknown obstacles are) and the generated scene's index.
+REPETITION_COLUMNS = ("seed", "env.layout.seed", "config.seed", "config.env.layout.seed", "env.scene.seed",
+                      "config.env.scene.seed")
 #: bookkeeping, not results: never shown for merely varying
-BOOKKEEPING = frozenset({"plan_time_s", "plan_cache_hit", "reference_arrival_s", "plan_status", "plan_iterations"})
+BOOKKEEPING = frozenset({"plan_time_s", "plan_cache_hit", "reference_arrival_s", "plan_status", "plan_iterations",
+                         "plan_yardstick_length_m"})
 
 
 def _progress(k: int, n: int, what: str = "runs read", stream=None):

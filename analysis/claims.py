@@ -33,7 +33,7 @@ RULE1 = "config.rule1"
 LIMITER = "config.tracker.limiter"
 SIZE = "config.env.layout.kind"
 #: what two runs must share to be a pair: the run seed and the layout (kind and seed)
-PAIR_KEYS = ("config.seed", "config.env.layout.seed")
+PAIR_KEYS = ("config.seed", "config.env.layout.seed", "config.env.scene.seed")
 
 def members(family: str, group: str) -> Tuple[str, ...]:
     """The variants of ``family`` in the registry group ``group`` (``navexp.variants.REGISTRIES``), the
@@ -82,6 +82,15 @@ CLAIMS: List[Claim] = [
           "plan_collision_free", "higher", threshold=0.95, per=PLANNER),
     Claim("fig10", "The path is close to the shortest one (Sec. 6.4): length within 10 % of the exact shortest "
           "path.", "bound", "plan_length_ratio", "lower", threshold=1.10, per=PLANNER),
+] + [  # the same two claims on the generated scene families (experiment=planner_scenes), one family at a time
+    c for fam in ("random", "blocked") for c in (
+        Claim("planner_scenes", f"The planner produces a collision-free path (Fig. 10b) on {fam} scenes: in at "
+              "least 95 % of runs.", "bound", "plan_collision_free", "higher", threshold=0.95, per=PLANNER,
+              within=(("config.env.scene.kind", (fam,)),)),
+        Claim("planner_scenes", f"The path is close to the shortest one (Sec. 6.4) on {fam} scenes: length "
+              "within 10 % of the exact shortest path.", "bound", "plan_length_ratio", "lower", threshold=1.10,
+              per=PLANNER, within=(("config.env.scene.kind", (fam,)),)))
+] + [
     Claim("fig11", "NN1 alone collides less often than NN2 alone (Fig. 11a, b).", "compare", "collided", "lower",
           AVOIDER, NN1, NN2),
     Claim("fig11", "NN1+NN2 together avoid the obstacles (Fig. 11c): collision rate below 5 %.", "bound",

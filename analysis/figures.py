@@ -43,7 +43,7 @@ METRIC_INFO: Dict[str, Tuple[str, str]] = {
     "jumps_not_settled": ("jumps not settled", "count"),
     "plan_collision_free": ("plan collision-free", "rate"),
     "plan_length_m": ("plan length", "m"),
-    "plan_length_ratio": ("plan length / shortest path", "1"),
+    "plan_length_ratio": ("plan length / shortest path (collision-free plans)", "1"),
     "plan_iterations": ("plan iterations", "count"),
     "rms_error_before_change_m": ("RMS error before the mass change", "m"),
     "rms_error_after_change_m": ("RMS error after the mass change", "m"),
@@ -277,10 +277,36 @@ def _as_list(v):
     return None
 
 
+def scene_of(row) -> Optional[tuple]:
+    """``(start, goal, circles)`` of the run's generated scene (``env.scene``, regenerated as the run did), or
+    None when it has none."""
+    kind = row.get("config.env.scene.kind")
+    if not isinstance(kind, str) or not kind:
+        return None
+    from navexp.scenes import generated_scene
+
+    try:
+        bounds = _as_list(row.get("config.env.bounds")) or [-0.2, 2.2, -0.2, 2.2]
+        rr = float(row.get("config.env.robot.radius", 0.04))
+        return generated_scene(kind, int(row.get("config.env.scene.seed", 0)), bounds, rr)
+    except (TypeError, ValueError, RuntimeError):
+        return None
+
+
+def goal_of(row) -> Optional[list]:
+    """The run's goal: its generated scene's, else its config's ``env.goal``."""
+    sc = scene_of(row)
+    return [float(v) for v in sc[1]] if sc is not None else _as_list(row.get("config.env.goal"))
+
+
 def obstacles_of(row, summary_layout=None) -> List[dict]:
-    """Known and unknown obstacles of a run: its config's ``env.obstacles`` plus the generated layout."""
+    """Known and unknown obstacles of a run: its config's ``env.obstacles``, its generated scene's known ones
+    and the generated layout."""
     obs = []
-    for src in (_as_list(row.get("config.env.obstacles")), summary_layout):
+    sc = scene_of(row)
+    scene = [{"circles": [[float(v) for v in c]], "known": True, "name": f"scene_{i}"}
+             for i, c in enumerate(sc[2])] if sc is not None else None
+    for src in (_as_list(row.get("config.env.obstacles")), scene, summary_layout):
         for o in src or []:
             if isinstance(o, dict):
                 obs.append(o)
@@ -335,7 +361,7 @@ def trajectory_panels(examples: List[Tuple[str, str, dict, Optional[list]]], log
         if len(t):
             handles.setdefault("start", ax.plot(s["x"][0], s["y"][0], "k^", ms=5, ls="none")[0])
             handles.setdefault("end of the run", ax.plot(s["x"][-1], s["y"][-1], "ks", ms=4, ls="none")[0])
-        goal = _as_list(row.get("config.env.goal"))
+        goal = goal_of(row)
         if goal:
             handles.setdefault("goal", ax.plot(goal[0], goal[1], "*", color="tab:green", ms=10, ls="none")[0])
         b = _as_list(row.get("config.env.bounds"))

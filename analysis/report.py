@@ -309,6 +309,13 @@ def _section(lines: List[str], section: str, d: pd.DataFrame, out_dir: Path, ver
             fig = bar_panels(cells, ab.metrics, title, out_dir / f"{slug}_metrics.png")
             if fig is not None:
                 lines += [f"![{slug} metrics]({slug}_metrics.png)", ""]
+    if ab.metrics:
+        from .sensitivity import sensitivity_figure  # noqa: PLC0415
+
+        want = [m for m in ("success", "collided", "time_to_goal_s") if m in ab.metrics] or ab.metrics[:3]
+        p, msg = sensitivity_figure(ab.frame, ab.factors, ab.levels, want, title, out_dir / f"{slug}_sensitivity.png")
+        if p is not None:
+            lines += [f"![{slug} sensitivity]({p.name})", "", f"Sensitivity: {msg}.", ""]
     if ab.comparisons:
         skipped = sorted({f"`{c['metric']}` ({_fname(c['factor'])} = {c['a'] if not np.isfinite(c.get('mean_a', np.nan)) else c['b']})"
                           for c in ab.comparisons if c["test"] in ("no pairs", "a group without values")})
@@ -331,7 +338,22 @@ def _section(lines: List[str], section: str, d: pd.DataFrame, out_dir: Path, ver
         if p:
             lines += [f"![tracking error around the mass change]({p.name})", ""]
         lines += [f"- {n}" for n in notes] + ([""] if notes else [])
-    if draw_logs and key not in ("fig10", "fig13"):
+    if key == "planner_scenes":
+        from .planner_scenes import scene_figure, scene_table  # noqa: PLC0415
+
+        header, rows = scene_table(d)
+        lines += ["### Per scene family and planner", "",
+                  "Over every run (also those that end `error` because their scene has no path): the scenes the "
+                  "exact shortest path solves with the planner's tolerance (`planner.grow_tolerance_m`) from "
+                  "obstacles and walls; over those, the paths free of collision and those that keep the tolerance "
+                  "from obstacles and walls (Wilson 95 %); the length ratio to that shortest path over the "
+                  "collision-free paths; `no_path` on the unsolvable scenes; the planning time of runs that "
+                  "trained their net (wall clock).", "", _md_table(header, rows), ""]
+        if draw_logs:
+            p, msg = scene_figure(d, out_dir / f"{slug}_worst.png")
+            lines += ([f"![worst scenes]({p.name})", "", f"Figure: {msg}.", ""] if p
+                      else [f"Scene figure not drawn: {msg}.", ""])
+    if draw_logs and key not in ("fig10", "fig13", "planner_scenes"):
         ex = _examples(ab)
         logs, notes = _read_logs([r for _l, r, _row, _lay in ex], "trajectories", progress)
         fig = trajectory_panels(ex, logs, title,
@@ -374,7 +396,7 @@ def build_report(folders: Sequence, out_dir, progress: bool = True, draw_logs: b
     if not any(find_runs(f) for f in folders):
         raise ValueError("no runs found (no summary.json or .hydra/ under the folders)")
     df = load_runs(folders, progress=progress)
-    df = derived(df)
+    df = derived(_dedupe(df))
     out_dir.mkdir(parents=True, exist_ok=True)
     stage = Path(tempfile.mkdtemp(prefix=STAGING, dir=out_dir))
     try:
@@ -382,6 +404,27 @@ def build_report(folders: Sequence, out_dir, progress: bool = True, draw_logs: b
         return _commit(stage, out_dir)
     finally:
         shutil.rmtree(stage, ignore_errors=True)
+
+
+def _dedupe(df: pd.DataFrame) -> pd.DataFrame:
+    """One row per run: the same folder found twice, or runs with the same config hash (the same simulation:
+    one setting in two one-at-a-time sweeps, a sweep given with its parent folder), counted once — a valid one
+    first, then the latest. ``attrs["duplicates"]`` counts the rows dropped."""
+    n0 = len(df)
+    d = df.drop_duplicates(subset=["run_dir"]) if "run_dir" in df.columns else df
+    if "config_hash" in d.columns:
+        has = d["config_hash"].notna() & (d["config_hash"].astype(str) != "")
+        conf = [c for c in d.columns if c.startswith("config.")]  # the hash claims the configs agree: check it
+        sig = pd.Series(["\x1f".join(map(repr, row)) for row in d[conf].itertuples(index=False, name=None)]
+                        if conf else "", index=d.index)
+        key = d.assign(_v=~d["valid"].astype(bool), _t=d.get("started_at", pd.Series("", index=d.index)).astype(str),
+                       _sig=sig)
+        key = key.sort_values(["_v", "_t"], ascending=[True, False], kind="stable")
+        keep = key[has.loc[key.index]].drop_duplicates(subset=["config_hash", "_sig"] + (["experiment"] if "experiment" in key.columns else [])).index.union(d.index[~has])
+        d = d.loc[d.index.isin(keep)]
+    d = d.copy()
+    d.attrs = dict(df.attrs, duplicates=n0 - len(d))
+    return d
 
 
 STAGING = ".report-staging-"
@@ -414,6 +457,9 @@ def _build(df: pd.DataFrame, folders: Sequence, out_dir: Path, progress: bool, d
              "or unreadable. One section per experiment bundle the runs recorded; `success` = status ok, "
              "`collided` = status collision or any collision. The run table is `runs.parquet` / `runs.csv` "
              "beside this file.", ""]
+    if df.attrs.get("duplicates"):
+        lines += [f"{df.attrs['duplicates']} more runs had the config hash of a run above (the same simulation: "
+                  "one setting in two sweeps, or a folder given twice) and are counted once.", ""]
     bad = df[~df["valid"]]
     lines += ["## Run status", "",
               _md_table(["status", "runs"], [[s, str(n)] for s, n in df["status"].value_counts().items()]), ""]
@@ -436,7 +482,7 @@ def _build(df: pd.DataFrame, folders: Sequence, out_dir: Path, progress: bool, d
         if used_slugs[slug] > 1:
             slug += f"_{used_slugs[slug]}"
         _section(lines, key, d, out_dir, verdicts, progress, draw_logs, slug)
-    missing = [f"`{k}` — {TITLES[SECTION_OF_BUNDLE[k]]}" for k in _ORDER if k not in present]
+    missing = [f"`{k}` — {TITLES[SECTION_OF_BUNDLE[k]]}" for k in _ORDER if k not in present and k.startswith("fig")]
     if missing:
         lines += ["## Paper bundles without runs here", "",
                   "(no run recorded one of these bundles; `scripts/reproduce_paper.sh` runs them all)", "",

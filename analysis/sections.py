@@ -6,7 +6,7 @@ any other bundle and runs without one get an ablation section of their own. Neve
 
 The ablation analysis (:func:`ablation`) of a section: the factors are the overrides that vary across its
 runs (a key some runs do not override takes the value from their config); the constant overrides are
-listed once; the run seed and the layout seed are repetitions. One row per cell gives, per metric, the n
+listed once; the run seed, the layout seed and the scene seed are repetitions. One row per cell gives, per metric, the n
 of runs where the metric is defined beside its mean and 95 % interval. Comparisons of the levels of each
 factor pair runs that share seed, layout and the other factors' levels (McNemar for rates, paired t with
 Wilcoxon beside it for values, with effect sizes), unpaired (Fisher, Welch) where no such pairs exist; a
@@ -31,7 +31,7 @@ __all__ = ["SECTION_OF_BUNDLE", "TITLES", "section_key", "figure_of", "section_t
 
 SECTION_OF_BUNDLE = {"fig10_planner": "fig10", "fig11_avoider": "fig11", "fig11_dead_end": "fig11",
                      "fig11_field": "fig11", "fig12_discontinuity": "fig12", "fig13_mass_change": "fig13",
-                     "fig14_rule1": "fig14", "fig15_moving": "fig15"}
+                     "fig14_rule1": "fig14", "fig15_moving": "fig15", "planner_scenes": "planner_scenes"}
 TITLES = {
     "fig10": "Fig. 10 — planned path and collision-penalty surface",
     "fig11": "Fig. 11 — avoider variants (NN1, NN2, NN1+NN2, emotional)",
@@ -39,6 +39,7 @@ TITLES = {
     "fig13": "Fig. 13 — tracking error before and after the mass change",
     "fig14": "Fig. 14 — Rule 1 with small and large obstacles",
     "fig15": "Fig. 15 — moving obstacles",
+    "planner_scenes": "Planner — generated scenes (random and blocked-line)",
 }
 #: the metrics each paper figure is about (shown in its section, in this order)
 FIGURE_METRICS = {
@@ -48,6 +49,8 @@ FIGURE_METRICS = {
     "fig13": ["rms_error_before_change_m", "rms_error_after_change_m", "rms_tracking_error_m"],
     "fig14": ["delay_s", "lag_after_detour_m", "success", "collided", "time_in_avoid_s", "detours"],
     "fig15": ["success", "collided", "min_clearance_m", "delay_s", "time_in_avoid_s"],
+    "planner_scenes": ["plan_collision_free", "plan_margin_kept", "plan_length_ratio", "plan_min_clearance_m",
+                       "success"],
 }
 #: the metrics a factor is about (always shown when the factor varies)
 FACTOR_METRICS = {
@@ -57,6 +60,7 @@ FACTOR_METRICS = {
     "tracker.limiter": ["peak_wheel_speed_mps", "settling_time_lb_s"],
     "planner": ["plan_collision_free", "plan_length_ratio", "success"],
     "env.layout.kind": ["success", "collided", "delay_s"],
+    "env.scene.kind": ["plan_collision_free", "plan_margin_kept", "plan_length_ratio"],
     "jump_deg": ["settling_time_lb_s", "peak_wheel_speed_mps"],
 }
 
@@ -70,7 +74,8 @@ def section_key(experiment) -> str:
 
 
 def figure_of(section: str) -> str:
-    """``fig10``..``fig15`` for the paper's bundles, else ``ablation``."""
+    """``fig10``..``fig15`` for the paper's bundles, ``planner_scenes`` for the planner's scene families, else
+    ``ablation``."""
     return SECTION_OF_BUNDLE.get(section, "ablation")
 
 
@@ -182,13 +187,18 @@ def _repetitions(d: pd.DataFrame) -> Tuple[str, bool]:
     has_layout = kind.notna().any()
     lseeds = d.loc[kind.notna(), "config.env.layout.seed"].nunique() if has_layout and \
         "config.env.layout.seed" in d.columns else 0
+    skind = d["config.env.scene.kind"] if "config.env.scene.kind" in d.columns else pd.Series(dtype=object)
+    sseeds = d.loc[skind.notna(), "config.env.scene.seed"].nunique() if skind.notna().any() and \
+        "config.env.scene.seed" in d.columns else 0
     parts = []
     if seeds > 1:
         parts.append(f"{seeds} run seeds")
     if lseeds > 1:
         parts.append(f"{lseeds} layout seeds (`env.layout.seed`: where the unknown obstacles are)")
+    if sseeds > 1:
+        parts.append(f"{sseeds} scenes per family (`env.scene.seed`: the generated known obstacles)")
     text = " × ".join(parts) if parts else "one run per cell"
-    return text, seeds > 1 and lseeds <= 1
+    return text, seeds > 1 and lseeds <= 1 and sseeds <= 1
 
 
 def _pick_metrics(d: pd.DataFrame, factors: List[str], section: str) -> List[str]:
