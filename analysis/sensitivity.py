@@ -91,7 +91,7 @@ def sensitivity_curves(frame: pd.DataFrame, factors: List[str], levels: Dict[str
                 if any(s[2] > 0 for s in st):
                     curves.append(dict(factor=f, metric=m, series=", ".join(f"{c.split('.')[-1]} = {v}"
                                                                             for c, v in zip(cats, key)) or "all runs",
-                                       x=np.array(xs, float), stats=st))
+                                       key=tuple(key), x=np.array(xs, float), stats=st))
     return ref, curves
 
 
@@ -109,7 +109,15 @@ def sensitivity_figure(frame: pd.DataFrame, factors: List[str], levels: Dict[str
     fig, axes = plt.subplots(len(shown), len(numeric), figsize=(3.4 * len(numeric) + 1.8, 2.6 * len(shown) + 0.8),
                              squeeze=False)
     series = sorted({c["series"] for c in curves})
-    colours = {s: plt.get_cmap("tab10")(i % 10) for i, s in enumerate(series)}
+    # colour from the first categorical factor's level, line style from the second's (e.g. avoider, scene kind)
+    keys = {c["series"]: c["key"] for c in curves}
+    first = sorted({k[0] for k in keys.values() if k})
+    second = sorted({k[1] for k in keys.values() if len(k) > 1})
+    styles = ("-", "--", ":", "-.")
+    colours = {s: plt.get_cmap("tab10")((first.index(k[0]) if k else 0) % 10) for s, k in keys.items()}
+    lines = {s: styles[second.index(k[1]) % len(styles)] if len(k) > 1 else "-" for s, k in keys.items()}
+    if len(first) <= 1:  # one level of the first factor: colours by series
+        colours = {s: plt.get_cmap("tab10")(i % 10) for i, s in enumerate(series)}
     handles = {}
     for j, f in enumerate(numeric):
         for i, m in enumerate(shown):
@@ -123,7 +131,8 @@ def sensitivity_figure(frame: pd.DataFrame, factors: List[str], levels: Dict[str
                 lo = np.array([s[3] if s[2] > 1 else np.nan for s in st], float)
                 hi = np.array([s[4] if s[2] > 1 else np.nan for s in st], float)
                 err = np.vstack([np.where(np.isfinite(lo), y - lo, 0), np.where(np.isfinite(hi), hi - y, 0)])
-                h = ax.errorbar(c["x"] + (k - (len(series) - 1) / 2) * dodge, y, yerr=err, marker="o", ms=4, capsize=3, lw=1.3, color=colours[c["series"]])
+                h = ax.errorbar(c["x"] + (k - (len(series) - 1) / 2) * dodge, y, yerr=err, marker="o", ms=4, capsize=3, lw=1.3, color=colours[c["series"]],
+                                ls=lines[c["series"]])
                 handles.setdefault(c["series"], h)
             ax.axvline(float(ref[f]), color="0.6", lw=0.8, ls=":")
             if metric_unit(m) == "rate":
