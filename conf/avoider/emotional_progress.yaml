@@ -19,6 +19,8 @@
 #   reference has stopped (goal_tolerance 0.03 m; Kanayama's law cannot remove a lateral offset at v_r = 0).
 #   fig14 (study_tracker.py --layouts 20, rbf_rls): small 20/20 (emotional 20/20), large 16/20 (emotional
 #   18/20); every timeout of both avoiders is the robot parked 3.1-8.8 cm from the goal, no collision.
+#   On 50 layouts (2026-12-21): large 40/50 against emotional's 39/50 (6 vs 5 layouts reached by one only),
+#   50/50 for both with tracker.terminal=home; small 50/50 for both.
 #   Fig. 15 shifted +-1 s (20 runs): 5 collide, 13 reach (emotional 11 and 8); study_fig15_side.py (70
 #   runs): 15/70 collide, 47/70 reach (emotional 21/70 and 48/70; 7 of the variant's 8 timeouts parked
 #   3-8 cm from the goal). The stall escape does not change fig14 or Fig. 15 (identical with stall_time_s=0).
