@@ -306,9 +306,13 @@ def _section(lines: List[str], section: str, d: pd.DataFrame, out_dir: Path, ver
         else:
             cells = [(("\n".join(f"{_fname(f)} = {v}" for f, v in zip(ab.factors, k)) or "all runs"), stats[tuple(k)])
                      for k, _g in ab.cells]
-            fig = bar_panels(cells, ab.metrics, title, out_dir / f"{slug}_metrics.png")
-            if fig is not None:
-                lines += [f"![{slug} metrics]({slug}_metrics.png)", ""]
+            if len(cells) > MAX_BAR_CELLS:  # unreadable, and slow to lay out: the table has them
+                lines += [f"Bar chart not drawn: {len(cells)} cells (more than {MAX_BAR_CELLS}); the table above "
+                          "has every cell (and a sensitivity figure, when drawn below, the numeric factors).", ""]
+            else:
+                fig = bar_panels(cells, ab.metrics, title, out_dir / f"{slug}_metrics.png")
+                if fig is not None:
+                    lines += [f"![{slug} metrics]({slug}_metrics.png)", ""]
     if ab.metrics:
         from .sensitivity import sensitivity_figure  # noqa: PLC0415
 
@@ -428,6 +432,7 @@ def _dedupe(df: pd.DataFrame) -> pd.DataFrame:
 
 
 STAGING = ".report-staging-"
+MAX_BAR_CELLS = 24  # a section with more cells gets no bar chart (one bar per cell)
 
 
 def _commit(stage: Path, out_dir: Path) -> Path:

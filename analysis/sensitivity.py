@@ -2,7 +2,7 @@
 
 A factor of a section (:class:`analysis.sections.Ablation`) is *numeric* when every level reads as a number
 and it has at least three levels (``avoider.K=0.55,0.7,0.85``). For each numeric factor F the figure has
-one column, for each shown metric one row: the metric's mean and 95 % interval (Wilson's for rates) at each
+one column of panels (three factors side by side per block of rows), for each shown metric one row: the metric's mean and 95 % interval (Wilson's for rates) at each
 level of F, one line per combination of the section's other, categorical factors (e.g. the avoider and the
 scene kind), over the runs whose *other* numeric factors sit at their reference level. The reference level
 of a numeric factor is the level most runs have (in a one-at-a-time design — one sweep per constant, the
@@ -88,7 +88,7 @@ def sensitivity_curves(frame: pd.DataFrame, factors: List[str], levels: Dict[str
                     v = _numeric(g.loc[g[f] == lv, col])
                     xs.append(_num(lv))
                     st.append(t_ci(v))
-                if any(s[2] > 0 for s in st):
+                if sum(s[2] > 0 for s in st) >= 2:  # a curve needs two levels (e.g. not another avoider's constant)
                     curves.append(dict(factor=f, metric=m, series=", ".join(f"{c.split('.')[-1]} = {v}"
                                                                             for c, v in zip(cats, key)) or "all runs",
                                        key=tuple(key), x=np.array(xs, float), stats=st))
@@ -106,8 +106,12 @@ def sensitivity_figure(frame: pd.DataFrame, factors: List[str], levels: Dict[str
     if not shown:
         return None, "no metric is defined in the valid runs"
     plt = pyplot()
-    fig, axes = plt.subplots(len(shown), len(numeric), figsize=(3.4 * len(numeric) + 1.8, 2.6 * len(shown) + 0.8),
+    ncol = min(3, len(numeric))  # blocks of three constants, each block a row of panels per metric
+    nblk = math.ceil(len(numeric) / ncol)
+    fig, grid = plt.subplots(len(shown) * nblk, ncol, figsize=(3.6 * ncol + 2.6, 2.5 * len(shown) * nblk + 0.8),
                              squeeze=False)
+    for a in grid.flat[:]:
+        a.set_visible(False)
     series = sorted({c["series"] for c in curves})
     # colour from the first categorical factor's level, line style from the second's (e.g. avoider, scene kind)
     keys = {c["series"]: c["key"] for c in curves}
@@ -119,9 +123,13 @@ def sensitivity_figure(frame: pd.DataFrame, factors: List[str], levels: Dict[str
     if len(first) <= 1:  # one level of the first factor: colours by series
         colours = {s: plt.get_cmap("tab10")(i % 10) for i, s in enumerate(series)}
     handles = {}
-    for j, f in enumerate(numeric):
+    axes = []
+    for jf, f in enumerate(numeric):
+        b, j = divmod(jf, ncol)
         for i, m in enumerate(shown):
-            ax = axes[i, j]
+            ax = grid[b * len(shown) + i, j]
+            ax.set_visible(True)
+            axes.append(ax)
             xs = [float(v) for v in levels[f]]
             dodge = 0.012 * (max(xs) - min(xs))  # the series side by side at each level, so their bars do not hide
             for c in (c for c in curves if c["factor"] == f and c["metric"] == m):
@@ -143,13 +151,14 @@ def sensitivity_figure(frame: pd.DataFrame, factors: List[str], levels: Dict[str
             if i == len(shown) - 1:
                 ax.set_xlabel(f, fontsize=8)
             if j == 0:
-                ax.set_ylabel(metric_label(m), fontsize=8)
+                ax.set_ylabel(metric_label(m), fontsize=7)
             ax.grid(alpha=0.3)
     fig.legend(list(handles.values()), list(handles.keys()), loc="upper left", bbox_to_anchor=(1.0, 0.93),
                fontsize=7, frameon=False)
     fig.suptitle(f"{title}: sensitivity (mean and 95 % interval per level)", fontsize=9)
-    _finish(fig, path, list(axes.flat))
+    _finish(fig, path, axes)
     slice_text = ", ".join(f"`{f} = {ref[f]}`" for f in numeric)
-    caption = (f"one column per numeric factor, each over the runs with the other numeric factors at their "
-               f"reference level (the level most runs have; dotted line): {slice_text}")
+    caption = (f"one column of panels (goal, collision, time) per numeric factor, three factors per row of "
+               f"blocks, each over the runs with the other numeric factors at their reference level (the level "
+               f"most runs have; dotted line): {slice_text}; a series appears where it has two or more levels")
     return path, caption

@@ -30,4 +30,4 @@ for s in "${SWEEPS[@]}"; do
     || { rc=$?; tail -3 "$OUT/$key.log" >&2; [ "$rc" -eq 3 ] || exit "$rc"; }
   tail -2 "$OUT/$key.log" >&2
 done
-"$PY" -m navexp.analysis.report "$OUT"/avoider.* -o "$OUT/report"
+"$PY" -m navexp.analysis.report "$OUT"/avoider.*/ -o "$OUT/report"

@@ -90,3 +90,17 @@ def test_report_draws_the_sensitivity_figure_with_its_slice(tmp_path):
 def test_no_figure_without_a_numeric_factor_of_three_levels():
     assert numeric_factors(["avoider", "rule1", "seedless"], {"avoider": ["plain", "emotional"],
                                                               "rule1": ["false", "true"], "seedless": ["1", "2"]}) == []
+
+
+def test_no_bar_chart_beyond_max_cells_the_table_keeps_them(tmp_path):
+    from analysis.report import MAX_BAR_CELLS
+
+    for k in range(MAX_BAR_CELLS + 1):  # one numeric factor with that many levels, 2 seeds each
+        for seed in range(2):
+            _write(tmp_path / "sw" / f"{k}-{seed}", "emotional", 0.5 + 0.01 * k, 0.1, seed,
+                   [f"avoider.K={0.5 + 0.01 * k:.2f}", f"env.layout.seed={seed}"])
+    rep = build_report([tmp_path / "sw"], tmp_path / "rep", progress=False, draw_logs=False).read_text()
+    assert f"Bar chart not drawn: {MAX_BAR_CELLS + 1} cells" in rep
+    assert not (tmp_path / "rep" / "avoider_tuning_metrics.png").exists()
+    assert all(f"| {round(0.5 + 0.01 * k, 2):g} |" in rep for k in range(MAX_BAR_CELLS + 1))  # the table lists every cell
+    assert (tmp_path / "rep" / "avoider_tuning_sensitivity.png").exists()
