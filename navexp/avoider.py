@@ -36,9 +36,9 @@ things, each answering a failure measured in the paper's ``emotional``
    is brief and repeated (a vehicle circling in front of a wall), progress
    drains it even while the walls are in view, and a detour (moving away
    from or across the goal direction, u = 1) keeps it for ~1/b_d updates
-   instead of 1/b if b_d < b (the default b_d = b: study_tuning.py found the
-   longer memory helps the vehicle alone in nested dead ends but leaves the
-   integrated robot behind its reference in fig14).
+   instead of 1/b if b_d < b (the default b_d = b: the tuning sweep,
+   scripts/tune_avoider.sh, found that a longer memory leaves the integrated
+   robot behind its reference in fig14).
 2. The goal is turned, not only weakened (``goal_turn="turn"``): NN2 (its
    weights × 1) follows the goal turned about the robot by φ = σ·arccos γ,
    σ = the more open side (S1 + S2 against S4 + S5) chosen while γ > 0.99
@@ -104,7 +104,7 @@ class AvoiderParams:
     """Avoider variant and parameters (paper defaults; Tables 3-4, Section 6.2)."""
 
     name: str = "emotional"  # a variant of AVOIDERS; its group says which networks drive
-    K: float = 0.7  # wheel-speed scale, m/s per unit motor-neuron output (not in the paper)
+    K: float = 0.7  # wheel-speed scale, m/s per unit motor-neuron output (not in the paper; conf/avoider/emotional.yaml)
     # Table 3 (NN1) and Table 4 (NN2); override only for experiments
     nn1_left_w: List[float] = field(default_factory=lambda: list(NN1_LEFT_W))
     nn1_left_b: float = NN1_LEFT_B
@@ -123,12 +123,12 @@ class AvoiderParams:
     f_max: float = 18.0
     b_gamma: float = 5.0  # b_γ
     gamma_form: str = "corrected"  # corrected: -tanh(f - b_γ); printed: -tanh(f + b_γ) (eq. 14)
-    amygdala_period_s: float = 0.1  # how often eq. (13) runs; 0 = every call (paper silent; measured, see report)
+    amygdala_period_s: float = 0.1  # how often eq. (13) runs; 0 = every call (paper silent; conf/avoider/emotional.yaml)
     # emotional_progress only (navexp's variant; see the module docstring)
     progress_speed_mps: float = 0.1  # v_p: speed made good toward the goal that counts as full progress
     xi3: float = 1.0  # ξ3: frustration added per update at no progress near an obstacle (> b·b_γ = 0.6: drives f to b_γ)
     progress_leak: float = 0.2  # b_p: extra leak per update at full progress
-    detour_leak: float = 0.12  # b_d: the leak at no progress (u = 1) instead of b; = b by default (study_tuning.py)
+    detour_leak: float = 0.12  # b_d: the leak at no progress (u = 1) instead of b; = b by default (scripts/tune_avoider.sh)
     progress_window_s: float = 2.0  # τ: averaging time of the speed made good, and memory of the last contact
     # what NN2 follows while frustrated: "turn" (the goal turned about the robot by φ = arccos γ toward the
     # more open side, weights × 1), "mirror" (the earlier form: for γ < 0 with the goal behind, the goal

@@ -34,13 +34,14 @@
 #   [0, 3.7 %] (U 35/36, V 33/46, nested 7/18); the paper's emotional 48/100 with 1 collision; the earlier
 #   form (goal_turn=mirror contact_yield=false seek_gate=false) 46/100 with 6 collisions.
 #   study_fig15_side.py (70 runs): 14/70 collide, 49/70 reach; emotional 20/70 and 49/70.
-# Constants from study_tuning.py (integrated system, 8 dead ends + 5 + 5 fig14 layouts per setting, one at a
-# time; coarse: the intervals at this size are wide, README "Deviations" 11):
-#   detour_leak 0.12 (= b): fig14 small/large 5/5, 5/5 against 4/5, 2/5 at 0.03 and 3/5, 2/5 at 0.01 (a long
-#     detour memory leaves the robot behind its reference); vehicle alone 0.03 did better on nested dead ends
-#     (12/18 against 7/18) but not overall (76/100 against 75/100).
-#   xi3 1.0, progress_leak 0.2, progress_speed_mps 0.1 (swept at detour_leak 0.03): no setting of the grid (xi3 0-2, b_p 0-0.5, v_p
-#     0.05-0.2) changed fig14 and the dead ends moved by at most 1/8: kept.
+# Constants from the tuning sweep (2026-12-21, SEEDS=40 scripts/tune_avoider.sh: integrated system, 40 layouts
+# per kind - generated dead ends, fig14 small, fig14 large - one constant at a time; README "Deviations" 11):
+# goal reached out of 40 (dead ends / large / small):
+#   xi3 0 / 0.5 / 1 / 2 -> 10/19/18/16, 22/39/33/31, 35/40/40/39: 1.0 kept (0.5 on held-out layouts 40-89:
+#     22/41/50 of 50 against 22/38/50, 92/100 alone against 93: no clear gain)
+#   detour_leak 0.03 / 0.06 / 0.12 -> 15/15/18, 13/23/33, 29/35/40: 0.12 (= b) kept
+#   progress_leak 0 / 0.2 / 0.5 and progress_speed_mps 0.05 / 0.1 / 0.2: flat (+-2) but v_p 0.2 on dead ends (12)
+#   K and amygdala_period_s: see conf/avoider/emotional.yaml (the same defaults for the variant)
 defaults:
   - /navexp_schema_avoider@_here_
 name: emotional_progress
