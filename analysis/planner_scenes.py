@@ -82,7 +82,8 @@ def scene_table(d: pd.DataFrame) -> Tuple[List[str], List[List[str]]]:
                      _rate(r["margin_kept"]), _q(r["ratio"], np.median), _q(r["ratio"], lambda x: np.percentile(x, 90)),
                      _q(r["ratio"], np.max), f"{r['no_path']}/{r['unsolvable']}",
                      _q(r["time"], np.median), _q(r["time"], np.max)
-                     + (f" ({r['cache_hits']} cache hits left out)" if r["cache_hits"] else "")])
+                     + (f" ({r['cache_hits']} cache hit{'s' if r['cache_hits'] != 1 else ''} left out)"
+                        if r["cache_hits"] else "")])
     return header, rows
 
 
