@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import textwrap
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple
 
@@ -372,7 +373,7 @@ def trajectory_panels(examples: List[Tuple[str, str, dict, Optional[list]]], log
         ax.set_xlabel("x [m]", fontsize=8)
         ax.set_ylabel("y [m]", fontsize=8)
         ax.tick_params(labelsize=7)
-        ax.set_title(f"{label}\n{row.get('status')}, seed {row.get('seed')}", fontsize=8)
+        ax.set_title(textwrap.fill(label, 46) + f"\n{row.get('status')}, seed {row.get('seed')}", fontsize=7)
     for ax in list(axes.flat)[len(ex):]:
         ax.axis("off")
     fig.legend(list(handles.values()), list(handles.keys()), loc="upper left", bbox_to_anchor=(1.0, 0.95),

@@ -358,7 +358,7 @@ def _section(lines: List[str], section: str, d: pd.DataFrame, out_dir: Path, ver
             lines += ([f"![worst scenes]({p.name})", "", f"Figure: {msg}.", ""] if p
                       else [f"Scene figure not drawn: {msg}.", ""])
     if draw_logs and key not in ("fig10", "fig13", "planner_scenes"):
-        ex = _examples(ab)
+        ex = _examples(ab)[:8]  # trajectory_panels draws at most 8: read only their logs
         logs, notes = _read_logs([r for _l, r, _row, _lay in ex], "trajectories", progress)
         fig = trajectory_panels(ex, logs, title,
                                 out_dir / f"{slug}_trajectories.png",
