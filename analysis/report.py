@@ -424,7 +424,8 @@ def _dedupe(df: pd.DataFrame) -> pd.DataFrame:
         key = d.assign(_v=~d["valid"].astype(bool), _t=d.get("started_at", pd.Series("", index=d.index)).astype(str),
                        _sig=sig)
         key = key.sort_values(["_v", "_t"], ascending=[True, False], kind="stable")
-        keep = key[has.loc[key.index]].drop_duplicates(subset=["config_hash", "_sig"] + (["experiment"] if "experiment" in key.columns else [])).index.union(d.index[~has])
+        subset = ["config_hash", "_sig"] + (["experiment"] if "experiment" in key.columns else [])
+        keep = key[has.loc[key.index]].drop_duplicates(subset=subset).index.union(d.index[~has])
         d = d.loc[d.index.isin(keep)]
     d = d.copy()
     d.attrs = dict(df.attrs, duplicates=n0 - len(d))

@@ -237,6 +237,5 @@ def _free_path_error(env, world: World) -> Optional[str]:
 
 def _plan_metrics(plan_info: dict) -> dict:
     return {f"plan_{k}": v for k, v in plan_info.items()
-            if k in ("collision_free", "margin_kept", "min_clearance_m", "length_m", "length_ratio", "yardstick_length_m",
-                     "iterations",
-                     "time_s", "status", "cache_hit")}
+            if k in ("collision_free", "margin_kept", "min_clearance_m", "length_m", "length_ratio",
+                     "yardstick_length_m", "iterations", "time_s", "status", "cache_hit")}
