@@ -278,6 +278,11 @@ def test_every_metric_a_run_records_has_a_label_with_its_unit_once():
     cfg = compose_config("experiment=fig13_mass_change", "env.t_max_s=1")
     res = run_episode(cfg, np.random.default_rng(0))
     names = [k for k, v in res.metrics.items() if isinstance(v, (int, float, bool)) or v is None]
+    # and a planned run's plan_* metrics (the straight planner: no training)
+    res = run_episode(compose_config("experiment=planner_scenes", "planner=straight", "env.t_max_s=1",
+                                     "cache_dir=null"), np.random.default_rng(0))
+    names += [k for k, v in res.metrics.items() if k.startswith("plan_") and k != "plan_status"]
+    assert {"plan_margin_kept", "plan_min_clearance_m", "plan_length_ratio"} <= set(names)
     assert {"chatter_share", "max_abs_omega_radps", "track_rms_lateral_error_m", "peak_wheel_speed_mps"} <= set(names)
     for name in names:
         title, label = metric_title(name), metric_label(name)
