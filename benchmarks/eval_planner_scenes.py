@@ -49,8 +49,8 @@ FAMILIES = SCENE_KINDS
 
 
 def scenes(family, n, a):
-    """Yield (i, start, goal, circles, solvable, yard, yard0) for scenes 0..n-1 of the family."""
-    for i in range(n):
+    """Yield (i, start, goal, circles, solvable, yard, yard0) for scenes first..first+n-1 of the family."""
+    for i in range(a.first, a.first + n):
         s3, g, c = generated_scene(family, i, DEFAULT_BOUNDS, a.robot_radius)
         s = s3[:2]
         yard = yardstick(s, g, c, a.robot_radius, a.margin)
@@ -75,6 +75,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n", type=int, default=100, help="number of scenes per family")
     ap.add_argument("--scenes", default="random,blocked", help=f"families, comma-separated: {FAMILIES}")
+    ap.add_argument("--first", type=int, default=0, help="index of the first scene (env.scene.seed)")
     ap.add_argument("--planners", default="straight,nn_penalty,nn_escape")
     ap.add_argument("--robot-radius", type=float, default=0.04)
     ap.add_argument("--set", action="append", default=[],
@@ -132,7 +133,8 @@ def main(argv=None):
                     print(f"{fam} scene {i:3d} k={len(c)} {name:10s} {r.status:9s} ratio={ratio:6.3f} "
                           f"clr obst={co:7.4f} wall={cw:7.4f} t={r.time_s:5.2f}s it={r.iterations} "
                           f"method={r.method} {'' if solvable else '(unsolvable)'}", flush=True)
-        print(f"\n== {fam} scenes: {a.n} (env.scene.seed 0..{a.n - 1}), {n_solvable} solvable by the yardstick; "
+        print(f"\n== {fam} scenes: {a.n} (env.scene.seed {a.first}..{a.first + a.n - 1}), "
+              f"{n_solvable} solvable by the yardstick; "
               f"wall time {time.time() - t_start:.0f} s; load average {os.getloadavg()[0]:.2f}")
         print(f"{'planner':11s} {'coll.free':>10s} {'share':>6s} {'margin kept':>11s} {'med.ratio':>9s} "
               f"{'p90':>6s} {'max':>6s} {'med.ratio0':>10s} {'med.clr':>7s} {'no_path ok':>10s} "
