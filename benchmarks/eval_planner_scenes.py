@@ -35,6 +35,7 @@ import dataclasses  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -56,6 +57,19 @@ def scenes(family, n, a):
         yard = yardstick(s, g, c, a.robot_radius, a.margin)
         yard0 = shortest_path(s, g, c, DEFAULT_BOUNDS, a.robot_radius)
         yield i, s, g, c, yard.found, yard, yard0
+
+
+def _configured(name):
+    """The planner's parameters as ``planner=<name>`` composes them (its YAML's values over the schema's)."""
+    from hydra import compose, initialize_config_dir  # noqa: PLC0415
+    from omegaconf import OmegaConf  # noqa: PLC0415
+
+    import navexp.app  # noqa: F401, PLC0415 - registers the schemas the YAML files extend
+
+    conf = Path(__file__).resolve().parent.parent / "conf"
+    with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
+        cfg = compose("config", overrides=[f"planner={name}"])
+    return dict(OmegaConf.to_container(cfg.planner, resolve=True))
 
 
 def yardstick(s, g, c, rr, margin):
@@ -98,11 +112,12 @@ def main(argv=None):
         t = fields[k]
         overrides[k] = (v.lower() in ("1", "true", "yes")) if t in (bool, "bool") else \
             (int(v) if t in (int, "int") else (float(v) if t in (float, "float") else v))
-    a.margin = PlannerParams(**overrides).grow_tolerance_m
+    base = {name: _configured(name) for name in names}  # each planner as its conf/planner/<name>.yaml sets it
+    a.margin = PlannerParams(**{**base[names[0]], **overrides}).grow_tolerance_m
     caches = {name: tempfile.mkdtemp(prefix=f"planner_cache_{name}_") for name in names}
     # compile the numba kernels on a throw-away scene (not timed)
     for name in names:
-        plan(PlannerParams(name=name, **overrides), DEFAULT_BOUNDS, DEFAULT_START, DEFAULT_GOAL,
+        plan(PlannerParams(**{**base[name], **overrides}), DEFAULT_BOUNDS, DEFAULT_START, DEFAULT_GOAL,
              np.array([[1.0, 1.0, 0.2]]), a.robot_radius, cache=PlannerCache(tempfile.mkdtemp()))
     print(f"load average {os.getloadavg()[0]:.2f} at start; margin (grow_tolerance_m) {a.margin} m; "
           f"overrides {overrides}")
@@ -114,7 +129,7 @@ def main(argv=None):
         for i, s, g, c, solvable, ref, ref0 in scenes(fam, a.n, a):
             n_solvable += solvable
             for name in names:
-                p = PlannerParams(name=name, **overrides)
+                p = PlannerParams(**{**base[name], **overrides})
                 cpu0 = time.process_time()
                 r = plan(p, DEFAULT_BOUNDS, s, g, c, a.robot_radius, cache=PlannerCache(caches[name]))
                 cpu = time.process_time() - cpu0  # this process's CPU: the time a loaded machine does not inflate
