@@ -46,6 +46,9 @@ from navexp.planner.plan import plan  # noqa: E402
 from navexp.planner.yardstick import shortest_path  # noqa: E402
 from navexp.scenes import DEFAULT_BOUNDS, DEFAULT_GOAL, DEFAULT_START, SCENE_KINDS, generated_scene  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from study_dead_ends import compose  # noqa: E402
+
 FAMILIES = SCENE_KINDS
 
 
@@ -61,15 +64,7 @@ def scenes(family, n, a):
 
 def _configured(name):
     """The planner's parameters as ``planner=<name>`` composes them (its YAML's values over the schema's)."""
-    from hydra import compose, initialize_config_dir  # noqa: PLC0415
-    from omegaconf import OmegaConf  # noqa: PLC0415
-
-    import navexp.app  # noqa: F401, PLC0415 - registers the schemas the YAML files extend
-
-    conf = Path(__file__).resolve().parent.parent / "conf"
-    with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
-        cfg = compose("config", overrides=[f"planner={name}"])
-    return dict(OmegaConf.to_container(cfg.planner, resolve=True))
+    return dataclasses.asdict(compose((f"planner={name}",)).planner)
 
 
 def yardstick(s, g, c, rr, margin):
