@@ -40,6 +40,14 @@ class ConfigError(ValueError):
     """A configuration value that cannot be simulated; the message names the key."""
 
 
+def _check_kind_seed(kind, seed, kinds) -> None:
+    """A seeded generator's two keys (``env.layout``, ``env.scene``): ``kind`` null or one of ``kinds``, ``seed`` >= 0."""
+    if kind is not None and kind not in kinds:
+        raise ValueError(f"kind: must be null or one of {', '.join(kinds)}, got {kind!r}")
+    if seed < 0:
+        raise ValueError(f"seed: must be non-negative, got {seed}")
+
+
 @dataclass
 class LayoutConf:
     """A seeded random layout of UNKNOWN obstacles placed across the planned path
@@ -50,10 +58,7 @@ class LayoutConf:
     seed: int = 0
 
     def validate(self):
-        if self.kind is not None and self.kind not in LAYOUT_KINDS:
-            raise ValueError(f"kind: must be null or one of {', '.join(LAYOUT_KINDS)}, got {self.kind!r}")
-        if self.seed < 0:
-            raise ValueError(f"seed: must be non-negative, got {self.seed}")
+        _check_kind_seed(self.kind, self.seed, LAYOUT_KINDS)
 
 
 @dataclass
@@ -66,10 +71,7 @@ class SceneConf:
     seed: int = 0
 
     def validate(self):
-        if self.kind is not None and self.kind not in SCENE_KINDS:
-            raise ValueError(f"kind: must be null or one of {', '.join(SCENE_KINDS)}, got {self.kind!r}")
-        if self.seed < 0:
-            raise ValueError(f"seed: must be non-negative, got {self.seed}")
+        _check_kind_seed(self.kind, self.seed, SCENE_KINDS)
 
 
 @dataclass
