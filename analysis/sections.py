@@ -181,15 +181,18 @@ def _factor_keys(d: pd.DataFrame) -> Tuple[List[str], List[Tuple[str, str]], Dic
     return factors, constants, lev
 
 
+def _generator_seeds(d: pd.DataFrame, key: str) -> int:
+    """How many seeds of ``env.<key>`` (layout, scene) the runs that use that generator have."""
+    kind, seed = f"config.env.{key}.kind", f"config.env.{key}.seed"
+    if kind not in d.columns or seed not in d.columns:
+        return 0
+    used = d[kind].notna()
+    return int(d.loc[used, seed].nunique()) if used.any() else 0
+
+
 def _repetitions(d: pd.DataFrame) -> Tuple[str, bool]:
     seeds = d["config.seed"].nunique() if "config.seed" in d.columns else d["seed"].nunique()
-    kind = d["config.env.layout.kind"] if "config.env.layout.kind" in d.columns else pd.Series(dtype=object)
-    has_layout = kind.notna().any()
-    lseeds = d.loc[kind.notna(), "config.env.layout.seed"].nunique() if has_layout and \
-        "config.env.layout.seed" in d.columns else 0
-    skind = d["config.env.scene.kind"] if "config.env.scene.kind" in d.columns else pd.Series(dtype=object)
-    sseeds = d.loc[skind.notna(), "config.env.scene.seed"].nunique() if skind.notna().any() and \
-        "config.env.scene.seed" in d.columns else 0
+    lseeds, sseeds = _generator_seeds(d, "layout"), _generator_seeds(d, "scene")
     parts = []
     if seeds > 1:
         parts.append(f"{seeds} run seeds")
