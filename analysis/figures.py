@@ -8,6 +8,7 @@ saves and returns the figure (closed); ``None`` when there is nothing to draw.
 """
 from __future__ import annotations
 
+import functools
 import json
 import math
 import textwrap
@@ -289,14 +290,20 @@ def scene_of(row) -> Optional[tuple]:
     kind = row.get("config.env.scene.kind")
     if not isinstance(kind, str) or not kind:
         return None
-    from navexp.scenes import generated_scene
-
     try:
-        bounds = _as_list(row.get("config.env.bounds")) or [-0.2, 2.2, -0.2, 2.2]
+        bounds = tuple(float(v) for v in (_as_list(row.get("config.env.bounds")) or [-0.2, 2.2, -0.2, 2.2]))
         rr = float(row.get("config.env.robot.radius", 0.04))
-        return generated_scene(kind, int(row.get("config.env.scene.seed", 0)), bounds, rr)
+        return _generated(kind, int(row.get("config.env.scene.seed", 0)), bounds, rr)
     except (TypeError, ValueError, RuntimeError):
         return None
+
+
+@functools.lru_cache(maxsize=1024)
+def _generated(kind: str, seed: int, bounds: tuple, rr: float) -> tuple:
+    """navexp.scenes.generated_scene, once per scene (a figure asks for a run's obstacles and its goal)."""
+    from navexp.scenes import generated_scene
+
+    return generated_scene(kind, seed, bounds, rr)
 
 
 def goal_of(row) -> Optional[list]:

@@ -30,6 +30,13 @@ KIND = "config.env.scene.kind"
 PLANNER = "config.planner.name"
 
 
+def _scene_runs(d: pd.DataFrame) -> pd.DataFrame:
+    """The runs that have a generated scene (``env.scene.kind`` set); none when the columns are missing."""
+    if KIND not in d.columns or PLANNER not in d.columns:
+        return d.iloc[0:0]
+    return d[d[KIND].map(lambda v: isinstance(v, str) and v != "")]
+
+
 def _col(d: pd.DataFrame, name: str) -> pd.Series:
     return _numeric(d[name]) if name in d.columns else pd.Series(np.nan, index=d.index)
 
@@ -52,10 +59,7 @@ def _q(x: pd.Series, f) -> str:
 def scene_rows(d: pd.DataFrame) -> List[dict]:
     """Per (family, planner): the numbers of :func:`scene_table` as values (for tests and other tables)."""
     out = []
-    if KIND not in d.columns or PLANNER not in d.columns:
-        return out
-    d = d[d[KIND].map(lambda v: isinstance(v, str) and v != "")]
-    for (kind, planner), g in d.groupby([KIND, PLANNER], sort=True):
+    for (kind, planner), g in _scene_runs(d).groupby([KIND, PLANNER], sort=True):
         yard = _col(g, "metrics.plan_yardstick_length_m")
         solvable = yard.notna() & (yard > 0)
         cf = _col(g, "metrics.plan_collision_free")
@@ -87,7 +91,7 @@ def scene_table(d: pd.DataFrame) -> Tuple[List[str], List[List[str]]]:
     return header, rows
 
 
-def _path_of(run: str, row) -> Optional[np.ndarray]:
+def _path_of(run: str) -> Optional[np.ndarray]:
     p = Path(run) / "plan.npz"
     if p.exists():
         try:
@@ -102,13 +106,11 @@ def _path_of(run: str, row) -> Optional[np.ndarray]:
 def scene_figure(d: pd.DataFrame, out: Path, max_cols: int = 4) -> Tuple[Optional[Path], str]:
     """Per family and planner, the run with the worst outcome (a collision, else the longest path relative
     to the yardstick), its path over its known obstacles; None and why when nothing can be drawn."""
-    if KIND not in d.columns or PLANNER not in d.columns:
+    d = _scene_runs(d)
+    if not len(d):
         return None, "no run has a generated scene"
-    d = d[d[KIND].map(lambda v: isinstance(v, str) and v != "")]
     kinds = sorted(d[KIND].unique())
     planners = sorted(d[PLANNER].unique())[:max_cols]
-    if not kinds or not planners:
-        return None, "no run has a generated scene"
     plt = pyplot()
     fig, axes = plt.subplots(len(kinds), len(planners), figsize=(3.2 * len(planners), 3.3 * len(kinds)),
                              squeeze=False)
@@ -126,7 +128,7 @@ def scene_figure(d: pd.DataFrame, out: Path, max_cols: int = 4) -> Tuple[Optiona
             bad = _col(g, "metrics.plan_collision_free") != 1
             g["_key"] = np.where(bad, np.inf, _col(g, "metrics.plan_length_ratio").fillna(-1.0))
             row = g.sort_values(["_key", "run_dir"], ascending=[False, True]).iloc[0]
-            path = _path_of(row["run_dir"], row)
+            path = _path_of(row["run_dir"])
             sc = scene_of(row)
             if path is None and planner == "straight" and sc is not None:  # no net, no plan.npz: the segment
                 path = np.vstack([sc[0][:2], sc[1]])
