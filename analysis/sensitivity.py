@@ -2,8 +2,8 @@
 
 A factor of a section (:class:`analysis.sections.Ablation`) is *numeric* when every level reads as a number
 and it has at least three levels (``avoider.K=0.55,0.7,0.85``). For each numeric factor F the figure has
-one column of panels (three factors side by side per block of rows), for each shown metric one row: the metric's mean and 95 % interval (Wilson's for rates) at each
-level of F, one line per combination of the section's other, categorical factors (e.g. the avoider and the
+one column of panels (three factors side by side per block of rows), for each shown metric one row: the
+metric's mean and 95 % interval (Wilson's for rates) at each level of F, one line per combination of the section's other, categorical factors (e.g. the avoider and the
 scene kind), over the runs whose *other* numeric factors sit at their reference level. The reference level
 of a numeric factor is the level most runs have (in a one-at-a-time design — one sweep per constant, the
 others at their defaults — that is the default); a tie goes to the middle level of the sorted ones. So the
@@ -51,7 +51,7 @@ def numeric_factors(factors: List[str], levels: Dict[str, List[str]]) -> List[st
     return out
 
 
-def reference_levels(frame: pd.DataFrame, numeric: List[str], levels: Dict[str, List[str]]) -> Dict[str, str]:
+def reference_levels(frame: pd.DataFrame, numeric: List[str]) -> Dict[str, str]:
     """Per numeric factor, the level most runs have; a tie: the middle one of the tied levels in sorted order."""
     ref = {}
     for f in numeric:
@@ -67,7 +67,7 @@ def sensitivity_curves(frame: pd.DataFrame, factors: List[str], levels: Dict[str
     """(reference levels, curves): one curve per (numeric factor, metric, series of the categorical factors)
     with ``x`` (level values), ``stats`` (t_ci tuples over the valid runs) and ``series`` (its label)."""
     numeric = numeric_factors(factors, levels)
-    ref = reference_levels(frame, numeric, levels)
+    ref = reference_levels(frame, numeric)
     cats = [f for f in factors if f not in numeric]
     valid = frame[frame["valid"]]
     curves = []
@@ -110,7 +110,7 @@ def sensitivity_figure(frame: pd.DataFrame, factors: List[str], levels: Dict[str
     nblk = math.ceil(len(numeric) / ncol)
     fig, grid = plt.subplots(len(shown) * nblk, ncol, figsize=(3.6 * ncol + 2.6, 2.5 * len(shown) * nblk + 0.8),
                              squeeze=False)
-    for a in grid.flat[:]:
+    for a in grid.flat:
         a.set_visible(False)
     series = sorted({c["series"] for c in curves})
     # colour from the first categorical factor's level, line style from the second's (e.g. avoider, scene kind)
@@ -126,12 +126,12 @@ def sensitivity_figure(frame: pd.DataFrame, factors: List[str], levels: Dict[str
     axes = []
     for jf, f in enumerate(numeric):
         b, j = divmod(jf, ncol)
+        xs = [float(v) for v in levels[f]]
+        dodge = 0.012 * (max(xs) - min(xs))  # the series side by side at each level, so their bars do not hide
         for i, m in enumerate(shown):
             ax = grid[b * len(shown) + i, j]
             ax.set_visible(True)
             axes.append(ax)
-            xs = [float(v) for v in levels[f]]
-            dodge = 0.012 * (max(xs) - min(xs))  # the series side by side at each level, so their bars do not hide
             for c in (c for c in curves if c["factor"] == f and c["metric"] == m):
                 st = c["stats"]
                 k = series.index(c["series"])
@@ -139,13 +139,13 @@ def sensitivity_figure(frame: pd.DataFrame, factors: List[str], levels: Dict[str
                 lo = np.array([s[3] if s[2] > 1 else np.nan for s in st], float)
                 hi = np.array([s[4] if s[2] > 1 else np.nan for s in st], float)
                 err = np.vstack([np.where(np.isfinite(lo), y - lo, 0), np.where(np.isfinite(hi), hi - y, 0)])
-                h = ax.errorbar(c["x"] + (k - (len(series) - 1) / 2) * dodge, y, yerr=err, marker="o", ms=4, capsize=3, lw=1.3, color=colours[c["series"]],
-                                ls=lines[c["series"]])
+                h = ax.errorbar(c["x"] + (k - (len(series) - 1) / 2) * dodge, y, yerr=err, marker="o", ms=4,
+                                capsize=3, lw=1.3, color=colours[c["series"]], ls=lines[c["series"]])
                 handles.setdefault(c["series"], h)
             ax.axvline(float(ref[f]), color="0.6", lw=0.8, ls=":")
             if metric_unit(m) == "rate":
                 ax.set_ylim(-0.03, 1.03)
-            ax.set_xticks([float(v) for v in levels[f]])
+            ax.set_xticks(xs)
             ax.set_xticklabels(levels[f], fontsize=7)
             ax.tick_params(axis="y", labelsize=7)
             if i == len(shown) - 1:

@@ -61,7 +61,7 @@ def test_curves_are_the_rates_over_the_other_constants_default(tmp_path):
     assert len(df) - len(d) == 2 * n  # the default setting ran in both sweeps: counted once
     ab = ablation(derived(d), "ablation")
     assert set(numeric_factors(ab.factors, ab.levels)) == {"avoider.K", "avoider.amygdala_period_s"}
-    ref = reference_levels(ab.frame, numeric_factors(ab.factors, ab.levels), ab.levels)
+    ref = reference_levels(ab.frame, numeric_factors(ab.factors, ab.levels))
     assert ref == {"avoider.K": "0.7", "avoider.amygdala_period_s": "0.1"}  # the defaults: most runs have them
     _ref, curves = sensitivity_curves(ab.frame, ab.factors, ab.levels, ["success"])
     by = {(c["factor"], c["series"]): c for c in curves}
