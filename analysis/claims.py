@@ -36,11 +36,11 @@ SIZE = "config.env.layout.kind"
 PAIR_KEYS = ("config.seed", "config.env.layout.seed", "config.env.scene.seed")
 
 def members(family: str, group: str) -> Tuple[str, ...]:
-    """The variants of ``family`` in the registry group ``group`` (``navexp.variants.REGISTRIES``), the
+    """The variants of ``family`` in the registry group ``group`` (``navexp.config.variants.REGISTRIES``), the
     ``*_paper`` presets left out (the paper's printed parameters are judged as their own variant, not pooled
     with the working ones); ``(group,)`` where the registry is not installed."""
     try:
-        from navexp.variants import REGISTRIES
+        from navexp.config.variants import REGISTRIES
     except ImportError:
         return (group,)
     reg = REGISTRIES[family]

@@ -17,7 +17,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from navexp.plots import draw_obstacles, obstacle_arrays, pyplot
+from navexp.replay.plots import draw_obstacles, obstacle_arrays, pyplot
 
 __all__ = ["metric_label", "metric_title", "bar_panels", "grid_panels", "trajectory_panels", "series_figure",
            "fit_ticklabels", "tick_overlaps", "renderer", "METRIC_INFO"]
@@ -300,8 +300,8 @@ def scene_of(row) -> Optional[tuple]:
 
 @functools.lru_cache(maxsize=1024)
 def _generated(kind: str, seed: int, bounds: tuple, rr: float) -> tuple:
-    """navexp.scenes.generated_scene, once per scene (a figure asks for a run's obstacles and its goal)."""
-    from navexp.scenes import generated_scene
+    """navexp.scenario.scenes.generated_scene, once per scene (a figure asks for a run's obstacles and its goal)."""
+    from navexp.scenario.scenes import generated_scene
 
     return generated_scene(kind, seed, bounds, rr)
 

@@ -18,7 +18,7 @@ from typing import List, Optional, Tuple
 import numpy as np
 import pandas as pd
 
-from navexp.plots import draw_bounds, draw_obstacles, obstacle_arrays, pyplot
+from navexp.replay.plots import draw_bounds, draw_obstacles, obstacle_arrays, pyplot
 
 from .aggregate import _numeric
 from .figures import _as_list, goal_of, obstacles_of, scene_of

@@ -31,7 +31,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import numpy as np
 import pandas as pd
 
-from navexp.plots import draw_obstacles, obstacle_arrays, pyplot
+from navexp.replay.plots import draw_obstacles, obstacle_arrays, pyplot
 
 from .aggregate import _numeric, _progress, find_runs, load_runs, write_tables
 from .claims import ALPHA, CLAIMS, Claim, evaluate_claim

@@ -19,7 +19,7 @@ from typing import Dict, List, Optional, Tuple
 import numpy as np
 import pandas as pd
 
-from navexp.plots import pyplot
+from navexp.replay.plots import pyplot
 
 from .aggregate import _numeric
 from .figures import _finish, metric_label, metric_unit

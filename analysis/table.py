@@ -67,7 +67,7 @@ class SummaryError(ValueError):
 
 # -- finding and reading ----------------------------------------------------------------------------------------
 SKIP_DIRS = (".hydra", "replay", "report", "_dataset")
-JOBS = "jobs.json"  # a sweep's expected jobs (navexp.runfolder.write_job_list)
+JOBS = "jobs.json"  # a sweep's expected jobs (navexp.app.runfolder.write_job_list)
 
 
 def find_runs(folder) -> List[Path]:
@@ -93,8 +93,8 @@ def find_runs(folder) -> List[Path]:
 def expected_jobs(sweep) -> List[str]:
     """The job folders (relative) that ``<sweep>/jobs.json`` lists; ``[JOBS]`` when it cannot be read."""
     try:
-        from navexp.runfolder import SummaryError as _E
-        from navexp.runfolder import read_job_list
+        from navexp.app.runfolder import SummaryError as _E
+        from navexp.app.runfolder import read_job_list
     except ImportError:
         return []
     try:
@@ -130,8 +130,8 @@ def _read_summary_local(path: Path) -> dict:
 def _safe_reader():
     """The run layer's safe summary reader (size, depth and type limits) when it exists, else ours."""
     try:
-        from navexp.runfolder import SummaryError as _E
-        from navexp.runfolder import read_summary as _read
+        from navexp.app.runfolder import SummaryError as _E
+        from navexp.app.runfolder import read_summary as _read
     except ImportError:
         return _read_summary_local, SummaryError
     return _read, _E
@@ -141,12 +141,12 @@ def read_summary(run_dir: Path) -> dict:
     """The run's summary as a dict; a missing or unusable one as a dict with status missing/unreadable.
 
     Used for every summary the batch reader (:func:`build_table`) cannot take; through the run layer's safe
-    reader (``navexp.runfolder.read_summary``) where it exists."""
+    reader (``navexp.app.runfolder.read_summary``) where it exists."""
     run_dir = Path(run_dir)
     if run_dir.name == JOBS and os.path.lexists(run_dir):
         try:
-            from navexp.runfolder import SummaryError as _E
-            from navexp.runfolder import read_job_list
+            from navexp.app.runfolder import SummaryError as _E
+            from navexp.app.runfolder import read_job_list
             read_job_list(run_dir.parent)
             why = "no error on a second read"
         except _E as e:
@@ -179,8 +179,8 @@ def _job_text(run_dir: Path) -> str:
 
 def _job_index(sweep: str) -> dict:
     """dir → job of ``<sweep>/jobs.json`` ({} when unreadable); cached on the file's mtime and size."""
-    from navexp.runfolder import SummaryError as _E
-    from navexp.runfolder import read_job_list
+    from navexp.app.runfolder import SummaryError as _E
+    from navexp.app.runfolder import read_job_list
 
     try:
         st = os.stat(os.path.join(sweep, JOBS))
@@ -677,12 +677,12 @@ def build_table(runs: Sequence[Tuple[str, str]]) -> pa.Table:
 
 
 def check_logs(table: pa.Table) -> pa.Table:
-    """Each valid run whose folder holds a ``run.mcap`` checked against it (``navexp.runfolder.log_mismatch``:
+    """Each valid run whose folder holds a ``run.mcap`` checked against it (``navexp.app.runfolder.log_mismatch``:
     complete, same number of ``/state`` messages as steps, same config hash and result); a run whose log does
     not back its summary becomes invalid, the mismatch its reason. A run folder without a log (logging off,
     or summaries copied without their logs) is not checked."""
     try:
-        from navexp.runfolder import log_mismatch
+        from navexp.app.runfolder import log_mismatch
     except ImportError:
         return table
     valid = table.column("valid").to_pylist()

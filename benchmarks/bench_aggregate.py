@@ -37,8 +37,8 @@ def update_dataset(root):
 def _real_summary(tmp: Path) -> dict:
     from omegaconf import OmegaConf
 
-    from navexp.app import execute
-    from navexp.config import Config
+    from navexp.app.task import execute
+    from navexp.config.schema import Config
 
     ov = ["seed=0", "env.start=[0.0,2.0,0.0]", "env.goal=[0.5,2.0]"]
     cfg = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(Config), OmegaConf.from_dotlist(ov)))

@@ -9,7 +9,7 @@ core. It separates
 * the step loop: ``run_episode`` wall time minus that of the same episode cut
   to one step (planning, layout, set-up), with logging off and with the MCAP
   sink on (file in a temporary folder);
-* the fixed cost of one run through ``navexp.app.execute`` (validation,
+* the fixed cost of one run through ``navexp.app.task.execute`` (validation,
   planning with a warm cache, summary, MCAP open/close) beyond the step loop.
 
 Then (unless ``--no-components``) a per-component breakdown on the inputs the
@@ -45,10 +45,10 @@ def main():
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
-    from navexp import app
-    from navexp.cache import PlannerCache
-    from navexp.config import validate
-    from navexp.episode import run_episode
+    from navexp.app import task as app
+    from navexp.app.net_cache import PlannerCache
+    from navexp.config.schema import validate
+    from navexp.episode.loop import run_episode
     from navexp.log.sink import McapSink
 
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
@@ -114,12 +114,12 @@ def _best(fn, repeat):
 def components(cfg, res, repeat, loop_on, loop_off):
     import numpy as np
 
-    from navexp.avoider import Avoider, AvoiderParams
+    from navexp.avoider.vehicle import Avoider, AvoiderParams
     from navexp.log.sink import McapSink
-    from navexp.plant import Plant
+    from navexp.sim.plant import Plant
     from navexp.tracker.kinematics import kanayama, posture_error
     from navexp.tracker.loops import make_velocity_loop
-    from navexp.world import World
+    from navexp.sim.world import World
 
     env, tr = cfg.env, res.trace
     n = len(tr)
@@ -190,7 +190,7 @@ def scaling(cfg, repeat):
     import numpy as np
 
     from navexp.tracker.loops import FELLoop
-    from navexp.world import ObstacleSpec, World
+    from navexp.sim.world import ObstacleSpec, World
 
     steps = 2000
     xs = np.linspace(0.05, 1.95, steps).tolist()

@@ -19,11 +19,11 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from navexp.cache import PlannerCache  # noqa: E402
+from navexp.app.net_cache import PlannerCache  # noqa: E402
 from navexp.planner.params import PlannerParams  # noqa: E402
 from navexp.planner.penalty import train_penalty_net  # noqa: E402
 from navexp.planner.plan import plan  # noqa: E402
-from navexp.scenes import DEFAULT_BOUNDS, DEFAULT_GOAL, DEFAULT_START, fig10_scene, random_known_scene  # noqa: E402
+from navexp.scenario.scenes import DEFAULT_BOUNDS, DEFAULT_GOAL, DEFAULT_START, fig10_scene, random_known_scene  # noqa: E402
 
 RR = 0.04
 

@@ -1,4 +1,4 @@
-"""Benchmark of navexp.plant.Plant.step (one period T0 with its RK4 sub-steps).
+"""Benchmark of navexp.sim.plant.Plant.step (one period T0 with its RK4 sub-steps).
 
 Prints microseconds per step and steps per second for each backend and a few
 sub-step counts. The episode budget is 20,000 steps/s overall (50 us/step for
@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from navexp.plant import NUMBA_AVAILABLE, Plant
+from navexp.sim.plant import NUMBA_AVAILABLE, Plant
 
 
 def bench(backend: str, substeps: int, steps: int, repeats: int) -> float:

@@ -1,4 +1,4 @@
-"""Benchmarks of the RBF learner (navexp.rbf.net): speed and Mackey-Glass learning.
+"""Benchmarks of the RBF learner (navexp.tracker.rbf.net): speed and Mackey-Glass learning.
 
     python benchmarks/bench_rbf.py            # full run
     python benchmarks/bench_rbf.py --quick    # CI-sized run
@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 
-from navexp.rbf.net import PAPER_RBF, RBFDiverged, RBFNet, RBFParams
+from navexp.tracker.rbf.net import PAPER_RBF, RBFDiverged, RBFNet, RBFParams
 
 
 # --------------------------------------------------------------------- speed

@@ -4,7 +4,7 @@
 
 Prints µs per velocity-loop update (``loop.torques`` + ``loop.record``) for each tracker variant on a
 synthetic stream of wheel velocities around the cruise speed, then the Fig. 13 episode's simulated
-steps per second with the MCAP log on (``navexp.app.execute`` into a temporary folder), and with
+steps per second with the MCAP log on (``navexp.app.task.execute`` into a temporary folder), and with
 ``--profile`` the top of a cProfile of that episode.
 """
 import argparse
@@ -24,14 +24,14 @@ def compose(overrides):
     from hydra import compose as hcompose, initialize_config_dir
     from omegaconf import OmegaConf
 
-    from navexp import app  # noqa: F401
+    from navexp.app import task as app  # noqa: F401
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
         return OmegaConf.to_object(hcompose("config", overrides=list(overrides)))
 
 
 def time_loop(name, n):
-    from navexp.plant import Plant
-    from navexp.rbf.net import RBFDiverged
+    from navexp.sim.plant import Plant
+    from navexp.tracker.rbf.net import RBFDiverged
     from navexp.tracker.loops import make_velocity_loop
 
     cfg = compose([f"tracker={name}", "experiment=fig13_mass_change"])
@@ -69,7 +69,7 @@ def main():
         us, done, N = time_loop(name, a.steps)
         print(f"{name:>14}: {us:7.2f} µs/update over {done} updates" + (f"  (centres per net at end: {N})" if N is not None else ""))
 
-    from navexp import app
+    from navexp.app import task as app
     print("\n== fig13_mass_change episode, MCAP log on ==")
     for name in ("pd", "rbf_rls", "oracle"):
         ov = ["experiment=fig13_mass_change", f"tracker={name}"]

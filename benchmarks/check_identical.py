@@ -86,10 +86,10 @@ def fingerprint(overrides, cache_dir) -> dict:
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
-    import navexp.app  # noqa: F401 - registers the config schemas
-    from navexp.cache import PlannerCache
-    from navexp.config import validate
-    from navexp.episode import run_episode
+    import navexp.app.task  # noqa: F401 - registers the config schemas
+    from navexp.app.net_cache import PlannerCache
+    from navexp.config.schema import validate
+    from navexp.episode.loop import run_episode
     from navexp.log.sink import McapSink, encode_state_wire
 
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):

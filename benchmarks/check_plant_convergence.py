@@ -6,7 +6,7 @@ Runs the episode with the given overrides, then drives the same reduced model OP
 disturbances, masses and inertias its ``/state`` rows logged, from its logged start state, with
 
 * scipy ``solve_ivp`` (DOP853, rtol 1e-11, atol 1e-14) period by period: the yardstick;
-* the plant's kernel (``navexp.plant.rk4_step_python``, numba-compiled) at several (sub-steps, refine)
+* the plant's kernel (``navexp.sim.plant.rk4_step_python``, numba-compiled) at several (sub-steps, refine)
   settings, the run's own first;
 
 and prints, per setting, the largest distance of point C from the yardstick over the run, the largest
@@ -29,15 +29,15 @@ def _run(overrides):
     from hydra import compose, initialize_config_dir  # noqa: PLC0415
     from omegaconf import OmegaConf  # noqa: PLC0415
 
-    import navexp.app  # noqa: F401,PLC0415
-    from navexp.config import validate  # noqa: PLC0415
-    from navexp.episode import run_episode  # noqa: PLC0415
+    import navexp.app.task  # noqa: F401,PLC0415
+    from navexp.config.schema import validate  # noqa: PLC0415
+    from navexp.episode.loop import run_episode  # noqa: PLC0415
 
     with initialize_config_dir(config_dir=os.path.abspath(CONF), version_base=None):
         cfg = OmegaConf.to_object(compose("config", overrides=["hydra/launcher=basic", *overrides]))
     cfg.log.enabled = False
     validate(cfg)
-    from navexp.cache import PlannerCache  # noqa: PLC0415
+    from navexp.app.net_cache import PlannerCache  # noqa: PLC0415
 
     return cfg, run_episode(cfg, np.random.default_rng(cfg.seed), planner_cache=PlannerCache("/tmp/navexp_study_cache"))
 
@@ -51,7 +51,7 @@ def _periods(cfg, tr):
 
 
 def open_loop(cfg, tr, substeps, refine, band):
-    from navexp.plant import NUMBA_AVAILABLE, rk4_step_numba, rk4_step_python  # noqa: PLC0415
+    from navexp.sim.plant import NUMBA_AVAILABLE, rk4_step_numba, rk4_step_python  # noqa: PLC0415
 
     kern = rk4_step_numba if NUMBA_AVAILABLE else rk4_step_python
     rb, fr = cfg.env.robot, cfg.env.friction

@@ -1,6 +1,6 @@
 """Planner quality on seeded scenes of two families: random and blocked-line.
 
-The families are ``navexp.scenes.generated_scene``'s (``env.scene.kind``): scene i here is the scene of
+The families are ``navexp.scenario.scenes.generated_scene``'s (``env.scene.kind``): scene i here is the scene of
 ``python -m navexp.run experiment=planner_scenes env.scene.kind=KIND env.scene.seed=i``, so this script and
 the report's section on that bundle measure the same scenes.
 ``random`` (Generator seeded with (2024, 0, i)): 2..6 circles of radius 0.1..0.3 m uniform over the default
@@ -10,7 +10,7 @@ apart, so the segment lies at a random angle), 2..6 circles of radius 0.07..0.33
 segment, so the straight line is ALWAYS blocked; a draw the yardstick cannot pass with 0.02 m to obstacles
 and walls is replaced by the generator (none among the first 400).
 
-The yardstick is the exact shortest path (``navexp.planner.yardstick``) with the planner's own growth: circles
+The yardstick is the exact shortest path (``navexp.sim.shortest_path``) with the planner's own growth: circles
 grown by the robot radius PLUS the planner's tolerance ``grow_tolerance_m`` (the margin), walls moved in
 by the robot radius plus the same margin. A planner path counts as collision-free only if its clearance
 (every ``check_step_m`` along every segment) is >= 0 against the true geometry; "margin kept" means its
@@ -39,12 +39,12 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from navexp.cache import PlannerCache  # noqa: E402
-from navexp.geometry import circle_surface_distance, densify, wall_distance  # noqa: E402
+from navexp.app.net_cache import PlannerCache  # noqa: E402
+from navexp.sim.geometry import circle_surface_distance, densify, wall_distance  # noqa: E402
 from navexp.planner.params import PlannerParams  # noqa: E402
 from navexp.planner.plan import plan  # noqa: E402
-from navexp.planner.yardstick import shortest_path  # noqa: E402
-from navexp.scenes import DEFAULT_BOUNDS, DEFAULT_GOAL, DEFAULT_START, SCENE_KINDS, generated_scene  # noqa: E402
+from navexp.sim.shortest_path import shortest_path  # noqa: E402
+from navexp.scenario.scenes import DEFAULT_BOUNDS, DEFAULT_GOAL, DEFAULT_START, SCENE_KINDS, generated_scene  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from study_dead_ends import compose  # noqa: E402

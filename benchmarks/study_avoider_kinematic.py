@@ -12,7 +12,7 @@ the wheel-speed scale K and of the amygdala's update period.
 
 Scene per seed: workspace [0, 2]², start and goal 1.3-1.6 m apart drawn in the
 workspace (>= 0.25 m from the walls), the robot facing the goal ± 10°, the
-reference path the straight segment, obstacles from navexp.layouts.
+reference path the straight segment, obstacles from navexp.scenario.layouts.
 """
 from __future__ import annotations
 
@@ -26,9 +26,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from navexp.avoider import Avoider, AvoiderParams, wheels_to_unicycle
-from navexp.layouts import random_layout
-from navexp.world import World
+from navexp.avoider.vehicle import Avoider, AvoiderParams, wheels_to_unicycle
+from navexp.scenario.layouts import random_layout
+from navexp.sim.world import World
 
 BOUNDS = (0.0, 2.0, 0.0, 2.0)
 ROBOT_R = 0.04

@@ -1,7 +1,7 @@
 """Dead ends of many shapes: reach, collisions and time to goal by shape and avoider (navexp issue 12).
 
 Scenes: ``experiment=fig11_avoider`` (route (0.2, 1) -> (1.8, 1) in the [0, 2]^2 workspace) with
-``env.layout.kind=dead_end_mix`` and ``env.layout.seed`` = 0..N-1: ``navexp.layouts.dead_end_layout``
+``env.layout.kind=dead_end_mix`` and ``env.layout.seed`` = 0..N-1: ``navexp.scenario.layouts.dead_end_layout``
 draws the shape (U, V, U nested in a U), the free inner width (0.15-0.6 m), depth (0.2-0.6 m), wall-circle
 radius (0.03-0.08 m), orientation of the opening to the route (+-90 deg) and the position (40-60 % along
 the route). Every layout leaves a free path (checked by the generator; the episode would end `error`
@@ -39,7 +39,7 @@ def compose(overrides):
         from hydra import compose as hcompose, initialize_config_dir  # noqa: PLC0415
         from omegaconf import OmegaConf  # noqa: PLC0415
 
-        import navexp.app  # noqa: F401,PLC0415  (registers the schemas)
+        import navexp.app.task  # noqa: F401,PLC0415  (registers the schemas)
 
         with initialize_config_dir(config_dir=os.path.abspath(CONF), version_base=None):
             c = hcompose("config", overrides=["hydra/launcher=basic", *overrides])
@@ -64,9 +64,9 @@ def set_dotted(cfg, dotted, value):
 
 def run_one(job):
     """job = (overrides, sets dict, layout seed) -> result dict (layout info, outcome, amygdala signals)."""
-    from navexp.config import validate  # noqa: PLC0415
-    from navexp.episode import run_episode  # noqa: PLC0415
-    from navexp.layouts import dead_end_layout  # noqa: PLC0415
+    from navexp.config.schema import validate  # noqa: PLC0415
+    from navexp.episode.loop import run_episode  # noqa: PLC0415
+    from navexp.scenario.layouts import dead_end_layout  # noqa: PLC0415
 
     overrides, sets, seed = job
     cfg = compose(overrides)
@@ -164,7 +164,7 @@ def main(argv=None):
                 cfg = compose(("experiment=fig11_avoider", f"avoider={av}", f"env.layout.kind={a.kind}", *MODES[m]))
                 for k, v in sets.items():
                     set_dotted(cfg, k, v)
-                from navexp.config import validate  # noqa: PLC0415
+                from navexp.config.schema import validate  # noqa: PLC0415
 
                 validate(cfg)
     except Exception as e:  # noqa: BLE001

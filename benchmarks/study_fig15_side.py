@@ -37,9 +37,9 @@ SPEED = 0.15
 
 
 def run_one(job):
-    from navexp.config import validate  # noqa: PLC0415
-    from navexp.episode import run_episode  # noqa: PLC0415
-    from navexp.world import ObstacleSpec  # noqa: PLC0415
+    from navexp.config.schema import validate  # noqa: PLC0415
+    from navexp.episode.loop import run_episode  # noqa: PLC0415
+    from navexp.sim.world import ObstacleSpec  # noqa: PLC0415
 
     avoider, psi, shift, sets = job
     cfg = compose(("experiment=fig15_moving", f"avoider={avoider}"))

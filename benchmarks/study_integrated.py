@@ -35,7 +35,7 @@ def _compose(overrides):
         from hydra import compose, initialize_config_dir  # noqa: PLC0415
         from omegaconf import OmegaConf  # noqa: PLC0415
 
-        import navexp.app  # noqa: F401,PLC0415  (registers the schemas)
+        import navexp.app.task  # noqa: F401,PLC0415  (registers the schemas)
 
         with initialize_config_dir(config_dir=os.path.abspath(CONF), version_base=None):
             c = compose("config", overrides=["hydra/launcher=basic", *overrides])
@@ -53,9 +53,9 @@ def _set(cfg, dotted, value):
 
 def one(job):
     """job = (overrides tuple, {dotted: value}, extra) -> outcome dict."""
-    from navexp.cache import PlannerCache  # noqa: PLC0415
-    from navexp.config import validate  # noqa: PLC0415
-    from navexp.episode import run_episode  # noqa: PLC0415
+    from navexp.app.net_cache import PlannerCache  # noqa: PLC0415
+    from navexp.config.schema import validate  # noqa: PLC0415
+    from navexp.episode.loop import run_episode  # noqa: PLC0415
 
     overrides, sets, extra = job
     cfg = _compose(overrides)

@@ -3,7 +3,7 @@
     python benchmarks/study_tracker.py [--layouts 20] [--jobs 2] [--trackers pd,oracle,rbf_rls,rbf_lms,rbf_rls_paper]
         [--set key=value ...]
 
-Runs the real episode (``navexp.episode.run_episode``, logging off) for each tracker in
+Runs the real episode (``navexp.episode.loop.run_episode``, logging off) for each tracker in
 
 * ``default``: ``python -m navexp.run`` (partially_known, nn_penalty, emotional, Rule 1);
 * every ``conf/experiment`` bundle as composed (fig10_planner ... fig15_moving; fig12 with its default jump);
@@ -13,7 +13,7 @@ Runs the real episode (``navexp.episode.run_episode``, logging off) for each tra
 
 and prints per (scene, tracker): runs, status counts, the largest ``chatter_share`` (in %), the largest
 |ω|, the median share of tracking-mode steps with |ω| > ω_max, the median of the tracking-mode RMS and
-max lateral / along-track errors (2 s after each hand-back excluded; ``navexp.metrics.loop_metrics``) and
+max lateral / along-track errors (2 s after each hand-back excluded; ``navexp.episode.metrics.loop_metrics``) and
 the largest peak wheel speed (and, ``av>wmax``, the median share of avoid-mode steps with |ω| > ω_max). A run that diverges says so in the status counts. Then the acceptance checks
 of issue 11: chatter < 1 % in every run of pd, oracle, rbf_rls, rbf_lms; fig13 after-change RMS error of
 rbf_rls at least 5× below pd's; the median over the fig14 layouts of the tracking-mode RMS error of rbf_rls
@@ -45,7 +45,7 @@ def _compose(overrides):
         from hydra import compose, initialize_config_dir  # noqa: PLC0415
         from omegaconf import OmegaConf  # noqa: PLC0415
 
-        import navexp.app  # noqa: F401,PLC0415  (registers the schemas)
+        import navexp.app.task  # noqa: F401,PLC0415  (registers the schemas)
 
         with initialize_config_dir(config_dir=os.path.abspath(CONF), version_base=None):
             _BASE[key] = OmegaConf.to_object(compose("config", overrides=["hydra/launcher=basic", *overrides]))
@@ -54,9 +54,9 @@ def _compose(overrides):
 
 def one(job):
     """job = (overrides, fig15 shift or None, cache dir) -> the run's metrics and status."""
-    from navexp.cache import PlannerCache  # noqa: PLC0415
-    from navexp.config import validate  # noqa: PLC0415
-    from navexp.episode import run_episode  # noqa: PLC0415
+    from navexp.app.net_cache import PlannerCache  # noqa: PLC0415
+    from navexp.config.schema import validate  # noqa: PLC0415
+    from navexp.episode.loop import run_episode  # noqa: PLC0415
 
     overrides, shift, cache = job
     cfg = _compose(overrides)

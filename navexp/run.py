@@ -3,8 +3,8 @@ import gc
 
 import hydra
 
-from navexp.app import cli, run_task
-from navexp.paths import config_dir
+from navexp.app.task import cli, run_task
+from navexp.app.paths import config_dir
 
 
 @hydra.main(version_base="1.3", config_path=config_dir(), config_name="config")
@@ -14,7 +14,7 @@ def hydra_main(cfg):
 
 def main():
     """The command line (``navexp`` and ``python -m navexp.run``): invalid input prints one line and exits 2,
-    a crash exits 1 (:func:`navexp.app.cli`)."""
+    a crash exits 1 (:func:`navexp.app.task.cli`)."""
     try:
         cli(hydra_main)
     finally:

@@ -18,11 +18,11 @@ SHORT = ["env.start=[0.0,2.0,0.0]", "env.goal=[0.5,2.0]"]
 
 
 def compose_config(*overrides):
-    """The run config (``navexp.config.Config``) the command line would build from ``overrides``, in-process."""
+    """The run config (``navexp.config.schema.Config``) the command line would build from ``overrides``, in-process."""
     from hydra import compose, initialize_config_dir  # noqa: PLC0415
     from omegaconf import OmegaConf  # noqa: PLC0415
 
-    import navexp.app  # noqa: F401, PLC0415 - registers the schemas the YAML files extend
+    import navexp.app.task  # noqa: F401, PLC0415 - registers the schemas the YAML files extend
 
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
         return OmegaConf.to_object(compose("config", overrides=list(overrides)))

@@ -1,11 +1,11 @@
 # @package _global_
 # Fig. 11 (Section 6.2): goal following with the Braitenberg vehicle alone (avoider_only: no Kanayama law,
 # the goal detector sees the FIXED goal) among unknown circular obstacles, here a seeded random U-shaped
-# dead end across the start-goal line (navexp.layouts.random_layout, kind dead_end) where the plain vehicle
+# dead end across the start-goal line (navexp.scenario.layouts.random_layout, kind dead_end) where the plain vehicle
 # gets stuck. Sweep layouts and variants, e.g.
 #   python -m navexp.run -m experiment=fig11_avoider      # the sweep in hydra.sweeper.params below
 # env.layout.kind=field gives random circle fields; experiment=fig11_dead_end / fig11_field are the fixed
-# scenes of navexp.layouts.fig11_layout. avoider_only=false runs the same scene with the integrated system
+# scenes of navexp.scenario.layouts.fig11_layout. avoider_only=false runs the same scene with the integrated system
 # (the straight planned path, Kanayama tracking, the avoider taking over near obstacles).
 env:
   name: fig11_avoider

@@ -1,5 +1,5 @@
 # @package _global_
-# Fig. 11, fixed dead end (navexp.layouts.fig11_layout("dead_end")): a U of r = 0.04 m circles, base at
+# Fig. 11, fixed dead end (navexp.scenario.layouts.fig11_layout("dead_end")): a U of r = 0.04 m circles, base at
 # x = 1.1, inner width 0.24 m, arms 0.28 m toward the robot, straddling the line (0.2, 1) -> (1.8, 1).
 #   python -m navexp.run -m experiment=fig11_dead_end      # the sweep in hydra.sweeper.params below
 env:

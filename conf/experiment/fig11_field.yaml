@@ -1,5 +1,5 @@
 # @package _global_
-# Fig. 11, fixed circle field (navexp.layouts.fig11_layout("field")): seven circles across the diagonal
+# Fig. 11, fixed circle field (navexp.scenario.layouts.fig11_layout("field")): seven circles across the diagonal
 # (0.2, 0.2) -> (1.8, 1.8). Fig. 11a/b/c/d: avoider=nn1 / nn2 / plain / emotional.
 #   python -m navexp.run -m experiment=fig11_field      # the sweep in hydra.sweeper.params below
 env:

@@ -8,7 +8,7 @@
 # (lateral error > 1 mm for about 5 s, tens of mm at the corner) dominates the error for every tracker,
 # the oracle included, and hides the dynamic lag the NNC removes (about 2 mm for PD). Learning on the line
 # takes under 2 s (measured), so 13 s is enough; metrics.rms_error_before/after_change_m use the windows
-# [2 s, 6.5 s) and [6.5 s, 11 s) (navexp.metrics.adaptive_metrics, learning period 2 s).
+# [2 s, 6.5 s) and [6.5 s, 11 s) (navexp.episode.metrics.adaptive_metrics, learning period 2 s).
 env:
   start: [-0.15, -0.15, 0.7853981633974483]
   goal: [2.15, 2.15]

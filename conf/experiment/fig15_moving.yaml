@@ -1,7 +1,7 @@
 # @package _global_
 # Fig. 15 (Section 6.4): two unknown r = 0.04 m obstacles cross the straight reference (0.2, 1) -> (1.8, 1)
 # at 0.15 m/s, perpendicular to it and from opposite sides, each reaching the path (at 30 % and 70 % of its
-# length) when the reference point does (navexp.layouts.fig15_layout, lead_s = 0): on collision course.
+# length) when the reference point does (navexp.scenario.layouts.fig15_layout, lead_s = 0): on collision course.
 #   python -m navexp.run -m experiment=fig15_moving      # the sweep in hydra.sweeper.params below
 # (the seed changes the disturbance only; benchmarks/study_integrated.py also shifts the crossing times).
 env:

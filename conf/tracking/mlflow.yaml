@@ -15,4 +15,4 @@ tracking:
 hydra:
   callbacks:
     navexp_mlflow:
-      _target_: navexp.tracking.MlflowCallback
+      _target_: navexp.app.mlflow_mirror.MlflowCallback

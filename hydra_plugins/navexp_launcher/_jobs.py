@@ -36,7 +36,7 @@ def _job_dirs(config: DictConfig, hydra_context, job_overrides: Sequence[Sequenc
     if raw == DEFAULT_SUBDIR:
         from hydra._internal.config_loader_impl import get_overrides_dirname  # noqa: PLC0415
 
-        from navexp.jobdir import job_dir_name  # noqa: PLC0415
+        from navexp.app.jobdir import job_dir_name  # noqa: PLC0415
 
         hydra_ov = composer.hydra_overrides
         od = config.hydra.job.config.override_dirname
@@ -70,7 +70,7 @@ def record_jobs(config: DictConfig, hydra_context, job_overrides: Sequence[Seque
     launcher's :class:`~hydra_plugins.navexp_launcher._compose.JobComposer` (its parses and templates reused),
     else a new one."""
     try:
-        from navexp.runfolder import write_job_list  # noqa: PLC0415
+        from navexp.app.runfolder import write_job_list  # noqa: PLC0415
     except ImportError:  # the launcher used by another application
         return
     sweep_dir = Path(str(config.hydra.sweep.dir))

@@ -114,7 +114,7 @@ def summarise(results: Sequence[Dict], overrides: Sequence[Sequence[str]], sweep
               wall_s: Optional[float] = None, stream=None, signal_name: Optional[str] = None) -> int:
     """Print the closing summary (on stderr when stdout's reader went away); return the number of jobs that
     ended error or interrupted."""
-    from navexp.console import output_gone  # noqa: PLC0415
+    from navexp.app.console import output_gone  # noqa: PLC0415
 
     stream = stream or (sys.stderr if output_gone() else sys.stdout)
     counts = Counter(r.get("status", "error") for r in results if r.get("reason") != "not started")

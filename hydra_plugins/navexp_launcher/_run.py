@@ -15,7 +15,7 @@ does the same, in the same order, with the same effects, except:
 - the ``JobReturn``'s ``hydra_cfg`` is that same view (``run_job`` deep copies it; nothing writes to it);
 - the task's config is a deep copy of the job's config made without the hydra node (``run_job`` copies it
   too, then deletes it);
-- the ``.hydra/*.yaml`` files are written by :func:`navexp.yamldump.to_yaml` (libyaml's emitter, the same
+- the ``.hydra/*.yaml`` files are written by :func:`navexp.app.yamldump.to_yaml` (libyaml's emitter, the same
   text as ``OmegaConf.to_yaml``).
 
 Kept as in ``run_job``: the job's logging is configured from ``hydra.job_logging``; ``hydra.job.chdir``,
@@ -38,7 +38,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.conf import HydraConf
 from hydra.core.utils import JobReturn, JobRuntime, JobStatus, _flush_loggers, configure_log, env_override
 from hydra.types import HydraContext, TaskFunction
-from navexp.yamldump import to_yaml
+from navexp.app.yamldump import to_yaml
 from omegaconf import DictConfig, OmegaConf, open_dict, read_write
 
 __all__ = ["run_job_lean", "job_output_dir", "usable"]

@@ -15,7 +15,7 @@ callbacks as every Hydra launcher), by default through its lean copy
   after ``stop_grace_s`` is killed; no worker outlives the launcher, which exits 130 (SIGINT) or 143 (SIGTERM)
   after the closing summary. Rerunning into the same ``hydra.sweep.dir`` completes the rest.
 - Its stdout a pipe whose reader went away (``... | head -1`` has its line): the same, as after SIGPIPE (the
-  runs are told by SIGTERM), the summary on stderr, exit 141 (:mod:`navexp.console`).
+  runs are told by SIGTERM), the summary on stderr, exit 141 (:mod:`navexp.app.console`).
 - Progress (n/N, failures, time left) on stderr: a tqdm bar on a terminal, else a line at most every 10 s.
 """
 from __future__ import annotations
@@ -35,7 +35,7 @@ from hydra.core.singleton import Singleton
 from hydra.core.utils import JobReturn, JobStatus, configure_log, filter_overrides, run_job, setup_globals
 from hydra.plugins.launcher import Launcher
 from hydra.types import HydraContext, TaskFunction
-from navexp.console import output_gone
+from navexp.app.console import output_gone
 from omegaconf import DictConfig, open_dict
 
 from . import _run

@@ -29,7 +29,7 @@ from typing import Any, Dict, List, Optional, Sequence
 from hydra.core.singleton import Singleton
 from hydra.core.utils import JobReturn, JobStatus, filter_overrides, setup_globals
 from hydra_plugins.hydra_submitit_launcher.submitit_launcher import LocalLauncher, SlurmLauncher
-from navexp.console import output_gone
+from navexp.app.console import output_gone
 
 from ._compose import JobComposer
 from ._jobs import record_jobs
@@ -72,7 +72,7 @@ class _NavexpSubmitit:
             stop["sig"] = stop["sig"] or signum
 
         # replaces submitit's handlers for this task (SIGUSR2: requeue-or-raise; SIGTERM: ignored); during a run
-        # the run layer's own handler (navexp.app) takes these signals and ends the run at its next block
+        # the run layer's own handler (navexp.app.task) takes these signals and ends the run at its next block
         old = {s: signal.signal(s, on_stop) for s in TASK_STOP_SIGNALS}
         try:
             composer = JobComposer(self.hydra_context.config_loader, self.config, enabled=self.fast_compose)

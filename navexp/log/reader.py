@@ -8,7 +8,7 @@ equal to their declared (and capped) size and CRC-checked, the ``/state``
 schema embedded in the file must be a protobuf message of doubles with the
 fields replay needs, and the stored config is parsed by ``yaml.safe_load``
 (no tags, no anchors/aliases, no ``${...}`` interpolation) and validated by
-composing it onto the structured ``navexp.config.Config`` schema. Nothing
+composing it onto the structured ``navexp.config.schema.Config`` schema. Nothing
 from the file is ever executed, evaluated, unpickled or instantiated.
 
 Every problem raises :class:`LogError` with a one-line message.
@@ -23,7 +23,7 @@ from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
-from ..budget import MAX_LOG_BYTES
+from navexp.config.budget import MAX_LOG_BYTES
 from .mcap_format import (MAGIC, OP_CHANNEL, OP_CHUNK, OP_DATA_END, OP_FOOTER, OP_HEADER, OP_MESSAGE,
                           OP_METADATA, OP_SCHEMA)
 
@@ -58,7 +58,7 @@ class NavexpLog:
 
     path: str
     config_yaml: str
-    metadata: Dict[str, Dict[str, str]]  # name → map (navexp.config, navexp.run, navexp.result)
+    metadata: Dict[str, Dict[str, str]]  # name → map (navexp.config.schema, navexp.run, navexp.result)
     state_schema: bytes  # the FileDescriptorSet embedded for /state
     state_raw: List[bytes]  # every /state payload, in file order
     state_log_time: np.ndarray  # int64 ns
@@ -89,7 +89,7 @@ class NavexpLog:
         return self.metadata.get("navexp.result", {})
 
     def config(self):
-        """The stored config as a validated ``navexp.config.Config``."""
+        """The stored config as a validated ``navexp.config.schema.Config``."""
         return parse_config(self.config_yaml)
 
     def reference_path(self) -> Optional[np.ndarray]:
@@ -478,9 +478,9 @@ def _read_log(fh, size: int, path, strict: bool) -> NavexpLog:
     if strict and not complete:
         n = len(messages.get("/state", []))
         raise LogError(f"{path}: truncated log (no footer; the writer did not finish); {n} /state messages read")
-    cfg = metadata.get("navexp.config", {}).get("config_yaml")
+    cfg = metadata.get("navexp.config.schema", {}).get("config_yaml")
     if cfg is None:
-        raise LogError(f"{path}: not a navexp log (no navexp.config metadata with config_yaml)")
+        raise LogError(f"{path}: not a navexp log (no navexp.config.schema metadata with config_yaml)")
     st_ch = [(cid, ch) for cid, ch in channels.items() if ch[0] == "/state"]
     if not st_ch:
         raise LogError(f"{path}: not a navexp log (no /state channel)")
@@ -602,18 +602,18 @@ def _yaml_depth(text: str) -> None:
 
 
 def parse_config(yaml_text: str):
-    """Parse the stored config YAML into a validated ``navexp.config.Config``.
+    """Parse the stored config YAML into a validated ``navexp.config.schema.Config``.
 
     ``yaml.safe_load`` only (no Python tags); anchors/aliases (YAML bombs) and
     ``${...}`` interpolations are refused; the data is merged onto
     ``OmegaConf.structured(Config)`` so unknown keys and wrong types fail with
-    the key's name; then the semantic checks of :func:`navexp.config.validate`.
+    the key's name; then the semantic checks of :func:`navexp.config.schema.validate`.
     """
     import yaml
     from omegaconf import OmegaConf
     from omegaconf.errors import OmegaConfBaseException
 
-    from ..config import Config, ConfigError, validate
+    from navexp.config.schema import Config, ConfigError, validate
 
     if not isinstance(yaml_text, str):
         raise LogError("config: not text")

@@ -3,7 +3,7 @@
 Channels
 --------
 ``/state``            ``navexp.State`` (protobuf), one message per simulated step, every field of
-                      :data:`navexp.episode.STATE_FIELDS`.
+                      :data:`navexp.episode.loop.STATE_FIELDS`.
 ``/state_final``      ``navexp.State``, one message at the end: the state after the last step (t, posture, v,
                       ω, wheel velocities, clearance, mass, inertia; the other fields NaN), so that every
                       metric can be recomputed from the log alone.
@@ -39,8 +39,8 @@ from foxglove_schemas_protobuf.PosesInFrame_pb2 import PosesInFrame
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from mcap_protobuf.schema import build_file_descriptor_set
 
-from ..episode import STATE_FIELDS
-from ..geometry import SECTOR_EDGES
+from navexp.episode.record import STATE_FIELDS
+from navexp.sim.geometry import SECTOR_EDGES
 from .writer import FastWriter
 
 __all__ = ["McapSink", "STATE_MESSAGE", "state_file_descriptor_set", "encode_state_block", "encode_state_wire"]
@@ -137,7 +137,7 @@ class McapSink:
         self.path = path
         self._fh = open(path, "wb")
         self._w = FastWriter(self._fh, profile="", library="navexp", compression="zstd", chunk_size=chunk_size)
-        self._w.add_metadata("navexp.config", {"config_yaml": config_yaml})
+        self._w.add_metadata("navexp.config.schema", {"config_yaml": config_yaml})
         self._w.add_metadata("navexp.run", {k: (v if isinstance(v, str) else json.dumps(v)) for k, v in metadata.items()})
         self._channels = {}
         self._schemas = {}  # message type name -> schema id

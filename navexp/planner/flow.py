@@ -9,7 +9,7 @@ import numba
 import numpy as np
 from numba import objmode
 
-from ..interrupt import POLL_WORK, poll
+from navexp.base.interrupt import POLL_WORK, poll
 
 from .params import PlannerParams
 from .penalty import PenaltyNet

@@ -15,9 +15,9 @@ import numba
 import numpy as np
 from numba import objmode
 
-from ..interrupt import POLL_WORK, poll
+from navexp.base.interrupt import POLL_WORK, poll
 
-from .grid import occupancy_grid
+from navexp.sim.grid import occupancy_grid
 from .params import PlannerParams
 
 __all__ = ["PenaltyNet", "TrainInfo", "train_penalty_net"]

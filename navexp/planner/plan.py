@@ -20,7 +20,7 @@ Three variants, chosen by ``PlannerParams.name``:
     for the measurements that chose them).
 
 Numerics only: no Hydra, no I/O. The trained net is looked up in, or stored to,
-the cache object the caller hands in (the run layer's :class:`navexp.cache.PlannerCache`).
+the cache object the caller hands in (the run layer's :class:`navexp.app.net_cache.PlannerCache`).
 """
 from __future__ import annotations
 
@@ -31,14 +31,14 @@ from typing import Dict, List, Optional, Tuple
 import numpy as np
 from scipy import ndimage
 
-from ..geometry import polyline_clearance
-from .cache import cache_key
+from navexp.sim.geometry import polyline_clearance
+from .net_key import cache_key
 from .flow import relax_path
-from .band import tighten
-from .grid import grid_shortest_path, reachable, resample, seed_grid
-from .. import interrupt
+from .tighten import tighten
+from navexp.sim.grid import grid_shortest_path, reachable, resample, seed_grid
+from navexp.base import interrupt
 from .params import PlannerParams
-from ..registry import Registry
+from navexp.base.registry import Registry
 from .penalty import PenaltyNet, train_penalty_net
 
 __all__ = ["PLANNERS", "PlanResult", "plan"]
@@ -104,7 +104,7 @@ def plan(params: PlannerParams, bounds, start, goal, known_circles, robot_radius
     is collision-free, the grid path itself (safe by construction: free cells
     of the tolerance-grown grid, walls included). With ``escape_tighten``
     (default) every collision-free candidate and the grid path are then pulled
-    taut (:func:`navexp.planner.band.tighten`: E_L of eq. (5) with the true
+    taut (:func:`navexp.planner.tighten.tighten`: E_L of eq. (5) with the true
     obstacles grown by robot radius + ``grow_tolerance_m`` as a hard
     constraint, walls shrunk by the same), and the shortest taut path that
     keeps the tolerance all along wins.

@@ -8,7 +8,7 @@ tracker is the CFC alone. The adaptive variants, per wheel w ∈ {r, l}:
 
 * CFC: the discrete PD of :class:`WheelPD`,
   ``τ_PD = k_P e(k) + k_D (e(k) − e(k−1))`` on ``e = v_t − v`` of that wheel.
-* NNC: an :class:`navexp.rbf.net.RBFNet` per wheel. Its inputs (``nnc_inputs``):
+* NNC: an :class:`navexp.tracker.rbf.net.RBFNet` per wheel. Its inputs (``nnc_inputs``):
   ``"measured"`` (Fig. 8) ``x = (v / v_scale, v̇ / vdot_scale, v_t / v_scale)``
   of that wheel, v̇ the backward difference of the measured wheel velocity;
   ``"desired"`` (Gomi & Kawato's feedback-error learning: the inverse model
@@ -47,10 +47,10 @@ import math
 
 import numpy as np
 
-from ..rbf import _kernels as K
-from ..plant import wheel_friction
-from ..rbf.net import _STATUS, RBFDiverged, RBFNet
-from ..registry import Registry
+from .rbf import _kernels as K
+from navexp.sim.plant import wheel_friction
+from .rbf.net import _STATUS, RBFDiverged, RBFNet
+from navexp.base.registry import Registry
 from .kinematics import TrackerConf
 
 __all__ = ["VELOCITY_LOOPS", "WheelPD", "PDLoop", "FELLoop", "OracleLoop", "make_velocity_loop"]
@@ -123,10 +123,10 @@ class FELLoop:
 
     ``torques(vt_r, vt_l, vw_r, vw_l)`` once per period T0; ``record_values()``
     returns ``rbf_centers``, ``rbf_lambda``, ``e_rbf``, ``tau_n``, ``tau_pd`` for the log.
-    :class:`navexp.rbf.net.RBFDiverged` propagates (the episode ends ``diverged``).
+    :class:`navexp.tracker.rbf.net.RBFDiverged` propagates (the episode ends ``diverged``).
 
     With ``fused=True`` (default, numba nets) ``torques`` is one call of
-    :func:`navexp.rbf._kernels.fel_torques` for both wheels; ``fused=False``
+    :func:`navexp.tracker.rbf._kernels.fel_torques` for both wheels; ``fused=False``
     runs :meth:`torques_reference`, the per-net calls (PD objects, ``predict``,
     ``update``) with the same floating-point operations in the same order
     (``tests/test_speed_equivalence.py`` checks that both give identical bits).

@@ -1,5 +1,5 @@
 # Logging of a navexp run: the run's lines (start, plan, timings, status) go to run.log in the run folder;
-# the console shows warnings and errors only (the one-line result is printed by navexp.app).
+# the console shows warnings and errors only (the one-line result is printed by navexp.app.task).
 version: 1
 formatters:
   simple:

@@ -1,0 +1,1 @@
+"""Shared foundations of every layer: the variant registries, run statuses, stop requests (no I/O)."""

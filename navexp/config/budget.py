@@ -1,0 +1,112 @@
+"""Resource estimates of a run, checked against a budget before any work (numerical core: no I/O).
+
+:func:`estimate` gives upper estimates of a run's peak memory (the in-memory trace of every step, the
+reference samples, the planner's grids, the RBF nets' factors, the disturbance block) and its compute time
+(planner training and flow at their epoch/iteration caps, the step loop at its step cap), from the config
+alone. :func:`check` raises ``ValueError`` naming the part and the estimate when either exceeds the budget
+(``budget.memory_gib``, ``budget.time_s``; defaults sized for one run of a sweep on a 2-core, 24 GiB
+machine: 8 GiB, 1 hour). The per-unit costs below were measured on that machine (numba kernels, one core)
+and rounded up; the estimate is meant to catch runs that cannot finish, not to predict wall time.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+__all__ = ["BudgetConf", "estimate", "check"]
+
+#: upper estimate of the streamed metrics' memory per step (navexp.episode.metrics.MetricsStream; the run layer
+#: keeps no trace): it holds t, error, step length and the kept lateral/along errors (<= 40 B; 25 B/step measured
+#: on a mixed synthetic trace), and ``result`` adds whole-array temporaries (error², cumulative sums, rolling RMS,
+#: masks): 90 B/step peak measured (tracemalloc, 1 M steps)
+BYTES_PER_STEP = 96
+BYTES_PER_REF_SAMPLE = 2 * 6 * 8  # x, y, theta, v, cumulative arc... per reference sample, and a copy
+BYTES_PER_GRID_CELL = 30  # boolean map, float64 distance temporaries, int32 labels (reachability, seed grids)
+BYTES_PER_DISTURBANCE = 120  # one period of the disturbance block as Python floats in a list
+BASE_BYTES = 400 * 2**20  # interpreter, numpy, numba, the I/O layer
+S_PER_TRAIN_OP = 8e-9  # one training pair x one hidden unit x one epoch (traingdx forward + backward)
+S_PER_FLOW_OP = 8e-9  # one via point (or segment sample) x one hidden unit x one iteration of eq. (12)
+S_PER_STEP = 60e-6  # one controller period of the step loop with logging (sensing, avoider, tracker, plant)
+S_PER_RBF_OP = 3e-9  # per centre^2 per net per step (Givens-QR RLS update)
+LOG_BYTES_PER_STEP = 300  # the MCAP log at the default log settings: 268-284 B/step measured (default run, fig14, fig15)
+MAX_LOG_BYTES = 4 * 2**30  # the largest log navexp's reader (replay, --verify, salvage, report) accepts
+
+
+@dataclass
+class BudgetConf:
+    memory_gib: float = 8.0  # refuse a run whose peak memory is estimated above this
+    time_s: float = 3600.0  # refuse a run whose compute time is estimated above this
+
+    def validate(self):
+        for k in ("memory_gib", "time_s"):
+            v = getattr(self, k)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{k}: must be a positive number, got {v!r}")
+
+
+#: the keys that size each part (named in the refusal)
+PART_KEYS = {"trace": "env.t_max_s / env.T0", "reference": "tracker.v_r / env.T0 / env.path",
+             "disturbance": "env.disturbance.block_size", "base": "-",
+             "planner reachability grid": "env.bounds / planner.reach_cell_m",
+             "planner training grid": "planner.grid_cells", "planner seed grids": "planner.grid_cells",
+             "rbf nets": "tracker.rbf.max_centers", "steps": "env.t_max_s / env.T0",
+             "planner training": "planner.max_epochs x planner.grid_cells^2 x planner.hidden",
+             "planner flow": "planner.max_iterations x planner.n_via x planner.hidden",
+             "rbf updates": "tracker.rbf.max_centers^2 x steps"}
+
+
+def _fmt_bytes(b: float) -> str:
+    return f"{b / 2**30:.3g} GiB" if b >= 2**30 else f"{b / 2**20:.3g} MiB"
+
+
+def estimate(cfg, max_steps: int = 50_000_000) -> dict:
+    """{"memory": {part: bytes}, "time": {part: seconds}} for ``cfg`` (a validated ``navexp.config.schema.Config``)."""
+    env, tc, pp = cfg.env, cfg.tracker, cfg.planner
+    xmin, xmax, ymin, ymax = env.bounds
+    d_sg = math.hypot(env.goal[0] - env.start[0], env.goal[1] - env.start[1])
+    if env.path is not None:
+        ref_len = sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(env.path, env.path[1:]))
+    else:
+        ref_len = 2.0 * d_sg  # a planned path is rarely more than twice the straight line
+    n_ref = ref_len / (tc.v_r * env.T0) + 1
+    t_max = env.t_max_s if env.t_max_s is not None else 2.0 * ref_len / tc.v_r + 10.0
+    steps = min(math.ceil(t_max / env.T0), max_steps)
+    mem = {"trace": steps * BYTES_PER_STEP, "reference": n_ref * BYTES_PER_REF_SAMPLE,
+           "disturbance": env.disturbance.block_size * BYTES_PER_DISTURBANCE, "base": BASE_BYTES}
+    tim = {"steps": steps * S_PER_STEP}
+    reach_cells = (math.ceil((xmax - xmin) / pp.reach_cell_m) * math.ceil((ymax - ymin) / pp.reach_cell_m)
+                   if env.path is None else 0)
+    mem["planner reachability grid"] = reach_cells * BYTES_PER_GRID_CELL
+    if env.path is None and pp.name != "straight":
+        P = pp.grid_cells ** 2
+        mem["planner training grid"] = P * (2 * 8 + 8 + 1) * 2
+        tim["planner training"] = pp.max_epochs * P * pp.hidden * S_PER_TRAIN_OP
+        n_flow = pp.n_via * (1 + (pp.escape_segments if pp.name == "nn_escape" else 0))
+        runs = 1 if pp.name == "nn_penalty" else 4 + pp.escape_gaps
+        tim["planner flow"] = runs * pp.max_iterations * n_flow * pp.hidden * S_PER_FLOW_OP
+        if pp.name == "nn_escape":
+            mem["planner seed grids"] = (4 * pp.grid_cells) ** 2 * BYTES_PER_GRID_CELL
+    if tc.name.startswith("rbf"):
+        n = tc.rbf.max_centers
+        mem["rbf nets"] = 2 * (3 * n * n + 20 * n) * 8
+        tim["rbf updates"] = steps * 2 * n * n * S_PER_RBF_OP
+    return {"memory": mem, "time": tim, "steps": steps}
+
+
+def check(cfg, budget: BudgetConf, max_steps: int = 50_000_000) -> dict:
+    """Raise ValueError ("budget.memory_gib: ..." / "budget.time_s: ...") when the estimate exceeds the
+    budget; return the estimate."""
+    est = estimate(cfg, max_steps)
+    mem = sum(est["memory"].values())
+    if mem > budget.memory_gib * 2**30:
+        part, b = max(est["memory"].items(), key=lambda kv: kv[1])
+        raise ValueError(f"memory_gib: the run needs an estimated {_fmt_bytes(mem)} (largest part: {part} "
+                         f"{_fmt_bytes(b)}, sized by {PART_KEYS.get(part, '?')}; {est['steps']} steps), above the budget of {budget.memory_gib} GiB; "
+                         "shorten the run or raise budget.memory_gib")
+    secs = sum(est["time"].values())
+    if secs > budget.time_s:
+        part, s = max(est["time"].items(), key=lambda kv: kv[1])
+        raise ValueError(f"time_s: the run needs an estimated {secs:.4g} s of compute (largest part: {part} "
+                         f"{s:.4g} s, sized by {PART_KEYS.get(part, '?')}), above the budget of {budget.time_s} s; shorten the run or raise "
+                         "budget.time_s")
+    return est

@@ -1,0 +1,6 @@
+"""``python -m navexp.replay``: see :mod:`navexp.replay.replay`."""
+import sys
+
+from .replay import main
+
+sys.exit(main())

@@ -1,0 +1,375 @@
+"""Replay a logged run from its MCAP file alone (I/O layer).
+
+    python -m navexp.replay <run.mcap> [-o DIR] [--animate] [--verify] [--frames N]
+
+Draws ``trajectory.png`` (obstacles, planned path, reference and actual
+trajectory) and ``signals.png`` (posture errors, velocities against their
+targets, torques, mode, clearance, avoider and RBF signals where logged);
+``--animate`` writes ``replay.gif`` (Pillow; ``replay.mp4`` too when ffmpeg is
+on PATH). ``--verify`` re-simulates the run from the config stored in the log
+(parsed safely, see :mod:`navexp.log.reader`) through :func:`navexp.app.task.execute`
+into a temporary folder and compares every ``/state`` payload byte for byte.
+
+Exit status: 0 done / exact match, 1 mismatch, 2 bad input (unreadable,
+truncated or hostile log, invalid stored config).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+from typing import List, Optional
+
+import numpy as np
+
+from navexp.log.reader import LogError, NavexpLog, decode_state, read_log
+from .plots import draw_bounds, draw_circles, draw_obstacles, pyplot
+
+__all__ = ["main", "draw_figures", "animate", "verify", "VerifyResult"]
+
+
+def _finite_any(a) -> bool:
+    a = np.asarray(a, dtype=float)
+    return a.size > 0 and bool(np.isfinite(a).any())
+
+
+def _scene(log: NavexpLog):
+    """(config or None, World or None): the stored config's obstacles (with its ``env.scene``'s start, goal and
+    known obstacles) plus the unknown ones its ``env.layout`` places along the logged path (regenerated as the
+    episode generated them)."""
+    from navexp.config.schema import with_scene
+
+    try:
+        cfg = with_scene(log.config())
+    except (LogError, RuntimeError):
+        return None, None
+    from navexp.episode.loop import layout_obstacles
+    from navexp.sim.world import World
+
+    env = cfg.env
+    path = log.reference_path()
+    try:
+        layout = layout_obstacles(env, path) if path is not None and len(path) >= 2 else []
+    except RuntimeError:  # the run itself ended `error` for this: nothing was placed
+        layout = []
+    return cfg, World(env.bounds, list(env.obstacles) + layout, env.robot.radius, env.sensors)
+
+
+def _draw_world(ax, world, t: float):
+    """The walls and the obstacles where they are at ``t``; returns the obstacle patches."""
+    if world is None:
+        return []
+    draw_bounds(ax, world.bounds)
+    return draw_circles(ax, world.circles_at(t), world.known)
+
+
+def draw_figures(log: NavexpLog, out_dir: Path) -> List[Path]:
+    """Write trajectory.png and signals.png for ``log`` into ``out_dir``; return the paths."""
+    plt = pyplot()
+    from matplotlib.patches import Circle
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    s = log.state
+    cfg, world = _scene(log)
+    t = s["t"]
+    names = s.dtype.names
+    written = []
+
+    fig, ax = plt.subplots(figsize=(6.5, 6.5))
+    if world is not None:
+        draw_bounds(ax, world.bounds)
+        draw_obstacles(ax, world.circles0, world.velocities, world.known, t_end=float(t[-1]) if len(t) else None,
+                       t_marks=())
+    path = log.reference_path()
+    if path is not None and len(path):
+        ax.plot(path[:, 0], path[:, 1], "o-", color="tab:green", ms=3, lw=1, label="planned path")
+    ax.plot(s["x_ref"], s["y_ref"], "--", color="tab:blue", lw=1, label="reference (time-indexed)")
+    ax.plot(s["x"], s["y"], "-", color="tab:red", lw=1.5, label="robot (point C)")
+    if "mode" in names and _finite_any(s["mode"]):
+        av = s["mode"] == 1
+        if av.any():
+            ax.plot(np.where(av, s["x"], np.nan), np.where(av, s["y"], np.nan), "-", color="m", lw=3,
+                    alpha=0.6, label="avoid mode")
+    if cfg is not None:
+        ax.plot(*cfg.env.start[:2], "kx", ms=9, label="start")
+        ax.plot(*cfg.env.goal, "k*", ms=12, label="goal")
+        if len(s):
+            ax.add_patch(Circle((s["x"][-1], s["y"][-1]), cfg.env.robot.radius, fill=False, color="tab:red"))
+    if cfg is not None and cfg.env.mass_change.time_s is not None and len(s):
+        k = int(np.searchsorted(t, cfg.env.mass_change.time_s))
+        if k < len(s):
+            ax.plot(s["x"][k], s["y"][k], "ko", ms=6, label="mass change")
+    status = log.result.get("status", "?")
+    ax.set_title(f"{Path(log.path).parent.name}: {status}, {len(s)} steps", fontsize=9)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    p = out_dir / "trajectory.png"
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    written.append(p)
+
+    panels = []
+    if "e" in names:
+        panels.append(("posture error eq. (16)", [(s["e"][:, i], f"e{i + 1}") for i in range(s["e"].shape[1])]
+                       if s["e"].ndim == 2 else [(s["e"], "e")]))
+    panels.append(("tracking error |C − ref| [m]", [(np.hypot(s["x"] - s["x_ref"], s["y"] - s["y_ref"]), "|e|")]))
+    for a, b, lab in (("v", "v_t", "v [m/s]"), ("omega", "omega_t", "ω [rad/s]")):
+        if a in names:
+            panels.append((lab, [(s[a], a)] + ([(s[b], b)] if b in names else [])))
+    for f, lab in (("tau", "torque [N·m]"), ("tau_n", "RBF τ_n [N·m]"), ("v_wheel", "wheel speed [m/s]"),
+                   ("clearance", "clearance [m]"), ("mode", "mode (1 = avoid)"), ("frustration", "frustration f"),
+                   ("gamma", "γ"), ("rbf_centers", "RBF centres"), ("mass", "mass [kg]")):
+        if f in names and _finite_any(s[f]):
+            col = s[f]
+            if col.ndim == 2:
+                panels.append((lab, [(col[:, i], f"{f}[{i}] ({'right' if i == 0 else 'left'})" if col.shape[1] == 2
+                                      else f"{f}[{i}]") for i in range(col.shape[1])]))
+            else:
+                panels.append((lab, [(col, f)]))
+    n = len(panels)
+    fig, axes = plt.subplots(n, 1, figsize=(8, 1.6 * n + 0.6), sharex=True, squeeze=False)
+    for ax, (lab, series) in zip(axes[:, 0], panels):
+        for y, name in series:
+            ax.plot(t, y, lw=0.9, label=name)
+        ax.set_ylabel(lab, fontsize=7)
+        ax.tick_params(labelsize=7)
+        if len(series) > 1:
+            ax.legend(fontsize=6, loc="upper right")
+        if cfg is not None and cfg.env.mass_change.time_s is not None:
+            ax.axvline(cfg.env.mass_change.time_s, color="k", lw=0.6, ls=":")
+    axes[-1, 0].set_xlabel("t [s]")
+    fig.tight_layout()
+    p = out_dir / "signals.png"
+    fig.savefig(p, dpi=100)
+    plt.close(fig)
+    written.append(p)
+    return written
+
+
+def animate(log: NavexpLog, out_dir: Path, frames: int = 60) -> List[Path]:
+    """Write replay.gif (subsampled to at most ``frames`` frames), and replay.mp4 when ffmpeg exists."""
+    plt = pyplot()
+    from matplotlib.patches import Circle
+    from PIL import Image
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    s = log.state
+    if len(s) == 0:
+        raise LogError("nothing to animate: the log has no /state messages")
+    cfg, world = _scene(log)
+    idx = np.unique(np.linspace(0, len(s) - 1, max(2, min(frames, len(s)))).round().astype(int))
+    rr = cfg.env.robot.radius if cfg is not None else 0.04
+    fig, ax = plt.subplots(figsize=(4.5, 4.5), dpi=80)
+    obst = _draw_world(ax, world, 0.0)
+    path = log.reference_path()
+    if path is not None and len(path):
+        ax.plot(path[:, 0], path[:, 1], "o-", color="tab:green", ms=2, lw=0.8)
+    if cfg is not None:
+        ax.plot(*cfg.env.goal, "k*", ms=10)
+    trail, = ax.plot([], [], "-", color="tab:red", lw=1.2)
+    refpt, = ax.plot([], [], "o", color="tab:blue", ms=4)
+    body = Circle((s["x"][0], s["y"][0]), rr, fill=False, color="tab:red")
+    ax.add_patch(body)
+    head, = ax.plot([], [], "-", color="k", lw=1)
+    ax.set_aspect("equal")
+    if world is not None:
+        xmin, xmax, ymin, ymax = world.bounds
+        ax.set_xlim(xmin - 0.05, xmax + 0.05)
+        ax.set_ylim(ymin - 0.05, ymax + 0.05)
+    title = ax.set_title("", fontsize=8)
+    images = []
+    for k in idx:
+        x, y, th = s["x"][k], s["y"][k], s["theta"][k]
+        trail.set_data(s["x"][:k + 1], s["y"][:k + 1])
+        refpt.set_data([s["x_ref"][k]], [s["y_ref"][k]])
+        body.center = (x, y)
+        head.set_data([x, x + rr * math.cos(th)], [y, y + rr * math.sin(th)])
+        if world is not None and world.moving:
+            for patch, c in zip(obst, world.circles_at(float(s["t"][k]))):
+                patch.center = (c[0], c[1])
+        title.set_text(f"t = {s['t'][k]:.2f} s")
+        fig.canvas.draw()
+        buf = np.asarray(fig.canvas.buffer_rgba())
+        images.append(Image.fromarray(buf[:, :, :3].copy()))
+    plt.close(fig)
+    sim = float(s["t"][-1] - s["t"][0]) if len(s) > 1 else 1.0
+    dur = int(min(200, max(40, 1000 * sim / len(images))))
+    p = out_dir / "replay.gif"
+    images[0].save(p, save_all=True, append_images=images[1:], duration=dur, loop=0, optimize=True)
+    written = [p]
+    ffmpeg = shutil.which("ffmpeg")
+    if ffmpeg:
+        import subprocess
+
+        with tempfile.TemporaryDirectory() as td:
+            for i, im in enumerate(images):
+                im.save(Path(td) / f"f{i:05d}.png")
+            mp4 = out_dir / "replay.mp4"
+            r = subprocess.run([ffmpeg, "-y", "-loglevel", "error", "-framerate", f"{1000 / dur:.3f}", "-i",
+                                str(Path(td) / "f%05d.png"), "-pix_fmt", "yuv420p", "-vf",
+                                "pad=ceil(iw/2)*2:ceil(ih/2)*2", str(mp4)], capture_output=True, timeout=120)
+            if r.returncode == 0:
+                written.append(mp4)
+    return written
+
+
+class VerifyResult:
+    def __init__(self, match: bool, message: str, step: Optional[int] = None, field: Optional[str] = None):
+        self.match, self.message, self.step, self.field = match, message, step, field
+
+    def __repr__(self):
+        return f"VerifyResult(match={self.match}, step={self.step}, field={self.field!r})"
+
+
+def _first_field_difference(log_schema, fresh_schema, a: bytes, b: bytes):
+    """(field, logged value, fresh value) of the first field that differs between two payloads."""
+    try:
+        ra = decode_state(log_schema, [a])
+    except LogError:
+        return "<payload>", "undecodable", "decodable"
+    rb = decode_state(fresh_schema, [b])
+    for name in rb.dtype.names:
+        if name not in ra.dtype.names:
+            return name, "absent", rb[name][0]
+        va, vb = np.asarray(ra[name][0]), np.asarray(rb[name][0])
+        if va.shape != vb.shape:
+            return name, f"shape {va.shape}", f"shape {vb.shape}"
+        if va.tobytes() != vb.tobytes():
+            if va.ndim:
+                i = int(np.flatnonzero(va.view(np.uint64) != vb.view(np.uint64))[0])
+                return f"{name}[{i}]", repr(float(va[i])), repr(float(vb[i]))
+            return name, repr(float(va)), repr(float(vb))
+    extra = [n for n in ra.dtype.names if n not in rb.dtype.names]
+    if extra:
+        return extra[0], "present", "absent in current schema"
+    return "<encoding>", "same values", "different bytes"
+
+
+CROSS_BACKEND_TOL_M = 1e-6  # position tolerance of a re-simulation on another backend (numba <-> Python)
+
+
+def _cross_backend(log: NavexpLog, fresh: NavexpLog, logged_backend: str, summary) -> "VerifyResult":
+    """Compare across backends: the compiled (numba) and pure-Python kernels round differently (fused
+    multiply-adds, libm), so bit-identity is not expected; positions must agree within CROSS_BACKEND_TOL_M."""
+    a, b = log.state, fresh.state
+    n = min(len(a), len(b))
+    head = (f"CROSS-BACKEND comparison (log computed with {logged_backend}, re-simulated with "
+            f"{summary.get('backend')}; not bit-identical by design, tolerance {CROSS_BACKEND_TOL_M:g} m on x, y)")
+    if n == 0:
+        return VerifyResult(False, f"{head}: MISMATCH, nothing to compare ({len(a)} vs {len(b)} steps)", 0, None)
+    d = np.hypot(a["x"][:n] - b["x"][:n], a["y"][:n] - b["y"][:n])
+    bad = np.flatnonzero(~(d <= CROSS_BACKEND_TOL_M))
+    if len(bad):
+        k = int(bad[0])
+        return VerifyResult(False, f"{head}: MISMATCH from step {k} (t = {a['t'][k]:.4f} s): position differs by "
+                                   f"{d[k]:.3g} m; max {np.nanmax(d):.3g} m", k, "x")
+    if len(a) != len(b):
+        return VerifyResult(False, f"{head}: MISMATCH in length ({len(a)} vs {len(b)} /state messages); the first "
+                                   f"{n} agree within tolerance (max {d.max():.3g} m)", n, None)
+    return VerifyResult(True, f"{head}: MATCH within tolerance, {n} steps, max position difference "
+                              f"{d.max():.3g} m (status {summary['status']})")
+
+
+def verify(log: NavexpLog, keep_dir: Optional[Path] = None) -> VerifyResult:
+    """Re-simulate ``log`` from its stored config and compare every /state payload."""
+    from navexp.app.task import execute
+
+    from navexp.config.budget import BudgetConf  # noqa: PLC0415
+    from navexp.config.schema import ConfigError, validate  # noqa: PLC0415
+
+    cfg = log.config()  # LogError when the stored config is unsafe or invalid
+    # in isolation: no path from the log is used (the planner cache it names, its output folders), the
+    # re-simulation is bounded by the default resource budget (not the log's) and stops one block after the
+    # logged number of steps
+    cfg.cache_dir = None
+    cfg.budget = BudgetConf()
+    try:
+        validate(cfg)
+    except ConfigError as e:
+        raise LogError(f"config: refused for re-simulation: {e}") from None
+    try:
+        overrides = json.loads(log.metadata.get("navexp.run", {}).get("overrides", "[]"))
+        if not (isinstance(overrides, list) and all(isinstance(o, str) for o in overrides)):
+            overrides = []
+    except ValueError:
+        overrides = []
+    td = tempfile.mkdtemp(prefix="navexp-verify-") if keep_dir is None else str(keep_dir)
+    try:
+        summary = execute(cfg, Path(td), overrides, step_cap=len(log.state_raw) + 1)
+        fresh = read_log(Path(td) / "run.mcap")
+        logged_backend = log.metadata.get("navexp.run", {}).get("backend", "numba")
+        if logged_backend != summary.get("backend"):
+            return _cross_backend(log, fresh, logged_backend, summary)
+        a, b = log.state_raw, fresh.state_raw
+        n = min(len(a), len(b))
+        for k in range(n):
+            if a[k] != b[k]:
+                f, va, vb = _first_field_difference(log.state_schema, fresh.state_schema, a[k], b[k])
+                t = fresh.state["t"][k] if len(fresh.state) > k else float("nan")
+                return VerifyResult(False, f"MISMATCH at step {k} (t = {t:.4f} s), field {f}: logged {va}, "
+                                           f"re-simulated {vb}", k, f)
+        if len(a) != len(b):
+            return VerifyResult(False, f"MISMATCH in length: log has {len(a)} /state messages, re-simulation "
+                                       f"{len(b)} (status {summary['status']}: {summary['reason']}); the first "
+                                       f"{n} are identical", n, None)
+        lt = np.array_equal(log.state_log_time, fresh.state_log_time)
+        if not lt:
+            k = int(np.flatnonzero(log.state_log_time != fresh.state_log_time)[0])
+            return VerifyResult(False, f"MISMATCH in log_time at step {k}", k, "log_time")
+        logged_status = log.result.get("status")
+        if logged_status is not None and logged_status != summary["status"]:
+            return VerifyResult(False, f"MISMATCH in result: logged {logged_status}, re-simulated "
+                                       f"{summary['status']}", n, "status")
+        return VerifyResult(True, f"EXACT MATCH: {n} /state messages identical byte for byte "
+                                  f"(status {summary['status']})")
+    finally:
+        if keep_dir is None:
+            shutil.rmtree(td, ignore_errors=True)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m navexp.replay", description=__doc__.split("\n\n")[0])
+    ap.add_argument("mcap", help="a run.mcap written by navexp")
+    ap.add_argument("-o", "--out", default=None, help="output folder (default: beside the log, replay/)")
+    ap.add_argument("--animate", action="store_true", help="also write replay.gif (and .mp4 with ffmpeg)")
+    ap.add_argument("--frames", type=int, default=60, help="frames of the animation (default 60)")
+    ap.add_argument("--verify", action="store_true", help="re-simulate and compare every /state message")
+    ap.add_argument("--no-figures", action="store_true", help="with --verify: skip the figures")
+    args = ap.parse_args(argv)
+    try:
+        log = read_log(args.mcap, strict=True)
+        log.config()  # refuse a log whose stored config is unsafe or does not match the schemas
+        out = Path(args.out) if args.out else Path(args.mcap).resolve().parent / "replay"
+        if not (args.verify and args.no_figures):
+            if len(log.state_raw) == 0:
+                raise LogError(f"{args.mcap}: the log has no /state messages")
+            for p in draw_figures(log, out):
+                print(f"navexp.replay: wrote {p}")
+            if args.animate:
+                for p in animate(log, out, frames=max(2, args.frames)):
+                    print(f"navexp.replay: wrote {p}")
+        if args.verify:
+            res = verify(log)
+            print(f"navexp.replay: {res.message}")
+            return 0 if res.match else 1
+        return 0
+    except LogError as e:
+        print(f"navexp.replay: error: {e}", file=sys.stderr)
+        return 2
+    except Exception as e:  # noqa: BLE001 - never a traceback for a bad file
+        msg = str(e).splitlines()[0][:200] if str(e) else ""
+        print(f"navexp.replay: error: cannot replay {args.mcap}: {type(e).__name__}: {msg}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

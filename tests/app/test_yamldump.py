@@ -1,0 +1,71 @@
+"""navexp.app.yamldump.to_yaml (libyaml's emitter) writes the same text as OmegaConf.to_yaml (PyYAML's), on every
+config navexp ships: each experiment bundle and each option of each group, composed with the hydra node as a
+sweep job sees it, dumped unresolved (Hydra's .hydra/config.yaml and hydra.yaml), resolved (the MCAP log's
+config) and as the overrides list; and on hostile strings (numbers, bools, nulls, colons, quotes, unicode,
+long lines, interpolation syntax) where the two emitters could choose different quoting or wrapping."""
+import pytest
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf, open_dict
+
+from conftest import REPO
+
+from navexp.app import task as app  # noqa: F401  (registers the schemas and resolvers)
+from navexp.app.yamldump import C_EMITTER, to_yaml
+
+pytestmark = pytest.mark.skipif(not C_EMITTER, reason="PyYAML built without libyaml: to_yaml is OmegaConf's")
+
+
+def _options(group):
+    return sorted(p.stem for p in (REPO / "conf" / group).glob("*.yaml"))
+
+
+CASES = ([["experiment=" + e] for e in _options("experiment")]
+         + [[f"{g}={o}"] for g in ("env", "planner", "avoider", "tracker", "tracking") for o in _options(g)]
+         + [["experiment=fig14_rule1", "avoider=plain", "tracker=rbf_lms", "seed=7", "tags=[a,b]",
+             "notes='x: y'", "env.layout.seed=3"]])
+
+
+@pytest.fixture(scope="module")
+def composed():
+    out = {}
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        for ovr in CASES:
+            out[" ".join(ovr)] = (ovr, compose("config", overrides=ovr, return_hydra_config=True))
+    return out
+
+
+@pytest.mark.parametrize("case", [" ".join(c) for c in CASES])
+def test_same_text_as_omegaconf_on_every_shipped_config(composed, case):
+    ovr, cfg = composed[case]
+    from hydra.core.hydra_config import HydraConfig
+
+    HydraConfig.instance().set_config(cfg)  # ${hydra:...} resolves as in a job
+    task = cfg.copy()
+    with open_dict(task):
+        del task["hydra"]
+    hydra_node = OmegaConf.masked_copy(cfg, "hydra")
+    resolved = OmegaConf.to_container(task, resolve=True)
+    for what, obj in (("task config", task), ("hydra node", hydra_node), ("resolved", resolved),
+                      ("overrides", OmegaConf.create(ovr))):
+        assert to_yaml(obj) == OmegaConf.to_yaml(obj), what
+    assert to_yaml(task, resolve=True) == OmegaConf.to_yaml(task, resolve=True)
+
+
+HOSTILE = ["1", "1.5", "1e3", "-.inf", ".nan", "0x1F", "0o17", "1_000", "true", "False", "yes", "off", "null",
+           "~", "", " ", " lead", "trail ", "a: b", "a #b", "#c", "- x", "? q", "!tag", "&anchor", "*ref",
+           "%pct", "@at", "`tick", "'single'", '"double"', "multi\nline", "tab\there", "ü ñ 日本", "emoji 🙂",
+           "x" * 200, " ".join(["word"] * 40), "[1, 2]", "{a: 1}", "2026-12-21", "12:30:00", "=", "a=b,c",
+           "C:\\path", "/abs/path", "\\${escaped}", "<<", "|", ">", "-", "--", "---", "...", "\x7f", "é\u2028"]
+
+
+@pytest.mark.parametrize("s", HOSTILE)
+def test_same_text_on_hostile_strings(s):
+    data = {"k": s, "list": [s, 1, 2.5, None, True], "nested": {s or "empty": s}, "num": 1e-300, "neg": -0.0}
+    assert to_yaml(data) == OmegaConf.to_yaml(data)
+    assert to_yaml(OmegaConf.create({"k": s.replace("$", "")})) == OmegaConf.to_yaml({"k": s.replace("$", "")})
+
+
+def test_falls_back_where_omegaconf_would_parse_interpolations():
+    data = {"a": 1, "b": "${a}"}
+    assert to_yaml(data) == OmegaConf.to_yaml(data)
+    assert to_yaml(data, resolve=True) == OmegaConf.to_yaml(data, resolve=True) == "a: 1\nb: 1\n"

@@ -1,0 +1,145 @@
+"""Helpers shared by test files of several folders (the conftest holds the fixtures and the run helpers)."""
+from __future__ import annotations
+
+import io
+import json
+import os
+import struct
+import zlib
+from collections import Counter
+from pathlib import Path
+
+from mcap.data_stream import ReadDataStream
+from mcap.reader import SeekingReader, make_reader
+from mcap.records import Chunk, MessageIndex
+from mcap.stream_reader import get_chunk_data_stream
+from mcap_protobuf.decoder import DecoderFactory
+
+
+def _children(pid: int):
+    out = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                if int((d / "stat").read_text().rsplit(")", 1)[1].split()[1]) == pid:
+                    out.append(int(d.name))
+            except (OSError, ValueError, IndexError):
+                pass
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0]
+        return state != "Z"
+    except OSError:
+        return False
+
+
+def seeking(data):
+    r = make_reader(io.BytesIO(data), validate_crcs=True, decoder_factories=[DecoderFactory()])
+    assert isinstance(r, SeekingReader)
+    return r
+
+
+def _record_at(data, offset):
+    op, length = struct.unpack_from("<BQ", data, offset)
+    return op, length, ReadDataStream(io.BytesIO(data[offset + 9: offset + 9 + length]))
+
+
+def check_chunk_indexes(fast, compression):
+    """Verify every Chunk Index and Message Index of ``fast`` byte by byte; returns the number of
+    messages found in the chunks."""
+    summary = seeking(fast).get_summary()
+    seen = []
+    prev_end = 0
+    for ci in summary.chunk_indexes:
+        op, length, stream = _record_at(fast, ci.chunk_start_offset)
+        assert op == 0x06 and ci.chunk_length == 9 + length
+        assert ci.chunk_start_offset >= prev_end
+        chunk = Chunk.read(stream)
+        assert chunk.compression == ci.compression == compression
+        assert len(chunk.data) == ci.compressed_size
+        assert chunk.uncompressed_size == ci.uncompressed_size
+        raw_stream, raw_len = get_chunk_data_stream(chunk)
+        raw = raw_stream.read(raw_len)
+        assert len(raw) == chunk.uncompressed_size and zlib.crc32(raw) == chunk.uncompressed_crc
+        # the message indexes directly follow the chunk and span message_index_length bytes
+        first = min(ci.message_index_offsets.values())
+        assert first == ci.chunk_start_offset + ci.chunk_length
+        end = first
+        n_indexed = 0
+        times = []
+        for cid, off in ci.message_index_offsets.items():
+            op, length, stream = _record_at(fast, off)
+            assert op == 0x07
+            mi = MessageIndex.read(stream)
+            assert mi.channel_id == cid
+            ts = [t for t, _ in mi.records]
+            assert ts == sorted(ts)
+            for t, moff in mi.records:  # each entry is a Message record of that channel and time
+                mop, mlen = struct.unpack_from("<BQ", raw, moff)
+                ch, seq, lt, pt = struct.unpack_from("<HIQQ", raw, moff + 9)
+                assert (mop, ch, lt) == (0x05, cid, t)
+                times.append(t)
+            n_indexed += len(mi.records)
+            end = max(end, off + 9 + length)
+        assert end - first == ci.message_index_length
+        # every message of the chunk is indexed exactly once
+        n_msgs, p = 0, 0
+        while p < len(raw):
+            rop, rlen = struct.unpack_from("<BQ", raw, p)
+            n_msgs += rop == 0x05
+            p += 9 + rlen
+        assert p == len(raw) and n_msgs == n_indexed
+        assert (ci.message_start_time, ci.message_end_time) == (min(times), max(times))
+        seen.append(n_msgs)
+        prev_end = end
+    return sum(seen)
+
+
+def _run(folder: Path, seed: int, overrides, metrics, config=None, status="ok", experiment="absent", layout_seed=0):
+    cfg = {"seed": seed, "env": {"layout": {"kind": None, "seed": layout_seed}}, "tracker": {"name": "pd"}}
+    for k, v in (config or {}).items():
+        node = cfg
+        *path, last = k.split(".")
+        for p in path:
+            node = node.setdefault(p, {})
+        node[last] = v
+    s = {"status": status, "reason": "test", "finished": True, "seed": seed, "steps": 10, "sim_time_s": 1.0,
+         "wall_time_s": 0.1, "overrides": list(overrides) + [f"seed={seed}"], "config_hash": f"h{seed}",
+         "config": cfg, "metrics": metrics}
+    if experiment != "absent":
+        s["experiment"] = experiment
+    (folder / ".hydra").mkdir(parents=True, exist_ok=True)
+    (folder / "summary.json").write_text(json.dumps(s))
+
+
+def read_topics(path):
+    with open(path, "rb") as fh:
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        counts = Counter()
+        states = []
+        for _schema, channel, _msg, dec in reader.iter_decoded_messages():
+            counts[channel.topic] += 1
+            if channel.topic == "/state":
+                states.append(dec)
+        meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+    return counts, states, meta
+
+
+def pids_writing(path: Path):
+    """Processes that hold ``path`` open (scan of /proc/*/fd)."""
+    target = str(path.resolve())
+    out = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            for fd in (d / "fd").iterdir():
+                if os.readlink(fd) == target:
+                    out.append(int(d.name))
+                    break
+        except OSError:
+            continue
+    return out
