@@ -15,8 +15,8 @@ bytes, ``--state-mcap run.mcap`` the real /state payloads of a navexp log (cycle
 replaces 500 B). Both wall time and process CPU time are printed (best of ``--repeats``); on a
 loaded machine the CPU time is the better figure.
 
-    python benchmarks/bench_mcapw.py [--messages 40000] [--random | --state-mcap run.mcap]
-    python benchmarks/bench_mcapw.py --sink [overrides ...]
+    python benchmarks/bench_log_writer.py [--messages 40000] [--random | --state-mcap run.mcap]
+    python benchmarks/bench_log_writer.py --sink [overrides ...]
 
 ``--sink`` times the whole logger instead: ``navexp.log.McapSink`` (``begin``, one ``write`` per
 ``log.flush_every`` block, ``close``) on the trace of a real episode (the default integrated run, or the
