@@ -1,5 +1,5 @@
 # The paper's partially known environment (Sections 6.1 and 6.4): workspace and start/goal of Fig. 10,
-# the two KNOWN obstacles of the Fig. 10 scene (navexp/scenes.py: FIG10_CIRCLES, read through the
+# the two KNOWN obstacles of the Fig. 10 scene (navexp/scenario/scenes.py: FIG10_CIRCLES, read through the
 # navexp.fig10_circle resolver; the paper prints no coordinates), and two UNKNOWN obstacles that only the sensors see, placed on the path the nn_penalty
 # planner finds: a small one (r = 0.04 m, Section 6.4) on its first leg and a large one (a row of four
 # r = 0.04 m circles, a composite) across its middle.

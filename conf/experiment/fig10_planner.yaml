@@ -1,6 +1,6 @@
 # @package _global_
 # Fig. 10: the planner alone on the paper's case (Section 6.1): start (0, 2), goal (2, 0), two KNOWN
-# obstacles (coordinates chosen by navexp: the paper prints none; navexp/scenes.py FIG10_CIRCLES, through the navexp.fig10_circle resolver), 40x40
+# obstacles (coordinates chosen by navexp: the paper prints none; navexp/scenario/scenes.py FIG10_CIRCLES, through the navexp.fig10_circle resolver), 40x40
 # cells, S = 25 hidden units, N = 25 via points, k_L = k_C = 1, flow step T0 = planner.flow_dt = 0.02 s (the planner
 # defaults). The robot then tracks the planned path with the PD tracker; no unknown obstacles.
 #   python -m navexp.run -m experiment=fig10_planner      # the sweep in hydra.sweeper.params below

@@ -3,11 +3,9 @@
 # is told (only the plant changes; the oracle yardstick reads it). Run it per tracker:
 #   python -m navexp.run -m experiment=fig13_mass_change      # the sweep in hydra.sweeper.params below
 # Reference: the longest straight line in the workspace, the diagonal (-0.15, -0.15) -> (2.15, 2.15),
-# 3.25 m, 13 s at v_r = 0.25 m/s; the change at 6.5 s (its middle). Why a straight line: on every circuit
-# with corners tried (square spiral with 90° corners, 10°-step spiral) the Kanayama transient after a corner
-# (lateral error > 1 mm for about 5 s, tens of mm at the corner) dominates the error for every tracker,
-# the oracle included, and hides the dynamic lag the NNC removes (about 2 mm for PD). Learning on the line
-# takes under 2 s (measured), so 13 s is enough; metrics.rms_error_before/after_change_m use the windows
+# 3.25 m, 13 s at v_r = 0.25 m/s; the change at 6.5 s (its middle). A straight line because on circuits with
+# corners Kanayama's transient after each corner hides the lag the NNC removes (evidence:
+# docs/deviations.md#dev-fig13-straight-line); metrics.rms_error_before/after_change_m use the windows
 # [2 s, 6.5 s) and [6.5 s, 11 s) (navexp.episode.metrics.adaptive_metrics, learning period 2 s).
 env:
   start: [-0.15, -0.15, 0.7853981633974483]

@@ -1,5 +1,5 @@
 # @package _global_
-# tracking=mlflow: each finished job becomes an MLflow run (navexp/tracking.py, a Hydra callback run after the job;
+# tracking=mlflow: each finished job becomes an MLflow run (navexp/app/mlflow_mirror.py, a Hydra callback run after the job;
 # needs `pip install -e '.[mlflow]'`). Params: the overrides and key config; metrics: the summary's; tags: experiment,
 # status, git commit, config hash, sweep folder and the user's `tags`; artifacts: summary.json (run.mcap with
 # tracking.log_mcap=true). A job skipped as already finished is not mirrored again. If mirroring fails (server down,
