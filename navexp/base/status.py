@@ -4,7 +4,7 @@ from __future__ import annotations
 
 __all__ = ["STATUSES", "COMPLETED", "Diverged"]
 
-#: Every status a run folder's summary can hold, in the order the README lists them.
+#: Every status a run folder's summary can hold, in the order docs/outputs.md#out-statuses lists them.
 STATUSES = ("ok", "collision", "timeout", "diverged", "interrupted", "error")
 #: A run that finished and would finish the same way again (a sweep rerun skips it).
 COMPLETED = ("ok", "collision", "timeout", "diverged")

@@ -43,7 +43,7 @@ class TrackerConf:
     limit_in_avoid: str = "scale"
     # Time constant (s) of a first-order lag on the avoider's wheel command before the bounds (the motor
     # neurons' response time; it starts from the command in force when the avoider takes over). 0 = none (the
-    # paper); 0.02 s: README Deviations 14
+    # paper); 0.02 s: docs/deviations.md#dev-avoid-lag
     avoid_lag_s: float = 0.02
     # Adaptive variants (navexp.tracker.loops). Defaults are the paper's; conf/tracker/rbf_rls.yaml deviates.
     rbf: RBFParams = field(default_factory=RBFParams)  # NNC learner, Section 5.2, Tables 1-2
@@ -57,7 +57,7 @@ class TrackerConf:
     # After the reference has stopped at the goal (v_r = 0 from its last sample on): "stop", eq. (17) as it
     # stands (with v_r = 0 it steers no more, so a lateral offset left by a detour stays); "home": eq. (17) with
     # the reference heading turned toward the goal and the reference speed v_r·min(1, ρ/0.1 m) (ρ = distance to
-    # the goal), so the robot drives on to it (README Deviations 14).
+    # the goal), so the robot drives on to it (docs/deviations.md#dev-terminal-home).
     terminal: str = "stop"
 
     def validate(self):

@@ -18,7 +18,7 @@ tracker is the CFC alone. The adaptive variants, per wheel w ∈ {r, l}:
   difference). The output τ_n is added to τ_PD (optionally capped at
   ``|τ_n| ≤ tau_n_max``).
 
-  Why "desired" is the default (README "Deviations"): with the measured v and
+  Why "desired" is the default (docs/deviations.md#dev-feedback-error-learning): with the measured v and
   the target v_t both among the inputs, the PD torque k_P (v_t − v) + ... that
   the net is trained on is a function of its own inputs, so the regression
   never reaches an equilibrium while v ≠ v_t; it keeps adding the PD's

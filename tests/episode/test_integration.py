@@ -118,7 +118,7 @@ def test_rule1_reduces_lag_after_detour_on_fig14_small():
                             f"rule1={r1}"))
             # with Rule 1 every run arrives; without it the robot may stall beside the goal once the time-indexed
             # reference has stopped there (Kanayama's law steers only while v_r > 0): the paper's "may finish
-            # successfully or not" (Section 6.4), measured in the README's findings
+            # successfully or not" (Section 6.4), measured in docs/findings.md#find-rule1
             assert res.status == ("ok" if r1 else res.status) and res.status != "collision", (s, r1, res.reason)
             lags[r1].append(res.metrics["lag_after_detour_m"])
     assert np.mean(lags[True]) < 0.5 * np.mean(lags[False]), lags
