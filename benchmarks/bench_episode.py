@@ -114,7 +114,7 @@ def _best(fn, repeat):
 def components(cfg, res, repeat, loop_on, loop_off):
     import numpy as np
 
-    from navexp.avoider.vehicle import Avoider, AvoiderParams
+    from navexp.avoider import AvoiderParams, make_avoider
     from navexp.log.sink import McapSink
     from navexp.sim.plant import Plant
     from navexp.tracker.kinematics import kanayama, posture_error
@@ -145,7 +145,9 @@ def components(cfg, res, repeat, loop_on, loop_off):
             clr(X[i], Y[i], T[i])
 
     def avoider():
-        av = Avoider(cfg.avoider if cfg.avoider.name != "none" else AvoiderParams())
+        av = make_avoider(cfg.avoider)
+        if not av.active:  # avoider=none is never stepped: time the default vehicle instead
+            av = make_avoider(AvoiderParams())
         step = av.step
         for i in range(n):
             step(S[i], G[i], env.T0)

@@ -26,7 +26,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from navexp.avoider.vehicle import Avoider, AvoiderParams, wheels_to_unicycle
+from navexp.avoider import AvoiderParams, make_avoider, wheels_to_unicycle
 from navexp.scenario.layouts import random_layout
 from navexp.sim.world import World
 
@@ -58,7 +58,7 @@ KIND_IDS = {"field": 1, "dead_end": 2, "large": 3, "small": 4}
 def run_episode(params, start, goal, obstacles, limiter=False, t_max=T_MAX, lag_s=0.0):
     """Return (outcome, time, peak_f, path_length) with outcome in reached|collision|stuck."""
     world = World(BOUNDS, obstacles, ROBOT_R)
-    av = Avoider(params)
+    av = make_avoider(params)
     x, y, th = start
     gx, gy = goal
     n = int(round(t_max / DT))

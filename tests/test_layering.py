@@ -65,7 +65,7 @@ def test_every_folder_of_navexp_is_a_placed_layer():
 
 def test_core_modules_exist():
     names = {module_name(p) for p in CORE}
-    assert {"navexp.sim.plant", "navexp.sim.world", "navexp.planner.plan", "navexp.avoider.vehicle",
+    assert {"navexp.sim.plant", "navexp.sim.world", "navexp.planner.plan", "navexp.avoider.base",
             "navexp.tracker.kinematics", "navexp.tracker.loops", "navexp.tracker.rbf.net", "navexp.episode.loop",
             "navexp.config.schema"} <= names
 

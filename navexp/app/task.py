@@ -32,7 +32,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from navexp.base import interrupt
 from .console import silence, write_line
-from navexp.avoider.vehicle import AvoiderParams
+from navexp.avoider.params import AvoiderParams
 from navexp.config.schema import UNHASHED_KEYS, Config, ConfigError, EnvConf, validate
 from .jobdir import register_job_dir_resolver
 from navexp.base.status import COMPLETED

@@ -14,7 +14,7 @@ import typing
 from dataclasses import dataclass, field, fields, is_dataclass
 from typing import List, Optional
 
-from navexp.avoider.vehicle import AvoiderParams
+from navexp.avoider.params import AvoiderParams
 from .budget import BudgetConf
 from .budget import LOG_BYTES_PER_STEP, MAX_LOG_BYTES
 from .budget import check as check_budget
@@ -410,8 +410,10 @@ def validate(cfg: Config) -> None:
            f"(length {ref_len:.4g} m at v_r = {cfg.tracker.v_r} m/s, env.T0 = {env.T0} s)")
     _sub(cfg.planner, "planner")
     _sub(cfg.avoider, "avoider")
-    _check(not (cfg.avoider_only and cfg.avoider.name == "none"), "avoider_only",
-           "needs an avoider (avoider=nn1|nn2|plain|emotional), got avoider=none")
+    avoiders = REGISTRIES["avoider"]
+    _check(not (cfg.avoider_only and not avoiders[cfg.avoider.name].impl.active), "avoider_only",
+           f"needs an avoider (avoider={'|'.join(v.name for v in avoiders if v.impl.active)}), "
+           f"got avoider={cfg.avoider.name}")
     _check(cfg.seed >= 0, "seed", f"must be non-negative, got {cfg.seed}")
     _check(len(cfg.tags) <= MAX_TAGS, "tags", f"at most {MAX_TAGS} tags, got {len(cfg.tags)}")
     for i, tag in enumerate(cfg.tags):

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from typing import Dict
 
-from navexp.avoider.vehicle import AVOIDERS
+from navexp.avoider import AVOIDERS  # the package imports every variant's module: all are registered
 from navexp.planner.plan import PLANNERS
 from navexp.base.registry import Registry, UnknownVariant, Variant
 from navexp.tracker.loops import VELOCITY_LOOPS

@@ -85,11 +85,10 @@ def _plan(cfg: Config, world: World, planner_cache=None):
 
 
 def _make_avoider(cfg: Config):
-    if cfg.avoider.name == "none":
-        return None
-    from navexp.avoider.vehicle import Avoider  # noqa: PLC0415
+    """The class of ``cfg.avoider.name`` (``navexp.avoider.AVOIDERS``), built with ``cfg.avoider``."""
+    from navexp.avoider import make_avoider  # noqa: PLC0415
 
-    return Avoider(cfg.avoider)
+    return make_avoider(cfg.avoider)
 
 
 def layout_obstacles(env, path) -> list:
@@ -160,13 +159,13 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
     # -- the period's parts (navexp.episode.steps), in the order they run ----------------
     loop = make_velocity_loop(tc, T0, plant)
     avoider = _make_avoider(cfg)
-    has_avoider = avoider is not None
+    has_avoider = avoider.active  # False (avoider=none): the Kanayama law always drives
     sense = world.sense_list
     switch = ModeSwitch(has_avoider, cfg.avoider_only, int(round(cfg.avoid_hold_s / T0)),
                         cfg.rule1 and not cfg.avoider_only, int(round(cfg.rule1_lookahead_s / T0)), ref)
     goal_sense = GoalSense(world.goal_list, cfg.avoider_only, env.goal,
-                           avoider.away_point if has_avoider and avoider.uses_progress else None)
-    targets = Targets(tc, avoider, R, T0, cfg.track_no_reverse and has_avoider)
+                           avoider.away_point if avoider.uses_progress else None)
+    targets = Targets(tc, avoider if has_avoider else None, R, T0, cfg.track_no_reverse and has_avoider)
     torques, tau_max, plant_step = loop.torques, tc.tau_max, plant.step
     end_check = EndCheck(R, env.bounds, world.clearance_fast, env.stop_on_collision, env.goal, env.goal_tolerance)
     metrics_stream = MetricsStream(cfg, ref)  # the metrics block by block: no whole trace needed

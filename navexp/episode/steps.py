@@ -66,9 +66,9 @@ class ModeSwitch:
 class GoalSense:
     """The goal detector's readings G1..G5 this period (Section 2.1): toward the fixed goal with
     ``avoider_only`` (Fig. 11), else toward the reference point (Fig. 9). For an avoider that uses progress
-    (``emotional_progress``: ``away`` is its ``away_point``) also the speed made good toward it and, in avoid
-    mode, the readings of the point it follows instead of the goal (the goal turned or mirrored about C);
-    otherwise those two are None."""
+    (its class's ``uses_progress``, e.g. ``emotional_progress``: ``away`` is its ``away_point``) also the
+    speed made good toward it and, in avoid mode, the readings of the point it follows instead of the goal
+    (the goal turned or mirrored about C); otherwise those two are None."""
 
     __slots__ = ("goal", "fixed", "gx", "gy", "away")
 
@@ -90,6 +90,7 @@ class GoalSense:
 class Targets:
     """Target velocities (v_t, ω_t) of this period.
 
+    ``avoider``: an active avoider (``navexp.avoider.Avoider``) or None (no avoider).
     Avoid mode: the avoider's target wheel velocities (Fig. 6) as (v_t, ω_t), bounded as
     ``limit_in_avoid`` says. Track mode: Kanayama's law eq. (17) (never backing up blind when an avoider
     is present and ``no_reverse``), then the velocity limiter; the amygdala's frustration decays meanwhile.
@@ -111,7 +112,7 @@ class Targets:
     def __call__(self, mode: int, S, G, e1: float, e2: float, e3: float, v_ref: float, w_ref: float,
                  vmg: Optional[float] = None, G_away=None) -> Tuple[float, float]:
         """``vmg`` and ``G_away`` (speed made good, the readings of the turned goal) only for an avoider that
-        uses progress (``emotional_progress``)."""
+        uses progress (``uses_progress``, e.g. ``emotional_progress``)."""
         avoider = self.avoider
         if mode == MODE_AVOID:
             if G_away is not None:

@@ -10,8 +10,8 @@ import math
 import numpy as np
 import pytest
 
-from navexp.avoider.vehicle import (NN1_LEFT_B, NN1_RIGHT_B, Avoider, AvoiderParams, amygdala_update, gamma_of,
-                            wheels_to_unicycle)
+from navexp.avoider import AvoiderParams, amygdala_update, gamma_of, make_avoider, wheels_to_unicycle
+from navexp.avoider.params import NN1_LEFT_B, NN1_RIGHT_B
 from navexp.sim.geometry import clearance, polyline_clearance
 from navexp.scenario.layouts import (KINDS, SMALL_RADIUS, fig11_layout, fig14_layout, fig15_layout, point_at,
                             random_layout)
@@ -45,7 +45,7 @@ def unicycle_run(av, world, start, goal, t_max, dt=DT):
 # -- the networks ------------------------------------------------------------------
 def test_nn1_obstacle_on_right_turns_left_on_readings():
     rng = np.random.default_rng(0)
-    av = Avoider(AvoiderParams(name="nn1"))
+    av = make_avoider(AvoiderParams(name="nn1"))
     for _ in range(200):
         S = np.zeros(5)
         S[3:] = rng.uniform(0, 1, 2)  # S4, S5: right side
@@ -62,7 +62,7 @@ def test_nn1_closed_loop_turns_away_from_obstacle_on_right():
     world = World((-1, 1, -1, 1), [ObstacleSpec(circles=[[0.12, -0.06, 0.04]])], robot_radius=ROBOT_R)
     S0 = world.sense(0.0, 0.0, 0.0)
     assert S0[3] + S0[4] > 0 and S0[0] + S0[1] == 0  # it is seen on the right only
-    log, min_clear = unicycle_run(Avoider(AvoiderParams(name="nn1")), world, (0.0, 0.0, 0.0), (5.0, 0.0), 1.5)
+    log, min_clear = unicycle_run(make_avoider(AvoiderParams(name="nn1")), world, (0.0, 0.0, 0.0), (5.0, 0.0), 1.5)
     seen = log[:, 5] > 0
     assert seen.any()
     assert np.all(log[seen, 4] >= 0)  # ω ≥ 0 (counter-clockwise, left) whenever it senses the obstacle
@@ -71,7 +71,7 @@ def test_nn1_closed_loop_turns_away_from_obstacle_on_right():
 
 
 def test_nn2_goal_on_right_turns_right():
-    av = Avoider(AvoiderParams(name="nn2"))
+    av = make_avoider(AvoiderParams(name="nn2"))
     world = World((-5, 5, -5, 5), [], robot_radius=ROBOT_R)
     for ang in np.radians([-30, -45, -60, -80]):  # goal to the right of a robot facing +x
         G = world.goal(0.0, 0.0, 0.0, math.cos(ang), math.sin(ang))
@@ -87,7 +87,7 @@ def test_nn2_goal_on_right_turns_right():
 def test_nn2_alone_reaches_goal_in_open_space_even_from_behind():
     world = World((-3, 3, -3, 3), [], robot_radius=ROBOT_R)
     for goal in [(1.0, -1.0), (-1.2, 0.3)]:  # to the right; behind (biases must turn it)
-        log, _ = unicycle_run(Avoider(AvoiderParams(name="nn2")), world, (0.0, 0.0, 0.0), goal, 20.0)
+        log, _ = unicycle_run(make_avoider(AvoiderParams(name="nn2")), world, (0.0, 0.0, 0.0), goal, 20.0)
         d = np.hypot(log[:, 1] - goal[0], log[:, 2] - goal[1])
         assert d.min() < 0.05
 
@@ -95,10 +95,10 @@ def test_nn2_alone_reaches_goal_in_open_space_even_from_behind():
 def test_cruise_without_obstacles_follows_table3_bias():
     # no obstacle, goal behind (G = 0): NN1 alone drives straight at K tanh(0.3)
     p = AvoiderParams(name="nn1", K=0.6)
-    vr, vl = Avoider(p).step(np.zeros(5), np.zeros(5), DT)
+    vr, vl = make_avoider(p).step(np.zeros(5), np.zeros(5), DT)
     assert vr == pytest.approx(0.6 * math.tanh(NN1_RIGHT_B)) and vl == pytest.approx(0.6 * math.tanh(NN1_LEFT_B))
     # plain with the goal behind: Table 4's biases of opposite sign turn it on the spot-ish
-    vr, vl = Avoider(replace_name(p, "plain")).step(np.zeros(5), np.zeros(5), DT)
+    vr, vl = make_avoider(replace_name(p, "plain")).step(np.zeros(5), np.zeros(5), DT)
     assert vl - vr == pytest.approx(2 * 0.6 * math.tanh(0.1))
 
 
@@ -109,7 +109,7 @@ def replace_name(p, name):
 
 def test_sum_of_networks_fig6a():
     rng = np.random.default_rng(3)
-    a1, a2, a12 = (Avoider(AvoiderParams(name=n)) for n in ("nn1", "nn2", "plain"))
+    a1, a2, a12 = (make_avoider(AvoiderParams(name=n)) for n in ("nn1", "nn2", "plain"))
     for _ in range(50):
         S, G = rng.uniform(0, 1, 5), np.zeros(5)
         G[rng.integers(5)] = rng.uniform()
@@ -129,12 +129,12 @@ def test_gamma_limits():
     f = np.linspace(0, 18, 100)
     g = [gamma_of(v) for v in f]
     assert np.all(np.diff(g) < 0)
-    assert Avoider(AvoiderParams()).gamma == pytest.approx(1.0, abs=1e-3)
+    assert make_avoider(AvoiderParams()).gamma == pytest.approx(1.0, abs=1e-3)
 
 
 def test_frustration_rises_then_decays_analytically():
     p = AvoiderParams(name="emotional", amygdala_period_s=0.0)
-    av = Avoider(p)
+    av = make_avoider(p)
     S = np.array([0.0, 0.0, 0.6, 0.0, 0.0])  # obstacle ahead
     s = 2.5 * 0.6
     a, c = p.xi1 * s, 1 + p.xi2 * s - p.b  # f_{k+1} = a + c f_k, f_0 = 0
@@ -168,7 +168,7 @@ def test_frustration_stays_zero_below_threshold_of_growth():
 
 def test_amygdala_period_sample_and_hold():
     P, dt = 0.05, 0.005
-    av = Avoider(AvoiderParams(amygdala_period_s=P))
+    av = make_avoider(AvoiderParams(amygdala_period_s=P))
     S = np.array([0.0, 0.0, 1.0, 0.0, 0.0])
     for _ in range(100):  # 0.5 s
         av.step(S, np.zeros(5), dt)
@@ -185,7 +185,7 @@ def test_emotional_equals_plain_at_zero_frustration():
     for _ in range(50):
         S, G = rng.uniform(0, 1, 5), np.zeros(5)
         G[rng.integers(5)] = rng.uniform()
-        plain, emo = Avoider(p), Avoider(replace_name(p, "emotional"))
+        plain, emo = make_avoider(p), make_avoider(replace_name(p, "emotional"))
         vp = plain.step(S, G, DT)
         ve = emo.step(S, G, DT)
         # first update from f = 0: f = ξ1 ΣWS ≤ 0.015, so γ ≥ tanh(4.985); tanh is 1-Lipschitz
@@ -193,14 +193,14 @@ def test_emotional_equals_plain_at_zero_frustration():
         assert abs(ve[0] - vp[0]) <= bound + 1e-15 and abs(ve[1] - vp[1]) <= bound + 1e-15
     # and a whole obstacle-free run gives the same trajectory
     world = World((-3, 3, -3, 3), [], robot_radius=ROBOT_R)
-    lp, _ = unicycle_run(Avoider(p), world, (0, 0, 0.3), (1.5, -1.0), 6.0)
-    le, _ = unicycle_run(Avoider(replace_name(p, "emotional")), world, (0, 0, 0.3), (1.5, -1.0), 6.0)
+    lp, _ = unicycle_run(make_avoider(p), world, (0, 0, 0.3), (1.5, -1.0), 6.0)
+    le, _ = unicycle_run(make_avoider(replace_name(p, "emotional")), world, (0, 0, 0.3), (1.5, -1.0), 6.0)
     assert np.max(np.hypot(lp[:, 1] - le[:, 1], lp[:, 2] - le[:, 2])) < 1e-3
 
 
 def test_high_frustration_mirrors_the_goal():
     # γ ≈ -1: NN2's weights flip sign, a goal on the right now turns the robot left (a "mirror goal")
-    av = Avoider(AvoiderParams(name="emotional", amygdala_period_s=0.0))
+    av = make_avoider(AvoiderParams(name="emotional", amygdala_period_s=0.0))
     av.frustration = 18.0
     G = np.array([0.0, 0.0, 0.0, 0.8, 0.0])
     av.step(np.zeros(5), G, DT)
@@ -213,7 +213,7 @@ def test_high_frustration_mirrors_the_goal():
 
 
 def test_none_constructs_but_is_not_stepped():
-    av = Avoider(AvoiderParams(name="none"))
+    av = make_avoider(AvoiderParams(name="none"))
     with pytest.raises(RuntimeError):
         av.step(np.zeros(5), np.zeros(5), DT)
 
@@ -238,7 +238,7 @@ def test_emotional_escapes_dead_end_more_often_than_plain():
         obs = random_layout(rng, "dead_end", path, bounds, ROBOT_R)
         world = World(bounds, obs, robot_radius=ROBOT_R)
         for name in reached:
-            log, mc = unicycle_run(Avoider(AvoiderParams(name=name)), world, (0.25, 1.0, 0.0), (1.75, 1.0), 15.0)
+            log, mc = unicycle_run(make_avoider(AvoiderParams(name=name)), world, (0.25, 1.0, 0.0), (1.75, 1.0), 15.0)
             d = np.hypot(log[:, 1] - 1.75, log[:, 2] - 1.0)
             reached[name] += bool(np.any(d < 0.05))
             collisions[name] += bool(mc < 0)
@@ -331,7 +331,7 @@ def test_point_at_polyline():
 
 # -- emotional_progress (navexp's variant) -----------------------------------------------
 def _progress_av(**kw):
-    return Avoider(AvoiderParams(name="emotional_progress", amygdala_period_s=0.0, **kw))
+    return make_avoider(AvoiderParams(name="emotional_progress", amygdala_period_s=0.0, **kw))
 
 
 def test_progress_frustration_builds_below_eq13_threshold_to_its_fixed_point():
@@ -340,7 +340,7 @@ def test_progress_frustration_builds_below_eq13_threshold_to_its_fixed_point():
     (ξ1·s + ξ3)/(b − ξ2·s) (closed form of the linear recursion, clipped at f_max)."""
     S = [0.0, 0.0, 0.08, 0.0, 0.0]  # ΣW·S = 2.5 · 0.08 = 0.2
     s = 0.2
-    emo = Avoider(AvoiderParams(name="emotional", amygdala_period_s=0.0))
+    emo = make_avoider(AvoiderParams(name="emotional", amygdala_period_s=0.0))
     for _ in range(400):
         emo.update_amygdala(S, DT)
     assert emo.frustration == pytest.approx(0.003 * s / (0.12 - 0.3 * s), rel=1e-6)
@@ -377,7 +377,7 @@ def test_progress_drains_frustration_even_with_walls_in_view():
         expect = 0.003 * s + fac * expect
         assert f[k] == pytest.approx(expect, rel=1e-9)
     assert f[-1] < 10.0
-    emo = Avoider(AvoiderParams(name="emotional", amygdala_period_s=0.0))
+    emo = make_avoider(AvoiderParams(name="emotional", amygdala_period_s=0.0))
     emo.frustration = 10.0
     assert emo.update_amygdala(S, DT) > 10.0
 
@@ -401,12 +401,12 @@ def test_mirror_goal_behind_turns_away_from_the_real_goal():
     Gm = world.goal(x, y, th, 2 * x - g[0], 2 * y - g[1])
     assert not G.any() and Gm[:2].any()  # the mirror lies ahead-left (S1 or S2)
     S = np.zeros(5)
-    emo = Avoider(AvoiderParams(name="emotional"))
+    emo = make_avoider(AvoiderParams(name="emotional"))
     emo.frustration, emo.gamma = 18.0, gamma_of(18.0)
     emo._since = -1e9  # hold f: no amygdala update in this step
     vr, vl = emo.step(S, G, DT)
     assert vr < vl  # paper's form: biases turn right (clockwise)
-    av = Avoider(AvoiderParams(name="emotional_progress", goal_turn="mirror"))
+    av = make_avoider(AvoiderParams(name="emotional_progress", goal_turn="mirror"))
     av.frustration, av.gamma = 18.0, gamma_of(18.0)
     av._since = -1e9
     assert av.away_point(x, y, th, *g) == pytest.approx((1.0, 0.6))
@@ -421,8 +421,8 @@ def test_mirror_goal_behind_turns_away_from_the_real_goal():
 def test_progress_variant_equals_emotional_without_obstacles_at_progress():
     """No obstacle, good progress: f stays 0, γ ≈ 1 and the wheel commands are the paper's emotional ones."""
     rng = np.random.default_rng(0)
-    a = Avoider(AvoiderParams(name="emotional"))
-    b = Avoider(AvoiderParams(name="emotional_progress"))
+    a = make_avoider(AvoiderParams(name="emotional"))
+    b = make_avoider(AvoiderParams(name="emotional_progress"))
     for _ in range(50):
         G = np.zeros(5)
         G[rng.integers(5)] = rng.uniform(0.1, 1.0)
@@ -437,8 +437,8 @@ def test_progress_frustration_accumulates_over_repeated_brief_contacts_without_n
     """A vehicle circling in front of a wall: 0.5 s of weak contact, then 2 s away, heading half of the
     time toward the goal and half away (mean speed made good 0). Eq. (13) forgets each contact; the
     variant, judging progress over its 2 s window, mirrors the goal within a few cycles."""
-    emo = Avoider(AvoiderParams(name="emotional"))
-    av = Avoider(AvoiderParams(name="emotional_progress"))
+    emo = make_avoider(AvoiderParams(name="emotional"))
+    av = make_avoider(AvoiderParams(name="emotional_progress"))
     touch = [0.0, 0.0, 0.1, 0.0, 0.0]
     peak_emo = peak_av = 0.0
     t = 0.0

@@ -10,7 +10,7 @@ from omegaconf import OmegaConf
 from conftest import REPO
 
 from navexp.app import task as app  # noqa: F401  (registers the schemas)
-from navexp.avoider.vehicle import Avoider, AvoiderParams
+from navexp.avoider import AvoiderParams, make_avoider
 from navexp.sim.plant import MassChangeParams, Plant
 from navexp.base.registry import Registry, UnknownVariant
 from navexp.config.variants import REGISTRIES
@@ -55,9 +55,9 @@ def test_registry_refuses_unknown_and_duplicate_names():
 
 def test_emotional_paper_is_the_emotional_vehicle_with_the_printed_gamma():
     rng = np.random.default_rng(3)
-    a = Avoider(AvoiderParams(name="emotional_paper", gamma_form="printed"))
-    b = Avoider(AvoiderParams(name="emotional", gamma_form="printed"))
-    c = Avoider(AvoiderParams(name="plain"))
+    a = make_avoider(AvoiderParams(name="emotional_paper", gamma_form="printed"))
+    b = make_avoider(AvoiderParams(name="emotional", gamma_form="printed"))
+    c = make_avoider(AvoiderParams(name="plain"))
     differs = False
     for _ in range(200):
         S, G = rng.uniform(0, 1, 5), rng.uniform(0, 1, 5)

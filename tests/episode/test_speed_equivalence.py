@@ -20,7 +20,7 @@ import pytest
 
 import navexp.tracker.loops as adaptive
 from navexp.tracker.loops import FELLoop
-from navexp.avoider.vehicle import AvoiderParams
+from navexp.avoider import AvoiderParams
 from navexp.config.schema import Config, validate
 from navexp.episode.loop import run_episode
 from navexp.tracker.rbf.net import RBFDiverged, RBFParams

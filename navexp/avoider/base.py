@@ -1,0 +1,155 @@
+"""The avoider's interface (what the episode loop calls) and the parts every Braitenberg vehicle shares.
+
+One class per variant (paper Section 4; :data:`navexp.avoider.params.AVOIDERS` names the class of each):
+:class:`~navexp.avoider.none.NoAvoider`, :class:`~navexp.avoider.nets.NN1`, :class:`~navexp.avoider.nets.NN2`,
+:class:`~navexp.avoider.nets.Braitenberg3c`, :class:`~navexp.avoider.emotional.Emotional` and
+:class:`~navexp.avoider.progress.EmotionalProgress`. The vehicles connect the five readings directly to one
+tanh motor neuron per wheel; the wheel command is
+
+    v_wheel = K · (tanh(NN1_wheel) + tanh(NN2_wheel))      (Fig. 6a; K in m/s)
+
+The amygdala's frustration f and output γ (eqs. 13-14) are computed by every vehicle, for the log; only the
+emotional ones apply γ:
+
+    f_{k+1} = ξ1 ΣW_i S_i + (1 + ξ2 ΣW_i S_i − b) f_k,  f ∈ [0, 18]   (eq. 13)
+    γ = −tanh(f − b_γ)   ("corrected", paper notes §3: γ(0) ≈ +1)
+    γ = −tanh(f + b_γ)   ("printed", eq. 14 as printed: γ(0) ≈ −1)
+
+The paper does not say how often eq. (13) runs: ``amygdala_period_s`` sets it (0 = on every call), with
+sample-and-hold of the current readings.
+"""
+from __future__ import annotations
+
+import math
+from typing import Tuple
+
+from .params import AMYGDALA_W, AVOIDERS, AvoiderParams
+
+__all__ = ["Avoider", "Vehicle", "make_avoider", "gamma_of", "amygdala_update", "wheels_to_unicycle"]
+
+
+def gamma_of(f: float, b_gamma: float = 5.0, form: str = "corrected") -> float:
+    """Regulation output γ(f) of the amygdala (eq. 14; sign per paper notes §3)."""
+    return -math.tanh(f - b_gamma) if form == "corrected" else -math.tanh(f + b_gamma)
+
+
+def amygdala_update(f: float, S, xi1=0.003, xi2=0.3, b=0.12, W=AMYGDALA_W, f_min=0.0, f_max=18.0) -> float:
+    """One step of eq. (13), clipped to [f_min, f_max]."""
+    s = sum(w * x for w, x in zip(W, S))
+    f = xi1 * s + (1.0 + xi2 * s - b) * f
+    return min(f_max, max(f_min, f))
+
+
+def wheels_to_unicycle(v_right: float, v_left: float, R: float) -> Tuple[float, float]:
+    """Wheel linear velocities to (v, ω); R is half the wheel base (v_r,l = v ± R ω)."""
+    return 0.5 * (v_right + v_left), 0.5 * (v_right - v_left) / R
+
+
+def make_avoider(params: AvoiderParams | None = None) -> "Avoider":
+    """The avoider ``params.name`` names (its class from :data:`AVOIDERS`), built with ``params``."""
+    params = params if params is not None else AvoiderParams()
+    return AVOIDERS[params.name].impl(params)
+
+
+class Avoider:
+    """What the episode loop (:mod:`navexp.episode.loop`, :mod:`navexp.episode.steps`) calls; one subclass per
+    variant, registered in :data:`AVOIDERS`. Build one with :func:`make_avoider`.
+
+    Class attributes, read instead of the variant's name:
+
+    * ``active``: False for no avoider (``none``): the Kanayama law always drives, the mode switch never hands
+      over, ``step`` is never called, the log's amygdala and network signals stay NaN.
+    * ``uses_progress``: ``step`` and ``update_amygdala`` need ``vmg`` (the speed made good toward the goal,
+      m/s), ``step`` also ``G_mirror`` (the goal detector's readings of ``away_point(...)``); the loop computes
+      both only for such a class.
+
+    An active avoider keeps, for the log, the attributes of the last call: ``frustration`` (f), ``gamma``
+    (γ(f)), ``nn1`` and ``nn2`` ((right, left) motor-neuron outputs, tanh before the scale K; zeros for a
+    network the variant does not use), ``v_right``, ``v_left``.
+    """
+
+    active = True
+    uses_progress = False
+
+    def __init__(self, params: AvoiderParams):
+        p = params.validate()
+        impl = AVOIDERS[p.name].impl
+        if impl is not type(self):
+            raise ValueError(f"name: {p.name!r} runs {impl.__name__}, not {type(self).__name__} "
+                             "(build the avoider with make_avoider)")
+        self.params = p
+        self._configure(p)
+        self.reset()
+
+    def _configure(self, p: AvoiderParams) -> None:
+        """Derive the constants ``step`` reads from the (validated) parameters; before the first ``reset``."""
+
+    def reset(self) -> None:
+        """Back to the state before the first call."""
+
+    def step(self, S, G, dt: float, vmg: float | None = None, G_mirror=None) -> Tuple[float, float]:
+        """Target wheel linear velocities ``(v_right, v_left)`` in m/s (Fig. 6) from the obstacle readings ``S``
+        (5,) and the goal readings ``G`` (5,), ``dt`` s after the previous call (``vmg``, ``G_mirror``: only
+        when ``uses_progress``)."""
+        raise NotImplementedError
+
+    def update_amygdala(self, S, dt: float, vmg: float | None = None) -> float:
+        """Advance the amygdala by ``dt`` and return f; ``step`` calls it, the loop calls it in tracking mode
+        (so that f decays while no obstacle is seen)."""
+        raise NotImplementedError
+
+    def compiled_form(self):
+        """The avoider's compiled form, or None (the default): the loop calls the Python ``step``.
+
+        Room for a later issue that compiles the whole control period with numba. A class that supports it
+        will return a compiled form made of (1) its state as float64 arrays (the attributes ``reset`` sets,
+        the motor-neuron outputs and wheel commands included, in a documented order) with its constants
+        (weights, K, the amygdala's parameters) as a read-only array, and (2) a numba ``@njit`` step function
+        ``step(state, consts, S, G, dt, ...) -> (v_right, v_left)`` updating the state in place, doing the
+        same floating-point operations in the same order as the Python ``step`` so that results stay
+        bit-identical (``benchmarks/check_identical.py``), and a way to write the state back into the
+        attributes the log reads. Not implemented yet: every class returns None.
+        """
+        return None
+
+
+class Vehicle(Avoider):
+    """The parts every Braitenberg vehicle here shares: the weights of Tables 3-4, K, and the amygdala of
+    eqs. (13)-(14), run for the log by every vehicle (applied only by the emotional ones). Subclasses
+    write ``step``."""
+
+    def _configure(self, p: AvoiderParams) -> None:
+        self._K = float(p.K)
+        self._w1l, self._w1r = tuple(map(float, p.nn1_left_w)), tuple(map(float, p.nn1_right_w))  # Table 3
+        self._w2l, self._w2r = tuple(map(float, p.nn2_left_w)), tuple(map(float, p.nn2_right_w))  # Table 4
+        self._b1l, self._b1r = float(p.nn1_left_b), float(p.nn1_right_b)
+        self._b2l, self._b2r = float(p.nn2_left_b), float(p.nn2_right_b)
+        self._W = tuple(map(float, p.W))
+        self._sign = -1.0 if p.gamma_form == "corrected" else 1.0  # γ = −tanh(f + sign·b_γ)
+        self._period = float(p.amygdala_period_s)
+
+    def reset(self) -> None:
+        p = self.params
+        self.frustration = float(p.f_min)
+        self.gamma = gamma_of(self.frustration, p.b_gamma, p.gamma_form)
+        self.nn1 = (0.0, 0.0)
+        self.nn2 = (0.0, 0.0)
+        self.v_right = 0.0
+        self.v_left = 0.0
+        self.amygdala_updates = 0
+        self._since = math.inf  # the first call updates the amygdala
+
+    def update_amygdala(self, S, dt: float, vmg: float | None = None) -> float:
+        """Advance eq. (13) by ``dt`` of time (runs once per ``amygdala_period_s``, sample-and-hold of ``S``)
+        and return f. ``vmg`` is not used here."""
+        self._since += dt
+        if self._since >= self._period * (1.0 - 1e-9):
+            self._since = 0.0 if (self._period == 0.0 or math.isinf(self._since)) else self._since - self._period
+            p = self.params
+            W = self._W
+            s = W[0] * S[0] + W[1] * S[1] + W[2] * S[2] + W[3] * S[3] + W[4] * S[4]
+            f = p.xi1 * s + (1.0 + p.xi2 * s - p.b) * self.frustration  # eq. (13)
+            self.frustration = p.f_max if f > p.f_max else (p.f_min if f < p.f_min else f)
+            self.gamma = -math.tanh(self.frustration + self._sign * p.b_gamma)  # eq. (14)
+            self.amygdala_updates += 1
+        return self.frustration

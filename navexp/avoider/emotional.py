@@ -1,0 +1,50 @@
+"""The emotional vehicle: No.3c with the artificial amygdala (paper Section 4, Fig. 6b, Section 6.2).
+
+The amygdala's frustration f rises with the obstacle readings and leaks at the rate b (eq. 13); its output
+γ(f) (eq. 14) multiplies NN2's connection weights, not its biases (Fig. 6b): a frustrated vehicle (γ < 0)
+is repelled by the goal, the paper's "mirror goal". ``emotional`` uses eq. (14) with the sign corrected
+(paper notes §3: γ(0) ≈ +1, as the paper's text says); ``emotional_paper`` is a preset of the same class
+with eq. (14) exactly as printed (``gamma_form: printed``, γ(0) ≈ −1; conf/avoider/emotional_paper.yaml).
+"""
+from __future__ import annotations
+
+import math
+from typing import Tuple
+
+from .base import Vehicle
+from .params import AVOIDERS
+
+__all__ = ["Emotional"]
+
+
+class Emotional(Vehicle):
+    """No.3c whose NN2 weights are scaled by the amygdala's γ (Fig. 6b; eqs. 13-14)."""
+
+    def step(self, S, G, dt: float, vmg=None, G_mirror=None) -> Tuple[float, float]:
+        S = S.tolist() if hasattr(S, "tolist") else S
+        self.update_amygdala(S, dt)  # eq. (13), eq. (14)
+        gain = self.gamma
+        s1, s2, s3, s4, s5 = S
+        w, v = self._w1r, self._w1l
+        n1r = math.tanh(w[0] * s1 + w[1] * s2 + w[2] * s3 + w[3] * s4 + w[4] * s5 + self._b1r)  # Table 3
+        n1l = math.tanh(v[0] * s1 + v[1] * s2 + v[2] * s3 + v[3] * s4 + v[4] * s5 + self._b1l)
+        g1, g2, g3, g4, g5 = G.tolist() if hasattr(G, "tolist") else G
+        w, v = self._w2r, self._w2l
+        ar = w[0] * g1 + w[1] * g2 + w[2] * g3 + w[3] * g4 + w[4] * g5  # Table 4
+        al = v[0] * g1 + v[1] * g2 + v[2] * g3 + v[3] * g4 + v[4] * g5
+        ar *= gain  # Fig. 6b: γ scales NN2's connection weights, not its biases
+        al *= gain
+        n2r = math.tanh(ar + self._b2r)
+        n2l = math.tanh(al + self._b2l)
+        self.nn1 = (n1r, n1l)
+        self.nn2 = (n2r, n2l)
+        K = self._K
+        self.v_right = K * (n1r + n2r)  # Fig. 6a: sum of the motor neurons' outputs
+        self.v_left = K * (n1l + n2l)
+        return self.v_right, self.v_left
+
+
+AVOIDERS.add("emotional", Emotional, summary="No. 3c with the artificial amygdala, eqs. (13)-(14) with the corrected "
+                                             "sign of gamma (Fig. 6b)")
+AVOIDERS.add("emotional_paper", Emotional, group="emotional", paper=True,
+             summary="the emotional vehicle with eq. (14) exactly as printed (gamma(0) = -1)")

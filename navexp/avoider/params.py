@@ -1,0 +1,125 @@
+"""The avoider family's registry and parameters: Tables 3-4 (NN1, NN2), Section 6.2 (the amygdala) and the
+parameters of navexp's ``emotional_progress`` (see :mod:`navexp.avoider.progress`).
+
+Sensor order: S1 is the leftmost sector, S5 the rightmost (with this order Table 3 repels and Table 4
+attracts). ``AvoiderParams.name`` picks the variant; :data:`AVOIDERS` says which class runs it.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import List
+
+from navexp.base.registry import Registry
+
+__all__ = [
+    "NN1_LEFT_W", "NN1_LEFT_B", "NN1_RIGHT_W", "NN1_RIGHT_B",
+    "NN2_LEFT_W", "NN2_LEFT_B", "NN2_RIGHT_W", "NN2_RIGHT_B",
+    "AMYGDALA_W", "AVOIDERS", "AvoiderParams",
+]
+
+# Table 3: NN1, obstacle avoidance (repulsive), inputs S1..S5 (S1 leftmost)
+NN1_LEFT_W = (0.2, 0.3, -0.4, -0.72, -0.33)
+NN1_LEFT_B = 0.3
+NN1_RIGHT_W = (-0.38, -0.77, -0.4, 0.3, 0.2)
+NN1_RIGHT_B = 0.3
+# Table 4: NN2, goal following (attractive), inputs G1..G5 (G1 leftmost)
+NN2_LEFT_W = (-0.2, -0.3, 0.35, 0.72, 0.33)
+NN2_LEFT_B = 0.1
+NN2_RIGHT_W = (0.38, 0.77, 0.35, -0.32, -0.2)
+NN2_RIGHT_B = -0.1
+# Section 6.2: amygdala weights W of eq. (13)
+AMYGDALA_W = (0.5, 0.75, 2.5, 0.75, 0.5)
+
+#: The avoider variants (``avoider=NAME``, ``conf/avoider/NAME.yaml``), each naming the :class:`navexp.avoider.base.Avoider`
+#: subclass that runs it; the group is the vehicle, what the paper's comparisons name. The modules of
+#: :mod:`navexp.avoider` register their classes (importing the package registers them all).
+AVOIDERS = Registry("avoider")
+
+
+@dataclass
+class AvoiderParams:
+    """Avoider variant and parameters (paper defaults; Tables 3-4, Section 6.2)."""
+
+    name: str = "emotional"  # a variant of AVOIDERS: its class runs (navexp.avoider.make_avoider)
+    K: float = 0.7  # wheel-speed scale, m/s per unit motor-neuron output (not in the paper; conf/avoider/emotional.yaml)
+    # Table 3 (NN1) and Table 4 (NN2); override only for experiments
+    nn1_left_w: List[float] = field(default_factory=lambda: list(NN1_LEFT_W))
+    nn1_left_b: float = NN1_LEFT_B
+    nn1_right_w: List[float] = field(default_factory=lambda: list(NN1_RIGHT_W))
+    nn1_right_b: float = NN1_RIGHT_B
+    nn2_left_w: List[float] = field(default_factory=lambda: list(NN2_LEFT_W))
+    nn2_left_b: float = NN2_LEFT_B
+    nn2_right_w: List[float] = field(default_factory=lambda: list(NN2_RIGHT_W))
+    nn2_right_b: float = NN2_RIGHT_B
+    # amygdala, eq. (13)-(14), Section 6.2
+    xi1: float = 0.003  # ξ1
+    xi2: float = 0.3  # ξ2
+    b: float = 0.12  # threshold b (patience)
+    W: List[float] = field(default_factory=lambda: list(AMYGDALA_W))
+    f_min: float = 0.0
+    f_max: float = 18.0
+    b_gamma: float = 5.0  # b_γ
+    gamma_form: str = "corrected"  # corrected: -tanh(f - b_γ); printed: -tanh(f + b_γ) (eq. 14)
+    amygdala_period_s: float = 0.1  # how often eq. (13) runs; 0 = every call (paper silent; conf/avoider/emotional.yaml)
+    # emotional_progress only (navexp's variant; see navexp.avoider.progress)
+    progress_speed_mps: float = 0.1  # v_p: speed made good toward the goal that counts as full progress
+    xi3: float = 1.0  # ξ3: frustration added per update at no progress near an obstacle (> b·b_γ = 0.6: drives f to b_γ)
+    progress_leak: float = 0.2  # b_p: extra leak per update at full progress
+    detour_leak: float = 0.12  # b_d: the leak at no progress (u = 1) instead of b; = b by default (scripts/tune_avoider.sh)
+    progress_window_s: float = 2.0  # τ: averaging time of the speed made good, and memory of the last contact
+    # what NN2 follows while frustrated: "turn" (the goal turned about the robot by φ = arccos γ toward the
+    # more open side, weights × 1), "mirror" (the earlier form: for γ < 0 with the goal behind, the goal
+    # reflected through the robot, weights × |γ|; elsewhere weights × γ), "none" (the paper's weights × γ)
+    goal_turn: str = "turn"
+    seek_gate: bool = True  # ξ3's term only while γ > 0 (goal-seeking), not while fleeing
+    contact_yield: bool = True  # NN2's weights also × (1 − max S): near contact the goal's pull yields to NN1
+    # goal_turn="turn" only: a stall (both wheel commands below stall_speed_mps for stall_time_s while an obstacle
+    # is in view and the vehicle is frustrated, γ < 0.99) starts an in-place turn toward the held side σ until
+    # the front three sectors are clear; stall_time_s = 0: no stall escape (the form before)
+    stall_time_s: float = 1.0
+    stall_speed_mps: float = 0.02
+    escape_time_s: float = 3.0  # longest in-place turn of one escape; one that leaves the front blocked flips σ
+
+    def validate(self):
+        AVOIDERS[self.name]  # noqa: B018 - refuses an unknown name, listing the variants
+        if not self.K > 0:
+            raise ValueError(f"K: must be positive, got {self.K}")
+        for fname in ("nn1_left_w", "nn1_right_w", "nn2_left_w", "nn2_right_w", "W"):
+            v = getattr(self, fname)
+            if len(v) != 5:
+                raise ValueError(f"{fname}: must have 5 entries (S1..S5), got {len(v)}")
+        if self.xi1 < 0:
+            raise ValueError(f"xi1: must be non-negative, got {self.xi1}")
+        if self.xi2 < 0:
+            raise ValueError(f"xi2: must be non-negative, got {self.xi2}")
+        if not 0 < self.b <= 1:
+            raise ValueError(f"b: must be in (0, 1], got {self.b}")
+        if any(w < 0 for w in self.W):
+            raise ValueError(f"W: must be non-negative, got {list(self.W)}")
+        if self.f_min < 0:
+            raise ValueError(f"f_min: must be non-negative, got {self.f_min}")
+        if not self.f_max > self.f_min:
+            raise ValueError(f"f_max: must exceed f_min = {self.f_min}, got {self.f_max}")
+        if self.gamma_form not in ("corrected", "printed"):
+            raise ValueError(f"gamma_form: must be 'corrected' or 'printed', got {self.gamma_form!r}")
+        if self.amygdala_period_s < 0:
+            raise ValueError(f"amygdala_period_s: must be non-negative, got {self.amygdala_period_s}")
+        if not self.progress_speed_mps > 0:
+            raise ValueError(f"progress_speed_mps: must be positive, got {self.progress_speed_mps}")
+        if self.xi3 < 0:
+            raise ValueError(f"xi3: must be non-negative, got {self.xi3}")
+        if not self.progress_window_s > 0:
+            raise ValueError(f"progress_window_s: must be positive, got {self.progress_window_s}")
+        if self.goal_turn not in ("turn", "mirror", "none"):
+            raise ValueError(f"goal_turn: must be 'turn', 'mirror' or 'none', got {self.goal_turn!r}")
+        if not 0 <= self.detour_leak <= 1:
+            raise ValueError(f"detour_leak: must be in [0, 1], got {self.detour_leak}")
+        if not 0 <= self.progress_leak <= 1:
+            raise ValueError(f"progress_leak: must be in [0, 1], got {self.progress_leak}")
+        if self.stall_time_s < 0:
+            raise ValueError(f"stall_time_s: must be non-negative, got {self.stall_time_s}")
+        if not self.stall_speed_mps > 0:
+            raise ValueError(f"stall_speed_mps: must be positive, got {self.stall_speed_mps}")
+        if not self.escape_time_s > 0:
+            raise ValueError(f"escape_time_s: must be positive, got {self.escape_time_s}")
+        return self
