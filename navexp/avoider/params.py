@@ -30,9 +30,9 @@ NN2_RIGHT_B = -0.1
 # Section 6.2: amygdala weights W of eq. (13)
 AMYGDALA_W = (0.5, 0.75, 2.5, 0.75, 0.5)
 
-#: The avoider variants (``avoider=NAME``, ``conf/avoider/NAME.yaml``), each naming the :class:`navexp.avoider.base.Avoider`
-#: subclass that runs it; the group is the vehicle, what the paper's comparisons name. The modules of
-#: :mod:`navexp.avoider` register their classes (importing the package registers them all).
+#: The avoider variants (``avoider=NAME``, ``conf/avoider/NAME.yaml``), each naming the subclass of
+#: :class:`navexp.avoider.base.Avoider` that runs it; the group is the vehicle, what the paper's comparisons
+#: name. The modules of :mod:`navexp.avoider` register their classes (importing the package registers all).
 AVOIDERS = Registry("avoider")
 
 
