@@ -1,4 +1,4 @@
-# navexp's variant of the emotional vehicle (not in the paper; navexp/avoider/progress.py, README Deviations 11):
+# navexp's variant of the emotional vehicle (not in the paper; navexp/avoider.py, README Deviations 11):
 # frustration also rises with lack of progress toward the goal (mean speed made good over progress_window_s
 # below progress_speed_mps) while an obstacle was seen within that window and the vehicle is still
 # goal-seeking (seek_gate), leaks faster with progress (progress_leak); NN2 follows the goal turned by

@@ -1,4 +1,5 @@
-"""``emotional_progress``: navexp's variant of the emotional vehicle (not in the paper; README "Deviations" 11).
+"""``emotional_progress``: navexp's variant of the emotional vehicle (not in the paper;
+docs/deviations.md#dev-emotional-progress, #dev-stall-escape).
 
 A distinct mechanism, not a preset: it reads the speed made good toward the goal (``uses_progress``), keeps
 more state (the mean speed made good, the held side σ, the stall timer) and follows a point other than the
