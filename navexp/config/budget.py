@@ -22,6 +22,7 @@ __all__ = ["BudgetConf", "estimate", "check"]
 BYTES_PER_STEP = 96
 BYTES_PER_REF_SAMPLE = 2 * 6 * 8  # x, y, theta, v, cumulative arc... per reference sample, and a copy
 BYTES_PER_GRID_CELL = 30  # boolean map, float64 distance temporaries, int32 labels (reachability, seed grids)
+BYTES_PER_TRAIN_PAIR = (2 * 8 + 8 + 1) * 2  # the penalty net's training set: inputs, target, mask, and a copy
 BYTES_PER_DISTURBANCE = 120  # one period of the disturbance block as Python floats in a list
 BASE_BYTES = 400 * 2**20  # interpreter, numpy, numba, the I/O layer
 S_PER_TRAIN_OP = 8e-9  # one training pair x one hidden unit x one epoch (traingdx forward + backward)
@@ -61,8 +62,9 @@ def _fmt_bytes(b: float) -> str:
 
 def estimate(cfg, max_steps: int = 50_000_000) -> dict:
     """{"memory": {part: bytes}, "time": {part: seconds}} for ``cfg`` (a validated ``navexp.config.schema.Config``)."""
+    from .variants import REGISTRIES  # noqa: PLC0415  (the variants' numerics: not for the log reader's MAX_LOG_BYTES)
+
     env, tc, pp = cfg.env, cfg.tracker, cfg.planner
-    xmin, xmax, ymin, ymax = env.bounds
     d_sg = math.hypot(env.goal[0] - env.start[0], env.goal[1] - env.start[1])
     if env.path is not None:
         ref_len = sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(env.path, env.path[1:]))
@@ -74,18 +76,17 @@ def estimate(cfg, max_steps: int = 50_000_000) -> dict:
     mem = {"trace": steps * BYTES_PER_STEP, "reference": n_ref * BYTES_PER_REF_SAMPLE,
            "disturbance": env.disturbance.block_size * BYTES_PER_DISTURBANCE, "base": BASE_BYTES}
     tim = {"steps": steps * S_PER_STEP}
-    reach_cells = (math.ceil((xmax - xmin) / pp.reach_cell_m) * math.ceil((ymax - ymin) / pp.reach_cell_m)
-                   if env.path is None else 0)
-    mem["planner reachability grid"] = reach_cells * BYTES_PER_GRID_CELL
-    if env.path is None and pp.name != "straight":
-        P = pp.grid_cells ** 2
-        mem["planner training grid"] = P * (2 * 8 + 8 + 1) * 2
-        tim["planner training"] = pp.max_epochs * P * pp.hidden * S_PER_TRAIN_OP
-        n_flow = pp.n_via * (1 + (pp.escape_segments if pp.name == "nn_escape" else 0))
-        runs = 1 if pp.name == "nn_penalty" else 4 + pp.escape_gaps
-        tim["planner flow"] = runs * pp.max_iterations * n_flow * pp.hidden * S_PER_FLOW_OP
-        if pp.name == "nn_escape":
-            mem["planner seed grids"] = (4 * pp.grid_cells) ** 2 * BYTES_PER_GRID_CELL
+    # the planner's own count of its work (navexp.planner.base.Planner.estimate); none with env.path given
+    work = REGISTRIES["planner"][pp.name].impl.estimate(pp, env.bounds) if env.path is None else None
+    mem["planner reachability grid"] = work.reach_cells * BYTES_PER_GRID_CELL if work else 0
+    if work and work.train_pairs is not None:
+        mem["planner training grid"] = work.train_pairs * BYTES_PER_TRAIN_PAIR
+    if work and work.train_ops is not None:
+        tim["planner training"] = work.train_ops * S_PER_TRAIN_OP
+    if work and work.flow_ops is not None:
+        tim["planner flow"] = work.flow_ops * S_PER_FLOW_OP
+    if work and work.seed_grid_cells is not None:
+        mem["planner seed grids"] = work.seed_grid_cells * BYTES_PER_GRID_CELL
     if tc.name.startswith("rbf"):
         n = tc.rbf.max_centers
         mem["rbf nets"] = 2 * (3 * n * n + 20 * n) * 8
