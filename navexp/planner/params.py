@@ -12,7 +12,7 @@ __all__ = ["PlannerParams"]
 class PlannerParams:
     """Path-planner configuration (paper values as defaults where printed)."""
 
-    name: str = "nn_penalty"  # "straight" | "nn_penalty" | "nn_escape"
+    name: str = "nn_penalty"  # a registered planner (navexp.planner.plan.PLANNERS; conf/planner/<name>.yaml)
     # -- occupancy grid (Sec. 3, 6.1) --
     grid_cells: int = 40  # cells per side: 40x40 = 1600 training pairs (Sec. 6.1)
     grow_tolerance_m: float = 0.02  # obstacles grown by robot radius + this (Sec. 3 "a small tolerance")
@@ -46,7 +46,7 @@ class PlannerParams:
     escape_gaps: int = 0  # extra candidates: grid shortest paths through other gaps (0 = none)
     escape_segments: int = 4  # failed candidates relaxed again with E_C counting this many points per segment (0 = off)
     escape_fallback: bool = True  # when no relaxed candidate is collision-free, keep the (safe) grid path
-    escape_tighten: bool = True  # last stage: every candidate pulled taut keeping grow_tolerance_m (planner/band.py)
+    escape_tighten: bool = True  # last stage: every candidate pulled taut keeping grow_tolerance_m (planner/tighten.py)
     tighten_spacing_m: float = 0.01  # point spacing of the tightened path (its vertices)
 
     def validate(self) -> "PlannerParams":
