@@ -13,7 +13,9 @@ from navexp.app.net_cache import PlannerCache
 from navexp.config.budget import estimate
 from navexp.config.schema import Config
 from navexp.config.variants import REGISTRIES
-from navexp.planner.base import Planner
+import navexp.planner.base as planner_base
+from navexp.base.registry import Registry
+from navexp.planner.base import Planner, PlanResult, path_length
 from navexp.planner.params import PlannerParams
 from navexp.scenario.scenes import DEFAULT_BOUNDS, DEFAULT_GOAL, DEFAULT_START
 from navexp.sim.shortest_path import shortest_path
@@ -171,3 +173,28 @@ def test_straight_is_the_segment_and_the_neural_planners_go_around(one_circle_pl
         r = one_circle_plans[name]
         assert r.status == "ok" and r.net is not None and r.train_epochs > 0
         assert r.length_m <= 1.05 * around_one_circle(s, g, CIRCLE[0, :2], CIRCLE[0, 2] + RR)
+
+
+def test_a_new_planner_is_one_class_as_the_base_docstring_shows(monkeypatch):
+    """The base class's contract with a planner written as its docstring says (in a registry of its own):
+    the scene it is handed, the shared check, and the timing filled in by ``plan``."""
+    reg = Registry("planner")
+    monkeypatch.setattr(planner_base, "PLANNERS", reg)
+    seen = {}
+
+    @reg.register("detour", summary="start -> a via point -> goal")
+    class DetourPlanner(Planner):
+        def solve(self, scene, cache=None):
+            seen["scene"] = scene
+            path = np.vstack([scene.start, [1.6, 1.6], scene.goal])  # around the disk's far side
+            ok, cl = self.check(scene, path)
+            return PlanResult("ok" if ok else "collision", path, ok, path_length(path), 0, 0.0, 0.0, False,
+                              min_clearance_m=cl, method="detour")
+
+    r = DetourPlanner(PlannerParams(name="detour")).plan(DEFAULT_BOUNDS, list(DEFAULT_START), DEFAULT_GOAL,
+                                                         CIRCLE.tolist(), RR)
+    sc = seen["scene"]
+    assert sc.reachable and sc.circles.shape == (1, 3) and sc.bounds == DEFAULT_BOUNDS and sc.robot_radius == RR
+    cl = disk_clearance(r.path, CIRCLE[0], DEFAULT_BOUNDS, RR)
+    assert cl > 0 and r.status == "ok" and r.min_clearance_m == pytest.approx(cl, abs=2e-3)  # sampled every 2 mm
+    assert r.length_m == pytest.approx(2 * math.hypot(1.6, 0.4)) and r.time_s > 0
