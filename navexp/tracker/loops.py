@@ -53,7 +53,7 @@ from .rbf.net import _STATUS, RBFDiverged, RBFNet
 from navexp.base.registry import Registry
 from .kinematics import TrackerConf
 
-__all__ = ["VELOCITY_LOOPS", "WheelPD", "PDLoop", "FELLoop", "OracleLoop", "make_velocity_loop"]
+__all__ = ["VELOCITY_LOOPS", "VelocityLoop", "WheelPD", "PDLoop", "FELLoop", "OracleLoop", "make_velocity_loop"]
 
 #: The tracker variants (``tracker=NAME``, ``conf/tracker/NAME.yaml``): each names the loop class that runs it.
 #: A loop class has ``build(conf, T0, plant)``, ``torques(vt_r, vt_l, vw_r, vw_l)`` and ``record_values()``.
@@ -78,8 +78,42 @@ class WheelPD:
         return self.kP * e + self.kD * de
 
 
+class VelocityLoop:
+    """The interface of a tracker variant: the per-wheel velocity loop below the Kanayama law (Fig. 7).
+
+    A variant is a subclass registered under its name, plus ``conf/tracker/<name>.yaml`` whose ``name:`` is
+    that name (docs/architecture.md#arch-variant)::
+
+        @VELOCITY_LOOPS.register("mine", summary="what it is")
+        class MyLoop(VelocityLoop):
+            @classmethod
+            def build(cls, conf, T0, plant): return cls(conf)
+            def torques(self, vt_r, vt_l, vw_r, vw_l): ...   # -> (tau_r, tau_l), N·m
+            def record_values(self): ...                     # -> the 10 logged values, see PDLoop
+
+    The episode calls :meth:`build` once, then every controller period :meth:`torques` with the target and
+    measured wheel velocities (m/s) and :meth:`record_values` to log the loop's signals. Only a yardstick may
+    read ``plant`` (the learners never do).
+    """
+
+    @classmethod
+    def build(cls, conf: TrackerConf, T0: float, plant) -> "VelocityLoop":
+        raise NotImplementedError
+
+    def torques(self, vt_r, vt_l, vw_r, vw_l):
+        raise NotImplementedError
+
+    def record_values(self) -> tuple:
+        raise NotImplementedError
+
+    def compiled_form(self):
+        """The loop as arrays plus a compiled step function, for a control period run wholly in compiled code;
+        ``None`` (the default): the loop runs through the general path, :meth:`torques` from Python."""
+        return None
+
+
 @VELOCITY_LOOPS.register("pd", summary="the CFC alone: per-wheel discrete PD (Fig. 7 without the NNC)")
-class PDLoop:
+class PDLoop(VelocityLoop):
     """Velocity loop of the ``pd`` tracker: the CFC alone on each wheel (Fig. 7 without the NNC).
 
     The episode calls :meth:`torques` once per period with the target and
@@ -118,7 +152,7 @@ class _Wheel:
         self.vdot = 0.0
 
 
-class FELLoop:
+class FELLoop(VelocityLoop):
     """Per-wheel CFC + RBF NNC trained by feedback-error learning (Fig. 7).
 
     ``torques(vt_r, vt_l, vw_r, vw_l)`` once per period T0; ``record_values()``
@@ -222,7 +256,7 @@ class FELLoop:
         return (self.net_r.n_centers, self.net_l.n_centers) + lam + self.e_rbf + self.tau_n + self.tau_pd
 
 
-class OracleLoop:
+class OracleLoop(VelocityLoop):
     """Computed torque with the plant's true parameters, plus the PD (the best one can do).
 
     Inverting the reduced model (paper notes §1) for wheel accelerations
