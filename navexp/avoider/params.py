@@ -7,7 +7,7 @@ attracts). ``AvoiderParams.name`` picks the variant; :data:`AVOIDERS` says which
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import List
+from typing import List, Optional
 
 from navexp.base.registry import Registry
 
@@ -79,6 +79,7 @@ class AvoiderParams:
     stall_time_s: float = 1.0
     stall_speed_mps: float = 0.02
     escape_time_s: float = 3.0  # longest in-place turn of one escape; one that leaves the front blocked flips σ
+    module: Optional[str] = None  # a variant outside navexp: the module that registers it (docs/architecture.md)
 
     def validate(self):
         AVOIDERS[self.name]  # noqa: B018 - refuses an unknown name, listing the variants

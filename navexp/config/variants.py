@@ -10,6 +10,7 @@ imports it before the names are checked, so that its ``@REGISTRY.register`` runs
 from __future__ import annotations
 
 import importlib
+import pkgutil
 from typing import Dict, Optional
 
 from navexp.avoider import AVOIDERS  # the package imports every variant's module: all are registered
@@ -21,6 +22,20 @@ __all__ = ["REGISTRIES", "FAMILIES", "Registry", "Variant", "UnknownVariant", "i
 
 REGISTRIES: Dict[str, Registry] = {"planner": PLANNERS, "avoider": AVOIDERS, "tracker": VELOCITY_LOOPS}
 FAMILIES = tuple(REGISTRIES)
+
+
+def _import_family_modules() -> None:
+    """Import every module of the family packages (navexp/planner, navexp/avoider, navexp/tracker), so that a
+    variant added in-tree as one module registers without an import line elsewhere. The packages' own
+    imports above ran first and fix the registry order of the built-in variants; new ones follow them."""
+    for family in FAMILIES:
+        package = importlib.import_module(f"navexp.{family}")
+        for info in pkgutil.iter_modules(package.__path__):
+            if not info.name.startswith("_"):
+                importlib.import_module(f"navexp.{family}.{info.name}")
+
+
+_import_family_modules()
 
 
 def _import_one(family: str, module: Optional[str]) -> Optional[str]:

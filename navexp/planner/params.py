@@ -48,6 +48,7 @@ class PlannerParams:
     escape_fallback: bool = True  # when no relaxed candidate is collision-free, keep the (safe) grid path
     escape_tighten: bool = True  # last stage: every candidate pulled taut keeping grow_tolerance_m (planner/tighten.py)
     tighten_spacing_m: float = 0.01  # point spacing of the tightened path (its vertices)
+    module: Optional[str] = None  # a variant outside navexp: the module that registers it (docs/architecture.md)
 
     def validate(self) -> "PlannerParams":
         if self.T0 is not None:

@@ -59,6 +59,7 @@ class TrackerConf:
     # the reference heading turned toward the goal and the reference speed v_r·min(1, ρ/0.1 m) (ρ = distance to
     # the goal), so the robot drives on to it (docs/deviations.md#dev-terminal-home).
     terminal: str = "stop"
+    module: Optional[str] = None  # a variant outside navexp: the module that registers it (docs/architecture.md)
 
     def validate(self):
         for f in ("v_r", "k1", "k2", "k3", "v_lim", "omega_lim", "kP"):
