@@ -6,7 +6,7 @@ Runs the episode with the given overrides, then drives the same reduced model OP
 disturbances, masses and inertias its ``/state`` rows logged, from its logged start state, with
 
 * scipy ``solve_ivp`` (DOP853, rtol 1e-11, atol 1e-14) period by period: the yardstick;
-* the plant's kernel (``navexp.sim.plant.rk4_step_python``, numba-compiled) at several (sub-steps, refine)
+* the plant's kernel (``navexp.sim.plant_kernel.rk4_step_python``, numba-compiled) at several (sub-steps, refine)
   settings, the run's own first;
 
 and prints, per setting, the largest distance of point C from the yardstick over the run, the largest
@@ -51,7 +51,7 @@ def _periods(cfg, tr):
 
 
 def open_loop(cfg, tr, substeps, refine, band):
-    from navexp.sim.plant import NUMBA_AVAILABLE, rk4_step_numba, rk4_step_python  # noqa: PLC0415
+    from navexp.sim.plant_kernel import NUMBA_AVAILABLE, rk4_step_numba, rk4_step_python  # noqa: PLC0415
 
     kern = rk4_step_numba if NUMBA_AVAILABLE else rk4_step_python
     rb, fr = cfg.env.robot, cfg.env.friction

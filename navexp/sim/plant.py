@@ -30,12 +30,14 @@ projections J^T of the generalised friction and (minus) disturbance forces,
     x' = v cos th - d omega sin th,  y' = v sin th + d omega cos th,
     th' = omega                                                       (1)
 
-which is what :class:`Plant` integrates (state [x, y, theta, v, omega] of C).
+which is what :class:`Plant` integrates (state [x, y, theta, v, omega] of C) with the RK4 kernel
+of :mod:`navexp.sim.plant_kernel`.
 
 Friction (not in the paper; paper notes §1): per wheel, at the contact
 point along the rolling direction, F_w = c v_w + (mu m g / 2) tanh(v_w / v_eps)
 with the wheel linear velocity v_r = v + R omega, v_l = v - R omega. Then
-F_v = F_r + F_l and F_omega = R (F_r - F_l). The controllers never see it.
+F_v = F_r + F_l and F_omega = R (F_r - F_l). The controllers never see it
+(:mod:`navexp.sim.friction`).
 
 Generalised forces used by :func:`navexp.sim.plant_matrix.full_matrix_rhs` (how friction and the
 disturbance enter eq. (2)): a force f along the heading at a wheel contact
@@ -53,11 +55,17 @@ constraint force stays the paper's lambda = -m (x' cos th + y' sin th) th'
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Optional, Sequence, Tuple
 
 import numpy as np
 
+from .friction import friction_forces, wheel_friction, wheel_velocities
+from .plant_kernel import NUMBA_AVAILABLE, reduced_rhs, rk4_step_numba, rk4_step_python
+from .plant_params import (DisturbanceParams, FrictionParams, MassChangeParams, RobotParams, disc_inertia_about_C,
+                           require_nonnegative, require_positive)
+
+# The parameters, the friction law and the kernel live in plant_params, friction and plant_kernel;
+# they are re-exported here so that ``navexp.sim.plant`` stays the one import for the plant.
 __all__ = [
     "RobotParams",
     "FrictionParams",
@@ -73,303 +81,6 @@ __all__ = [
     "rk4_step_numba",
     "NUMBA_AVAILABLE",
 ]
-
-GRAVITY = 9.81  # m/s^2
-
-
-def disc_inertia_about_C(m: float, d: float, disc_radius: float = 0.04) -> float:
-    """Inertia about C of a uniform disc of ``disc_radius`` centred at P.
-
-    I = 1/2 m a^2 + m d^2 (parallel-axis theorem; P is the centre of mass).
-    """
-    return 0.5 * m * disc_radius * disc_radius + m * d * d
-
-
-def _require_positive(name: str, value: float) -> None:
-    if not value > 0.0:
-        raise ValueError(f"{name}: must be positive, got {value}")
-
-
-def _require_nonnegative(name: str, value: float) -> None:
-    if not value >= 0.0:
-        raise ValueError(f"{name}: must be non-negative, got {value}")
-
-
-@dataclass
-class RobotParams:
-    """Robot geometry and inertia (Section 2, Section 6 header; paper notes §1).
-
-    ``I`` is the inertia about C (the paper's M_33). Its default is
-    :func:`disc_inertia_about_C` for m = 0.5, d = 0.02 and a disc of radius
-    0.04 m: 0.5*0.5*0.04^2 + 0.5*0.02^2 = 0.0006 kg m^2. Change it together
-    with ``m`` or ``d``.
-    """
-
-    m: float = 0.5  # kg, paper Section 6
-    I: float = 0.0006  # kg m^2 about C; not in the paper (disc r=0.04 + m d^2)
-    R: float = 0.036  # m, half the wheel base, paper Section 6
-    d: float = 0.02  # m, C ahead of the axle centre P, eq. (1)
-    r: float = 0.04  # m, wheel radius, not in the paper (paper notes §1, 4)
-    radius: float = 0.04  # m, robot body radius, not in the paper
-    v_max: float = 0.4  # m/s, |v| <= v_max, eq. (1)
-    omega_max: float = 1.57  # rad/s, |omega| <= omega_max, eq. (1)
-
-    def validate(self) -> None:
-        for name in ("m", "I", "R", "d", "r", "radius", "v_max", "omega_max"):
-            _require_positive(name, getattr(self, name))
-        md2 = self.m * self.d * self.d
-        if not self.I > md2:
-            raise ValueError(f"I: must exceed m*d^2 = {md2:g}, got {self.I:g}")
-
-
-@dataclass
-class FrictionParams:
-    """Wheel friction unknown to the controllers (paper notes §1).
-
-    Per wheel: F_w = viscous * v_w + (mu * m * g / 2) * tanh(v_w / v_eps).
-    The Coulomb part is proportional to the load on the wheel (half the
-    current mass), so a mass change alters it.
-    """
-
-    viscous: float = 1.0  # N s/m per wheel
-    mu: float = 0.1  # Coulomb coefficient, load mu*m*g/2 per wheel
-    v_eps: float = 1e-3  # m/s, tanh smoothing of the Coulomb term
-    g: float = GRAVITY  # m/s^2
-
-    def validate(self) -> None:
-        _require_nonnegative("viscous", self.viscous)
-        _require_nonnegative("mu", self.mu)
-        _require_positive("v_eps", self.v_eps)
-        _require_positive("g", self.g)
-
-
-@dataclass
-class DisturbanceParams:
-    """Bounded disturbance tau_d of eq. (2), in reduced coordinates.
-
-    tau_d,v ~ U[-force_max, force_max] (N) on the v equation and
-    tau_d,omega ~ U[-torque_max, torque_max] (N m) on the omega equation,
-    drawn once per controller period T0 and held over it. Draws come in
-    blocks of ``block_size`` periods from a child generator seeded by one
-    draw from the run's generator at :meth:`Plant.reset`; the sequence
-    depends only on that seed, not on the block size.
-    """
-
-    force_max: float = 0.01  # N
-    torque_max: float = 1e-4  # N m
-    block_size: int = 1024
-
-    def validate(self) -> None:
-        _require_nonnegative("force_max", self.force_max)
-        _require_nonnegative("torque_max", self.torque_max)
-        if int(self.block_size) != self.block_size or self.block_size < 1:
-            raise ValueError(f"block_size: must be a positive integer, got {self.block_size}")
-
-
-@dataclass
-class MassChangeParams:
-    """Mass change of Fig. 13: the plant's mass becomes ``m_new`` at ``time_s``.
-
-    ``time_s = None``: no change. The change takes effect at the start of the
-    first controller period whose start time is >= time_s; v and omega are
-    continuous across it (the load moves with the robot). With
-    ``scale_inertia`` the added mass is a uniform load distributed like the
-    body (centre of mass stays at P), so the inertia about C scales with m:
-    I_new = I * m_new / m (and I - m d^2 scales the same way). Otherwise I is
-    kept. The Coulomb friction load mu*m*g/2 follows the new mass. Only the
-    plant changes; the RobotParams object and every controller are untouched.
-    """
-
-    time_s: Optional[float] = None  # s; None = no change
-    m_new: float = 0.75  # kg, Fig. 13
-    scale_inertia: bool = True
-
-    def validate(self) -> None:
-        if self.time_s is not None:
-            _require_nonnegative("time_s", self.time_s)
-        _require_positive("m_new", self.m_new)
-
-
-# ---------------------------------------------------------------------------
-# Reduced model (scalar, plain math): building blocks
-# ---------------------------------------------------------------------------
-
-
-def wheel_velocities(v: float, omega: float, R: float) -> Tuple[float, float]:
-    """Wheel linear velocities v_r = v + R omega, v_l = v - R omega."""
-    return v + R * omega, v - R * omega
-
-
-def wheel_friction(v_w: float, m: float, friction: FrictionParams) -> float:
-    """Friction force of one wheel (N) at wheel linear velocity v_w."""
-    fc = 0.5 * friction.mu * m * friction.g
-    return friction.viscous * v_w + fc * math.tanh(v_w / friction.v_eps)
-
-
-def friction_forces(
-    v: float, omega: float, m: float, robot: RobotParams, friction: FrictionParams
-) -> Tuple[float, float]:
-    """(F_v, F_omega) = (F_r + F_l, R (F_r - F_l)) for the current mass m."""
-    vr, vl = wheel_velocities(v, omega, robot.R)
-    fr = wheel_friction(vr, m, friction)
-    fl = wheel_friction(vl, m, friction)
-    return fr + fl, robot.R * (fr - fl)
-
-
-def reduced_rhs(
-    state: Sequence[float],
-    tau_r: float,
-    tau_l: float,
-    robot: RobotParams,
-    friction: FrictionParams,
-    tau_d: Tuple[float, float] = (0.0, 0.0),
-    m: Optional[float] = None,
-    I: Optional[float] = None,
-) -> Tuple[float, float, float, float, float]:
-    """Time derivative of [x, y, theta, v, omega] (reduced model + eq. (1)).
-
-    ``m`` and ``I`` default to ``robot.m`` and ``robot.I`` (pass the plant's
-    current values after a mass change).
-    """
-    m = robot.m if m is None else m
-    I = robot.I if I is None else I
-    _, _, th, v, w = state
-    fv, fw = friction_forces(v, w, m, robot, friction)
-    c, s = math.cos(th), math.sin(th)
-    dv = ((tau_r + tau_l) / robot.r - fv + tau_d[0]) / m
-    dw = (robot.R * (tau_r - tau_l) / robot.r - fw + tau_d[1]) / (I - m * robot.d**2)
-    return (v * c - robot.d * w * s, v * s + robot.d * w * c, w, dv, dw)
-
-
-# ---------------------------------------------------------------------------
-# RK4 kernel: one controller period, torques and disturbance held.
-# Written out in plain math on floats so the same source runs as Python and
-# compiles under numba. The pose does not feed back into (v, omega), but is
-# integrated by the same RK4 stages.
-# ---------------------------------------------------------------------------
-
-
-def rk4_step_python(x, y, th, v, w, tau_r, tau_l, tdv, tdw,
-                    m, I_red, R, r, d, visc, fc, v_eps, h, n, refine=1, band=0.0):
-    """Advance [x, y, th, v, w] by n RK4 steps of size h.
-
-    Arguments after the state: wheel torques, disturbance (tau_d,v,
-    tau_d,omega), mass m, reduced inertia I - m d^2, R, r, d, viscous
-    coefficient, Coulomb force per wheel fc = mu m g / 2, v_eps, h, n.
-
-    ``refine`` > 1: a sub-step in which a wheel speed changes sign, or comes
-    within ``band`` (m/s) of zero at any RK4 stage, is redone as ``refine``
-    steps of size h / refine. The Coulomb term tanh(v_w / v_eps) turns over in
-    a few v_eps, which a wheel crosses in a fraction of a millisecond; a fixed
-    step misplaces the crossing (the error the open-loop convergence test
-    measures), while away from zero the right-hand side is smooth and the
-    coarse step is converged. With ``refine`` = 1 this is plain fixed-step RK4.
-    """
-    fu = (tau_r + tau_l) / r + tdv  # driving force + disturbance
-    mu_ = R * (tau_r - tau_l) / r + tdw  # driving torque + disturbance
-    inv_m = 1.0 / m
-    inv_i = 1.0 / I_red
-    inv_e = 1.0 / v_eps
-    for _ in range(n):
-        x0, y0, th0, v0, w0 = x, y, th, v, w
-        reps = 1
-        hs = h
-        while True:
-            x, y, th, v, w = x0, y0, th0, v0, w0
-            near = 1e300  # smallest |wheel speed| seen at any stage of this sub-step
-            h2 = 0.5 * hs
-            h6 = hs / 6.0
-            for _j in range(reps):
-                # stage 1
-                vr = v + R * w
-                vl = v - R * w
-                near = min(near, abs(vr), abs(vl))
-                fr = visc * vr + fc * math.tanh(vr * inv_e)
-                fl = visc * vl + fc * math.tanh(vl * inv_e)
-                a1 = (fu - fr - fl) * inv_m
-                b1 = (mu_ - R * (fr - fl)) * inv_i
-                c = math.cos(th)
-                s = math.sin(th)
-                x1 = v * c - d * w * s
-                y1 = v * s + d * w * c
-                t1 = w
-                # stage 2
-                v2 = v + h2 * a1
-                w2 = w + h2 * b1
-                th2 = th + h2 * t1
-                vr = v2 + R * w2
-                vl = v2 - R * w2
-                near = min(near, abs(vr), abs(vl))
-                fr = visc * vr + fc * math.tanh(vr * inv_e)
-                fl = visc * vl + fc * math.tanh(vl * inv_e)
-                a2 = (fu - fr - fl) * inv_m
-                b2 = (mu_ - R * (fr - fl)) * inv_i
-                c = math.cos(th2)
-                s = math.sin(th2)
-                x2 = v2 * c - d * w2 * s
-                y2 = v2 * s + d * w2 * c
-                t2 = w2
-                # stage 3
-                v3 = v + h2 * a2
-                w3 = w + h2 * b2
-                th3 = th + h2 * t2
-                vr = v3 + R * w3
-                vl = v3 - R * w3
-                near = min(near, abs(vr), abs(vl))
-                fr = visc * vr + fc * math.tanh(vr * inv_e)
-                fl = visc * vl + fc * math.tanh(vl * inv_e)
-                a3 = (fu - fr - fl) * inv_m
-                b3 = (mu_ - R * (fr - fl)) * inv_i
-                c = math.cos(th3)
-                s = math.sin(th3)
-                x3 = v3 * c - d * w3 * s
-                y3 = v3 * s + d * w3 * c
-                t3 = w3
-                # stage 4
-                v4 = v + hs * a3
-                w4 = w + hs * b3
-                th4 = th + hs * t3
-                vr = v4 + R * w4
-                vl = v4 - R * w4
-                near = min(near, abs(vr), abs(vl))
-                fr = visc * vr + fc * math.tanh(vr * inv_e)
-                fl = visc * vl + fc * math.tanh(vl * inv_e)
-                a4 = (fu - fr - fl) * inv_m
-                b4 = (mu_ - R * (fr - fl)) * inv_i
-                c = math.cos(th4)
-                s = math.sin(th4)
-                x4 = v4 * c - d * w4 * s
-                y4 = v4 * s + d * w4 * c
-                t4 = w4
-                # combine
-                x += h6 * (x1 + 2.0 * x2 + 2.0 * x3 + x4)
-                y += h6 * (y1 + 2.0 * y2 + 2.0 * y3 + y4)
-                th += h6 * (t1 + 2.0 * t2 + 2.0 * t3 + t4)
-                v += h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-                w += h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-            if reps > 1 or refine <= 1:
-                break
-            crossed = ((v0 + R * w0) * (v + R * w) <= 0.0) or ((v0 - R * w0) * (v - R * w) <= 0.0)
-            if not (crossed or near < band):
-                break
-            reps = refine
-            hs = h / refine
-    return x, y, th, v, w
-
-
-try:  # numba is a declared dependency; fall back to Python if it is broken
-    import numba as _numba
-
-    rk4_step_numba = _numba.njit(cache=True, fastmath=False)(rk4_step_python)
-    NUMBA_AVAILABLE = True
-except Exception:  # pragma: no cover - exercised only without numba
-    rk4_step_numba = None
-    NUMBA_AVAILABLE = False
-
-
-# ---------------------------------------------------------------------------
-# Plant
-# ---------------------------------------------------------------------------
 
 _RK4_REAL_LIMIT = 2.5  # RK4 is stable for h*lambda in [-2.785, 0]; keep a margin
 
@@ -417,14 +128,14 @@ class Plant:
         self.friction.validate()
         self.disturbance_params.validate()
         self.mass_change.validate()
-        _require_positive("T0", T0)
+        require_positive("T0", T0)
         if int(substeps) != substeps or substeps < 1:
             raise ValueError(f"substeps: must be a positive integer, got {substeps}")
         if backend not in ("numba", "python"):
             raise ValueError(f"backend: must be 'numba' or 'python', got {backend!r}")
         if int(refine) != refine or refine < 1:
             raise ValueError(f"refine: must be a positive integer, got {refine}")
-        _require_nonnegative("refine_band", refine_band)
+        require_nonnegative("refine_band", refine_band)
         self.T0 = float(T0)
         self.substeps = int(substeps)
         self.h = self.T0 / self.substeps
@@ -435,6 +146,13 @@ class Plant:
         self.backend = backend
         self._kernel = rk4_step_numba if backend == "numba" else rk4_step_python
 
+        self._check_step_sizes()
+        self._reset_done = False
+
+    # -- helpers -----------------------------------------------------------
+    def _check_step_sizes(self) -> None:
+        """Refuse an RK4 step (coarse, and refined when ``refine`` > 1) too large for the friction
+        stiffness, at the robot's mass and at the changed one (which must keep I - m d^2 positive)."""
         masses = [(self.robot.m, self.robot.I)]
         if self.mass_change.time_s is not None:
             m_new, I_new = self._changed_mass()
@@ -461,9 +179,7 @@ class Plant:
                     f"refine: refined RK4 step {self.h / self.refine:g} s is too large for the friction "
                     f"stiffness {lam0:.4g} 1/s near zero wheel speed; use refine >= {need}"
                 )
-        self._reset_done = False
 
-    # -- helpers -----------------------------------------------------------
     def _changed_mass(self) -> Tuple[float, float]:
         mc = self.mass_change
         I_new = self.robot.I * mc.m_new / self.robot.m if mc.scale_inertia else self.robot.I
@@ -486,7 +202,7 @@ class Plant:
         self._I_red = self._I - self._m * self.robot.d**2
         self._fc = 0.5 * self.friction.mu * self._m * self.friction.g
 
-    def _refill(self) -> None:
+    def _draw_disturbance_block(self) -> None:
         dp = self.disturbance_params
         u = self._drng.uniform(-1.0, 1.0, size=(int(dp.block_size), 2))
         u[:, 0] *= dp.force_max
@@ -533,7 +249,7 @@ class Plant:
         if not self._reset_done:
             raise RuntimeError("Plant.step called before reset")
         if self._dpos >= len(self._dblock):
-            self._refill()
+            self._draw_disturbance_block()
         tdv, tdw = self._dblock[self._dpos]
         self._dpos += 1
         self._td = (tdv, tdw)
@@ -557,9 +273,7 @@ class Plant:
         always the values the NEXT :meth:`step` integrates with (what the
         episode logs for that step).
         """
-        mc = self.mass_change
-        if (not self._mass_changed and mc.time_s is not None
-                and self._k * self.T0 >= mc.time_s - 1e-9 * self.T0):
+        if self._mass_change_due():
             self._set_mass(*self._changed_mass())
             self._mass_changed = True
 

@@ -48,7 +48,7 @@ import math
 import numpy as np
 
 from .rbf import _kernels as K
-from navexp.sim.plant import wheel_friction
+from navexp.sim.friction import wheel_friction
 from .rbf.net import _STATUS, RBFDiverged, RBFNet
 from navexp.base.registry import Registry
 from .kinematics import TrackerConf

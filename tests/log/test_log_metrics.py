@@ -12,7 +12,7 @@ from conftest import compose_config
 from navexp.app import task as app
 from navexp.log.reader import read_log
 from navexp.episode.metrics import compute_metrics
-from navexp.sim.plant import NUMBA_AVAILABLE, rk4_step_numba, rk4_step_python
+from navexp.sim.plant_kernel import NUMBA_AVAILABLE, rk4_step_numba, rk4_step_python
 
 Plant_kernel = rk4_step_numba if NUMBA_AVAILABLE else rk4_step_python  # what navexp.sim.plant.Plant runs
 from navexp.tracker.reference import Reference

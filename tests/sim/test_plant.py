@@ -15,17 +15,9 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from navexp.sim.plant import (
-    NUMBA_AVAILABLE,
-    DisturbanceParams,
-    FrictionParams,
-    MassChangeParams,
-    Plant,
-    RobotParams,
-    disc_inertia_about_C,
-    reduced_rhs,
-    rk4_step_python,
-)
+from navexp.sim.plant import Plant
+from navexp.sim.plant_kernel import NUMBA_AVAILABLE, reduced_rhs, rk4_step_python
+from navexp.sim.plant_params import DisturbanceParams, FrictionParams, MassChangeParams, RobotParams, disc_inertia_about_C
 from navexp.sim.plant_matrix import constraint_matrix, full_matrix_rhs, inertia_matrix
 
 NO_FRICTION = FrictionParams(viscous=0.0, mu=0.0)
