@@ -1,7 +1,7 @@
 """Dead ends of many shapes: reach, collisions and time to goal by shape and avoider (navexp issue 12).
 
 Scenes: ``experiment=fig11_avoider`` (route (0.2, 1) -> (1.8, 1) in the [0, 2]^2 workspace) with
-``env.layout.kind=dead_end_mix`` and ``env.layout.seed`` = 0..N-1: ``navexp.scenario.layouts.dead_end_layout``
+``env.layout.kind=dead_end_mix`` and ``env.layout.seed`` = 0..N-1: ``navexp.scenario.dead_ends.dead_end_layout``
 draws the shape (U, V, U nested in a U), the free inner width (0.15-0.6 m), depth (0.2-0.6 m), wall-circle
 radius (0.03-0.08 m), orientation of the opening to the route (+-90 deg) and the position (40-60 % along
 the route). Every layout leaves a free path (checked by the generator; the episode would end `error`
@@ -66,7 +66,7 @@ def run_one(job):
     """job = (overrides, sets dict, layout seed) -> result dict (layout info, outcome, amygdala signals)."""
     from navexp.config.schema import validate  # noqa: PLC0415
     from navexp.episode.loop import run_episode  # noqa: PLC0415
-    from navexp.scenario.layouts import dead_end_layout  # noqa: PLC0415
+    from navexp.scenario.dead_ends import dead_end_layout  # noqa: PLC0415
 
     overrides, sets, seed = job
     cfg = compose(overrides)

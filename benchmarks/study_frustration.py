@@ -2,7 +2,7 @@
 
 Two fixed scenes, the vehicle alone driving to the fixed goal (avoider_only, as Fig. 11), the real
 episode loop (dynamic plant, velocity loop): ``fig11_dead_end`` (conf/experiment/fig11_dead_end.yaml) and
-a wide shallow U (``navexp.scenario.layouts.dead_end_layout`` with its ranges pinned: inner width 0.6 m, depth
+a wide shallow U (``navexp.scenario.dead_ends.dead_end_layout`` with its ranges pinned: inner width 0.6 m, depth
 0.2 m, wall circles r = 0.06 m, opening tilted 25 deg to the route, on the same route). For plain, emotional
 and emotional_progress it prints the outcome, the share of steps with an obstacle in view (S > 0), the
 share with the eq. (13) growth condition met (ΣW·S > b/ξ2 = 0.4), f's peak and quantiles, γ's minimum, and
@@ -25,7 +25,7 @@ AVOIDERS = ("plain", "emotional", "emotional_progress")
 
 
 def wide_shallow_u(cfg):
-    from navexp.scenario.layouts import dead_end_layout  # noqa: PLC0415
+    from navexp.scenario.dead_ends import dead_end_layout  # noqa: PLC0415
 
     route = np.array([cfg.env.start[:2], cfg.env.goal])
     return dead_end_layout(np.random.default_rng(0), route, cfg.env.bounds, cfg.env.robot.radius, shape="u",

@@ -1,4 +1,4 @@
-"""The dead-end generator (navexp.scenario.layouts.dead_end_layout) and the no-free-path check.
+"""The dead-end generator (navexp.scenario.dead_ends.dead_end_layout) and the no-free-path check.
 
 Checked against independent facts: the yardstick's exact shortest path (a tangent
 visibility graph, not the generator's grid) finds a way from start to goal for
@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from navexp.sim.geometry import clearance, polyline_clearance
-from navexp.scenario.layouts import DEAD_END_SHAPES, dead_end_layout, free_path_exists, random_layout
+from navexp.scenario.dead_ends import DEAD_END_SHAPES, dead_end_layout, free_path_exists
+from navexp.scenario.layouts import random_layout
 from navexp.sim.shortest_path import shortest_path
 
 BOUNDS = (0.0, 2.0, 0.0, 2.0)
