@@ -19,7 +19,7 @@ run was killed before its first chunk), 2 when the input is empty (0 bytes:
 the run ended before its log was written, nothing to recover), not a regular
 file (FIFO, device, directory, symlink loop: refused without blocking), not an
 MCAP file or cannot be read, the output would overwrite the input, or writing
-fails. Chunks are decompressed within the reader's bounds (navexp.log.reader:
+fails. Chunks are decompressed within the reader's bounds (navexp.log.limits:
 declared size, 64x the compressed bytes, 4 GiB over the file), and a run of
 zero bytes (opcode 0, e.g. a preallocated tail) ends the salvage there.
 """
@@ -78,11 +78,11 @@ class _Counting:
 class _Bounded:
     """Caps what the stream reader may decompress: every chunk's declared uncompressed size against its
     compressed size (MAX_CHUNK_RATIO) and all chunks together against the file size and an absolute cap
-    (the same limits as :mod:`navexp.log.reader`)."""
+    (the same limits as :mod:`navexp.log.reader`, from :mod:`navexp.log.limits`)."""
 
     def __init__(self, fh, size):
         self._fh, self.size = fh, size
-        from .reader import MAX_CHUNK_RATIO, MAX_TOTAL_DECOMPRESSED  # noqa: PLC0415
+        from .limits import MAX_CHUNK_RATIO, MAX_TOTAL_DECOMPRESSED  # noqa: PLC0415
 
         self.ratio = MAX_CHUNK_RATIO
         self.total_cap = min(MAX_TOTAL_DECOMPRESSED, MAX_CHUNK_RATIO * size + 2**20)
@@ -112,13 +112,13 @@ def _bounded_records(records, fh: "_Bounded"):
     decompression is unbounded for lz4) and broken up into its records."""
     from mcap.stream_reader import breakup_chunk  # noqa: PLC0415
 
-    from .reader import LogError, _decompress  # noqa: PLC0415
+    from .limits import LogError, decompress_chunk  # noqa: PLC0415
 
     for rec in records:
         if isinstance(rec, Chunk):
             _check_chunk(fh, rec)
             try:
-                out = _decompress(rec.compression, rec.data, rec.uncompressed_size)
+                out = decompress_chunk(rec.compression, rec.data, rec.uncompressed_size)
             except LogError as e:
                 raise ValueError(str(e)) from None
             plain = Chunk(compression="", data=out, message_start_time=rec.message_start_time,
@@ -144,7 +144,7 @@ def salvage(src: str | os.PathLike, dst: str | os.PathLike | None = None, chunk_
     Raises ``ValueError`` if ``src`` is not an MCAP file (bad magic, empty) or
     ``dst`` is ``src``; ``OSError`` if a file cannot be read or written.
     """
-    from .reader import LogError, open_regular  # noqa: PLC0415
+    from .limits import LogError, open_regular  # noqa: PLC0415
 
     src = Path(src)
     dst = Path(dst) if dst is not None else src.with_name(src.stem + ".salvaged.mcap")
