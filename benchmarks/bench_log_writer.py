@@ -1,4 +1,4 @@
-"""µs per message: navexp.log.writer.FastWriter vs mcap.writer.Writer.add_message (navexp issue 7).
+"""µs per message: navexp.log.writer.McapBlockWriter vs mcap.writer.Writer.add_message (navexp issue 7).
 
 500-byte fixed-size messages in blocks of 40 (navexp's /state log: ``log.flush_every = 40``),
 written to a real file in a temporary directory, zstd / lz4 / no compression.
@@ -33,7 +33,7 @@ import time
 import numpy as np
 from mcap.writer import CompressionType, Writer
 
-from navexp.log.writer import FastWriter
+from navexp.log.writer import McapBlockWriter
 
 SIZE, BLOCK = 500, 40
 REF_COMP = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "": CompressionType.NONE}
@@ -55,7 +55,7 @@ def run_fast(path, comp, raw, t_ns, flush_each):
     n = len(t_ns)
     with open(path, "wb") as fh:
         t0, c0 = time.perf_counter(), time.process_time()
-        w = FastWriter(fh, compression=comp)
+        w = McapBlockWriter(fh, compression=comp)
         ch = w.register_channel("/state", "protobuf", 0)
         for a in range(0, n, BLOCK):
             w.add_fixed_messages(ch, t_ns[a:a + BLOCK], raw[a * SIZE:(a + BLOCK) * SIZE], a)

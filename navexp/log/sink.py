@@ -41,7 +41,7 @@ from mcap_protobuf.schema import build_file_descriptor_set
 
 from navexp.episode.record import STATE_FIELDS
 from navexp.sim.geometry import SECTOR_EDGES
-from .writer import FastWriter
+from .writer import McapBlockWriter
 
 __all__ = ["McapSink", "STATE_MESSAGE", "state_file_descriptor_set", "encode_state_block", "encode_state_wire"]
 
@@ -136,7 +136,8 @@ class McapSink:
                  chunk_size: int = 16384):
         self.path = path
         self._fh = open(path, "wb")
-        self._w = FastWriter(self._fh, profile="", library="navexp", compression="zstd", chunk_size=chunk_size)
+        self._w = McapBlockWriter(self._fh, profile="", library="navexp", compression="zstd",
+                                  chunk_size=chunk_size)
         self._w.add_metadata("navexp.config.schema", {"config_yaml": config_yaml})
         self._w.add_metadata("navexp.run", {k: (v if isinstance(v, str) else json.dumps(v)) for k, v in metadata.items()})
         self._channels = {}

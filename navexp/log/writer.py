@@ -1,11 +1,11 @@
-"""A fast, minimal MCAP writer for navexp's per-step log (I/O layer; navexp issue 7).
+"""McapBlockWriter: a minimal MCAP writer that writes pre-encoded ``/state`` blocks (I/O layer; navexp issue 7).
 
 The reference ``mcap.writer.Writer`` costs ~40 µs per ``add_message`` call in
 Python. navexp's ``/state`` messages are fixed-size byte strings produced a
-block at a time (``navexp.log.sink.encode_state_block``), so :class:`FastWriter`
+block at a time (``navexp.log.sink.encode_state_block``), so :class:`McapBlockWriter`
 builds all Message records of a block in one numpy structured-array operation
-(:meth:`FastWriter.add_fixed_messages`) and writes one Chunk per
-:meth:`FastWriter.flush_chunk` call.
+(:meth:`McapBlockWriter.add_fixed_messages`) and writes one Chunk per
+:meth:`McapBlockWriter.flush_chunk` call.
 
 File layout (MCAP format version 0, https://mcap.dev/spec, little-endian)::
 
@@ -23,7 +23,7 @@ File layout (MCAP format version 0, https://mcap.dev/spec, little-endian)::
   and ``navexp.log.salvage`` rely on this). They are repeated in the summary.
 * Metadata records are written to the data section immediately (the spec does
   not allow them inside chunks); a Metadata Index for each is in the summary.
-* Messages (also the occasional :meth:`FastWriter.add_message`) are buffered
+* Messages (also the occasional :meth:`McapBlockWriter.add_message`) are buffered
   into the current chunk; a chunk is written by :meth:`flush_chunk`, or
   automatically once the buffer exceeds ``chunk_size`` bytes. Each Chunk carries
   the CRC32 of its uncompressed records and is followed by one Message Index
@@ -31,14 +31,14 @@ File layout (MCAP format version 0, https://mcap.dev/spec, little-endian)::
   start of the uncompressed records).
 * Messages are written in the order they are added; the writer does not
   reorder them, it only notes whether log time ever went backwards in file
-  order (:attr:`FastWriter.time_ordered`). navexp's sink adds them in
+  order (:attr:`McapBlockWriter.time_ordered`). navexp's sink adds them in
   non-decreasing log time, so a reader walking the file sees time order.
 * The Data End record carries the CRC32 of every byte before it (magic
   included) when ``data_crc=True``, else 0 (allowed by the spec); the Footer carries the CRC32 of the summary and summary offset
   sections plus the Footer's own leading fields.
 
-This module imports no Hydra, MCAP or matplotlib; only numpy, zlib and the
-compressor (``zstandard`` or ``lz4``, imported when chosen).
+The record encoders are in :mod:`navexp.log.mcap_encode`. This module imports no Hydra, MCAP or
+matplotlib; only numpy, zlib and the compressor (``zstandard`` or ``lz4``, imported when chosen).
 """
 from __future__ import annotations
 
@@ -48,64 +48,29 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
+from .mcap_encode import (MESSAGE_FIXED_BYTES, MESSAGE_HEAD, checked_string_map, checked_time, encode_record,
+                          encode_string, encode_string_map, message_index_records, message_record_dtype, message_rows,
+                          statistics_record, summary_sections)
 from .mcap_format import (MAGIC, OP_CHANNEL, OP_CHUNK, OP_CHUNK_INDEX, OP_DATA_END, OP_FOOTER, OP_HEADER,
-                          OP_MESSAGE, OP_MESSAGE_INDEX, OP_METADATA, OP_METADATA_INDEX, OP_SCHEMA, OP_STATISTICS,
-                          OP_SUMMARY_OFFSET)
+                          OP_MESSAGE, OP_METADATA, OP_METADATA_INDEX, OP_SCHEMA)
 
-__all__ = ["FastWriter", "MAGIC", "COMPRESSIONS", "message_record_dtype"]
+__all__ = ["McapBlockWriter", "MAGIC", "COMPRESSIONS", "message_record_dtype"]
 
 COMPRESSIONS = ("zstd", "lz4", "")
-
-_MSG_HEAD = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log_time, publish_time
-_MSG_FIXED = 2 + 4 + 8 + 8  # content bytes of a Message before its data
-_U64_MAX = 2**64 - 1
 _U32 = 2**32
 
-_msg_dtypes: Dict[int, np.dtype] = {}
+
+def _checked_publish_times(publish_times, t: np.ndarray) -> np.ndarray:
+    """``publish_times`` as a non-negative integer array of the shape of the log times ``t``, or ValueError."""
+    p = np.asarray(publish_times)
+    if p.shape != t.shape or p.dtype.kind not in "iu":
+        raise ValueError(f"publish_times: must be an integer array of shape {t.shape}")
+    if p.dtype.kind == "i" and p.min() < 0:
+        raise ValueError(f"publish_times: must be non-negative, got {p.min()}")
+    return p
 
 
-def message_record_dtype(size: int) -> np.dtype:
-    """numpy dtype of one complete Message record (opcode and length prefix included) with
-    ``size`` bytes of data; packed, little-endian, 31 + ``size`` bytes."""
-    dt = _msg_dtypes.get(size)
-    if dt is None:
-        dt = np.dtype([("opcode", "u1"), ("length", "<u8"), ("channel_id", "<u2"), ("sequence", "<u4"),
-                       ("log_time", "<u8"), ("publish_time", "<u8"), ("data", f"V{size}")])
-        assert dt.itemsize == 9 + _MSG_FIXED + size
-        _msg_dtypes[size] = dt
-    return dt
-
-
-def _str(s: str) -> bytes:
-    b = s.encode("utf-8")
-    return struct.pack("<I", len(b)) + b
-
-
-def _strmap(d: Dict[str, str]) -> bytes:
-    body = b"".join(_str(k) + _str(v) for k, v in d.items())
-    return struct.pack("<I", len(body)) + body
-
-
-def _record(opcode: int, content: bytes) -> bytes:
-    return struct.pack("<BQ", opcode, len(content)) + content
-
-
-def _check_map(what: str, d) -> Dict[str, str]:
-    if d is None:
-        return {}
-    if not isinstance(d, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in d.items()):
-        raise ValueError(f"{what}: must be a dict of str to str, got {d!r}")
-    return dict(d)
-
-
-def _check_time(what: str, t) -> int:
-    t = int(t)
-    if not 0 <= t <= _U64_MAX:
-        raise ValueError(f"{what}: must be in [0, 2**64), got {t}")
-    return t
-
-
-class FastWriter:
+class McapBlockWriter:
     """Write an MCAP file to the binary, writable ``fileobj`` (not closed by the writer).
 
     ``compression`` is ``"zstd"``, ``"lz4"`` (LZ4 frame) or ``""`` (none); ``chunk_size`` is the
@@ -160,7 +125,7 @@ class FastWriter:
         self._pos += len(MAGIC)
         if self._crc_on:
             self._data_crc = zlib.crc32(MAGIC)
-        self._write(_record(OP_HEADER, _str(profile) + _str(library)))
+        self._write(encode_record(OP_HEADER, encode_string(profile) + encode_string(library)))
 
     # -- low level ---------------------------------------------------------------------------
     def _write(self, b) -> None:
@@ -190,7 +155,7 @@ class FastWriter:
 
     def _check_open(self) -> None:
         if self._finished:
-            raise RuntimeError("FastWriter: finish() was called; the file is closed for writing")
+            raise RuntimeError("McapBlockWriter: finish() was called; the file is closed for writing")
 
     def _note_times(self, t_min: int, t_max: int) -> None:
         if self._chunk_start is None or t_min < self._chunk_start:
@@ -204,14 +169,14 @@ class FastWriter:
         and data as one already registered is not written again: its id is returned."""
         self._check_open()
         data = bytes(data)
-        body = _str(name) + _str(encoding) + struct.pack("<I", len(data)) + data
+        body = encode_string(name) + encode_string(encoding) + struct.pack("<I", len(data)) + data
         sid = self._schema_ids.get(body)
         if sid is not None:
             return sid
         sid = len(self._schemas) + 1
         if sid > 0xFFFF:
             raise ValueError("name: too many schemas (ids are uint16)")
-        rec = _record(OP_SCHEMA, struct.pack("<H", sid) + body)
+        rec = encode_record(OP_SCHEMA, struct.pack("<H", sid) + body)
         self._schemas[sid] = rec
         self._schema_ids[body] = sid
         self._write(rec)
@@ -224,12 +189,12 @@ class FastWriter:
         schema_id = int(schema_id)
         if schema_id != 0 and schema_id not in self._schemas:
             raise ValueError(f"schema_id: {schema_id} is not a registered schema")
-        meta = _check_map("metadata", metadata)
+        meta = checked_string_map("metadata", metadata)
         cid = len(self._channels) + 1
         if cid > 0xFFFF:
             raise ValueError("topic: too many channels (ids are uint16)")
-        rec = _record(OP_CHANNEL, struct.pack("<HH", cid, schema_id) + _str(topic) + _str(message_encoding)
-                      + _strmap(meta))
+        rec = encode_record(OP_CHANNEL, struct.pack("<HH", cid, schema_id) + encode_string(topic)
+                            + encode_string(message_encoding) + encode_string_map(meta))
         self._channels[cid] = rec
         self._write(rec)
         return cid
@@ -237,8 +202,9 @@ class FastWriter:
     def add_metadata(self, name: str, data: Dict[str, str]) -> None:
         """Write a Metadata record (data section, outside chunks) and remember its index."""
         self._check_open()
-        rec = _record(OP_METADATA, _str(name) + _strmap(_check_map("data", data)))
-        self._metadata_index.append(_record(OP_METADATA_INDEX, struct.pack("<QQ", self._pos, len(rec)) + _str(name)))
+        rec = encode_record(OP_METADATA, encode_string(name) + encode_string_map(checked_string_map("data", data)))
+        self._metadata_index.append(encode_record(OP_METADATA_INDEX,
+                                                  struct.pack("<QQ", self._pos, len(rec)) + encode_string(name)))
         self._write(rec)
         self._metadata_count += 1
 
@@ -249,9 +215,9 @@ class FastWriter:
         self._check_open()
         if channel_id not in self._channels:
             raise ValueError(f"channel_id: {channel_id} is not a registered channel")
-        log_time = _check_time("log_time", log_time)
-        publish_time = log_time if publish_time is None else _check_time("publish_time", publish_time)
-        rec = _MSG_HEAD.pack(OP_MESSAGE, _MSG_FIXED + len(data), channel_id, int(sequence) % _U32,
+        log_time = checked_time("log_time", log_time)
+        publish_time = log_time if publish_time is None else checked_time("publish_time", publish_time)
+        rec = MESSAGE_HEAD.pack(OP_MESSAGE, MESSAGE_FIXED_BYTES + len(data), channel_id, int(sequence) % _U32,
                              log_time, publish_time) + bytes(data)
         self._index_entry(channel_id, log_time, log_time, True)[1].append((log_time, self._buf_len))
         if log_time < self._last_time:
@@ -310,41 +276,33 @@ class FastWriter:
         size, rem = divmod(nbytes, n)
         if rem:
             raise ValueError(f"payload: {nbytes} bytes is not a multiple of {n} messages")
-        if publish_times is None:
-            p = t
-        else:
-            p = np.asarray(publish_times)
-            if p.shape != t.shape or p.dtype.kind not in "iu":
-                raise ValueError(f"publish_times: must be an integer array of shape {t.shape}")
-            if p.dtype.kind == "i" and p.min() < 0:
-                raise ValueError(f"publish_times: must be non-negative, got {p.min()}")
-        if inserts:
-            if not ordered:
-                raise ValueError("log_times: must be non-decreasing when messages are interleaved (inserts)")
-            it = [int(x[1]) for x in inserts]
-            if any(b < a for a, b in zip(it, it[1:])):
-                raise ValueError("inserts: must be in non-decreasing log time")
-            for cid, _, _ in inserts:
-                if cid not in self._channels:
-                    raise ValueError(f"inserts: channel_id {cid} is not a registered channel")
-        rec = np.empty(n, dtype=message_record_dtype(size))
-        rec["opcode"] = OP_MESSAGE
-        rec["length"] = _MSG_FIXED + size
-        rec["channel_id"] = channel_id
-        s0 = int(first_sequence) % _U32
-        seq = np.arange(s0, s0 + n, dtype=np.uint64)
-        if s0 + n > _U32:
-            seq %= np.uint64(_U32)
-        rec["sequence"] = seq
-        rec["log_time"] = t
-        rec["publish_time"] = p
-        if size:
-            rec["data"] = np.frombuffer(buf, dtype=f"V{size}", count=n)
+        p = t if publish_times is None else _checked_publish_times(publish_times, t)
+        insert_times = self._checked_insert_times(inserts, ordered) if inserts else []
+        rec = message_rows(channel_id, t, p, buf, size, first_sequence)
         if not inserts:
             self._add_rows(channel_id, rec, t, t_min, t_max, ordered)
-            return
-        # interleave: the records of the n rows are views of ``rec`` between the inserted records; one
-        # Message Index array for the n rows, their offsets shifted by the bytes inserted before them
+        else:
+            self._add_rows_with_inserts(channel_id, rec, t, t_min, t_max, inserts, insert_times)
+
+    def _checked_insert_times(self, inserts, ordered: bool) -> List[int]:
+        """The log times of ``inserts``, which must be non-decreasing, on registered channels, interleaved
+        with block rows in non-decreasing log time (``ordered``)."""
+        if not ordered:
+            raise ValueError("log_times: must be non-decreasing when messages are interleaved (inserts)")
+        it = [int(x[1]) for x in inserts]
+        if any(b < a for a, b in zip(it, it[1:])):
+            raise ValueError("inserts: must be in non-decreasing log time")
+        for cid, _, _ in inserts:
+            if cid not in self._channels:
+                raise ValueError(f"inserts: channel_id {cid} is not a registered channel")
+        return it
+
+    def _add_rows_with_inserts(self, channel_id: int, rec: np.ndarray, t: np.ndarray, t_min: int, t_max: int,
+                               inserts, it: List[int]) -> None:
+        """Buffer the block rows ``rec`` with the ``inserts`` interleaved by log time: the records of the n rows
+        are views of ``rec`` between the inserted records; one Message Index array for the n rows, their
+        offsets shifted by the bytes inserted before them."""
+        n = len(rec)
         itemsize = rec.dtype.itemsize
         pos = np.arange(self._buf_len, self._buf_len + n * itemsize, itemsize, dtype=np.uint64)
         parts, a, shift = self._parts, 0, 0
@@ -352,8 +310,8 @@ class FastWriter:
             if c > a:
                 parts.append(rec[a:c])
                 a = c
-            lt = _check_time("log_time", lt)
-            m = _MSG_HEAD.pack(OP_MESSAGE, _MSG_FIXED + len(data), cid, 0, lt, lt) + bytes(data)
+            lt = checked_time("log_time", lt)
+            m = MESSAGE_HEAD.pack(OP_MESSAGE, MESSAGE_FIXED_BYTES + len(data), cid, 0, lt, lt) + bytes(data)
             off = self._buf_len + c * itemsize + shift
             self._index_entry(cid, lt, lt, True)[1].append((lt, off))
             parts.append(m)
@@ -411,7 +369,7 @@ class FastWriter:
         data = self._compress(records) if self._compress is not None else records
         n_raw, n_data = self._buf_len, memoryview(data).nbytes
         start, end = self._chunk_start, self._chunk_end
-        comp = _str(self.compression)
+        comp = encode_string(self.compression)
         content_len = 8 + 8 + 8 + 4 + len(comp) + 8 + n_data
         chunk_offset = self._pos
         self._write(struct.pack("<BQQQQI", OP_CHUNK, content_len, start, end, n_raw, crc)
@@ -421,26 +379,10 @@ class FastWriter:
 
         # one Message Index per channel (ascending id), entries in log-time order, ties in file order
         index_start = self._pos
-        idx_parts: list = []
-        offsets_map: list = []
-        rel = 0
-        for cid in sorted(self._idx):
-            arrays, singles, ordered, _ = self._idx[cid]
-            if singles:
-                arrays = arrays + [np.array(singles, dtype="<u8").reshape(-1, 2)]
-            pairs = arrays[0] if len(arrays) == 1 else np.concatenate(arrays)
-            if singles and len(arrays) > 1:  # blocks then singles: back to file order
-                pairs = pairs[np.argsort(pairs[:, 1], kind="stable")]
-            if not ordered:  # by log time, ties in file order
-                pairs = pairs[np.argsort(pairs[:, 0], kind="stable")]
-            nb = pairs.nbytes
-            head = struct.pack("<BQHI", OP_MESSAGE_INDEX, 6 + nb, cid, nb)
-            offsets_map.append(struct.pack("<HQ", cid, index_start + rel))
-            idx_parts += (head, pairs)
-            rel += 15 + nb
+        idx_parts, offsets_map, rel = message_index_records(self._idx, index_start)
         self._write(b"".join(idx_parts))
         offsets_blob = b"".join(offsets_map)
-        self._chunk_index.append(_record(OP_CHUNK_INDEX, struct.pack(
+        self._chunk_index.append(encode_record(OP_CHUNK_INDEX, struct.pack(
             "<QQQQI", start, end, chunk_offset, chunk_length, len(offsets_blob)) + offsets_blob
             + struct.pack("<Q", rel) + comp + struct.pack("<QQ", n_data, n_raw)))
         if self._start_time is None or start < self._start_time:
@@ -464,35 +406,16 @@ class FastWriter:
         if self._finished:
             return
         self._write_chunk()
-        self._write(_record(OP_DATA_END, struct.pack("<I", self._data_crc)))
+        self._write(encode_record(OP_DATA_END, struct.pack("<I", self._data_crc)))
         self._finished = True
 
         summary_start = self._pos
-        parts: List[bytes] = []
-        offsets: List[bytes] = []
-        pos = summary_start
-
-        def group(opcode: int, records: List[bytes]):
-            nonlocal pos
-            if not records:
-                return
-            blob = b"".join(records)
-            parts.append(blob)
-            offsets.append(_record(OP_SUMMARY_OFFSET, struct.pack("<BQQ", opcode, pos, len(blob))))
-            pos += len(blob)
-
-        counts = b"".join(struct.pack("<HQ", cid, n) for cid, n in self._channel_counts.items())
-        stats = _record(OP_STATISTICS, struct.pack(
-            "<QHIIIIQQI", self._message_count, len(self._schemas), len(self._channels), 0,
-            self._metadata_count, len(self._chunk_index),
-            self._start_time or 0, self._end_time or 0, len(counts)) + counts)
-        group(OP_SCHEMA, list(self._schemas.values()))
-        group(OP_CHANNEL, list(self._channels.values()))
-        group(OP_STATISTICS, [stats])
-        group(OP_CHUNK_INDEX, self._chunk_index)
-        group(OP_METADATA_INDEX, self._metadata_index)
-        summary_offset_start = pos
-        tail = b"".join(parts) + b"".join(offsets)
+        stats = statistics_record(self._message_count, len(self._schemas), len(self._channels), self._metadata_count,
+                                  len(self._chunk_index), self._start_time or 0, self._end_time or 0,
+                                  self._channel_counts)
+        tail, summary_offset_start = summary_sections(summary_start, list(self._schemas.values()),
+                                                      list(self._channels.values()), stats, self._chunk_index,
+                                                      self._metadata_index)
         footer_head = struct.pack("<BQQQ", OP_FOOTER, 20, summary_start, summary_offset_start)
         summary_crc = zlib.crc32(footer_head, zlib.crc32(tail))
         self._fh.write(tail + footer_head + struct.pack("<I", summary_crc) + MAGIC)

@@ -161,16 +161,16 @@ def test_salvaged_prefix_keeps_the_order(logged, tmp_path):
 
 
 def test_writer_reports_whether_log_time_went_backwards(tmp_path):
-    """FastWriter.time_ordered tracks the property the reader checks (both ways)."""
+    """McapBlockWriter.time_ordered tracks the property the reader checks (both ways)."""
     import io
 
     import numpy as np
 
-    from navexp.log.writer import FastWriter
+    from navexp.log.writer import McapBlockWriter
 
     for times, single, want in (([0, 5, 5, 9], 9, True), ([0, 5, 5, 9], 4, False), ([3, 2], 9, False)):
         buf = io.BytesIO()
-        w = FastWriter(buf, chunk_size=1 << 20)
+        w = McapBlockWriter(buf, chunk_size=1 << 20)
         sid = w.register_schema("s", "x", b"")
         assert w.register_schema("s", "x", b"") == sid  # identical schema: not written twice
         ch = w.register_channel("/a", "x", sid)
@@ -187,19 +187,19 @@ def test_writer_reports_whether_log_time_went_backwards(tmp_path):
 
 @pytest.mark.parametrize("compression", ["zstd", ""])
 def test_interleaved_inserts_are_placed_by_log_time_and_indexed(compression):
-    """FastWriter.add_fixed_messages(inserts=...) against an independent merge: a block's rows and the inserted
+    """McapBlockWriter.add_fixed_messages(inserts=...) against an independent merge: a block's rows and the inserted
     messages end up in the file in log-time order (inserts before rows of the same time), every byte indexed
     right (test_mcapw's byte-level index check), and the seeking reader returns exactly what was written."""
     import io
 
     import numpy as np
 
-    from navexp.log.writer import FastWriter
+    from navexp.log.writer import McapBlockWriter
     from testkit import check_chunk_indexes
 
     rng = np.random.default_rng(7)
     buf = io.BytesIO()
-    w = FastWriter(buf, compression=compression, chunk_size=2000)
+    w = McapBlockWriter(buf, compression=compression, chunk_size=2000)
     a, b, c = (w.register_channel(t, "raw", 0) for t in ("/a", "/b", "/c"))
     want, t0, seq = [], 0, 0
     for blk in range(12):
@@ -231,7 +231,7 @@ def test_interleaved_inserts_are_placed_by_log_time_and_indexed(compression):
         assert rd.get_summary().statistics.message_count == len(want)
     assert by_index == sorted((ch, t, d) for ch, t, d, _ in want)
     # inserts need rows in time order
-    w2 = FastWriter(io.BytesIO())
+    w2 = McapBlockWriter(io.BytesIO())
     ch = w2.register_channel("/a", "raw", 0)
     with pytest.raises(ValueError, match="log_times"):
         w2.add_fixed_messages(ch, np.array([2, 1]), b"xy", inserts=[(ch, 1, b"")])

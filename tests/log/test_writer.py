@@ -1,4 +1,4 @@
-"""FastWriter files checked by the reference ``mcap`` reader and against ``mcap.writer.Writer``.
+"""McapBlockWriter files checked by the reference ``mcap`` reader and against ``mcap.writer.Writer``.
 
 Every check reads the bytes with code that is not ours: ``mcap.reader`` (seeking, which uses the
 summary and chunk indexes, and non-seeking), ``mcap.records`` record parsers, ``zstandard`` /
@@ -23,7 +23,7 @@ from mcap_protobuf.schema import build_file_descriptor_set
 
 from navexp.episode.loop import STATE_DTYPE, STATE_FIELDS
 from navexp.log.sink import STATE_MESSAGE, encode_state_block, state_file_descriptor_set
-from navexp.log.writer import FastWriter
+from navexp.log.writer import McapBlockWriter
 from testkit import seeking, check_chunk_indexes
 
 COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "": CompressionType.NONE}
@@ -74,7 +74,7 @@ def tf_schema_bytes():
 
 def write_fast(ops, compression="zstd", **kw):
     buf = io.BytesIO()
-    w = FastWriter(buf, profile="", library="navexp", compression=compression, **kw)
+    w = McapBlockWriter(buf, profile="", library="navexp", compression=compression, **kw)
     sid = w.register_schema("navexp.State", "protobuf", state_schema_bytes())
     state = w.register_channel("/state", "protobuf", sid, {"unit": "SI"})
     tf_ch = None
@@ -217,7 +217,7 @@ def test_chunk_and_message_indexes_point_at_the_right_bytes(compression):
 def test_message_index_is_in_log_time_order_across_blocks_and_single_messages():
     """Blocks sorted in themselves but overlapping in time, plus single messages, in one chunk."""
     buf = io.BytesIO()
-    w = FastWriter(buf, compression="")
+    w = McapBlockWriter(buf, compression="")
     a, b = w.register_channel("/a", "raw", 0), w.register_channel("/b", "raw", 0)
     w.add_fixed_messages(a, np.arange(10, 20), bytes(30), 0)
     w.add_message(a, 15, b"s1")
@@ -305,7 +305,7 @@ def test_truncated_file_is_readable_up_to_the_complete_chunks():
     ops = make_script(rng, n_blocks=6, flush_every=1)
     buf = io.BytesIO()
     # write through a recorder that keeps the file size after each flush_chunk
-    w = FastWriter(buf, compression="zstd")
+    w = McapBlockWriter(buf, compression="zstd")
     sid = w.register_schema("navexp.State", "protobuf", state_schema_bytes())
     ch = w.register_channel("/state", "protobuf", sid)
     sizes, per_chunk = [], []
@@ -339,7 +339,7 @@ def test_truncated_file_is_readable_up_to_the_complete_chunks():
 def test_empty_files_are_valid(compression):
     # nothing at all
     buf = io.BytesIO()
-    FastWriter(buf, compression=compression).finish()
+    McapBlockWriter(buf, compression=compression).finish()
     data = buf.getvalue()
     assert list(seeking(data).iter_messages()) == []
     assert list(nonseeking(data).iter_messages()) == []
@@ -347,7 +347,7 @@ def test_empty_files_are_valid(compression):
     assert (st.message_count, st.chunk_count, st.channel_count) == (0, 0, 0)
     # schema, channel and metadata but no messages
     buf = io.BytesIO()
-    w = FastWriter(buf, compression=compression)
+    w = McapBlockWriter(buf, compression=compression)
     sid = w.register_schema("navexp.State", "protobuf", state_schema_bytes())
     w.register_channel("/state", "protobuf", sid)
     w.add_metadata("navexp.result", {"status": "aborted"})
@@ -364,7 +364,7 @@ def test_empty_files_are_valid(compression):
 
 def test_finish_is_idempotent_and_closes_for_writing():
     buf = io.BytesIO()
-    w = FastWriter(buf, compression="lz4")
+    w = McapBlockWriter(buf, compression="lz4")
     sid = w.register_schema("s", "", b"")
     ch = w.register_channel("/raw", "raw", 0)
     w.add_message(ch, 5, b"abc")
@@ -387,7 +387,7 @@ def test_auto_chunking_sequences_and_unsorted_times():
     payload = rng.bytes(n * size)
     t = rng.permutation(n).astype(np.int64) * 1000 + 10
     buf = io.BytesIO()
-    w = FastWriter(buf, compression="zstd", chunk_size=2000)
+    w = McapBlockWriter(buf, compression="zstd", chunk_size=2000)
     ch = w.register_channel("/raw", "raw", 0)
     for a in range(0, n, 30):
         w.add_fixed_messages(ch, t[a:a + 30], payload[a * size:(a + 30) * size], 2**32 - 45 + a)
@@ -409,8 +409,8 @@ def test_auto_chunking_sequences_and_unsorted_times():
 def test_bad_arguments():
     buf = io.BytesIO()
     with pytest.raises(ValueError, match="^compression"):
-        FastWriter(buf, compression="gzip")
-    w = FastWriter(buf, compression="")
+        McapBlockWriter(buf, compression="gzip")
+    w = McapBlockWriter(buf, compression="")
     with pytest.raises(ValueError, match="^schema_id"):
         w.register_channel("/a", "raw", 3)
     ch = w.register_channel("/a", "raw", 0)
@@ -435,13 +435,13 @@ def test_numpy_payload_gives_the_same_file_as_bytes():
     files = []
     for p in (payload, np.frombuffer(payload, dtype=np.uint8).reshape(40, -1), bytearray(payload)):
         buf = io.BytesIO()
-        w = FastWriter(buf, compression="lz4")
+        w = McapBlockWriter(buf, compression="lz4")
         w.add_fixed_messages(w.register_channel("/raw", "raw", 0), t_ns, p, 0)
         w.finish()
         files.append(buf.getvalue())
     assert files[0] == files[1] == files[2]
     assert [m.data for _, _, m in seeking(files[0]).iter_messages()] == encode_state_block(blk)
-    w = FastWriter(io.BytesIO())
+    w = McapBlockWriter(io.BytesIO())
     ch = w.register_channel("/raw", "raw", 0)
     with pytest.raises(ValueError, match="^payload"):
         w.add_fixed_messages(ch, t_ns, np.zeros((40, 80))[:, ::2], 0)
