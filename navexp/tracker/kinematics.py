@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Optional
 
-from .rbf.net import RBFParams
+from .rbf.params import RBFParams
 
 __all__ = ["LIMIT_IN_AVOID", "TERMINAL", "HOME_SLOW_M", "TrackerConf", "posture_error", "kanayama", "limit", "limit_scaled"]
 
