@@ -26,9 +26,10 @@ import socket
 import stat
 import time
 from pathlib import Path
-from typing import Optional
+from typing import Optional, Tuple
 
-__all__ = ["LOCK", "RunFolderBusy", "lock_run_folder", "SummaryError", "read_summary", "log_mismatch",
+__all__ = ["LOCK", "RunFolderBusy", "lock_run_folder", "SummaryError", "read_summary", "read_summary_bytes",
+           "parse_summary", "log_mismatch",
            "read_job_list", "write_job_list", "JOBS", "MAX_SUMMARY_BYTES", "STATUSES"]
 
 LOCK = ".navexp.lock"
@@ -108,25 +109,32 @@ class SummaryError(ValueError):
     """A summary.json that cannot be trusted; the message is one line."""
 
 
-def _read_bounded(path: Path, limit: int) -> bytes:
+def read_summary_bytes(path, max_bytes: int = MAX_SUMMARY_BYTES) -> Tuple[bytes, os.stat_result]:
+    """The raw bytes of ``path`` read as untrusted input, with the ``fstat`` of the descriptor they were read
+    from: regular files only (opened without blocking, so a FIFO or a device is refused, never waited on), at
+    most ``max_bytes`` read. Raises :class:`SummaryError` (one line). :func:`read_summary` is this followed by
+    :func:`parse_summary`; the run table's batch reader (``analysis.batch``) parses many at once instead."""
     try:
         fd = os.open(str(path), os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_NOCTTY", 0))
     except OSError as e:
         raise SummaryError(f"cannot open: {e.strerror or e}") from None
     try:
-        if not stat.S_ISREG(os.fstat(fd).st_mode):
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
             raise SummaryError("not a regular file")
         os.set_blocking(fd, True)
         chunks, n = [], 0
+        want = min(st.st_size + 1, 1 << 20)  # the whole file in one read, usually (the size read at open)
         while True:
-            b = os.read(fd, min(1 << 20, limit + 1 - n))
+            b = os.read(fd, min(want, max_bytes + 1 - n))
             if not b:
                 break
             chunks.append(b)
             n += len(b)
-            if n > limit:
-                raise SummaryError(f"larger than {limit} bytes")
-        return b"".join(chunks)
+            if n > max_bytes:
+                raise SummaryError(f"larger than {max_bytes} bytes")
+            want = 1 << 20
+        return b"".join(chunks), st
     except OSError as e:
         raise SummaryError(f"cannot read: {e.strerror or e}") from None
     finally:
@@ -196,7 +204,12 @@ def read_summary(path, max_bytes: int = MAX_SUMMARY_BYTES) -> dict:
     Typed: ``status`` one of :data:`STATUSES`, ``finished`` a bool, ``steps`` a non-negative int,
     ``config_hash`` a string, ``overrides`` a list of ``key=value`` strings, ``metrics`` and ``config``
     objects, ``experiment`` a string or null (when present); JSON ``NaN``/``Infinity`` refused."""
-    raw = _read_bounded(Path(path), max_bytes)
+    return parse_summary(read_summary_bytes(path, max_bytes)[0])
+
+
+def parse_summary(raw: bytes) -> dict:
+    """The checks of :func:`read_summary` on the bytes of a summary already read (:func:`read_summary_bytes`):
+    the dict, or :class:`SummaryError` (one line)."""
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as e:
@@ -286,7 +299,7 @@ def read_job_list(sweep_dir) -> list:
     p = Path(sweep_dir) / JOBS
     if not os.path.lexists(p):
         return []
-    raw = _read_bounded(p, MAX_JOBS_BYTES)
+    raw = read_summary_bytes(p, MAX_JOBS_BYTES)[0]
     try:
         text = raw.decode("utf-8")
         _max_depth(text, 8)
