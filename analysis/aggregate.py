@@ -21,8 +21,11 @@ from typing import Iterable, List, Optional, Sequence
 import numpy as np
 import pandas as pd
 
+from .batch import build_table
+from .rows import rows_to_table
+from .schema import BASE_NAMES, VALID_STATUSES
 from .stats import t_ci
-from .table import BASE_NAMES, VALID_STATUSES, build_table, find_runs, rows_to_table
+from .summaries import find_runs
 
 __all__ = ["find_runs", "load_runs", "write_tables", "group_stats", "failures", "varying_columns",
            "metric_columns", "override_columns", "varying_metrics", "resolve_names", "VALID_STATUSES",
@@ -195,7 +198,7 @@ def write_tables(df: pd.DataFrame, out_dir) -> List[Path]:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from .table import unify
+    from .schema import unify
 
     folder = Path(out_dir)
     folder.mkdir(parents=True, exist_ok=True)

@@ -32,7 +32,9 @@ import pyarrow as pa
 import pyarrow.dataset as pads
 import pyarrow.parquet as pq
 
-from .table import JOBS, SCHEMA_VERSION, SKIP_DIRS, build_table, conform, expected_jobs, promote, unify
+from .batch import build_table
+from .schema import SCHEMA_VERSION, conform, promote, unify
+from .summaries import JOBS, SKIP_DIRS, expected_jobs
 
 __all__ = ["DATASET_DIR", "update_dataset", "open_dataset", "read_dataset", "dataset_schema"]
 

@@ -42,7 +42,8 @@ def _real_summary(tmp: Path) -> dict:
 
     ov = ["seed=0", "env.start=[0.0,2.0,0.0]", "env.goal=[0.5,2.0]"]
     cfg = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(Config), OmegaConf.from_dotlist(ov)))
-    return execute(cfg, tmp / "one", ov)
+    execute(cfg, tmp / "one", ov)
+    return json.loads((tmp / "one" / "summary.json").read_text())  # as the run layer writes it (strict JSON)
 
 
 def _write(folder: Path, base: dict, i: int, rng: random.Random, overrides):

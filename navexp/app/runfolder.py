@@ -134,7 +134,7 @@ def read_summary_bytes(path, max_bytes: int = MAX_SUMMARY_BYTES) -> Tuple[bytes,
             if n > max_bytes:
                 raise SummaryError(f"larger than {max_bytes} bytes")
             want = 1 << 20
-        return b"".join(chunks), st
+        return (chunks[0] if len(chunks) == 1 else b"".join(chunks)), st
     except OSError as e:
         raise SummaryError(f"cannot read: {e.strerror or e}") from None
     finally:

@@ -224,6 +224,7 @@ def build_summaries(d: Path) -> dict:
     special("symlink-loop", lambda p: (os.symlink(p.name + ".b", p), os.symlink(p.name, p.with_name(p.name + ".b"))))
     w("200k-deep-arrays", "[" * 200_000 + "]" * 200_000)
     w("deep-object", '{"a":' * 100 + "1" + "}" * 100)
+    w("200k-deep-arrays-in-an-object", '{"a":' + "[" * 200_000 + "]" * 200_000 + "}")  # (crashes Arrow's parser)
     w("override-equals", {**g, "overrides": ["="]})
     w("override-key-a-column", {**g, "overrides": ["status=ok", "valid=true"]})
     w("override-not-a-string", {**g, "overrides": [{"a": 1}]})
@@ -355,3 +356,44 @@ def test_the_good_summary_is_accepted(tmp_path):
     p = tmp_path / "summary.json"
     p.write_text(json.dumps(GOOD_SUMMARY))
     assert read_summary(p)["finished"] is True
+
+
+TABLE_DRIVER = textwrap.dedent(r"""
+    import json, os, resource, signal, sys
+    resource.setrlimit(resource.RLIMIT_AS, (4 << 30, 4 << 30))  # (pyarrow's allocator reserves address space)
+    sums, good = json.loads(sys.argv[1]), json.loads(sys.argv[2])
+    from navexp.analysis.table import build_table
+    signal.alarm(120)
+    def rows(folders):
+        t = build_table([(f, os.path.dirname(f)) for f in folders])
+        return {r["run_dir"]: {k: r[k] for k in ("status", "valid", "reason")} for r in t.to_pylist()}
+    out = {"all": rows(list(sums.values()) + good), "alone": {}}
+    for name, f in sums.items():  # each among good ones: the batch of good summaries must not take it
+        out["alone"][name] = rows(good + [f])
+    print(json.dumps(out))
+""")
+
+
+def test_the_run_table_refuses_every_hostile_summary_as_the_safe_reader_does(hostile, tmp_path):
+    """``analysis.aggregate``'s table (its batch reader included: all hostile summaries together, and each
+    alone among good ones) makes every hostile summary an ``unreadable`` row whose reason is the safe reader's
+    line, in time, and keeps the good ones valid."""
+    _logs, sums, res, _d = hostile
+    good = []
+    for k in range(3):
+        f = tmp_path / f"good{k}"
+        f.mkdir()
+        (f / "summary.json").write_text(json.dumps({**GOOD_SUMMARY, "seed": k}))
+        good.append(str(f))
+    r = subprocess.run([sys.executable, "-c", TABLE_DRIVER, json.dumps({k: str(v) for k, v in sums.items()}),
+                        json.dumps(good)], capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    for label, rows in [("all", out["all"])] + [(f"{n} alone", rows) for n, rows in out["alone"].items()]:
+        for name, f in sums.items():
+            if str(f) not in rows:
+                continue
+            why = res["summaries"][name]["stderr"].strip()
+            assert rows[str(f)] == {"status": "unreadable", "valid": False,
+                                    "reason": f"summary.json unreadable: {why}"}, (label, name, rows[str(f)])
+        assert all(rows[g]["valid"] for g in good), (label, {g: rows[g] for g in good})
