@@ -12,7 +12,7 @@ from scipy import stats
 
 from analysis.aggregate import failures, group_stats, load_runs, main as aggregate_main, write_tables
 from analysis.report import CLAIMS, build_report, evaluate_claim, main as report_main
-from analysis.report import _derived  # noqa: PLC2701 - the derived success/collided columns
+from analysis.sections import derived  # the derived success/collided columns
 from navexp.app.task import execute
 from navexp.config.schema import Config
 
@@ -121,7 +121,7 @@ def test_claim_verdicts_follow_the_data(tmp_path):
     claim = next(c for c in CLAIMS if c.figure == "fig11" and c.metric == "success" and c.kind == "compare"
                  and not c.within)
     for i, (pe, pp) in enumerate([(0.9, 0.3), (0.3, 0.9), (0.5, 0.5)]):
-        df = _derived(load_runs([_avoider_sweep(tmp_path, {"emotional": pe, "plain": pp}, seed=i)],
+        df = derived(load_runs([_avoider_sweep(tmp_path, {"emotional": pe, "plain": pp}, seed=i)],
                                 progress=False))
         (v,) = evaluate_claim(claim, df, fixed_scene=False)
         e = df[df["config.avoider.name"] == "emotional"].set_index("seed")["metrics.success"]
@@ -145,7 +145,7 @@ def test_bound_and_ratio_claims(tmp_path):
                             config={"tracker": {"name": tracker}},
                             rms_error_before_change_m=before,
                             rms_error_after_change_m=before * (ratio + 0.01 * rng.standard_normal())))
-    df = _derived(load_runs([sweep], progress=False))
+    df = derived(load_runs([sweep], progress=False))
     (ratio_v,) = evaluate_claim(_claim("fig13", "rms_error_after_change_m"), df)
     assert ratio_v["verdict"] == "supported", ratio_v["detail"]  # RBF runs only: ratio ≈ 1.02 < 1.25
     cmp = next(c for c in CLAIMS if c.figure == "fig13" and c.kind == "compare")

@@ -1,0 +1,183 @@
+"""The report's sections: one Markdown section per experiment bundle (its runs, cells, figures, comparisons,
+and the paper's claims judged on its data), appended to the report's lines."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import List
+
+import numpy as np
+import pandas as pd
+
+from .claims import ALPHA, CLAIMS, evaluate_claim
+from .figures import bar_panels, grid_panels, trajectory_panels
+from .logfigures import examples, mass_change_figure, plan_figure, read_logs
+from .markdown import cells_tables, comparisons_table, factor_name, md_table, overall_table
+from .sections import SECTION_OF_BUNDLE, TITLES, Ablation, ablation, cell_stats, figure_of, section_title
+
+__all__ = ["ORDER", "MAX_BAR_CELLS", "section_order", "write_section"]
+
+ORDER = list(SECTION_OF_BUNDLE)
+MAX_BAR_CELLS = 24  # a section with more cells gets no bar chart (one bar per cell)
+
+
+def section_order(keys) -> List[str]:
+    return sorted(set(keys), key=lambda k: (ORDER.index(k) if k in ORDER else 100 + (k == "none"), k))
+
+
+def _disturbance_note(ab: Ablation) -> str:
+    if ab.disturbance_only:
+        return ("the scene is fixed in every cell: the run seeds vary only the disturbance, so these intervals "
+                "measure disturbance noise, not variation across scenes")
+    return ""
+
+
+def write_section(lines: List[str], section: str, d: pd.DataFrame, out_dir: Path, verdicts: list, progress: bool,
+                  draw_logs: bool, slug: str):
+    """Append the section of the runs ``d`` (bundle ``section``) to ``lines``, its figures into ``out_dir``
+    (named after ``slug``), and its claims' verdicts to ``verdicts``."""
+    key = figure_of(section)
+    lines += [f"## {section_title(section)}", ""]
+    ab = ablation(d, key)
+    title = (TITLES[key].split(" — ")[0] + f" ({section})" if key in TITLES
+             else section_title(section).split(" — ")[0])
+    note = _header(lines, d, ab)
+    if not ab.metrics:
+        lines += ["No metric is defined in these runs.", ""]
+    for t in cells_tables(ab):
+        lines += [t, ""]
+    if ab.metrics:
+        _metric_figures(lines, ab, title, out_dir, slug)
+    if ab.comparisons:
+        _comparisons(lines, ab)
+    if ab.overall:
+        lines += ["Factors with more than two levels, overall test:", "", overall_table(ab), ""]
+    if key == "planner_scenes":
+        _planner_scenes(lines, d, out_dir, slug, draw_logs)
+    if draw_logs:
+        _log_figures(lines, key, d, ab, title, out_dir, slug, progress)
+    _claims(lines, key, ab, note, verdicts)
+
+
+def _header(lines: List[str], d: pd.DataFrame, ab: Ablation) -> str:
+    """The runs, repetitions, constant overrides and factors of the section; returns its disturbance note."""
+    lines.append(f"{len(d)} runs ({int(d['valid'].sum())} valid); repetitions: {ab.repetitions}.")
+    if ab.constants:
+        lines.append("Constant overrides: " + ", ".join(f"`{k}={v}`" for k, v in ab.constants) + ".")
+    lines.append("Factors: " + (", ".join(f"`{factor_name(f)}` ({', '.join(ab.levels[f])})" for f in ab.factors)
+                                if ab.factors else "none (one cell)") + ".")
+    note = _disturbance_note(ab)
+    if note:
+        lines.append(f"Note: {note}.")
+    lines.append("")
+    return note
+
+
+def _metric_figures(lines: List[str], ab: Ablation, title: str, out_dir: Path, slug: str) -> None:
+    """The note under the cells' tables, the grid (two factors) or bar chart of the cells, the sensitivity."""
+    lines.append("Each cell: mean [95 % interval] (n = runs where the metric is defined; a delay or time to "
+                 "the goal exists only for runs that reached it). Rates use Wilson's interval, other metrics "
+                 "Student's t.")
+    lines.append("")
+    stats = {tuple(k): cell_stats(g, ab.metrics) for k, g in ab.cells}
+    if len(ab.factors) == 2:
+        fa, fb = ab.factors
+        fig = grid_panels(factor_name(fa), ab.levels[fa], factor_name(fb), ab.levels[fb], stats, ab.metrics, title,
+                          out_dir / f"{slug}_grid.png")
+        if fig is not None:
+            lines += [f"![{slug} grid]({slug}_grid.png)", ""]
+    else:
+        cells = [(("\n".join(f"{factor_name(f)} = {v}" for f, v in zip(ab.factors, k)) or "all runs"),
+                  stats[tuple(k)]) for k, _g in ab.cells]
+        if len(cells) > MAX_BAR_CELLS:  # unreadable, and slow to lay out: the table has them
+            lines += [f"Bar chart not drawn: {len(cells)} cells (more than {MAX_BAR_CELLS}); the table above "
+                      "has every cell (and a sensitivity figure, when drawn below, the numeric factors).", ""]
+        else:
+            fig = bar_panels(cells, ab.metrics, title, out_dir / f"{slug}_metrics.png")
+            if fig is not None:
+                lines += [f"![{slug} metrics]({slug}_metrics.png)", ""]
+    from .sensitivity import sensitivity_figure  # noqa: PLC0415
+
+    want = [m for m in ("success", "collided", "time_to_goal_s") if m in ab.metrics] or ab.metrics[:3]
+    p, msg = sensitivity_figure(ab.frame, ab.factors, ab.levels, want, title, out_dir / f"{slug}_sensitivity.png")
+    if p is not None:
+        lines += [f"![{slug} sensitivity]({p.name})", "", f"Sensitivity: {msg}.", ""]
+
+
+def _comparisons(lines: List[str], ab: Ablation) -> None:
+    skipped = sorted({f"`{c['metric']}` ({factor_name(c['factor'])} = "
+                      f"{c['a'] if not np.isfinite(c.get('mean_a', np.nan)) else c['b']})"
+                      for c in ab.comparisons if c["test"] in ("no pairs", "a group without values")})
+    lines += ["### Comparisons", "",
+              "Levels compared in runs that share the run seed, the layout and the other factors' levels "
+              "(paired: McNemar's exact test for rates, the paired t-test with Wilcoxon's signed-rank test "
+              "beside it for values; effect size Cohen's d_z); unpaired where no such pairs exist (Fisher's "
+              "exact test, Welch's t-test; Hedges' g). p-values are not adjusted for multiple comparisons.",
+              "", comparisons_table(ab), ""]
+    if skipped:
+        lines += ["Not compared (the metric is undefined in every run of a level): " + ", ".join(skipped) + ".", ""]
+
+
+def _planner_scenes(lines: List[str], d: pd.DataFrame, out_dir: Path, slug: str, draw_logs: bool) -> None:
+    from .planner_scenes import scene_figure, scene_table  # noqa: PLC0415
+
+    header, rows = scene_table(d)
+    lines += ["### Per scene family and planner", "",
+              "Over every run (also those that end `error` because their scene has no path): the scenes the "
+              "exact shortest path solves with the planner's tolerance (`planner.grow_tolerance_m`) from "
+              "obstacles and walls; over those, the paths free of collision and those that keep the tolerance "
+              "from obstacles and walls (Wilson 95 %); the length ratio to that shortest path over the "
+              "collision-free paths; `no_path` on the unsolvable scenes; the planning time of runs that "
+              "trained their net (wall clock).", "", md_table(header, rows), ""]
+    if draw_logs:
+        p, msg = scene_figure(d, out_dir / f"{slug}_worst.png")
+        lines += ([f"![worst scenes]({p.name})", "", f"Figure: {msg}.", ""] if p
+                  else [f"Scene figure not drawn: {msg}.", ""])
+
+
+def _log_figures(lines: List[str], key: str, d: pd.DataFrame, ab: Ablation, title: str, out_dir: Path, slug: str,
+                 progress: bool) -> None:
+    """The figures drawn from run folders: Fig. 10's plan, Fig. 13's series, else example trajectories."""
+    if key == "fig10":
+        p, msg = plan_figure(d, out_dir / f"{slug}_plan.png")
+        lines += ([f"![planned path and penalty]({p.name})", "", f"Planner figure {msg}.", ""] if p
+                  else [f"Planner figure not drawn: {msg}.", ""])
+        return
+    if key == "fig13":
+        p, notes = mass_change_figure(ab, out_dir / f"{slug}_series.png", progress)
+        if p:
+            lines += [f"![tracking error around the mass change]({p.name})", ""]
+        lines += [f"- {n}" for n in notes] + ([""] if notes else [])
+        return
+    if key == "planner_scenes":
+        return
+    ex = examples(ab)[:8]  # trajectory_panels draws at most 8: read only their logs
+    logs, notes = read_logs([r for _l, r, _row, _lay in ex], "trajectories", progress)
+    fig = trajectory_panels(ex, logs, title,
+                            out_dir / f"{slug}_trajectories.png",
+                            equal_time_s=1.0 if key == "fig14" else None,
+                            moving_marks_s=1.0 if key == "fig15" else None)
+    if fig is not None:
+        extra = (" Dots: the robot every second; circles: the reference point at the same times (the grey "
+                 "line joins them: the lag)." if key == "fig14" else
+                 " The moving obstacles are drawn along their traces at 1 s intervals (numbers: time in s), "
+                 "the robot dotted at the same times." if key == "fig15" else "")
+        lines += [f"![example trajectories]({slug}_trajectories.png)", "",
+                  f"One example run per cell (the lowest seed), each over its own obstacles.{extra}", ""]
+    lines += [f"- {n}" for n in notes] + ([""] if notes else [])
+
+
+def _claims(lines: List[str], key: str, ab: Ablation, note: str, verdicts: list) -> None:
+    claims = [c for c in CLAIMS if c.figure == key]
+    if not claims:
+        return
+    lines += ["### The paper's claims", "",
+              f"Each claim judged on the metric it names only, at α = {ALPHA}; \"deterministic\": every run "
+              "of each group gives the same value, so the verdict is read off the values.", ""]
+    rows = []
+    for c in claims:
+        for v in evaluate_claim(c, ab.frame, others=ab.factors, note=note and "seeds vary only the disturbance",
+                                fixed_scene=ab.disturbance_only):
+            verdicts.append((key, v))
+            verdict = f"**{v['verdict']}**" + (" (deterministic)" if v.get("deterministic") else "")
+            rows.append([c.text, v["stratum"] or "all", f"`{v['metric']}`", verdict, v["detail"]])
+    lines += [md_table(["claim", "runs", "metric", "verdict", "numbers"], rows), ""]
