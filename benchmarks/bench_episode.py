@@ -42,17 +42,16 @@ def main():
     ap.add_argument("overrides", nargs="*")
     a = ap.parse_args()
     import numpy as np
-    from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
     from navexp.app import task as app
+    from navexp.app.compose import compose_dictconfig
     from navexp.app.net_cache import PlannerCache
     from navexp.config.schema import validate
     from navexp.episode.loop import run_episode
     from navexp.log.sink import McapSink
 
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        cfg = compose("config", overrides=a.overrides)
+    cfg = compose_dictconfig(a.overrides)
     resolved = OmegaConf.to_container(cfg, resolve=True)
     cache = tempfile.mkdtemp()
 

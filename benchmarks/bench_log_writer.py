@@ -96,21 +96,12 @@ def state_payloads(path, n):
 
 def bench_sink(overrides, repeats):
     """µs per /state message of McapSink on a real episode's trace (blocks of log.flush_every)."""
-    from pathlib import Path
-
-    from hydra import compose, initialize_config_dir
-    from omegaconf import OmegaConf
-
-    import navexp.app.task  # noqa: F401 - registers the config schemas
-    from navexp.config.schema import validate
+    from navexp.app.compose import compose_run_config
     from navexp.episode.loop import run_episode
     from navexp.log.sink import McapSink
     from navexp.sim.world import World
 
-    conf = Path(__file__).resolve().parent.parent / "conf"
-    with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
-        cfg = OmegaConf.to_object(compose("config", overrides=list(overrides)))
-    validate(cfg)
+    cfg = compose_run_config(overrides)
     with tempfile.TemporaryDirectory() as cache:
         res = run_episode(cfg, np.random.default_rng(cfg.seed), cache_dir=cache)
     env, tr, B = cfg.env, res.trace, cfg.log.flush_every

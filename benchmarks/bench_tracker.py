@@ -21,12 +21,9 @@ REPO = Path(__file__).resolve().parent.parent
 
 
 def compose(overrides):
-    from hydra import compose as hcompose, initialize_config_dir
-    from omegaconf import OmegaConf
+    from navexp.app.compose import compose_run_config
 
-    from navexp.app import task as app  # noqa: F401
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        return OmegaConf.to_object(hcompose("config", overrides=list(overrides)))
+    return compose_run_config(overrides, validate=False)
 
 
 def time_loop(name, n):

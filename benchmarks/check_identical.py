@@ -83,18 +83,12 @@ def _jsonable(v):
 
 def fingerprint(overrides, cache_dir) -> dict:
     import numpy as np
-    from hydra import compose, initialize_config_dir
-    from omegaconf import OmegaConf
-
-    import navexp.app.task  # noqa: F401 - registers the config schemas
+    from navexp.app.compose import compose_run_config
     from navexp.app.net_cache import PlannerCache
-    from navexp.config.schema import validate
     from navexp.episode.loop import run_episode
     from navexp.log.sink import McapSink, encode_state_wire
 
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        cfg = OmegaConf.to_object(compose("config", overrides=list(overrides)))
-    validate(cfg)
+    cfg = compose_run_config(overrides)
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "run.mcap"
         sink = McapSink(str(path), "x: 1\n", {}, cfg.log.viz_every, cfg.log.chunk_size)

@@ -16,25 +16,18 @@ own setting within 1 mm and 1e-3 rad.
 from __future__ import annotations
 
 import math
-import os
 import sys
 import time
 
 import numpy as np
 
-CONF = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "conf")
-
 
 def _run(overrides):
-    from hydra import compose, initialize_config_dir  # noqa: PLC0415
-    from omegaconf import OmegaConf  # noqa: PLC0415
-
-    import navexp.app.task  # noqa: F401,PLC0415
+    from navexp.app.compose import compose_run_config  # noqa: PLC0415
     from navexp.config.schema import validate  # noqa: PLC0415
     from navexp.episode.loop import run_episode  # noqa: PLC0415
 
-    with initialize_config_dir(config_dir=os.path.abspath(CONF), version_base=None):
-        cfg = OmegaConf.to_object(compose("config", overrides=["hydra/launcher=basic", *overrides]))
+    cfg = compose_run_config(["hydra/launcher=basic", *overrides], validate=False)  # validated without the log
     cfg.log.enabled = False
     validate(cfg)
     from navexp.app.net_cache import PlannerCache  # noqa: PLC0415

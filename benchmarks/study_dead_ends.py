@@ -28,7 +28,6 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-CONF = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "conf")
 _BASE = {}
 MODES = {"alone": ("avoider_only=true",), "integrated": ("avoider_only=false",)}
 
@@ -36,14 +35,10 @@ MODES = {"alone": ("avoider_only=true",), "integrated": ("avoider_only=false",)}
 def compose(overrides):
     key = tuple(overrides)
     if key not in _BASE:
-        from hydra import compose as hcompose, initialize_config_dir  # noqa: PLC0415
-        from omegaconf import OmegaConf  # noqa: PLC0415
+        from navexp.app.compose import compose_run_config  # noqa: PLC0415
 
-        import navexp.app.task  # noqa: F401,PLC0415  (registers the schemas)
-
-        with initialize_config_dir(config_dir=os.path.abspath(CONF), version_base=None):
-            c = hcompose("config", overrides=["hydra/launcher=basic", *overrides])
-        _BASE[key] = OmegaConf.to_object(c)
+        # validated by the caller, after its --set edits
+        _BASE[key] = compose_run_config(["hydra/launcher=basic", *overrides], validate=False)
     return copy.deepcopy(_BASE[key])
 
 

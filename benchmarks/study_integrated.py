@@ -18,28 +18,21 @@ from __future__ import annotations
 import argparse
 import copy
 import math
-import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-CONF = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "conf")
 _BASE = {}
 
 
 def _compose(overrides):
     key = tuple(overrides)
     if key not in _BASE:
-        from hydra import compose, initialize_config_dir  # noqa: PLC0415
-        from omegaconf import OmegaConf  # noqa: PLC0415
+        from navexp.app.compose import compose_run_config  # noqa: PLC0415
 
-        import navexp.app.task  # noqa: F401,PLC0415  (registers the schemas)
-
-        with initialize_config_dir(config_dir=os.path.abspath(CONF), version_base=None):
-            c = compose("config", overrides=["hydra/launcher=basic", *overrides])
-        _BASE[key] = OmegaConf.to_object(c)
+        _BASE[key] = compose_run_config(["hydra/launcher=basic", *overrides], validate=False)  # validated by one()
     return copy.deepcopy(_BASE[key])
 
 

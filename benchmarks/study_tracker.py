@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import copy
 import math
-import os
 import sys
 import time
 from collections import Counter
@@ -32,7 +31,6 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-CONF = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "conf")
 BUNDLES = ("fig10_planner", "fig11_avoider", "fig11_dead_end", "fig11_field", "fig12_discontinuity",
            "fig13_mass_change", "fig14_rule1", "fig15_moving")
 REQUIRED = ("pd", "oracle", "rbf_rls", "rbf_lms")  # chatter < 1 % required in every run (issue 11)
@@ -42,13 +40,9 @@ _BASE = {}
 def _compose(overrides):
     key = tuple(overrides)
     if key not in _BASE:
-        from hydra import compose, initialize_config_dir  # noqa: PLC0415
-        from omegaconf import OmegaConf  # noqa: PLC0415
+        from navexp.app.compose import compose_run_config  # noqa: PLC0415
 
-        import navexp.app.task  # noqa: F401,PLC0415  (registers the schemas)
-
-        with initialize_config_dir(config_dir=os.path.abspath(CONF), version_base=None):
-            _BASE[key] = OmegaConf.to_object(compose("config", overrides=["hydra/launcher=basic", *overrides]))
+        _BASE[key] = compose_run_config(["hydra/launcher=basic", *overrides], validate=False)  # validated by one()
     return copy.deepcopy(_BASE[key])
 
 

@@ -17,15 +17,21 @@ os.environ["XDG_CACHE_HOME"] = tempfile.mkdtemp(prefix="navexp-test-xdg-cache-")
 SHORT = ["env.start=[0.0,2.0,0.0]", "env.goal=[0.5,2.0]"]
 
 
-def compose_config(*overrides):
-    """The run config (``navexp.config.schema.Config``) the command line would build from ``overrides``, in-process."""
-    from hydra import compose, initialize_config_dir  # noqa: PLC0415
-    from omegaconf import OmegaConf  # noqa: PLC0415
+def compose_config(*overrides, validate=False):
+    """The run config (``navexp.config.schema.Config``) the command line would build from ``overrides``, in-process
+    (:func:`navexp.app.compose.compose_run_config`); unchecked unless ``validate`` (most tests validate it
+    themselves, to see the refusal)."""
+    from navexp.app.compose import compose_run_config  # noqa: PLC0415
 
-    import navexp.app.task  # noqa: F401, PLC0415 - registers the schemas the YAML files extend
+    return compose_run_config(overrides, validate=validate)
 
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        return OmegaConf.to_object(compose("config", overrides=list(overrides)))
+
+def compose_dictconfig(*overrides, hydra_node=False):
+    """Hydra's unresolved DictConfig for ``overrides`` (:func:`navexp.app.compose.compose_dictconfig`), with the
+    ``hydra`` node a job sees if ``hydra_node``."""
+    from navexp.app.compose import compose_dictconfig as compose  # noqa: PLC0415
+
+    return compose(overrides, hydra_node=hydra_node)
 
 
 def run_cli(args, cwd, timeout=300, env=None):

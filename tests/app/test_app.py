@@ -7,13 +7,10 @@ import time
 from pathlib import Path
 
 import pytest
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
 
-from conftest import REPO, SHORT
+from conftest import REPO, SHORT, compose_config
 from testkit import read_topics
 
-from navexp.app import task as app  # noqa: F401  (registers the schemas)
 from navexp.config.schema import validate
 
 
@@ -25,9 +22,8 @@ def option_files():
 
 @pytest.mark.parametrize("group,option", list(option_files()))
 def test_every_option_composes_and_validates(group, option):
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        cfg = compose("config", overrides=[f"{group}={option}"])
-    validate(OmegaConf.to_object(cfg))
+    cfg = compose_config(f"{group}={option}")
+    validate(cfg)
 
 
 def only_run_dir(root: Path) -> Path:

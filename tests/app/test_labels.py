@@ -3,19 +3,15 @@ job folder name (they change no result, like ``force`` and ``cache_dir``), check
 import json
 
 import pytest
-from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-import navexp.app.task  # noqa: F401 - registers the config schemas
 from navexp.app.task import config_hash
-from navexp.app.paths import config_dir
 
-from conftest import SHORT
+from conftest import SHORT, compose_config, compose_dictconfig
 
 
 def resolved(*overrides):
-    with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
-        return OmegaConf.to_container(compose("config", overrides=list(overrides)), resolve=True)
+    return OmegaConf.to_container(compose_dictconfig(*overrides), resolve=True)
 
 
 def test_defaults_are_an_empty_list_and_an_empty_string():
@@ -60,8 +56,7 @@ def test_summary_records_them_and_relabelling_a_sweep_reruns_nothing(cli):
 ])
 def test_bad_labels_are_refused_naming_the_key(override, key):
     from navexp.config.schema import ConfigError, validate
-    with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
-        cfg = OmegaConf.to_object(compose("config", overrides=[override]))
+    cfg = compose_config(override)
     with pytest.raises(ConfigError) as e:
         validate(cfg)
     assert str(e.value).startswith(f"{key}: ")

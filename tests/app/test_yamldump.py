@@ -4,12 +4,10 @@ sweep job sees it, dumped unresolved (Hydra's .hydra/config.yaml and hydra.yaml)
 config) and as the overrides list; and on hostile strings (numbers, bools, nulls, colons, quotes, unicode,
 long lines, interpolation syntax) where the two emitters could choose different quoting or wrapping."""
 import pytest
-from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf, open_dict
 
-from conftest import REPO
+from conftest import REPO, compose_dictconfig
 
-from navexp.app import task as app  # noqa: F401  (registers the schemas and resolvers)
 from navexp.app.yamldump import C_EMITTER, to_yaml
 
 pytestmark = pytest.mark.skipif(not C_EMITTER, reason="PyYAML built without libyaml: to_yaml is OmegaConf's")
@@ -28,9 +26,8 @@ CASES = ([["experiment=" + e] for e in _options("experiment")]
 @pytest.fixture(scope="module")
 def composed():
     out = {}
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        for ovr in CASES:
-            out[" ".join(ovr)] = (ovr, compose("config", overrides=ovr, return_hydra_config=True))
+    for ovr in CASES:
+        out[" ".join(ovr)] = (ovr, compose_dictconfig(*ovr, hydra_node=True))
     return out
 
 

@@ -21,14 +21,11 @@ import textwrap
 
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_dir
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from omegaconf import OmegaConf
 
-from conftest import REPO, SHORT, run_cli
+from conftest import SHORT, compose_config, run_cli
 
-from navexp.app import task as app  # noqa: F401  (registers the schemas)
 from navexp.app.task import execute
 from navexp.config.schema import Config, ConfigError, validate
 from navexp.episode.loop import run_episode
@@ -241,20 +238,18 @@ def _messages(e: BaseException) -> str:
 @pytest.mark.parametrize("row_id,overrides,key", OVERRIDE_ROWS, ids=[r[0] for r in OVERRIDE_ROWS])
 def test_bad_override_refused_naming_the_key(row_id, overrides, key):
     with pytest.raises(Exception) as ei:  # noqa: PT011 - Hydra, OmegaConf or ConfigError, each names the key
-        with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-            cfg = compose("config", overrides=overrides)
-        validate(OmegaConf.to_object(cfg))
+        cfg = compose_config(*overrides)
+        validate(cfg)
     assert key in _messages(ei.value)
 
 
 def test_good_overrides_still_compose():
     # the same machinery accepts the unbroken neighbours of the rows above
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        # (substeps=2 at T0=0.01 was "good" here until validate built the plant: RK4 h*lambda = 7.98 > 2.5, the
-        # run would have failed in the plant; 8 sub-steps give h*lambda = 2.0)
-        cfg = compose("config", overrides=["tracker.k1=5", "env.substeps=8", "env.T0=0.01",
-                                           "env.obstacles=[{circles:[[0.5,1.0,0.1]]}]"])
-    validate(OmegaConf.to_object(cfg))
+    # (substeps=2 at T0=0.01 was "good" here until validate built the plant: RK4 h*lambda = 7.98 > 2.5, the
+    # run would have failed in the plant; 8 sub-steps give h*lambda = 2.0)
+    cfg = compose_config("tracker.k1=5", "env.substeps=8", "env.T0=0.01",
+                         "env.obstacles=[{circles:[[0.5,1.0,0.1]]}]")
+    validate(cfg)
 
 
 # -- through the command line, including YAML files -------------------------------------------

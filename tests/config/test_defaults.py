@@ -8,26 +8,18 @@ exactly what ``python -m navexp.run env=empty planner=straight avoider=none trac
 import dataclasses
 
 import pytest
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
 
-from conftest import REPO
+from conftest import compose_config
 
-from navexp.app import task as app  # noqa: F401  (registers the schemas)
 from navexp.config.schema import Config
 
 GROUPS = ("env", "planner", "avoider", "tracker")
 
 
-def _compose(overrides):
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        return OmegaConf.to_object(compose("config", overrides=list(overrides)))
-
-
 @pytest.fixture(scope="module")
 def in_process_and_composed():
     c = Config()
-    return c, _compose([f"{g}={getattr(c, g).name}" for g in GROUPS])
+    return c, compose_config(*(f"{g}={getattr(c, g).name}" for g in GROUPS))
 
 
 @pytest.mark.parametrize("group", GROUPS)
@@ -47,5 +39,5 @@ def test_top_level_keys_equal_the_command_line_defaults(in_process_and_composed)
 def test_each_schema_default_equals_the_option_it_names(group):
     schema = type(getattr(Config(), group))
     default = schema()
-    composed = _compose([f"{group}={default.name}"])
+    composed = compose_config(f"{group}={default.name}")
     assert dataclasses.asdict(default) == dataclasses.asdict(getattr(composed, group))

@@ -7,14 +7,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from hydra import compose, initialize_config_dir
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from omegaconf import OmegaConf
 
-from conftest import REPO
+from conftest import compose_dictconfig
 
-from navexp.app import task as app  # noqa: F401  (registers the schemas)
 from navexp.app.task import check_overrides, input_error_message
 from navexp.config.schema import ConfigError, validate
 from navexp.episode.loop import run_episode
@@ -71,41 +69,40 @@ def override_sets(draw):
 
 def test_generated_override_sets_never_trace_back(tmp_path):
     outcomes = {"refused at composition": 0, "refused by validate": 0, "ran": 0}
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
 
-        @settings(max_examples=500, deadline=None, database=None, derandomize=True,
-                  suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much,
-                                         HealthCheck.data_too_large])
-        @given(ovs=override_sets())
-        def one(ovs):
-            try:
-                check_overrides(ovs)
-                cfg = compose("config", overrides=["env=empty", "planner=straight", *ovs])
-                OmegaConf.to_container(cfg, resolve=True)
-                cfg_dc = OmegaConf.to_object(cfg)
-            except Exception as e:  # noqa: BLE001 - must be an input error with a one-line message
-                msg = input_error_message(e, task_started=False)
-                assert msg is not None, f"{ovs}: {type(e).__name__}: {e}"
-                assert "\n" not in msg, msg
-                outcomes["refused at composition"] += 1
-                return
-            try:
-                validate(cfg_dc)
-            except ConfigError as e:
-                assert "\n" not in str(e) and ":" in str(e), str(e)
-                outcomes["refused by validate"] += 1
-                return
-            # a few steps: the straight planner (training is covered by the planner tests), one block of 8
-            cfg_dc.planner.name = "straight"
-            cfg_dc.log.flush_every = 8
+    @settings(max_examples=500, deadline=None, database=None, derandomize=True,
+              suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much,
+                                     HealthCheck.data_too_large])
+    @given(ovs=override_sets())
+    def one(ovs):
+        try:
+            check_overrides(ovs)
+            cfg = compose_dictconfig("env=empty", "planner=straight", *ovs)
+            OmegaConf.to_container(cfg, resolve=True)
+            cfg_dc = OmegaConf.to_object(cfg)
+        except Exception as e:  # noqa: BLE001 - must be an input error with a one-line message
+            msg = input_error_message(e, task_started=False)
+            assert msg is not None, f"{ovs}: {type(e).__name__}: {e}"
+            assert "\n" not in msg, msg
+            outcomes["refused at composition"] += 1
+            return
+        try:
             validate(cfg_dc)
-            res = run_episode(cfg_dc, np.random.default_rng(cfg_dc.seed), should_stop=lambda: True,
-                              planner_cache=None)
-            assert res.status in STATUSES and res.steps <= 8, (ovs, res.status, res.reason)
-            assert all(math.isfinite(v) or math.isnan(v) for v in res.trace["t"])
-            outcomes["ran"] += 1
+        except ConfigError as e:
+            assert "\n" not in str(e) and ":" in str(e), str(e)
+            outcomes["refused by validate"] += 1
+            return
+        # a few steps: the straight planner (training is covered by the planner tests), one block of 8
+        cfg_dc.planner.name = "straight"
+        cfg_dc.log.flush_every = 8
+        validate(cfg_dc)
+        res = run_episode(cfg_dc, np.random.default_rng(cfg_dc.seed), should_stop=lambda: True,
+                          planner_cache=None)
+        assert res.status in STATUSES and res.steps <= 8, (ovs, res.status, res.reason)
+        assert all(math.isfinite(v) or math.isnan(v) for v in res.trace["t"])
+        outcomes["ran"] += 1
 
-        one()
+    one()
     print(outcomes)
     assert sum(outcomes.values()) >= 500
     assert min(outcomes.values()) > 20, outcomes  # the generator reaches all three outcomes

@@ -4,12 +4,10 @@ import re
 
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-from conftest import REPO
+from conftest import REPO, compose_dictconfig
 
-from navexp.app import task as app  # noqa: F401  (registers the schemas)
 from navexp.avoider import AvoiderParams, make_avoider
 from navexp.sim.plant import MassChangeParams, Plant
 from navexp.base.registry import Registry, UnknownVariant
@@ -26,8 +24,7 @@ def test_registry_names_are_the_config_group_options(family):
 
 @pytest.mark.parametrize("family,name", [(f, n) for f, r in sorted(REGISTRIES.items()) for n in r.names()])
 def test_each_option_sets_its_own_name(family, name):
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        cfg = compose("config", overrides=[f"{family}={name}"])
+    cfg = compose_dictconfig(f"{family}={name}")
     assert OmegaConf.select(cfg, f"{family}.name") == name
 
 

@@ -3,12 +3,9 @@ reference and the run layer make later now runs in ``validate`` and names the ke
 from __future__ import annotations
 
 import pytest
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
 
-from conftest import REPO
+from conftest import compose_config
 
-from navexp.app import task as app  # noqa: F401  (registers the schemas)
 from navexp.config.schema import ConfigError, validate
 from navexp.sim.plant import Plant
 
@@ -45,8 +42,7 @@ ROWS = [
 
 @pytest.fixture(scope="module")
 def composer():
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        yield lambda ov: OmegaConf.to_object(compose("config", overrides=[*BASE, *ov]))
+    return lambda ov: compose_config(*BASE, *ov)
 
 
 @pytest.mark.parametrize("row", ROWS, ids=[r[0] for r in ROWS])

@@ -6,28 +6,22 @@ and a large-obstacle layout of Fig. 14. Every tracker must stay below 1 % chatte
 navexp.episode.metrics.chatter_mask) with the defaults; with the paper's sharp edges and no command lag the same
 scenes chatter, so the check can fail. ``benchmarks/study_tracker.py`` runs the whole scene set.
 """
-from pathlib import Path
-
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
 
-import navexp.app.task  # noqa: F401  (registers the config schemas)
 from navexp.config.schema import validate
 from navexp.episode.loop import run_episode
 from navexp.episode.metrics import chatter_mask
 
-REPO = Path(__file__).resolve().parents[2]
+from conftest import compose_config
+
 SCENES = {"fig11_dead_end integrated": ("experiment=fig11_dead_end", "avoider_only=false"),
           "fig14 large layout 8": ("experiment=fig14_rule1", "env.layout.kind=large", "env.layout.seed=8", "seed=8")}
 PAPER_EDGES = ("env.sensors.goal_edge_rad=0.0", "tracker.avoid_lag_s=0.0")
 
 
 def _run(*overrides):
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        c = compose("config", overrides=["hydra/launcher=basic", *overrides])
-    cfg = OmegaConf.to_object(c)
+    cfg = compose_config("hydra/launcher=basic", *overrides)
     cfg.log.enabled = False
     cfg.cache_dir = None
     validate(cfg)

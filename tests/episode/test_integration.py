@@ -3,26 +3,19 @@
 Each check is against something computed independently of the episode loop from the logged trace
 (sector readings, robot positions, the reference samples) or against a claim measured over seeds.
 """
-from pathlib import Path
-
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
 
-import navexp.app.task  # noqa: F401  (registers the config schemas)
 from navexp.app.net_cache import PlannerCache
 from navexp.config.schema import ConfigError, validate
 from navexp.episode.loop import MODE_AVOID, MODE_TRACK, run_episode
 from navexp.tracker.reference import Reference
 
-REPO = Path(__file__).resolve().parents[2]
+from conftest import compose_config
 
 
 def _cfg(*overrides):
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        c = compose("config", overrides=["hydra/launcher=basic", *overrides])
-    cfg = OmegaConf.to_object(c)
+    cfg = compose_config("hydra/launcher=basic", *overrides)
     cfg.log.enabled = False
     validate(cfg)
     return cfg

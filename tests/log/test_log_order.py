@@ -3,21 +3,18 @@ to back: log time never goes backwards over all channels, within and across chun
 schema name; the wall line has an identity pose; the package versions are recorded; a salvaged prefix of the
 file keeps the order."""
 import json
-from pathlib import Path
 
 import pytest
-from hydra import compose, initialize_config_dir
 from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, Message, Schema
 from mcap.stream_reader import StreamReader
 from mcap_protobuf.decoder import DecoderFactory
 from omegaconf import OmegaConf
 
-import navexp.app.task  # noqa: F401 - registers the config schemas
 from navexp.app.task import execute
 from navexp.log.salvage import salvage
 
-REPO = Path(__file__).resolve().parents[2]
+from conftest import compose_dictconfig
 
 # moving obstacles: /obstacles at the viz rate too; a viz period that does not divide the block, and one that
 # is longer than a block, so viz steps fall anywhere in a block (first row, last row, none)
@@ -30,8 +27,7 @@ CASES = {
 
 
 def run_episode_logged(tmp_path, overrides):
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        cfg = compose("config", overrides=list(overrides))
+    cfg = compose_dictconfig(*overrides)
     resolved = OmegaConf.to_container(cfg, resolve=True)
     out = tmp_path / "run"
     summary = execute(OmegaConf.to_object(cfg), out, overrides, resolved)

@@ -3,16 +3,12 @@ import math
 
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
 
-from navexp.app import task as app  # noqa: F401  (registers the schemas)
 from navexp.config.schema import ConfigError, validate
 from navexp.episode.loop import run_episode
 
-from pathlib import Path
+from conftest import compose_config
 
-CONF = Path(__file__).resolve().parents[2] / "conf"
 JUMPS = {  # Δθ -> polyline of conf/experiment/fig12_discontinuity.yaml
     "pi_4": [[0.2, 1.0], [1.2, 1.0], [1.2 + 0.8 * math.cos(math.pi / 4), 1.0 + 0.8 * math.sin(math.pi / 4)]],
     "pi_2": [[0.2, 1.0], [1.2, 1.0], [1.2, 1.8]],
@@ -21,8 +17,7 @@ JUMPS = {  # Δθ -> polyline of conf/experiment/fig12_discontinuity.yaml
 
 
 def _cfg(*overrides):
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        c = OmegaConf.to_object(compose("config", overrides=list(overrides)))
+    c = compose_config(*overrides)
     c.log.enabled = False
     validate(c)
     return c
@@ -128,7 +123,6 @@ def test_paper_preset_is_the_paper():
     ("tracker.rbf.lambda0=1.5", "tracker.rbf.lambda0"),
 ])
 def test_bad_values_name_the_key(override, key):
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        c = OmegaConf.to_object(compose("config", overrides=["tracker=rbf_rls", override]))
+    c = compose_config("tracker=rbf_rls", override)
     with pytest.raises(ConfigError, match=f"^{key}:"):
         validate(c)
