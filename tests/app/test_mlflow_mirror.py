@@ -112,6 +112,7 @@ def test_four_run_sweep_gives_four_runs_and_a_rerun_adds_none(cli, server, tmp_p
 
 
 def test_server_down_sweep_completes_and_each_summary_notes_the_failure(cli):
+    need_mlflow()  # the mirror imports mlflow before it tries the server
     down = f"http://127.0.0.1:{free_port()}"  # nothing listens there
     sweep = cli.cwd / "runs" / "down"
     r = cli(*sweep_args(sweep, down, "navexp-down", seeds="0,1"), timeout=600)
