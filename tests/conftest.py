@@ -34,6 +34,14 @@ def compose_dictconfig(*overrides, hydra_node=False):
     return compose(overrides, hydra_node=hydra_node)
 
 
+def slow_except(argnames, cases, keep):
+    """``cases`` for ``@pytest.mark.parametrize(argnames, ...)`` with every case marked slow except those ``keep``
+    accepts (called with the case as given): the fast lane (``-m "not slow"``) runs a representative few, CI runs
+    all. Ids are unchanged."""
+    one = len([a for a in argnames.split(",") if a.strip()]) == 1
+    return [c if keep(c) else pytest.param(*((c,) if one else c), marks=pytest.mark.slow) for c in cases]
+
+
 def run_cli(args, cwd, timeout=300, env=None):
     """Run ``python -m navexp.run`` in ``cwd``; returns the CompletedProcess."""
     e = dict(os.environ)

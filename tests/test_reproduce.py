@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import yaml
 
 REPO = Path(__file__).resolve().parents[1]
@@ -79,6 +80,7 @@ def test_readme_table_is_the_bundles_sweeps():
         assert f"| `{b.stem}` |" in table
 
 
+@pytest.mark.slow
 def test_script_runs_the_bundle_sweep_into_a_relative_out(tmp_path):
     """fig15 with one seed: its bundle sweeps avoider=none,plain,emotional (3 runs); OUT relative to the caller."""
     env = dict(os.environ, PYTHON=sys.executable, EXPERIMENTS="fig15", SEEDS="1", JOBS="1", NO_REPORT="1")

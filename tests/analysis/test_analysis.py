@@ -168,6 +168,7 @@ def real_sweep(tmp_path_factory):
     return sweep
 
 
+@pytest.mark.slow
 def test_report_on_a_real_sweep(real_sweep, tmp_path, capsys):
     out = tmp_path / "rep"
     assert report_main([str(real_sweep), "-o", str(out)]) == 0

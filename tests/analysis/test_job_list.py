@@ -34,6 +34,7 @@ def _aggregate(sweep: Path, capsys):
     return out, df.set_index("job")
 
 
+@pytest.mark.slow
 def test_job_list_names_the_job_folders_and_aggregate_checks_logs(tmp_path, capsys):
     sweep = tmp_path / "sw"
     r = run_cli(["-m", *SHORT, "seed=0,1,2", LONG, f"hydra.sweep.dir={sweep}", "hydra.launcher.n_jobs=2"],
@@ -63,6 +64,7 @@ def test_job_list_names_the_job_folders_and_aggregate_checks_logs(tmp_path, caps
     assert df.loc[by_seed[2], "status"] == "ok"  # the summary's claim is kept; the reason says why not valid
 
 
+@pytest.mark.slow
 def test_a_custom_subdir_is_recorded_as_the_jobs_resolve_it(tmp_path):
     sweep = tmp_path / "sw"
     r = run_cli(["-m", *SHORT, "seed=3,4", f"hydra.sweep.dir={sweep}", "hydra.sweep.subdir=j${hydra.job.num}_s${seed}",
@@ -71,6 +73,7 @@ def test_a_custom_subdir_is_recorded_as_the_jobs_resolve_it(tmp_path):
     assert {j["dir"] for j in read_job_list(sweep)} == {"j0_s3", "j1_s4"} == _job_folders(sweep)
 
 
+@pytest.mark.slow
 def test_jobs_of_a_killed_sweep_that_never_started_are_missing(tmp_path, capsys):
     """SIGKILL to the whole sweep (launcher and workers) while its first job runs: the other jobs never got a
     folder; aggregation lists them missing, the killed one unfinished, none valid (it used to say nothing of

@@ -39,6 +39,7 @@ def _ablation_sweep(root: Path, n=6, experiment="absent"):
     return truth
 
 
+@pytest.mark.slow
 def test_sections_follow_the_recorded_experiment_not_the_metrics(tmp_path):
     _ablation_sweep(tmp_path / "a", n=2, experiment=None)  # records settling_time_lb_s (Fig. 12's metric)
     _run(tmp_path / "b" / "x", 0, ["experiment=fig14_rule1"], {"delay_s": 1.0})  # old summary: from overrides
@@ -52,6 +53,7 @@ def test_sections_follow_the_recorded_experiment_not_the_metrics(tmp_path):
     assert "## Experiment `my_bundle` — ablation" in rep and "## Fig. 14" in rep and "## Fig. 12" not in rep
 
 
+@pytest.mark.slow
 def test_ablation_cells_n_per_metric_and_paired_comparisons(tmp_path):
     truth = _ablation_sweep(tmp_path, n=6)
     d = derived(load_runs([tmp_path], progress=False))
@@ -173,6 +175,7 @@ def _inside(fig, ax):
             assert b.x0 >= fb.x0 - 1 and b.x1 <= fb.x1 + 1 and b.y0 >= fb.y0 - 1, t.get_text()
 
 
+@pytest.mark.slow
 def test_bar_panels_gap_for_missing_values_labels_and_no_overlap(tmp_path):
     cells = [(f"tracker = {name}\nrule1 = {r1}", {"delay_s": (1.0 + i, 0.1, 5, 0.9 + i, 1.1 + i) if i != 2 else
                                                   (math.nan, math.nan, 0, math.nan, math.nan),
@@ -193,6 +196,7 @@ def test_bar_panels_gap_for_missing_values_labels_and_no_overlap(tmp_path):
         _inside(fig, ax)
 
 
+@pytest.mark.slow
 def test_rates_stay_on_a_linear_axis_even_across_decades(tmp_path):
     """A goal rate of 4 % beside 78 % (fig11: NN2 against emotional) spans more than a decade; a rate panel
     keeps its linear 0-1 axis in both panel kinds, a metric in metres over the same span goes log."""

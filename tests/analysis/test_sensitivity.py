@@ -77,6 +77,7 @@ def test_curves_are_the_rates_over_the_other_constants_default(tmp_path):
             assert 0 <= st[3] <= st[0] <= st[4] <= 1  # Wilson's interval around the rate
 
 
+@pytest.mark.slow
 def test_report_draws_the_sensitivity_figure_with_its_slice(tmp_path):
     _one_at_a_time(tmp_path, 6)
     rep = build_report([tmp_path / "avoider.K", tmp_path / "avoider.amygdala_period_s"], tmp_path / "rep",
@@ -92,6 +93,7 @@ def test_no_figure_without_a_numeric_factor_of_three_levels():
                                                               "rule1": ["false", "true"], "seedless": ["1", "2"]}) == []
 
 
+@pytest.mark.slow
 def test_no_bar_chart_beyond_max_cells_the_table_keeps_them(tmp_path):
     from analysis.report import MAX_BAR_CELLS
 

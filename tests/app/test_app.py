@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import REPO, SHORT, compose_config
+from conftest import REPO, SHORT, compose_config, slow_except
 from testkit import read_topics
 
 from navexp.config.schema import validate
@@ -58,6 +58,7 @@ def test_single_run_writes_summary_and_mcap(cli):
     assert s["metrics"]["path_length_m"] == pytest.approx(0.5, rel=0.1)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("override,key", [
     ("tracker.k1=abc", "tracker.k1"),
     ("env.robot.I=0.0001", "env.robot.I"),
@@ -80,7 +81,8 @@ def test_bad_input_exits_nonzero_naming_the_key(cli, override, key):
     assert not list(cli.cwd.glob("runs/**/run.mcap"))  # no simulation started
 
 
-@pytest.mark.parametrize("launcher", ["basic", "joblib", "navexp_local"])
+@pytest.mark.parametrize("launcher", slow_except("launcher", ["basic", "joblib", "navexp_local"],
+                                                  lambda c: c == "navexp_local"))  # the default launcher
 def test_sweep_folders_named_from_overrides(cli, launcher):
     args = ["-m", *SHORT, "seed=1,2", "tracker.limiter=true,false"]
     args.append(f"hydra/launcher={launcher}")
@@ -97,6 +99,7 @@ def test_sweep_folders_named_from_overrides(cli, launcher):
         assert counts["/state"] == s["steps"]
 
 
+@pytest.mark.slow
 def test_sigterm_closes_log_and_marks_interrupted(tmp_path):
     # a long episode (no goal reachable soon), terminated after it has started logging
     cmd = [sys.executable, "-m", "navexp.run", "env.t_max_s=600", "env.goal=[2.0,0.0]", "tracker.v_r=0.01"]

@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from conftest import SHORT, run_cli
+from conftest import SHORT, run_cli, slow_except
 
 QUICK = ["env=empty", "planner=straight", *SHORT]
 
@@ -28,7 +28,8 @@ ROWS = [
 ]
 
 
-@pytest.mark.parametrize("row", ROWS, ids=[r[0] for r in ROWS])
+@pytest.mark.parametrize("row", slow_except("row", ROWS, lambda r: r[0] in ("semantic-value", "unknown-key")),
+                         ids=[r[0] for r in ROWS])
 def test_invalid_input_exits_2_with_one_line(row, tmp_path):
     _id, args, needle = row
     r = run_cli([*QUICK, *args], tmp_path)
@@ -56,6 +57,7 @@ def test_help_offers_no_schema_nodes(tmp_path):
     assert "base_" not in groups and "navexp_schema" not in groups, groups
 
 
+@pytest.mark.slow
 def test_summary_records_the_experiment_bundle(tmp_path):
     r = run_cli(["experiment=fig12_discontinuity", "env.t_max_s=0.05"], tmp_path)
     assert r.returncode == 0, r.stderr

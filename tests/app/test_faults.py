@@ -298,6 +298,7 @@ def small_tmpfs(tmp_path):
     subprocess.run(["umount", "-l", str(mnt)], check=False)
 
 
+@pytest.mark.slow
 def test_full_disk_cli(tmp_path, small_tmpfs):
     before = small_tmpfs / "earlier"
     cfg = Config()
@@ -315,6 +316,7 @@ def test_full_disk_cli(tmp_path, small_tmpfs):
         assert json.loads(s.read_text())["status"] in ("error", "interrupted")
 
 
+@pytest.mark.slow
 def test_read_only_filesystem_cli(tmp_path, small_tmpfs):
     before = small_tmpfs / "earlier"
     cfg = Config()

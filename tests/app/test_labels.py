@@ -7,7 +7,7 @@ from omegaconf import OmegaConf
 
 from navexp.app.task import config_hash
 
-from conftest import SHORT, compose_config, compose_dictconfig
+from conftest import SHORT, compose_config, compose_dictconfig, slow_except
 
 
 def resolved(*overrides):
@@ -27,6 +27,7 @@ def test_labels_and_tracking_do_not_change_the_config_hash():
     assert config_hash(resolved("rule1=false")) != base
 
 
+@pytest.mark.slow
 def test_summary_records_them_and_relabelling_a_sweep_reruns_nothing(cli):
     sweep = cli.cwd / "runs" / "lab"
     args = ["-m", *SHORT, "seed=0,1", f"hydra.sweep.dir={sweep}", "hydra/launcher=basic"]
@@ -45,7 +46,7 @@ def test_summary_records_them_and_relabelling_a_sweep_reruns_nothing(cli):
     assert {p.parent.name: json.loads(p.read_text()) for p in sweep.glob("*/summary.json")} == got
 
 
-@pytest.mark.parametrize("override, key", [
+@pytest.mark.parametrize("override, key", slow_except("override, key", [
     ("tags=[status]", "tags[0]"),  # a tag name the MLflow mirror sets itself
     ("tags=[mlflow.user]", "tags[0]"),
     ("tags=[ok,ok]", "tags"),
@@ -53,7 +54,7 @@ def test_summary_records_them_and_relabelling_a_sweep_reruns_nothing(cli):
     ("tags=['']", "tags[0]"),
     ("tags=[' padded']", "tags[0]"),
     ("notes=" + "x" * 8001, "notes"),
-])
+], lambda c: c[0] in ("tags=[status]", "notes=" + "x" * 8001)))
 def test_bad_labels_are_refused_naming_the_key(override, key):
     from navexp.config.schema import ConfigError, validate
     cfg = compose_config(override)
@@ -62,6 +63,7 @@ def test_bad_labels_are_refused_naming_the_key(override, key):
     assert str(e.value).startswith(f"{key}: ")
 
 
+@pytest.mark.slow
 def test_a_bad_tag_on_the_command_line_exits_2_with_one_line(cli):
     r = cli(*SHORT, "tags=[fine,status]")
     assert r.returncode == 2, (r.returncode, r.stderr)

@@ -71,6 +71,7 @@ def sweep_args(sweep, uri, experiment, seeds="0,1,2,3", serial=False):
             *(["hydra/launcher=basic"] if serial else [])]
 
 
+@pytest.mark.slow
 def test_four_run_sweep_gives_four_runs_and_a_rerun_adds_none(cli, server, tmp_path):
     name = f"navexp-test-{uuid.uuid4().hex[:10]}"
     sweep = cli.cwd / "runs" / "sw"
@@ -111,6 +112,7 @@ def test_four_run_sweep_gives_four_runs_and_a_rerun_adds_none(cli, server, tmp_p
     assert summaries(sweep) == got  # summaries untouched by the rerun
 
 
+@pytest.mark.slow
 def test_server_down_sweep_completes_and_each_summary_notes_the_failure(cli):
     need_mlflow()  # the mirror imports mlflow before it tries the server
     down = f"http://127.0.0.1:{free_port()}"  # nothing listens there
@@ -127,6 +129,7 @@ def test_server_down_sweep_completes_and_each_summary_notes_the_failure(cli):
     assert "mirroring" in r.stdout and "failed" in r.stdout
 
 
+@pytest.mark.slow
 def test_a_failed_mirror_is_made_good_once_on_the_rerun(cli, server):
     name = f"navexp-test-{uuid.uuid4().hex[:10]}"
     sweep = cli.cwd / "runs" / "late"
@@ -144,6 +147,7 @@ def test_a_failed_mirror_is_made_good_once_on_the_rerun(cli, server):
     assert {k: {kk: vv for kk, vv in s.items() if kk != "tracking"} for k, s in got.items()} == before
 
 
+@pytest.mark.slow
 def test_default_store_is_sqlite_under_runs_for_a_run_and_a_parallel_sweep(cli):
     need_mlflow()
     r = cli(*SHORT, "tracking=mlflow", "tags=[solo]", timeout=600)
@@ -172,6 +176,7 @@ def test_default_store_is_sqlite_under_runs_for_a_run_and_a_parallel_sweep(cli):
     assert {x.info.run_id for x in runs} == {tk["run_id"]} | {s["tracking"]["run_id"] for s in got.values()}
 
 
+@pytest.mark.slow
 def test_tracking_settings_without_tracking_mlflow_are_refused(cli):
     r = cli(*SHORT, "tracking.uri=http://127.0.0.1:1")
     assert r.returncode == 2

@@ -7,6 +7,8 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
+
 from conftest import SHORT, run_cli
 
 from navexp.app.net_cache import PlannerCache, default_cache_dir, resolve_cache_dir
@@ -88,6 +90,7 @@ def test_two_jobs_one_key_train_once(tmp_path):
     assert outs[0][1] == outs[1][1]
 
 
+@pytest.mark.slow
 def test_runs_in_two_working_folders_share_the_user_cache(tmp_path):
     env = {"XDG_CACHE_HOME": str(tmp_path / "xdg")}
     plans = []

@@ -101,6 +101,7 @@ def test_wheel_carries_the_configs_and_the_analysis_code_and_no_top_level_analys
     assert r.returncode != 0 and "No module named 'analysis'" in r.stderr
 
 
+@pytest.mark.slow
 def test_wheel_runs_from_another_folder_as_module_and_console_script(wheel_venv, tmp_path):
     r = _run([str(wheel_venv / "python"), "-m", "navexp.run", "--cfg", "job"], tmp_path)
     assert r.returncode == 0, r.stderr
@@ -118,6 +119,7 @@ def _installs(wheel_venv):
     return {"editable": here, "wheel": wheel_venv}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("install", ["editable", "wheel"])
 def test_user_overlay_adds_an_experiment_through_hydra_searchpath(install, wheel_venv, tmp_path):
     overlay = tmp_path / "my_conf"
@@ -134,6 +136,7 @@ def test_user_overlay_adds_an_experiment_through_hydra_searchpath(install, wheel
     assert "t_max_s: 3.5" not in r.stdout and "n_via: 7" not in r.stdout
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("install", ["editable", "wheel"])
 def test_tab_completion_of_the_console_script_lists_group_options(install, wheel_venv, tmp_path):
     exe = str(_installs(wheel_venv)[install] / "navexp")

@@ -11,6 +11,8 @@ import signal
 import subprocess
 import sys
 
+import pytest
+
 from conftest import SHORT, run_cli
 from testkit import _alive, _children
 
@@ -19,6 +21,7 @@ def _summaries(root):
     return {p.parent.name: json.loads(p.read_text()) for p in root.glob("*/summary.json")}
 
 
+@pytest.mark.slow
 def test_a_sweep_stops_cleanly_when_its_output_pipe_closes_and_a_rerun_completes_it(tmp_path):
     sweep = tmp_path / "sweep"
     args = ["-m", *SHORT, "seed=range(20)", "hydra.launcher.n_jobs=2", f"hydra.sweep.dir={sweep}"]

@@ -63,6 +63,7 @@ def test_lock_is_exclusive_and_names_the_holder(tmp_path):
         pass
 
 
+@pytest.mark.slow
 def test_second_run_into_a_busy_folder_exits_2_and_the_first_is_intact(tmp_path):
     out = tmp_path / "X"
     a = _popen([*LONG, f"hydra.run.dir={out}"], tmp_path)
@@ -78,6 +79,7 @@ def test_second_run_into_a_busy_folder_exits_2_and_the_first_is_intact(tmp_path)
     assert "env.t_max_s=300" in (out / ".hydra" / "overrides.yaml").read_text()  # the holder's files restored
 
 
+@pytest.mark.slow
 def test_second_run_killed_while_refused_leaves_the_first_intact(tmp_path):
     out = tmp_path / "X"
     a = _popen([*LONG, f"hydra.run.dir={out}"], tmp_path)
@@ -93,6 +95,7 @@ def test_second_run_killed_while_refused_leaves_the_first_intact(tmp_path):
     assert r.returncode == 0 and "skipped" in r.stdout, r.stdout + r.stderr
 
 
+@pytest.mark.slow
 def test_killed_holder_releases_the_folder_and_the_rerun_repairs_it(tmp_path):
     out = tmp_path / "X"
     a = _popen([*LONG, f"hydra.run.dir={out}"], tmp_path)
@@ -110,6 +113,7 @@ def test_killed_holder_releases_the_folder_and_the_rerun_repairs_it(tmp_path):
     _consistent(out)
 
 
+@pytest.mark.slow
 def test_skip_completed_trusts_only_a_log_that_agrees(tmp_path):
     out = tmp_path / "X"
     other = tmp_path / "Y"
@@ -141,6 +145,7 @@ def test_skip_completed_trusts_only_a_log_that_agrees(tmp_path):
     _consistent(out)
 
 
+@pytest.mark.slow
 def test_a_stale_salvaged_log_is_removed_by_the_rerun(tmp_path):
     out = tmp_path / "X"
     out.mkdir()

@@ -28,6 +28,7 @@ def _wait_gone(p: subprocess.Popen, t_sig: float):
     return time.monotonic() - t_sig, out, err
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_signal_during_planner_training_ends_the_run_interrupted(tmp_path, sig):
     run = tmp_path / "run"
@@ -68,6 +69,7 @@ def _slow_report_input(root: Path, sections: int = 6):
                      config={"avoider.name": av}, experiment=f"bundle_{e}")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_signal_during_report_keeps_the_previous_report(tmp_path, sig):
     runs = tmp_path / "runs"

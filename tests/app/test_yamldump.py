@@ -31,6 +31,7 @@ def composed():
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", [" ".join(c) for c in CASES])
 def test_same_text_as_omegaconf_on_every_shipped_config(composed, case):
     ovr, cfg = composed[case]

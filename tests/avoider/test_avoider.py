@@ -226,6 +226,7 @@ def test_validate_messages_start_with_field(field, value):
         AvoiderParams(**{field: value}).validate()
 
 
+@pytest.mark.slow
 def test_emotional_escapes_dead_end_more_often_than_plain():
     """The paper's claim (Section 6.2), measured over seeded U-shaped dead ends with a fixed goal behind."""
     bounds = (0.0, 2.0, 0.0, 2.0)

@@ -24,7 +24,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conftest import SHORT, compose_config, run_cli
+from conftest import SHORT, compose_config, run_cli, slow_except
 
 from navexp.app.task import execute
 from navexp.config.schema import Config, ConfigError, validate
@@ -235,7 +235,13 @@ def _messages(e: BaseException) -> str:
     return "\n".join(out)
 
 
-@pytest.mark.parametrize("row_id,overrides,key", OVERRIDE_ROWS, ids=[r[0] for r in OVERRIDE_ROWS])
+FAST_OVERRIDE_ROWS = {"bad-option-env", "type-float-from-text", "unknown-nested-key", "nan-override",
+                      "appended-unknown-key", "RECHECK-avoider-name"}  # the fast lane's sample, one per kind
+
+
+@pytest.mark.parametrize("row_id,overrides,key", slow_except("row_id,overrides,key", OVERRIDE_ROWS,
+                                                             lambda r: r[0] in FAST_OVERRIDE_ROWS),
+                         ids=[r[0] for r in OVERRIDE_ROWS])
 def test_bad_override_refused_naming_the_key(row_id, overrides, key):
     with pytest.raises(Exception) as ei:  # noqa: PT011 - Hydra, OmegaConf or ConfigError, each names the key
         cfg = compose_config(*overrides)
@@ -317,6 +323,7 @@ def yaml_dir(tmp_path_factory):
     return d
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("row_id,args,key", CLI_ROWS, ids=[r[0] for r in CLI_ROWS])
 def test_bad_input_through_the_cli(tmp_path, yaml_dir, row_id, args, key):
     r = run_cli(["--config-dir", str(yaml_dir), *SHORT, *args], tmp_path, timeout=120)

@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from omegaconf import OmegaConf
@@ -67,6 +68,7 @@ def override_sets(draw):
     return ovs
 
 
+@pytest.mark.slow
 def test_generated_override_sets_never_trace_back(tmp_path):
     outcomes = {"refused at composition": 0, "refused by validate": 0, "ran": 0}
 

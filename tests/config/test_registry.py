@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
-from conftest import REPO, compose_dictconfig
+from conftest import REPO, compose_dictconfig, slow_except
 
 from navexp.avoider import AvoiderParams, make_avoider
 from navexp.sim.plant import MassChangeParams, Plant
@@ -22,7 +22,9 @@ def test_registry_names_are_the_config_group_options(family):
     assert set(REGISTRIES[family].names()) == stems - SCHEMA_NODES
 
 
-@pytest.mark.parametrize("family,name", [(f, n) for f, r in sorted(REGISTRIES.items()) for n in r.names()])
+@pytest.mark.parametrize("family,name", slow_except("family,name", [(f, n) for f, r in sorted(REGISTRIES.items())
+                                                                    for n in r.names()],
+                                                    lambda c: c[1] in ("straight", "plain", "pd")))
 def test_each_option_sets_its_own_name(family, name):
     cfg = compose_dictconfig(f"{family}={name}")
     assert OmegaConf.select(cfg, f"{family}.name") == name

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from conftest import compose_config
+from conftest import compose_config, slow_except
 
 from navexp.config.schema import ConfigError, validate
 from navexp.sim.plant import Plant
@@ -45,7 +45,11 @@ def composer():
     return lambda ov: compose_config(*BASE, *ov)
 
 
-@pytest.mark.parametrize("row", ROWS, ids=[r[0] for r in ROWS])
+FAST_ROWS = {"T0-above-rk4-stability", "tiny-mass", "path-repeated-point", "cache-dir-is-a-file",
+             "budget-reachability-grid-9GiB"}  # the fast lane's sample: the plant, the path, the folder, the budget
+
+
+@pytest.mark.parametrize("row", slow_except("row", ROWS, lambda r: r[0] in FAST_ROWS), ids=[r[0] for r in ROWS])
 def test_refused_before_any_work_naming_the_key(row, composer):
     _id, ov, key = row
     cfg = composer(ov)
@@ -70,6 +74,7 @@ def test_default_runs_are_within_the_budget(composer):
         validate(composer(ov))
 
 
+@pytest.mark.slow
 def test_stiffness_check_is_the_plants_own(composer):
     """validate refuses exactly where the plant refuses (the check follows the plant's formula)."""
     for T0 in (0.004, 0.006, 0.0062, 0.0063, 0.0064, 0.007, 0.01):

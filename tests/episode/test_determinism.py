@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
 from mcap.reader import make_reader
 
 from conftest import run_cli
@@ -55,6 +56,7 @@ def _only(root: Path, pattern: str) -> Path:
     return found[0]
 
 
+@pytest.mark.slow
 def test_same_seed_same_state_bytes_across_processes_and_launchers(tmp_path):
     args = [*SCENE, "seed=11"]
     runs = {}

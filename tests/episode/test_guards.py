@@ -3,6 +3,7 @@ with the reason in the summary and the log, and a sweep goes on."""
 import json
 
 import numpy as np
+import pytest
 
 from conftest import SHORT
 from navexp.config.schema import Config, validate
@@ -41,6 +42,7 @@ def test_ill_conditioned_rls_factor_ends_the_run_diverged():
     assert np.isnan(last["tau"]).all()
 
 
+@pytest.mark.slow
 def test_diverged_run_in_a_sweep_is_recorded_and_the_sweep_goes_on(cli):
     sweep = cli.cwd / "runs" / "sw"
     r = cli("-m", *SHORT, "tracker.kP=1.0,50.0", f"hydra.sweep.dir={sweep}", "hydra/launcher=basic",

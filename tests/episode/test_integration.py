@@ -11,7 +11,7 @@ from navexp.config.schema import ConfigError, validate
 from navexp.episode.loop import MODE_AVOID, MODE_TRACK, run_episode
 from navexp.tracker.reference import Reference
 
-from conftest import compose_config
+from conftest import compose_config, slow_except
 
 
 def _cfg(*overrides):
@@ -32,7 +32,7 @@ def _transitions(mode):
     return [(int(i), int(mode[i])) for i in k]
 
 
-@pytest.mark.parametrize("hold_s", [0.0, 0.25])
+@pytest.mark.parametrize("hold_s", slow_except("hold_s", [0.0, 0.25], lambda h: h == 0.25))
 def test_avoider_in_charge_exactly_while_a_sector_reads_or_within_hold(hold_s):
     """mode[k] = avoid iff some sector read > 0 at one of the steps k - hold + 1 .. k (hold = 0: at k)."""
     cfg = _cfg("experiment=fig14_rule1", f"avoid_hold_s={hold_s}", "env.layout.seed=1")
@@ -50,6 +50,7 @@ def test_avoider_in_charge_exactly_while_a_sector_reads_or_within_hold(hold_s):
     assert tr["mode"][-1] == MODE_TRACK and res.status == "ok"
 
 
+@pytest.mark.slow
 def test_no_reverse_keeps_tracking_velocity_non_negative_and_literal_reverses():
     """track_no_reverse: v_t >= 0 in every tracking step; the paper-literal loop does command v_t < 0 here."""
     on = _run(_cfg("experiment=fig14_rule1", "env.layout.kind=large", "avoid_hold_s=0", "track_no_reverse=true",
@@ -102,6 +103,7 @@ def test_rule1_in_episode_reindexes_at_every_handback():
     assert n_handbacks >= 1
 
 
+@pytest.mark.slow
 def test_rule1_reduces_lag_after_detour_on_fig14_small():
     """Paper Section 6.4 / Fig. 14: with Rule 1 the robot is closer to its reference after a detour."""
     lags = {True: [], False: []}
@@ -117,6 +119,7 @@ def test_rule1_reduces_lag_after_detour_on_fig14_small():
     assert np.mean(lags[True]) < 0.5 * np.mean(lags[False]), lags
 
 
+@pytest.mark.slow
 def test_default_run_reaches_goal_without_collision(tmp_path):
     """`python -m navexp.run` as configured (partially known scene, nn_penalty planner, emotional avoider)."""
     res = _run(_cfg(), cache=tmp_path / "cache")

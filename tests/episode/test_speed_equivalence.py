@@ -18,6 +18,8 @@ import math
 import numpy as np
 import pytest
 
+from conftest import slow_except
+
 import navexp.tracker.loops as adaptive
 from navexp.tracker.loops import FELLoop
 from navexp.avoider import AvoiderParams
@@ -97,7 +99,7 @@ def _random_world(rng, moving):
     return World((0.0, 2.0, 0.0, 2.0), obs, 0.05)
 
 
-@pytest.mark.parametrize("moving", [False, True])
+@pytest.mark.parametrize("moving", slow_except("moving", [False, True], lambda m: m))
 def test_world_fast_queries_equal_numpy_queries(moving):
     rng = np.random.default_rng(11 + moving)
     near = 0

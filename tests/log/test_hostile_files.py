@@ -315,11 +315,13 @@ def hostile(tmp_path_factory):
     return logs, sums, json.loads(r.stdout.strip().splitlines()[-1]), d
 
 
+@pytest.mark.slow
 def test_enough_hostile_files(hostile):
     logs, sums, _res, _d = hostile
     assert len(logs) >= 30 and len(sums) >= 20, (len(logs), len(sums))
 
 
+@pytest.mark.slow
 def test_every_hostile_log_is_refused_in_time_with_one_line(hostile):
     _logs, _sums, res, _d = hostile
     bad = {}
@@ -331,6 +333,7 @@ def test_every_hostile_log_is_refused_in_time_with_one_line(hostile):
     assert res["maxrss_kib"] < 2**20  # under the 1 GiB address-space limit anyway
 
 
+@pytest.mark.slow
 def test_salvage_of_hostile_logs_is_bounded(hostile):
     _logs, _sums, res, _d = hostile
     bad = {}
@@ -343,6 +346,7 @@ def test_salvage_of_hostile_logs_is_bounded(hostile):
         assert res["salvage"][name]["rc"] == 2, (name, res["salvage"][name])
 
 
+@pytest.mark.slow
 def test_every_hostile_summary_is_refused_with_one_line(hostile):
     _logs, _sums, res, _d = hostile
     bad = {n: r for n, r in res["summaries"].items()

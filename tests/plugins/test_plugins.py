@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from conftest import REPO, SHORT
+from conftest import REPO, SHORT, slow_except
 
 DISCOVER = """
 import json, sys
@@ -82,7 +82,7 @@ CASES = [
 ]
 
 
-@pytest.mark.parametrize("job", CASES, ids=lambda c: " ".join(c)[:40] or "none")
+@pytest.mark.parametrize("job", slow_except("job", CASES, lambda c: c == []), ids=lambda c: " ".join(c)[:40] or "none")
 def test_fast_composition_is_hydras_composition(job):
     """The launchers' JobComposer gives, node for node, the config Hydra's load_sweep_config gives (hydra node
     included; its private helpers `_apply_overrides_to_config` and `get_overrides_dirname` are pinned by this)."""
@@ -147,6 +147,7 @@ def test_job_dir_name_short_kept_long_hashed():
     job_dir_name(multi).encode().decode("utf-8")
 
 
+@pytest.mark.slow
 def test_sweep_with_many_overrides_gets_a_short_folder(cli):
     """14+ overrides used to crash with 'File name too long'; the full overrides stay in summary and .hydra/."""
     many = ["tracker.k1=10.000000000001", "tracker.k2=64.000000000001", "tracker.k3=16.000000000002",
@@ -168,6 +169,7 @@ def test_sweep_with_many_overrides_gets_a_short_folder(cli):
     assert r.returncode == 0 and r.stdout.count("skipped, already finished") == 2, r.stdout + r.stderr
 
 
+@pytest.mark.slow
 def test_dot_hydra_files_identical_to_hydras_basic_launcher(cli):
     """navexp_local's fast composition + Hydra's run_job write the same .hydra/ files as the basic launcher."""
     grid = [*SHORT, "env.t_max_s=0.5", "avoider=plain,emotional", "seed=0,1"]
@@ -222,7 +224,8 @@ LEAN_CASES = CASES + [
 ]
 
 
-@pytest.mark.parametrize("job", LEAN_CASES, ids=lambda c: " ".join(c)[:40] or "none")
+@pytest.mark.parametrize("job", slow_except("job", LEAN_CASES, lambda c: c in ([], ["seed=6", "hydra.job.chdir=true"])),
+                         ids=lambda c: " ".join(c)[:40] or "none")
 def test_lean_job_runs_the_job_as_hydras_run_job(job, tmp_path):
     """hydra.launcher.lean_jobs (navexp's run_job_lean) hands the task the same config, sets the same
     HydraConfig, writes the same .hydra/ bytes and log file, returns the same JobReturn and restores HydraConfig

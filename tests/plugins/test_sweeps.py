@@ -18,6 +18,7 @@ def summaries(root):
     return {p.parent.name: json.loads(p.read_text()) for p in root.glob("*/summary.json")}
 
 
+@pytest.mark.slow
 def test_rerun_skips_finished_runs_and_reruns_the_rest(cli):
     sweep = cli.cwd / "runs" / "sw"
     args = ["-m", *SHORT, "seed=0,1,2,3", f"hydra.sweep.dir={sweep}", "hydra/launcher=basic"]
@@ -73,6 +74,7 @@ def test_covering_subset_checks_every_override_value_once():
     assert sub[0] == batch[0]
 
 
+@pytest.mark.slow
 def test_a_bad_value_anywhere_in_a_sweep_fails_before_any_job_runs(cli):
     sweep = cli.cwd / "runs" / "bad"
     r = cli("-m", *SHORT, "seed=range(6)", "tracker.k1=1,2,abc", f"hydra.sweep.dir={sweep}")
@@ -81,6 +83,7 @@ def test_a_bad_value_anywhere_in_a_sweep_fails_before_any_job_runs(cli):
 
 
 # -- issue 14 item 4: the up-front check validates values too -------------------------------------------
+@pytest.mark.slow
 def test_an_invalid_swept_value_refuses_the_whole_sweep_naming_it(cli):
     sweep = cli.cwd / "runs" / "neg"
     r = cli("-m", *SHORT, "seed=range(3)", "tracker.k1=1,-1", f"hydra.sweep.dir={sweep}")
@@ -92,6 +95,7 @@ def test_an_invalid_swept_value_refuses_the_whole_sweep_naming_it(cli):
 
 
 # -- issue 18 item 2: closing summary, exit code 3 -----------------------------------------------------------
+@pytest.mark.slow
 def test_summary_counts_statuses_and_exit_3_names_the_failed_job(cli):
     sweep = cli.cwd / "runs" / "sum"
     sweep.mkdir(parents=True)
@@ -111,6 +115,7 @@ def test_summary_counts_statuses_and_exit_3_names_the_failed_job(cli):
     assert "navexp sweep: 3/3 done, 1 failed" in r.stderr  # the plain progress line (not a terminal)
 
 
+@pytest.mark.slow
 def test_collision_and_timeout_are_results_exit_0(cli):
     sweep = cli.cwd / "runs" / "res"
     r = cli("-m", *SHORT, "env.t_max_s=0.5,100", f"hydra.sweep.dir={sweep}")
@@ -178,6 +183,7 @@ def test_signal_stops_the_sweep_and_a_rerun_completes_it(tmp_path, sig, to_group
     assert len(final) == 5 and all(s["finished"] and s["status"] == "timeout" for s in final.values())
 
 
+@pytest.mark.slow
 def test_sigusr2_ends_a_run_interrupted_with_its_true_step_count(tmp_path):
     """submitit's warning before a Slurm time limit (--signal=USR2@...) must not record `error` with 0 steps."""
     _rc, run = signal_single_run(tmp_path, [*SHORT, "tracker.v_r=0.0002", "env.t_max_s=5000"], signal.SIGUSR2)
@@ -188,6 +194,7 @@ def test_sigusr2_ends_a_run_interrupted_with_its_true_step_count(tmp_path):
     assert meta["navexp.result"]["status"] == "interrupted"
 
 
+@pytest.mark.slow
 def test_the_closing_next_command_runs_from_another_folder(tmp_path):
     """The sweep's last line names the aggregation to run next; copied as printed into a shell in another
     folder (not the repository root, where `analysis` is no importable module) it works."""

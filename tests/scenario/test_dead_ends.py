@@ -10,6 +10,8 @@ import math
 import numpy as np
 import pytest
 
+from conftest import slow_except
+
 from navexp.sim.geometry import clearance, polyline_clearance
 from navexp.scenario.dead_ends import DEAD_END_SHAPES, dead_end_layout, free_path_exists
 from navexp.scenario.layouts import random_layout
@@ -20,7 +22,7 @@ RR = 0.04
 ROUTE = np.array([[0.2, 1.0], [1.8, 1.0]])
 
 
-@pytest.mark.parametrize("shape", DEAD_END_SHAPES)
+@pytest.mark.parametrize("shape", slow_except("shape", DEAD_END_SHAPES, lambda s: s != "nested"))
 def test_dead_ends_have_the_drawn_sizes_and_always_a_free_path(shape):
     seen = {"w": [], "d": [], "r": [], "a": []}
     for seed in range(40):

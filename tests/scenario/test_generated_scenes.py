@@ -52,6 +52,7 @@ def test_scenes_are_fixed_by_their_index_and_differ_between_indices():
         assert np.array_equal(c, want) and list(g) == [2.0, 0.0] and list(s[:2]) == [0.0, 2.0]
 
 
+@pytest.mark.slow
 def test_unsolvable_draws_are_replaced_never_returned(monkeypatch):
     # (the family's first 400 draws are all solvable: the replacement is checked with a walled-in goal)
     import navexp.scenario.scenes as scenes
@@ -131,6 +132,7 @@ def _summary(folder: Path, kind, seed, planner, metrics, status="ok", h=None):
         "metrics": metrics}))
 
 
+@pytest.mark.slow
 def test_report_table_per_family_and_planner_from_the_summaries(tmp_path):
     from analysis.aggregate import load_runs
     from analysis.planner_scenes import scene_rows
@@ -171,6 +173,7 @@ def test_report_table_per_family_and_planner_from_the_summaries(tmp_path):
     assert "on blocked scenes: in at least 95 % of runs" in rep  # the paper's planner claims per family
 
 
+@pytest.mark.slow
 def test_report_counts_a_run_found_twice_once(tmp_path):
     from analysis.report import build_report
 

@@ -15,6 +15,8 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
+from conftest import slow_except
+
 from navexp.sim.plant import Plant
 from navexp.sim.plant_kernel import NUMBA_AVAILABLE, reduced_rhs, rk4_step_python
 from navexp.sim.plant_params import DisturbanceParams, FrictionParams, MassChangeParams, RobotParams, disc_inertia_about_C
@@ -106,6 +108,7 @@ def test_eq1_motion_satisfies_constraint_and_paper_lambda():
         assert ke == pytest.approx(0.5 * rb.m * v**2 + 0.5 * (rb.I - rb.m * rb.d**2) * w**2, rel=1e-12)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("robot,friction,dist", CASES)
 def test_reduced_model_matches_full_matrix_form(robot, friction, dist):
     """Both models integrated by DOP853 at rtol 1e-12: same trajectory to 1e-9."""
@@ -135,7 +138,8 @@ def test_reduced_model_matches_full_matrix_form(robot, friction, dist):
     assert np.ptp(red[:, 4]) > 0.5 and np.ptp(red[:, 3]) > 0.02
 
 
-@pytest.mark.parametrize("case,coarse_substeps", [(0, 4), (1, 16)])
+@pytest.mark.parametrize("case,coarse_substeps", slow_except("case,coarse_substeps", [(0, 4), (1, 16)],
+                                                             lambda c: c[0] == 0))
 def test_plant_rk4_matches_full_matrix_form(case, coarse_substeps):
     robot, friction, dist = CASES[case]
     T0, n = 0.005, 200

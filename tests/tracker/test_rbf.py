@@ -7,6 +7,8 @@ import math
 import numpy as np
 import pytest
 
+from conftest import slow_except
+
 from navexp.tracker.rbf.net import PAPER_RBF, RBFDiverged, RBFNet, RBFParams
 
 BACKENDS = ["numba", "numpy"]
@@ -257,11 +259,12 @@ def test_max_centers_is_a_hard_cap():
     assert net.n_centers == 5
 
 
-@pytest.mark.parametrize("params", [PAPER_RBF, RBFParams(**STABLE),
+@pytest.mark.parametrize("params", slow_except("params", [PAPER_RBF, RBFParams(**STABLE),
                                     RBFParams(prune=True, M=30, r_threshold=0.05, width_rule="k_d",
                                               lambda_reset=False, lambda_init=0.999, lambda0=1.0, eta=1e-2,
                                               delta_max=0.5, delta_min=0.1, T_d=300.0, alpha=0.01),
                                     RBFParams(weights="lms", lms_rate=0.1, width_rule="k_d", prune=True, M=30)],
+                                                  lambda p: p is PAPER_RBF),
                          ids=["paper", "stable", "stable_prune_moving", "lms"])
 def test_numba_and_numpy_backends_agree(params):
     rng = np.random.default_rng(6)
