@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import SHORT, run_cli
+from conftest import SHORT, run_cli, wait_for
 
 from navexp.app.net_cache import PlannerCache, default_cache_dir, resolve_cache_dir
 from navexp.planner.penalty import PenaltyNet, TrainInfo
@@ -58,7 +58,7 @@ def test_round_trip_and_group_readable_files(tmp_path):
 WORKER = r"""
 import sys, time
 from pathlib import Path
-sys.path.insert(0, sys.argv[3])
+sys.path[:0] = [sys.argv[3], str(Path(sys.argv[3]).parent)]  # this folder, and tests/ for conftest
 from test_net_cache import small_trained
 from navexp.app.net_cache import PlannerCache
 log = Path(sys.argv[2])
@@ -80,8 +80,8 @@ def test_two_jobs_one_key_train_once(tmp_path):
     procs = [subprocess.Popen([sys.executable, "-c", WORKER, str(folder), str(log), str(Path(__file__).parent),
                                str(tmp_path / f"ready{i}"), str(go)], stdout=subprocess.PIPE, text=True)
              for i in range(2)]
-    while not all((tmp_path / f"ready{i}").exists() for i in range(2)):
-        pass
+    wait_for(lambda: all((tmp_path / f"ready{i}").exists() for i in range(2))
+             or any(p.poll() is not None for p in procs), 120, "both workers ready")  # (a dead one fails below)
     go.touch()
     outs = [p.communicate(timeout=60)[0].split(" ", 1) for p in procs]
     assert all(p.returncode == 0 for p in procs)
