@@ -37,7 +37,7 @@ def update_dataset(root):
 def _real_summary(tmp: Path) -> dict:
     from omegaconf import OmegaConf
 
-    from navexp.app.task import execute
+    from navexp.app.execute import execute
     from navexp.config.schema import Config
 
     ov = ["seed=0", "env.start=[0.0,2.0,0.0]", "env.goal=[0.5,2.0]"]

@@ -9,7 +9,7 @@ core. It separates
 * the step loop: ``run_episode`` wall time minus that of the same episode cut
   to one step (planning, layout, set-up), with logging off and with the MCAP
   sink on (file in a temporary folder);
-* the fixed cost of one run through ``navexp.app.task.execute`` (validation,
+* the fixed cost of one run through ``navexp.app.execute.execute`` (validation,
   planning with a warm cache, summary, MCAP open/close) beyond the step loop.
 
 Then (unless ``--no-components``) a per-component breakdown on the inputs the
@@ -45,9 +45,10 @@ def main():
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
-    from navexp.app import task as app
+    import navexp.app.task  # noqa: F401 - registers the config schemas
+    from navexp.app.execute import execute
     from navexp.app.net_cache import PlannerCache
-    from navexp.config.schema import validate
+    from navexp.config.validate import validate
     from navexp.episode.loop import run_episode
     from navexp.log.sink import McapSink
 
@@ -88,7 +89,7 @@ def main():
             c = fresh()
             c.cache_dir = cache
             t0 = time.perf_counter()
-            app.execute(c, Path(tmp), a.overrides, resolved)
+            execute(c, Path(tmp), a.overrides, resolved)
             t_exec.append(time.perf_counter() - t0)
     print(f"episode: overrides={a.overrides or '(default)'} steps={steps} status={res.status}")
     print(f"step loop, logging off : {steps / loop_off:10.0f} steps/s  ({1e6 * loop_off / steps:6.1f} µs/step)")

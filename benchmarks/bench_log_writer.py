@@ -102,7 +102,7 @@ def bench_sink(overrides, repeats):
     from omegaconf import OmegaConf
 
     import navexp.app.task  # noqa: F401 - registers the config schemas
-    from navexp.config.schema import validate
+    from navexp.config.validate import validate
     from navexp.episode.loop import run_episode
     from navexp.log.sink import McapSink
     from navexp.sim.world import World

@@ -11,7 +11,7 @@ The sweep is 2 avoiders x 3 trackers x Rule 1 on/off x 5 layouts x 10 seeds on t
 reference with a random unknown obstacle layout across it), through the real CLI (`python -m navexp.run -m`).
 Printed:
 - overhead = (workers x sweep wall) / sum of the runs' `wall_time_s`; 1.0 would be a launcher that costs
-  nothing. A run's `wall_time_s` (summary.json) covers navexp.app.task.execute from the semantic validation to the
+  nothing. A run's `wall_time_s` (summary.json) covers navexp.app.execute.execute from the semantic validation to the
   closed log and the saved plan: the started-summary write, MCAP set-up and close, the planner (cache read),
   the step loop, `plan.npz`; not the launcher's composition of the job, Hydra's `.hydra/` files, the
   skip-completed check, nor the final summary write.
@@ -35,7 +35,8 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
-#: the run layer's log line at the end of an episode (navexp.app.task): "episode: ...; N steps, T s simulated, W s wall"
+#: the run layer's log line at the end of an episode (navexp.app.execute):
+#: "episode: ...; N steps, T s simulated, W s wall"
 EPISODE_LINE = re.compile(r"episode: .*; \d+ steps, [0-9.e+-]+ s simulated, ([0-9.e+-]+) s wall")
 
 
@@ -86,8 +87,8 @@ def load() -> str:
     return f"load {one:.1f}/{five:.1f} on {cores} cores" + (" UNDER LOAD" if one > cores else "")
 
 
-WALL_TIME_COVERS = ("a run's wall_time_s covers navexp.app.task.execute from the semantic validation to the closed log "
-                    "and the saved plan (started-summary write, MCAP set-up and close, planning, step loop, "
+WALL_TIME_COVERS = ("a run's wall_time_s covers navexp.app.execute.execute from the semantic validation to the "
+                    "closed log and the saved plan (started-summary write, MCAP set-up and close, planning, step loop, "
                     "plan.npz); not the job's composition, Hydra's .hydra/ files, the skip-completed check, the "
                     "final summary write")
 

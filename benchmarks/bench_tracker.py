@@ -4,7 +4,7 @@
 
 Prints µs per velocity-loop update (``loop.torques`` + ``loop.record``) for each tracker variant on a
 synthetic stream of wheel velocities around the cruise speed, then the Fig. 13 episode's simulated
-steps per second with the MCAP log on (``navexp.app.task.execute`` into a temporary folder), and with
+steps per second with the MCAP log on (``navexp.app.execute.execute`` into a temporary folder), and with
 ``--profile`` the top of a cProfile of that episode.
 """
 import argparse
@@ -69,7 +69,7 @@ def main():
         us, done, N = time_loop(name, a.steps)
         print(f"{name:>14}: {us:7.2f} µs/update over {done} updates" + (f"  (centres per net at end: {N})" if N is not None else ""))
 
-    from navexp.app import task as app
+    from navexp.app.execute import execute
     print("\n== fig13_mass_change episode, MCAP log on ==")
     for name in ("pd", "rbf_rls", "oracle"):
         ov = ["experiment=fig13_mass_change", f"tracker={name}"]
@@ -78,7 +78,7 @@ def main():
             cfg = compose(ov)
             with tempfile.TemporaryDirectory() as tmp:
                 t0 = time.perf_counter()
-                s = app.execute(cfg, Path(tmp), ov)
+                s = execute(cfg, Path(tmp), ov)
                 rate = s["steps"] / (time.perf_counter() - t0)
             best = rate if best is None or rate > best else best
         print(f"{name:>14}: {s['steps']} steps, status {s['status']}, {best:8.0f} steps/s (best of 2)")
@@ -88,7 +88,7 @@ def main():
         pr = cProfile.Profile()
         with tempfile.TemporaryDirectory() as tmp:
             pr.enable()
-            app.execute(cfg, Path(tmp), ov)
+            execute(cfg, Path(tmp), ov)
             pr.disable()
         out = io.StringIO()
         pstats.Stats(pr, stream=out).sort_stats("tottime").print_stats(15)

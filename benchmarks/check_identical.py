@@ -88,7 +88,7 @@ def fingerprint(overrides, cache_dir) -> dict:
 
     import navexp.app.task  # noqa: F401 - registers the config schemas
     from navexp.app.net_cache import PlannerCache
-    from navexp.config.schema import validate
+    from navexp.config.validate import validate
     from navexp.episode.loop import run_episode
     from navexp.log.sink import McapSink, encode_state_wire
 

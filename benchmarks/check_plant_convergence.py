@@ -30,7 +30,7 @@ def _run(overrides):
     from omegaconf import OmegaConf  # noqa: PLC0415
 
     import navexp.app.task  # noqa: F401,PLC0415
-    from navexp.config.schema import validate  # noqa: PLC0415
+    from navexp.config.validate import validate  # noqa: PLC0415
     from navexp.episode.loop import run_episode  # noqa: PLC0415
 
     with initialize_config_dir(config_dir=os.path.abspath(CONF), version_base=None):

@@ -64,7 +64,7 @@ def set_dotted(cfg, dotted, value):
 
 def run_one(job):
     """job = (overrides, sets dict, layout seed) -> result dict (layout info, outcome, amygdala signals)."""
-    from navexp.config.schema import validate  # noqa: PLC0415
+    from navexp.config.validate import validate  # noqa: PLC0415
     from navexp.episode.loop import run_episode  # noqa: PLC0415
     from navexp.scenario.layouts import dead_end_layout  # noqa: PLC0415
 
@@ -164,7 +164,7 @@ def main(argv=None):
                 cfg = compose(("experiment=fig11_avoider", f"avoider={av}", f"env.layout.kind={a.kind}", *MODES[m]))
                 for k, v in sets.items():
                     set_dotted(cfg, k, v)
-                from navexp.config.schema import validate  # noqa: PLC0415
+                from navexp.config.validate import validate  # noqa: PLC0415
 
                 validate(cfg)
     except Exception as e:  # noqa: BLE001

@@ -37,7 +37,7 @@ SPEED = 0.15
 
 
 def run_one(job):
-    from navexp.config.schema import validate  # noqa: PLC0415
+    from navexp.config.validate import validate  # noqa: PLC0415
     from navexp.episode.loop import run_episode  # noqa: PLC0415
     from navexp.sim.world import ObstacleSpec  # noqa: PLC0415
 

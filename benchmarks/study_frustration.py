@@ -34,7 +34,7 @@ def wide_shallow_u(cfg):
 
 
 def run(scene, avoider, sets):
-    from navexp.config.schema import validate  # noqa: PLC0415
+    from navexp.config.validate import validate  # noqa: PLC0415
     from navexp.episode.loop import run_episode  # noqa: PLC0415
 
     cfg = compose(("experiment=fig11_dead_end", f"avoider={avoider}"))

@@ -54,7 +54,7 @@ def _set(cfg, dotted, value):
 def one(job):
     """job = (overrides tuple, {dotted: value}, extra) -> outcome dict."""
     from navexp.app.net_cache import PlannerCache  # noqa: PLC0415
-    from navexp.config.schema import validate  # noqa: PLC0415
+    from navexp.config.validate import validate  # noqa: PLC0415
     from navexp.episode.loop import run_episode  # noqa: PLC0415
 
     overrides, sets, extra = job

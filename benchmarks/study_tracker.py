@@ -55,7 +55,7 @@ def _compose(overrides):
 def one(job):
     """job = (overrides, fig15 shift or None, cache dir) -> the run's metrics and status."""
     from navexp.app.net_cache import PlannerCache  # noqa: PLC0415
-    from navexp.config.schema import validate  # noqa: PLC0415
+    from navexp.config.validate import validate  # noqa: PLC0415
     from navexp.episode.loop import run_episode  # noqa: PLC0415
 
     overrides, shift, cache = job

@@ -52,7 +52,7 @@ ConfigStore.instance().store(group="hydra/launcher", name="navexp_slurm", node=N
 ConfigStore.instance().store(group="hydra/launcher", name="navexp_submitit_local",
                              node=NavexpSubmititLocalLauncherConf, provider="navexp")
 
-# ${navexp.job_dir:...} in conf/config.yaml's hydra.sweep.subdir (also registered by navexp.app.task, for launchers
+# ${navexp.job_dir:...} in conf/config.yaml's hydra.sweep.subdir (also registered by navexp.app.schemas, for launchers
 # whose workers import only the task)
 from navexp.app.jobdir import register_job_dir_resolver  # noqa: E402
 

@@ -1,7 +1,7 @@
 """``hydra/sweeper=navexp_basic`` (navexp's default): Hydra's basic sweeper with an up-front check and a summary.
 
 - Before any job starts, the jobs of a covering subset of the sweep (every value of every swept key at least
-  once) are composed (a wrong key, type or option) AND validated semantically with ``navexp.config.schema.validate``
+  once) are composed (a wrong key, type or option) AND validated semantically with ``navexp.config.validate.validate``
   (a negative gain, a start inside an obstacle...): one invalid value refuses the whole sweep, one line naming
   it, exit 2, nothing run. (Hydra's basic sweeper composes every job serially up front, ~0.1-0.2 s each: as long
   as the episodes themselves for a 600-run sweep.) A value that is invalid only in combination with another is
@@ -102,7 +102,8 @@ class NavexpBasicSweeper(BasicSweeper):
     @staticmethod
     def _semantic_check(sweep_cfg, overrides: Sequence[str]) -> None:
         try:
-            from navexp.config.schema import Config, ConfigError, validate  # noqa: PLC0415
+            from navexp.config.schema import Config, ConfigError  # noqa: PLC0415
+            from navexp.config.validate import validate  # noqa: PLC0415
         except ImportError:  # the sweeper used by another application
             return
         HydraConfig.instance().set_config(sweep_cfg)

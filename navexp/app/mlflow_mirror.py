@@ -250,7 +250,7 @@ def mirror_job(job_dir: Path, uri: str, experiment: str, log_mcap: bool = False,
                bundle: Optional[str] = None) -> Optional[dict]:
     """Mirror the finished job in ``job_dir`` and record the outcome in its summary; returns the note written
     (None when there is no finished summary, or a skipped job already mirrored to this store)."""
-    from .task import write_json_atomic  # noqa: PLC0415
+    from .jsonio import write_json_atomic  # noqa: PLC0415
 
     job_dir = Path(job_dir).resolve()
     summary = _read_summary(job_dir)

@@ -1,6 +1,6 @@
 """A stop request that long computations poll (numerical core: no I/O, no signal handling here).
 
-The run layer (:mod:`navexp.app.task`) turns SIGTERM/SIGINT into :func:`request`; the planner's compiled training
+The run layer (:mod:`navexp.app.signals`) turns SIGTERM/SIGINT into :func:`request`; the planner's compiled training
 and flow loops poll :func:`poll` (through ``numba.objmode``, every few milliseconds of work) and return early,
 and the episode's step loop ends at its next block of steps. A result computed after a stop request is never
 cached (the planner checks :func:`requested`). Polling touches no arithmetic: results are unchanged.

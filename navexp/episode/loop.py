@@ -124,7 +124,9 @@ def _world_and_path(cfg: Config, planner_cache):
 def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
                 should_stop: Optional[Callable[[], bool]] = None, planner_cache=None,
                 keep_trace: bool = True) -> EpisodeResult:
-    """Simulate one episode. ``cfg`` must have passed :func:`navexp.config.schema.validate`.
+    """Simulate one episode. ``cfg`` must have passed :func:`navexp.config.validate.validate`: either the config
+    it returns (``env.scene`` already generated: the run layer passes that one) or the config it checked (the
+    scene is generated here, by :func:`navexp.config.schema.with_scene`, a no-op on a resolved config).
 
     ``sink`` (optional) receives ``begin(scene)``, ``write(block)`` every
     ``cfg.log.flush_every`` steps and ``end(result)``. ``should_stop`` is polled
@@ -135,7 +137,7 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
     keeps no trace in memory (``result.trace`` empty), so a long run's memory stays ~100 B per step.
     """
     wall0 = time.perf_counter()
-    cfg = with_scene(cfg)  # env.scene's generated start, goal and known obstacles (navexp.scenario.scenes)
+    cfg = with_scene(cfg)  # env.scene's generated start, goal and known obstacles, unless already resolved
     env, tc = cfg.env, cfg.tracker
     T0, R = env.T0, env.robot.R
     world, path, plan_info, plan_arrays, layout, setup_error = _world_and_path(cfg, planner_cache)

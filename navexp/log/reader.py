@@ -607,13 +607,14 @@ def parse_config(yaml_text: str):
     ``yaml.safe_load`` only (no Python tags); anchors/aliases (YAML bombs) and
     ``${...}`` interpolations are refused; the data is merged onto
     ``OmegaConf.structured(Config)`` so unknown keys and wrong types fail with
-    the key's name; then the semantic checks of :func:`navexp.config.schema.validate`.
+    the key's name; then the semantic checks of :func:`navexp.config.validate.validate`.
     """
     import yaml
     from omegaconf import OmegaConf
     from omegaconf.errors import OmegaConfBaseException
 
-    from navexp.config.schema import Config, ConfigError, validate
+    from navexp.config.schema import Config, ConfigError
+    from navexp.config.validate import validate
 
     if not isinstance(yaml_text, str):
         raise LogError("config: not text")

@@ -7,7 +7,7 @@ trajectory) and ``signals.png`` (posture errors, velocities against their
 targets, torques, mode, clearance, avoider and RBF signals where logged);
 ``--animate`` writes ``replay.gif`` (Pillow; ``replay.mp4`` too when ffmpeg is
 on PATH). ``--verify`` re-simulates the run from the config stored in the log
-(parsed safely, see :mod:`navexp.log.reader`) through :func:`navexp.app.task.execute`
+(parsed safely, see :mod:`navexp.log.reader`) through :func:`navexp.app.execute.execute`
 into a temporary folder and compares every ``/state`` payload byte for byte.
 
 Exit status: 0 done / exact match, 1 mismatch, 2 bad input (unreadable,
@@ -281,10 +281,11 @@ def _cross_backend(log: NavexpLog, fresh: NavexpLog, logged_backend: str, summar
 
 def verify(log: NavexpLog, keep_dir: Optional[Path] = None) -> VerifyResult:
     """Re-simulate ``log`` from its stored config and compare every /state payload."""
-    from navexp.app.task import execute
+    from navexp.app.execute import execute
 
     from navexp.config.budget import BudgetConf  # noqa: PLC0415
-    from navexp.config.schema import ConfigError, validate  # noqa: PLC0415
+    from navexp.config.schema import ConfigError  # noqa: PLC0415
+    from navexp.config.validate import validate  # noqa: PLC0415
 
     cfg = log.config()  # LogError when the stored config is unsafe or invalid
     # in isolation: no path from the log is used (the planner cache it names, its output folders), the

@@ -25,7 +25,7 @@ HOME_SLOW_M = 0.1  # terminal="home": the virtual reference speed falls linearly
 class TrackerConf:
     """Tracker parameters (paper notes §4 defaults)."""
 
-    name: str = "pd"  # a variant of navexp.tracker.loops.VELOCITY_LOOPS (checked by navexp.config.schema.validate)
+    name: str = "pd"  # a variant of navexp.tracker.loops.VELOCITY_LOOPS (checked by navexp.config.validate.validate)
     v_r: float = 0.25  # reference speed along the path, m/s
     k1: float = 10.0  # eq. (17), 1/s
     k2: float = 64.0  # eq. (17), 1/m^2

@@ -13,7 +13,7 @@ from scipy import stats
 from analysis.aggregate import failures, group_stats, load_runs, main as aggregate_main, write_tables
 from analysis.report import CLAIMS, build_report, evaluate_claim, main as report_main
 from analysis.report import _derived  # noqa: PLC2701 - the derived success/collided columns
-from navexp.app.task import execute
+from navexp.app.execute import execute
 from navexp.config.schema import Config
 
 

@@ -14,7 +14,7 @@ from conftest import REPO, SHORT
 from testkit import read_topics
 
 from navexp.app import task as app  # noqa: F401  (registers the schemas)
-from navexp.config.schema import validate
+from navexp.config.validate import validate
 
 
 def option_files():

@@ -17,9 +17,9 @@ from mcap.reader import make_reader
 from conftest import SHORT, run_cli, signal_single_run, wait_for
 from testkit import pids_writing
 
-import navexp.app.task
+import navexp.app.jsonio
 import navexp.log.sink
-from navexp.app.task import RunFolderError, execute
+from navexp.app.execute import RunFolderError, execute
 from navexp.config.schema import Config
 from navexp.log.sink import STATE_MESSAGE
 
@@ -244,7 +244,7 @@ def test_execute_refuses_unwritable_folder_in_process(tmp_path, monkeypatch, ear
     def denied(*_a, **_k):
         raise PermissionError(errno.EACCES, "Permission denied")
 
-    monkeypatch.setattr(navexp.app.task, "open", denied, raising=False)  # every file the run layer opens
+    monkeypatch.setattr(navexp.app.jsonio, "open", denied, raising=False)  # the summary's writer opens it
     with pytest.raises(RunFolderError) as ei:
         execute(Config(), tmp_path / "runs" / "new")
     msg = str(ei.value)

@@ -7,7 +7,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 import navexp.app.task  # noqa: F401 - registers the config schemas
-from navexp.app.task import config_hash
+from navexp.app.provenance import config_hash
 from navexp.app.paths import config_dir
 
 from conftest import SHORT
@@ -59,7 +59,8 @@ def test_summary_records_them_and_relabelling_a_sweep_reruns_nothing(cli):
     ("notes=" + "x" * 8001, "notes"),
 ])
 def test_bad_labels_are_refused_naming_the_key(override, key):
-    from navexp.config.schema import ConfigError, validate
+    from navexp.config.schema import ConfigError
+    from navexp.config.validate import validate
     with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
         cfg = OmegaConf.to_object(compose("config", overrides=[override]))
     with pytest.raises(ConfigError) as e:

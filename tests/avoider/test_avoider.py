@@ -507,7 +507,8 @@ def test_stall_escape_gets_the_variant_out_of_a_v_apex(half_deg):
     turn toward σ balance (nothing moves by 1 cm in the last 10 s of 40). The stall escape (wheel commands
     < stall_speed_mps for stall_time_s) turns it in place until the front is clear: it leaves the V and
     reaches the goal behind it without touching a wall."""
-    from navexp.config.schema import Config, EnvConf, validate
+    from navexp.config.schema import Config, EnvConf
+    from navexp.config.validate import validate
     from navexp.episode.loop import run_episode
     from navexp.planner.params import PlannerParams
 

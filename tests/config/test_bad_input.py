@@ -29,8 +29,9 @@ from omegaconf import OmegaConf
 from conftest import REPO, SHORT, run_cli
 
 from navexp.app import task as app  # noqa: F401  (registers the schemas)
-from navexp.app.task import execute
-from navexp.config.schema import Config, ConfigError, validate
+from navexp.app.execute import execute
+from navexp.config.schema import Config, ConfigError
+from navexp.config.validate import validate
 from navexp.episode.loop import run_episode
 from navexp.base.status import STATUSES
 from navexp.tracker.reference import Reference

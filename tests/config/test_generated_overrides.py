@@ -1,6 +1,6 @@
 """500 generated override sets through Hydra's compose + validate + a few steps, in-process (issue 17 item 8):
 every one either is refused as invalid input (a Hydra/OmegaConf composition error that
-``navexp.app.task.input_error_message`` turns into one line, or a ConfigError) or runs; no other exception
+``navexp.app.cli_errors.input_error_message`` turns into one line, or a ConfigError) or runs; no other exception
 (a traceback) anywhere."""
 from __future__ import annotations
 
@@ -15,8 +15,10 @@ from omegaconf import OmegaConf
 from conftest import REPO
 
 from navexp.app import task as app  # noqa: F401  (registers the schemas)
-from navexp.app.task import check_overrides, input_error_message
-from navexp.config.schema import ConfigError, validate
+from navexp.app.cli_errors import input_error_message
+from navexp.app.overrides import check_overrides
+from navexp.config.schema import ConfigError
+from navexp.config.validate import validate
 from navexp.episode.loop import run_episode
 from navexp.base.status import STATUSES
 

@@ -9,7 +9,8 @@ from omegaconf import OmegaConf
 from conftest import REPO
 
 from navexp.app import task as app  # noqa: F401  (registers the schemas)
-from navexp.config.schema import ConfigError, validate
+from navexp.config.schema import ConfigError
+from navexp.config.validate import validate
 from navexp.sim.plant import Plant
 
 BASE = ["env=empty", "planner=straight"]

@@ -14,7 +14,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 import navexp.app.task  # noqa: F401  (registers the config schemas)
-from navexp.config.schema import validate
+from navexp.config.validate import validate
 from navexp.episode.loop import run_episode
 from navexp.episode.metrics import chatter_mask
 

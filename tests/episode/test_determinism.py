@@ -14,7 +14,7 @@ from mcap.reader import make_reader
 
 from conftest import run_cli
 
-from navexp.app.task import execute
+from navexp.app.execute import execute
 from navexp.config.schema import Config
 
 SCENE = ["env.start=[0.0,2.0,0.0]", "env.goal=[0.4,1.9]", "env.obstacles=[{circles:[[0.3,2.15,0.04]]}]"]

@@ -5,7 +5,8 @@ import json
 import numpy as np
 
 from conftest import SHORT
-from navexp.config.schema import Config, validate
+from navexp.config.schema import Config
+from navexp.config.validate import validate
 from navexp.episode.loop import run_episode
 from navexp.log.reader import read_log
 

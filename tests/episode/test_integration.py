@@ -12,7 +12,8 @@ from omegaconf import OmegaConf
 
 import navexp.app.task  # noqa: F401  (registers the config schemas)
 from navexp.app.net_cache import PlannerCache
-from navexp.config.schema import ConfigError, validate
+from navexp.config.schema import ConfigError
+from navexp.config.validate import validate
 from navexp.episode.loop import MODE_AVOID, MODE_TRACK, run_episode
 from navexp.tracker.reference import Reference
 

@@ -21,7 +21,8 @@ import pytest
 import navexp.tracker.loops as adaptive
 from navexp.tracker.loops import FELLoop
 from navexp.avoider.vehicle import AvoiderParams
-from navexp.config.schema import Config, validate
+from navexp.config.schema import Config
+from navexp.config.validate import validate
 from navexp.episode.loop import run_episode
 from navexp.tracker.rbf.net import RBFDiverged, RBFParams
 from navexp.tracker.kinematics import TrackerConf

@@ -9,7 +9,7 @@ import pytest
 
 from conftest import compose_config
 
-from navexp.app import task as app
+from navexp.app.execute import execute
 from navexp.log.reader import read_log
 from navexp.episode.metrics import compute_metrics
 from navexp.sim.plant import NUMBA_AVAILABLE, rk4_step_numba, rk4_step_python
@@ -37,7 +37,7 @@ SCENES = {
 @pytest.mark.parametrize("scene", list(SCENES))
 def test_metrics_recomputed_from_the_log_equal_the_summary(scene, tmp_path):
     cfg = _cfg(*SCENES[scene], f"cache_dir={tmp_path / 'cache'}")
-    summary = app.execute(cfg, tmp_path / "run")
+    summary = execute(cfg, tmp_path / "run")
     assert summary["status"] in ("ok", "collision", "timeout")
     on_disk = json.loads((tmp_path / "run" / "summary.json").read_text())
     log = read_log(tmp_path / "run" / "run.mcap")

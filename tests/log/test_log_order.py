@@ -14,7 +14,7 @@ from mcap_protobuf.decoder import DecoderFactory
 from omegaconf import OmegaConf
 
 import navexp.app.task  # noqa: F401 - registers the config schemas
-from navexp.app.task import execute
+from navexp.app.execute import execute
 from navexp.log.salvage import salvage
 
 REPO = Path(__file__).resolve().parents[2]

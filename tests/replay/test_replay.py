@@ -12,7 +12,7 @@ import pytest
 from mcap.writer import CompressionType, Writer
 from omegaconf import OmegaConf
 
-from navexp.app.task import execute
+from navexp.app.execute import execute
 from navexp.config.schema import Config
 from navexp.log.sink import STATE_MESSAGE, state_file_descriptor_set
 from navexp.log.reader import MAGIC, LogError, parse_config, read_log

@@ -100,7 +100,8 @@ def test_free_path_exists_against_the_yardstick():
 
 
 def test_walled_in_goal_by_unknown_obstacles_ends_error_before_simulation():
-    from navexp.config.schema import Config, EnvConf, validate
+    from navexp.config.schema import Config, EnvConf
+    from navexp.config.validate import validate
     from navexp.episode.loop import run_episode
     from navexp.planner.params import PlannerParams
     from navexp.sim.world import ObstacleSpec

@@ -13,7 +13,8 @@ matplotlib.use("Agg")
 import numpy as np
 import pytest
 
-from navexp.config.schema import ConfigError, with_scene, validate
+from navexp.config.schema import ConfigError, with_scene
+from navexp.config.validate import validate
 from navexp.sim.geometry import circle_surface_distance, densify
 from navexp.sim.shortest_path import shortest_path
 from navexp.scenario.scenes import DEFAULT_BOUNDS, SCENE_MARGIN, SCENE_SEED, generated_scene, random_known_scene

@@ -4,7 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from navexp.config.schema import Config, validate
+from navexp.config.schema import Config
+from navexp.config.validate import validate
 from navexp.episode.loop import run_episode
 from navexp.sim.plant import FrictionParams
 from navexp.tracker.reference import Reference

@@ -7,7 +7,8 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from navexp.app import task as app  # noqa: F401  (registers the schemas)
-from navexp.config.schema import ConfigError, validate
+from navexp.config.schema import ConfigError
+from navexp.config.validate import validate
 from navexp.episode.loop import run_episode
 
 from pathlib import Path
