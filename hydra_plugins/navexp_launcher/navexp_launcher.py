@@ -124,6 +124,139 @@ class _Worker:
         self.out_dir: Optional[str] = None
 
 
+class _Sweep:
+    """One launch: its jobs handed to ``k`` worker processes in order, each result recorded as it arrives, a
+    dead worker's job reported ``interrupted`` (and the worker replaced while jobs remain), a stop signal
+    forwarded to the running jobs (a worker still busy ``stop_grace_s`` after it is killed)."""
+
+    def __init__(self, ctx, state, job_overrides: Sequence[Sequence[str]], initial_job_idx: int,
+                 progress: Progress, stop_grace_s: float) -> None:
+        self.ctx, self.state, self.progress, self.stop_grace_s = ctx, state, progress, stop_grace_s
+        self.job_overrides, self.initial_job_idx = job_overrides, initial_job_idx
+        self.results: List[Optional[Dict]] = [None] * len(job_overrides)
+        self.todo = list(range(len(job_overrides)))
+        self.todo.reverse()  # pop() from the end: jobs start in order
+        self.workers: List[_Worker] = []
+        self.stop_sig: Optional[int] = None
+        self.stop_at = 0.0
+        self.last_forward = 0.0
+
+    def on_stop(self, signum, _frame) -> None:
+        if self.stop_sig is None:
+            self.stop_sig, self.stop_at = signum, time.monotonic()
+
+    def run(self, k: int) -> None:
+        """Run the jobs on ``k`` workers until all are done or a stop signal ends the sweep; no worker outlives it."""
+        old = {s: signal.signal(s, self.on_stop) for s in STOP_SIGNALS}
+        try:
+            self.workers = [_Worker(self.ctx, self.state) for _ in range(k)]
+            while True:
+                if self.stop_sig is None and output_gone():  # `| head -1` has its line: stop as after SIGPIPE
+                    self.on_stop(signal.SIGPIPE, None)
+                if self.stop_sig is None:
+                    self._dispatch()
+                busy = [w for w in self.workers if w.job is not None]
+                if not busy:
+                    if not self.todo or self.stop_sig is not None:
+                        break
+                if self.stop_sig is not None:
+                    self._stop_busy(busy)
+                ready = mp_wait([w.conn for w in busy] + [w.proc.sentinel for w in busy], timeout=0.2)
+                for w in list(busy):
+                    if w.conn in ready:
+                        self._receive(w)
+                    if w.job is not None and (w.proc.sentinel in ready or not w.proc.is_alive()):
+                        self._reap(w)
+        finally:
+            self._shut_down()
+            for s, h in old.items():
+                signal.signal(s, h)
+            self.progress.close()
+
+    def _dispatch(self) -> None:
+        """The next jobs to the idle workers."""
+        for w in list(self.workers):
+            if w.job is None and self.todo:
+                pos = self.todo.pop()
+                try:
+                    w.conn.send((pos, self.initial_job_idx + pos, list(self.job_overrides[pos])))
+                    w.job, w.out_dir = pos, None
+                except (OSError, ValueError):  # an idle worker that died: replace it, job kept
+                    self.todo.append(pos)
+                    self.workers.remove(w)
+                    w.proc.join(0.1)
+                    self.workers.append(_Worker(self.ctx, self.state))
+
+    def _stop_busy(self, busy: List[_Worker]) -> None:
+        """The stop signal forwarded to the running jobs, repeated; their workers killed after the grace time."""
+        now = time.monotonic()
+        if now - self.stop_at > self.stop_grace_s:
+            for w in busy:
+                log.warning(f"job #{self.initial_job_idx + w.job} still running {self.stop_grace_s:.0f} s "
+                            f"after {signal_name(self.stop_sig)}: killing its worker {w.proc.pid}")
+                w.proc.kill()
+        elif now - self.last_forward >= 0.5:  # forwarded, and repeated in case it arrived between steps
+            self.last_forward = now
+            for w in busy:
+                try:  # (SIGPIPE is ignored by Python: the runs are told by SIGTERM)
+                    os.kill(w.proc.pid, signal.SIGTERM if self.stop_sig == signal.SIGPIPE else self.stop_sig)
+                except ProcessLookupError:
+                    pass
+
+    def _receive(self, w: _Worker) -> None:
+        """Read what the worker sent: its job's folder ("start"), its job's result ("done": the worker is idle)."""
+        try:
+            while w.conn.poll():
+                kind, pos, payload = w.conn.recv()
+                if kind == "start":
+                    w.out_dir = payload
+                else:
+                    self.results[pos] = payload
+                    self.progress.update(payload)
+                    w.job = None
+        except (EOFError, OSError):
+            pass
+
+    def _reap(self, w: _Worker) -> None:
+        """A worker that died: its job reported ``interrupted`` (not rerun), a fresh worker while jobs remain."""
+        w.proc.join(1)
+        self._receive(w)  # it may have answered just before dying
+        if w.job is None:
+            return
+        pos = w.job
+        killed_by_us = self.stop_sig is not None
+        reason = (f"worker process {w.proc.pid} {_death(w.proc.exitcode)} while running this job"
+                  + (f" (still running {self.stop_grace_s:.0f} s after "
+                     f"{signal_name(self.stop_sig)})" if killed_by_us else "; not rerun"))
+        res = {"status": "interrupted", "finished": False, "reason": reason}
+        if w.out_dir:
+            res["out_dir"] = w.out_dir
+        self.results[pos] = res
+        self.progress.update(res)
+        log.warning(f"worker died: pid {w.proc.pid} {_death(w.proc.exitcode)} while running job "
+                    f"#{self.initial_job_idx + pos} ({' '.join(filter_overrides(self.job_overrides[pos]))}); "
+                    f"left unfinished{'' if killed_by_us else ', not rerun'}"
+                    f"{'; folder ' + w.out_dir if w.out_dir else ''}")
+        w.conn.close()
+        self.workers.remove(w)
+        if self.todo and self.stop_sig is None:
+            self.workers.append(_Worker(self.ctx, self.state))
+
+    def _shut_down(self) -> None:
+        """Every worker told to end, and killed if still alive after 2 s."""
+        for w in self.workers:
+            try:
+                w.conn.send(None)
+            except (OSError, ValueError):
+                pass
+        deadline = time.monotonic() + 2.0
+        for w in self.workers:
+            w.proc.join(max(0.0, deadline - time.monotonic()))
+            if w.proc.is_alive():
+                w.proc.kill()
+                w.proc.join(1)
+
+
 class NavexpLauncher(Launcher):
     def __init__(self, n_jobs: int = -1, progress: str = "auto", fast_compose: bool = True,
                  stop_grace_s: float = 3.0, lean_jobs: bool = True) -> None:
@@ -167,118 +300,17 @@ class NavexpLauncher(Launcher):
         log.info(f"navexp_local: launching {n} jobs on {k} worker processes, sweep output dir: {sweep_dir}")
         for pos, ovr in enumerate(job_overrides):
             log.debug("\t#{} : {}".format(initial_job_idx + pos, " ".join(filter_overrides(ovr))))
-        results: List[Optional[Dict]] = [None] * n
         progress = Progress(n, self.progress)
         state = (self.hydra_context, self.config, self.task_function, Singleton.get_state(), self.job_composer(),
                  self.lean_jobs)
         ctx = mp.get_context("fork")  # workers inherit the composed sweep and the imported modules
         sys.stdout.flush()
         sys.stderr.flush()
-        todo = list(range(n))
-        todo.reverse()  # pop() from the end: jobs start in order
-        workers: List[_Worker] = []
-        stop = {"sig": None, "at": 0.0}
-
-        def on_stop(signum, _frame):
-            if stop["sig"] is None:
-                stop["sig"], stop["at"] = signum, time.monotonic()
-
-        def receive(w: _Worker) -> None:
-            """Read what the worker sent: its job's folder ("start"), its job's result ("done": the worker is idle)."""
-            try:
-                while w.conn.poll():
-                    kind, pos, payload = w.conn.recv()
-                    if kind == "start":
-                        w.out_dir = payload
-                    else:
-                        results[pos] = payload
-                        progress.update(payload)
-                        w.job = None
-            except (EOFError, OSError):
-                pass
-
-        old = {s: signal.signal(s, on_stop) for s in STOP_SIGNALS}
-        last_forward = 0.0
-        try:
-            workers = [_Worker(ctx, state) for _ in range(k)]
-            while True:
-                if stop["sig"] is None and output_gone():  # `| head -1` has its line: stop as after SIGPIPE
-                    on_stop(signal.SIGPIPE, None)
-                if stop["sig"] is None:
-                    for w in list(workers):
-                        if w.job is None and todo:
-                            pos = todo.pop()
-                            try:
-                                w.conn.send((pos, initial_job_idx + pos, list(job_overrides[pos])))
-                                w.job, w.out_dir = pos, None
-                            except (OSError, ValueError):  # an idle worker that died: replace it, job kept
-                                todo.append(pos)
-                                workers.remove(w)
-                                w.proc.join(0.1)
-                                workers.append(_Worker(ctx, state))
-                busy = [w for w in workers if w.job is not None]
-                if not busy:
-                    if not todo or stop["sig"] is not None:
-                        break
-                if stop["sig"] is not None:
-                    now = time.monotonic()
-                    if now - stop["at"] > self.stop_grace_s:
-                        for w in busy:
-                            log.warning(f"job #{initial_job_idx + w.job} still running {self.stop_grace_s:.0f} s "
-                                        f"after {signal_name(stop['sig'])}: killing its worker {w.proc.pid}")
-                            w.proc.kill()
-                    elif now - last_forward >= 0.5:  # forwarded, and repeated in case it arrived between steps
-                        last_forward = now
-                        for w in busy:
-                            try:  # (SIGPIPE is ignored by Python: the runs are told by SIGTERM)
-                                os.kill(w.proc.pid, signal.SIGTERM if stop["sig"] == signal.SIGPIPE else stop["sig"])
-                            except ProcessLookupError:
-                                pass
-                ready = mp_wait([w.conn for w in busy] + [w.proc.sentinel for w in busy], timeout=0.2)
-                for w in list(busy):
-                    if w.conn in ready:
-                        receive(w)
-                    if w.job is not None and (w.proc.sentinel in ready or not w.proc.is_alive()):
-                        w.proc.join(1)
-                        receive(w)  # it may have answered just before dying
-                        if w.job is None:
-                            continue
-                        pos = w.job
-                        killed_by_us = stop["sig"] is not None
-                        reason = (f"worker process {w.proc.pid} {_death(w.proc.exitcode)} while running this job"
-                                  + (f" (still running {self.stop_grace_s:.0f} s after "
-                                     f"{signal_name(stop['sig'])})" if killed_by_us else "; not rerun"))
-                        res = {"status": "interrupted", "finished": False, "reason": reason}
-                        if w.out_dir:
-                            res["out_dir"] = w.out_dir
-                        results[pos] = res
-                        progress.update(res)
-                        log.warning(f"worker died: pid {w.proc.pid} {_death(w.proc.exitcode)} while running job "
-                                    f"#{initial_job_idx + pos} ({' '.join(filter_overrides(job_overrides[pos]))}); "
-                                    f"left unfinished{'' if killed_by_us else ', not rerun'}"
-                                    f"{'; folder ' + w.out_dir if w.out_dir else ''}")
-                        w.conn.close()
-                        workers.remove(w)
-                        if todo and stop["sig"] is None:
-                            workers.append(_Worker(ctx, state))
-        finally:
-            for w in workers:
-                try:
-                    w.conn.send(None)
-                except (OSError, ValueError):
-                    pass
-            deadline = time.monotonic() + 2.0
-            for w in workers:
-                w.proc.join(max(0.0, deadline - time.monotonic()))
-                if w.proc.is_alive():
-                    w.proc.kill()
-                    w.proc.join(1)
-            for s, h in old.items():
-                signal.signal(s, h)
-            progress.close()
-        rets = [self._job_return(job_overrides[pos], r) for pos, r in enumerate(results)]
-        if stop["sig"] is not None:
-            raise SweepInterrupted(stop["sig"], rets)
+        sweep = _Sweep(ctx, state, job_overrides, initial_job_idx, progress, self.stop_grace_s)
+        sweep.run(k)
+        rets = [self._job_return(job_overrides[pos], r) for pos, r in enumerate(sweep.results)]
+        if sweep.stop_sig is not None:
+            raise SweepInterrupted(sweep.stop_sig, rets)
         return rets
 
     @staticmethod
