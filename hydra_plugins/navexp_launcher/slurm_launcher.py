@@ -43,7 +43,6 @@ __all__ = ["NavexpSlurmLauncher", "NavexpSubmititLocalLauncher", "TASK_STOP_SIGN
 #: what a Slurm task may receive before it is killed: the pre-time-limit warning (submitit's --signal=USR2@...)
 #: and scancel's / the time limit's SIGTERM
 TASK_STOP_SIGNALS = (signal.SIGUSR2, signal.SIGTERM, signal.SIGINT)
-NAVEXP_KEYS = ("runs_per_task", "progress", "stop_grace_s", "fast_compose", "lean_jobs")
 
 
 class _NavexpSubmitit:
@@ -72,7 +71,7 @@ class _NavexpSubmitit:
             stop["sig"] = stop["sig"] or signum
 
         # replaces submitit's handlers for this task (SIGUSR2: requeue-or-raise; SIGTERM: ignored); during a run
-        # the run layer's own handler (navexp.app.task) takes these signals and ends the run at its next block
+        # the run layer's own handler (navexp.app.signals) takes these signals and ends the run at its next block
         old = {s: signal.signal(s, on_stop) for s in TASK_STOP_SIGNALS}
         try:
             composer = JobComposer(self.hydra_context.config_loader, self.config, enabled=self.fast_compose)
