@@ -8,7 +8,7 @@ from __future__ import annotations
 from hydra.core.config_store import ConfigStore
 from omegaconf import OmegaConf
 
-from navexp.avoider.vehicle import AvoiderParams
+from navexp.avoider.params import AvoiderParams
 from navexp.config.schema import Config, EnvConf
 from navexp.planner.params import PlannerParams
 from navexp.scenario.scenes import FIG10_CIRCLES

@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass, field
 from typing import List, Optional
 
-from navexp.avoider.vehicle import AvoiderParams
+from navexp.avoider.params import AvoiderParams
 from .budget import BudgetConf
 from navexp.scenario.layouts import KINDS as LAYOUT_KINDS
 from navexp.planner.params import PlannerParams

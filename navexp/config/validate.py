@@ -180,8 +180,10 @@ def validate(cfg: Config) -> Config:
            f"(length {ref_len:.4g} m at v_r = {cfg.tracker.v_r} m/s, env.T0 = {env.T0} s)")
     _sub(cfg.planner, "planner")
     _sub(cfg.avoider, "avoider")
-    _check(not (cfg.avoider_only and cfg.avoider.name == "none"), "avoider_only",
-           "needs an avoider (avoider=nn1|nn2|plain|emotional), got avoider=none")
+    avoiders = REGISTRIES["avoider"]
+    _check(not (cfg.avoider_only and not avoiders[cfg.avoider.name].impl.active), "avoider_only",
+           f"needs an avoider (avoider={'|'.join(v.name for v in avoiders if v.impl.active)}), "
+           f"got avoider={cfg.avoider.name}")
     _check(cfg.seed >= 0, "seed", f"must be non-negative, got {cfg.seed}")
     _check_labels(cfg.tags, cfg.notes)
     _check_tracking(cfg.tracking)
