@@ -24,7 +24,7 @@ import numpy as np
 
 def _run(overrides):
     from navexp.app.compose import compose_run_config  # noqa: PLC0415
-    from navexp.config.schema import validate  # noqa: PLC0415
+    from navexp.config.validate import validate  # noqa: PLC0415
     from navexp.episode.loop import run_episode  # noqa: PLC0415
 
     cfg = compose_run_config(["hydra/launcher=basic", *overrides], validate=False)  # validated without the log

@@ -16,10 +16,12 @@ from collections.abc import Iterable
 from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig, OmegaConf, flag_override
 
-from navexp.config.schema import Config, ConfigError, validate as validate_config
+from navexp.config.schema import Config, ConfigError
+from navexp.config.validate import validate as validate_config
 
 from .paths import config_dir
-from .task import _tracking_without_backend, check_overrides  # the import registers the schemas and resolvers
+from . import schemas  # noqa: F401 - registers the config schemas and resolvers (at import)
+from .overrides import check_overrides, tracking_without_backend
 
 __all__ = ["compose_dictconfig", "compose_run_config"]
 
@@ -44,14 +46,14 @@ def compose_run_config(overrides: Iterable[str] = (), *, validate: bool = True) 
 
     With ``validate`` (the default) it is checked as the command line checks it before any work: boolean keys
     take only true/false/null (:func:`navexp.app.task.check_overrides`), ``tracking.*`` needs ``tracking=mlflow``,
-    and :func:`navexp.config.schema.validate`; a refusal raises ConfigError naming the key. ``validate=False``
+    and :func:`navexp.config.validate.validate`; a refusal raises ConfigError naming the key. ``validate=False``
     returns the composed config unchecked (for a caller that edits it and validates afterwards)."""
     ovs = _override_list(overrides)
     if validate:
         check_overrides(ovs)
     cfg = compose_dictconfig(ovs, hydra_node=validate)
     if validate:
-        stray = _tracking_without_backend(cfg.hydra, ovs)
+        stray = tracking_without_backend(cfg.hydra, ovs)
         if stray:
             raise ConfigError(f"{stray}: has no effect without tracking=mlflow (the default is tracking=none)")
         with flag_override(cfg, ["struct", "readonly"], False):  # as hydra.compose drops it

@@ -2,7 +2,7 @@
 
 ``yaml.safe_load`` only (no Python tags); anchors/aliases (YAML bombs), nesting deeper than MAX_CONFIG_DEPTH
 and ``${...}`` interpolations are refused before the data is merged onto the structured
-``navexp.config.schema.Config`` and checked by :func:`navexp.config.schema.validate`. Nothing from the
+``navexp.config.schema.Config`` and checked by :func:`navexp.config.validate.validate`. Nothing from the
 file is executed, evaluated, unpickled or instantiated.
 """
 from __future__ import annotations
@@ -69,7 +69,8 @@ def _to_config(data: dict):
     from omegaconf import OmegaConf
     from omegaconf.errors import OmegaConfBaseException
 
-    from navexp.config.schema import Config, ConfigError, validate
+    from navexp.config.schema import Config, ConfigError
+    from navexp.config.validate import validate
 
     try:
         merged = OmegaConf.merge(OmegaConf.structured(Config), OmegaConf.create(data))
@@ -92,7 +93,7 @@ def parse_config(yaml_text: str):
     ``yaml.safe_load`` only (no Python tags); anchors/aliases (YAML bombs) and
     ``${...}`` interpolations are refused; the data is merged onto
     ``OmegaConf.structured(Config)`` so unknown keys and wrong types fail with
-    the key's name; then the semantic checks of :func:`navexp.config.schema.validate`.
+    the key's name; then the semantic checks of :func:`navexp.config.validate.validate`.
     """
     if not isinstance(yaml_text, str):
         raise LogError("config: not text")

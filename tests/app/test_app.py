@@ -11,7 +11,7 @@ import pytest
 from conftest import REPO, SHORT, compose_config, slow_except
 from testkit import read_topics
 
-from navexp.config.schema import validate
+from navexp.config.validate import validate
 
 
 def option_files():

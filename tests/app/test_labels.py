@@ -5,7 +5,7 @@ import json
 import pytest
 from omegaconf import OmegaConf
 
-from navexp.app.task import config_hash
+from navexp.app.provenance import config_hash
 
 from conftest import SHORT, compose_config, compose_dictconfig, slow_except
 
@@ -56,7 +56,8 @@ def test_summary_records_them_and_relabelling_a_sweep_reruns_nothing(cli):
     ("notes=" + "x" * 8001, "notes"),
 ], lambda c: c[0] in ("tags=[status]", "notes=" + "x" * 8001)))
 def test_bad_labels_are_refused_naming_the_key(override, key):
-    from navexp.config.schema import ConfigError, validate
+    from navexp.config.schema import ConfigError
+    from navexp.config.validate import validate
     cfg = compose_config(override)
     with pytest.raises(ConfigError) as e:
         validate(cfg)

@@ -160,7 +160,8 @@ def test_none_leaves_the_trackers_command_untouched():
     """avoider=none with an unknown obstacle on the path: every period is tracking mode and the target
     velocities are Kanayama's eq. (17) of the logged posture error, written out here (straight reference:
     ω_r = 0; limiter off), also while the obstacle is sensed."""
-    from navexp.config.schema import Config, ConfigError, EnvConf, validate
+    from navexp.config.schema import Config, ConfigError, EnvConf
+    from navexp.config.validate import validate
     from navexp.episode.loop import run_episode
     from navexp.planner.params import PlannerParams
     from navexp.sim.world import ObstacleSpec

@@ -26,8 +26,9 @@ from hypothesis import strategies as st
 
 from conftest import SHORT, compose_config, run_cli, slow_except
 
-from navexp.app.task import execute
-from navexp.config.schema import Config, ConfigError, validate
+from navexp.app.execute import execute
+from navexp.config.schema import Config, ConfigError
+from navexp.config.validate import validate
 from navexp.episode.loop import run_episode
 from navexp.base.status import STATUSES
 from navexp.tracker.reference import Reference

@@ -6,7 +6,8 @@ import pytest
 
 from conftest import compose_config, slow_except
 
-from navexp.config.schema import ConfigError, validate
+from navexp.config.schema import ConfigError
+from navexp.config.validate import validate
 from navexp.sim.plant import Plant
 
 BASE = ["env=empty", "planner=straight"]

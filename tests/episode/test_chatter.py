@@ -9,7 +9,7 @@ scenes chatter, so the check can fail. ``benchmarks/study_tracker.py`` runs the 
 import numpy as np
 import pytest
 
-from navexp.config.schema import validate
+from navexp.config.validate import validate
 from navexp.episode.loop import run_episode
 from navexp.episode.metrics import chatter_mask
 

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from navexp.app.net_cache import PlannerCache
-from navexp.config.schema import ConfigError, validate
+from navexp.config.schema import ConfigError
+from navexp.config.validate import validate
 from navexp.episode.loop import MODE_AVOID, MODE_TRACK, run_episode
 from navexp.tracker.reference import Reference
 

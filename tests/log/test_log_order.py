@@ -11,7 +11,7 @@ from mcap.stream_reader import StreamReader
 from mcap_protobuf.decoder import DecoderFactory
 from omegaconf import OmegaConf
 
-from navexp.app.task import execute
+from navexp.app.execute import execute
 from navexp.log.salvage import salvage
 
 from conftest import compose_dictconfig

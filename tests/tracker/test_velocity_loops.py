@@ -4,7 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from navexp.config.schema import ConfigError, validate
+from navexp.config.schema import ConfigError
+from navexp.config.validate import validate
 from navexp.episode.loop import run_episode
 
 from conftest import compose_config
