@@ -11,6 +11,7 @@ from importlib import metadata as importlib_metadata
 from pathlib import Path
 
 from navexp.config.schema import UNHASHED_KEYS
+from navexp.config.variants import FAMILIES
 
 __all__ = ["config_hash", "versions", "backend", "git_commit", "REPO_ROOT"]
 
@@ -23,8 +24,13 @@ _VERSION_PKGS = ("navexp", "numpy", "scipy", "pandas", "pyarrow", "matplotlib", 
 def config_hash(cfg_container: dict) -> str:
     """sha256 of the resolved config as canonical JSON, without the keys that change no result
     (``navexp.config.schema.UNHASHED_KEYS``: ``force``, ``cache_dir``, the labels ``tags`` and ``notes``, ``tracking``),
-    so relabelling or mirroring a finished sweep reruns nothing."""
+    so relabelling or mirroring a finished sweep reruns nothing. A variant family's ``module`` left at None (every
+    variant of navexp's own) is left out too, so the hash of a config is what it was before that key existed."""
     body = {k: v for k, v in cfg_container.items() if k not in UNHASHED_KEYS}
+    for family in FAMILIES:
+        node = body.get(family)
+        if isinstance(node, dict) and "module" in node and node["module"] is None:
+            body[family] = {k: v for k, v in node.items() if k != "module"}
     blob = json.dumps(body, sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(blob.encode()).hexdigest()
 

@@ -17,7 +17,7 @@ from .budget import LOG_BYTES_PER_STEP, MAX_LOG_BYTES
 from .budget import check as check_budget
 from .schema import (MAX_CIRCLES, MAX_DISTURBANCE_BLOCK, MAX_NOTES_LEN, MAX_OBSTACLE_SPEED, MAX_STEPS, MAX_TAG_LEN,
                      MAX_TAGS, MIN_T0, RESERVED_TAGS, Config, ConfigError, EnvConf, TrackingConf, with_scene)
-from .variants import REGISTRIES
+from .variants import REGISTRIES, import_variant_modules
 
 __all__ = ["validate"]
 
@@ -194,10 +194,14 @@ def validate(cfg: Config) -> Config:
 
 
 def _check_variant_names(cfg: Config) -> None:
+    problem = import_variant_modules(cfg)  # a variant outside navexp registers when its module imports
+    if problem:
+        raise ConfigError(problem)
     for family, registry in REGISTRIES.items():
-        name = getattr(cfg, family).name
+        name, module = getattr(cfg, family).name, getattr(cfg, family).module
+        where = f" (its module {module!r} registers none of that name)" if module else ""
         _check(name in registry, f"{family}.name",
-               f"unknown {family} {name!r}; choose one of {', '.join(registry.names())}")
+               f"unknown {family} {name!r}{where}; choose one of {', '.join(registry.names())}")
 
 
 def _check_workspace(env: EnvConf) -> None:

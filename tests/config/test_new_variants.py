@@ -111,7 +111,12 @@ def test_an_avoider_from_a_user_folder_steers_the_vehicle(user_folder):
     plain = _run(user_folder, "plain", "env=empty", "planner=straight", "avoider=plain", "tracker=pd",
                  "avoider_only=true", "env.t_max_s=2")
     assert spin["config"]["avoider"]["name"] == "spin"
-    assert spin["metrics"]["path_length_m"] < 0.01 < 0.2 < plain["metrics"]["path_length_m"]
+    # wheels at +-0.1 m/s turn the robot about the axle's midpoint at omega <= 0.1 / R (R: half the wheel base),
+    # so the logged point P, d ahead of the axle (eqs. 1-3), runs on a circle of radius d: its path over t_max is
+    # at most d * omega * t_max, while the plain vehicle drives off toward the goal
+    robot = spin["config"]["env"]["robot"]
+    bound = robot["d"] * 0.1 / robot["R"] * spin["config"]["env"]["t_max_s"]
+    assert 0.0 < spin["metrics"]["path_length_m"] <= bound * 1.01 < 0.2 < plain["metrics"]["path_length_m"]
 
 
 def test_a_module_that_does_not_import_is_refused_in_one_line(user_folder, tmp_path):
@@ -124,4 +129,27 @@ def test_a_module_that_does_not_import_is_refused_in_one_line(user_folder, tmp_p
     assert r.returncode == 2, r.stderr[-2000:]
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and "planner.module" in lines[0] and "no_such_module_here" in lines[0], lines
-    assert not (tmp_path / "run" / "summary.json").exists()
+    # the run layer records the refusal in the run folder, with no episode run
+    s = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert s["status"] == "error" and s["steps"] == 0 and "planner.module" in s["reason"], s
+
+
+@pytest.mark.parametrize("overrides, previous_release", [
+    ([], "f520f3a2492cfd33be99db4fa56c4e1a8f56af91d0a82afbe98883a347946314"),
+    (["experiment=fig13_mass_change", "tracker=pd"], "7568e27bc33360cfb59af9d9e4d59962f16bb03e32711bbc89bc7cb77f882f05"),
+    (["planner=straight", "avoider=plain", "tracker=rbf_lms"],
+     "bf2ff89bd4bbc4354b1e090609053a5fffdde11f798ac5831e97b486bb700d23"),
+])
+def test_the_module_key_leaves_the_hash_of_every_earlier_config_as_it_was(overrides, previous_release):
+    """The hashes the release before the ``module`` key computed for these configs (commit 6ee8ea3): runs it
+    finished are still recognised as finished, so a rerun skips them."""
+    from omegaconf import OmegaConf
+
+    from conftest import compose_dictconfig
+    from navexp.app.provenance import config_hash
+
+    container = OmegaConf.to_container(compose_dictconfig(*overrides), resolve=True)
+    assert all(container[f]["module"] is None for f in ("planner", "avoider", "tracker"))
+    assert config_hash(container) == previous_release
+    container["planner"]["module"] = "my_pkg.my_planner"  # a variant's module is part of what the run is
+    assert config_hash(container) != previous_release
