@@ -279,9 +279,11 @@ def _check_obstacles(env: EnvConf) -> None:
         for j, c in enumerate(ob.circles):
             _check(len(c) == 3, f"{key}.circles[{j}]", f"needs x, y, r, got {list(c)}")
             _check(c[2] > 0, f"{key}.circles[{j}]", f"radius must be positive, got {c[2]}")
-            # the start must be clear at t = 0; the goal only of static obstacles (a moving one may pass it)
+            # the start must be clear at t = 0; the goal of static obstacles, and of known ones when a planner runs
+            # (it plans among the known obstacles as they are at t = 0); a moving unknown one may pass the goal
             moving = ob.velocity[0] != 0 or ob.velocity[1] != 0
-            checked = (("env.start", env.start),) if moving else (("env.start", env.start), ("env.goal", env.goal))
+            goal_checked = not moving or (ob.known and env.path is None)
+            checked = (("env.start", env.start), ("env.goal", env.goal)) if goal_checked else (("env.start", env.start),)
             for name, p in checked:
                 gap = math.hypot(p[0] - c[0], p[1] - c[1]) - c[2] - rr
                 _check(gap >= 0, name, f"({p[0]}, {p[1]}) is inside or touching {key} (gap {gap:.4g} m)")

@@ -413,3 +413,16 @@ def test_generated_scenes_never_crash(cfg):
     assert res.status in STATUSES
     assert res.status != "error"
     assert len(res.trace) >= 1
+
+
+def test_a_goal_inside_a_moving_known_obstacle_is_refused_before_the_planner_runs():
+    """The planner plans among the known obstacles as they are at t = 0, so a goal inside a known one, moving or
+    not, leaves it no path: refused by the config check (found by test_generated_scenes_never_crash), while a
+    goal that an UNKNOWN moving obstacle covers at t = 0 is still a valid scene (it may pass)."""
+    cfg = Config()
+    cfg.env.bounds, cfg.env.start, cfg.env.goal = [0.0, 1.0, 0.0, 1.0], [0.5, 0.5, 0.0], [0.25, 0.5]
+    cfg.env.obstacles = [ObstacleSpec(circles=[[0.25, 0.5, 0.125]], known=True, velocity=[0.0, 0.25])]
+    with pytest.raises(ConfigError, match=r"^env\.goal: \(0\.25, 0\.5\) is inside or touching env\.obstacles\[0\]"):
+        validate(cfg)
+    cfg.env.obstacles = [ObstacleSpec(circles=[[0.25, 0.5, 0.125]], known=False, velocity=[0.0, 0.25])]
+    validate(cfg)
