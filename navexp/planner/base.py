@@ -132,8 +132,10 @@ class Planner:
           - /navexp_schema_planner@_here_
         name: detour
 
-    plus its import in :mod:`navexp.planner.plan` (which imports every variant, so that the registry is
-    complete; ``tests/config/test_registry.py`` fails while a YAML has no registered class). A new parameter
+    (:mod:`navexp.config.variants` imports every module of ``navexp/planner``, so the class registers with no
+    import line elsewhere; ``tests/config/test_registry.py`` fails while a YAML has no registered class). A
+    planner in a folder of the user's names its module in the YAML, ``module: my_planners``
+    (docs/architecture.md#arch-variant). A new parameter
     goes in :class:`PlannerParams` (with its check in ``validate``). The planner runs once per episode, so
     it needs no compiled per-step form.
     """

@@ -10,7 +10,8 @@ Each variant is a :class:`navexp.planner.base.Planner` subclass in its own modul
                 work) on the same net: several initial paths relaxed by the same flow, pulled taut, the
                 shortest collision-free kept.
 
-Importing this module registers every variant (a new one adds its import here). Numerics only: no Hydra,
+Importing this module registers the built-in variants in their listing order (a new module of
+``navexp/planner`` registers through :mod:`navexp.config.variants`, which imports every module there). Numerics only: no Hydra,
 no I/O.
 """
 from __future__ import annotations
