@@ -148,30 +148,15 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
         shown = path if path is not None else np.array([env.start[:2]])
         sink.begin({"world": world, "reference": ref, "path": shown, "plan": plan_info, "T0": T0})
     if setup_error is not None:  # no path at all (e.g. the goal is walled in): nothing to simulate
-        status = "interrupted" if plan_info.get("status") == "interrupted" else "error"  # a stop request in planning
-        result = EpisodeResult(status, setup_error, 0, 0.0, {"reached_goal": False, **_plan_metrics(plan_info)},
-                               np.zeros(0, dtype=STATE_DTYPE), None, plan_info, time.perf_counter() - wall0,
-                               plan_arrays, layout, final=final_row(0.0, plant.state, R, world, plant))
-        if sink is not None:
-            sink.end(result)
-        return result
+        return _unplanned(setup_error, plan_info, plan_arrays, layout, world, plant, R, sink, wall0)
     t_max = env.t_max_s if env.t_max_s is not None else 2.0 * ref.arrival_time + 10.0
     n_max = min(int(math.ceil(t_max / T0)), MAX_STEPS)
 
     # -- the period's parts (navexp.episode.steps), in the order they run ----------------
-    loop = make_velocity_loop(tc, T0, plant)
-    avoider = _make_avoider(cfg)
-    has_avoider = avoider.active  # False (avoider=none): the Kanayama law always drives
+    (loop, avoider, has_avoider, switch, goal_sense, targets, end_check, metrics_stream,
+     recorder) = _period_parts(cfg, world, ref, plant, sink, should_stop, keep_trace)
     sense = world.sense_list
-    switch = ModeSwitch(has_avoider, cfg.avoider_only, int(round(cfg.avoid_hold_s / T0)),
-                        cfg.rule1 and not cfg.avoider_only, int(round(cfg.rule1_lookahead_s / T0)), ref)
-    goal_sense = GoalSense(world.goal_list, cfg.avoider_only, env.goal,
-                           avoider.away_point if avoider.uses_progress else None)
-    targets = Targets(tc, avoider if has_avoider else None, R, T0, cfg.track_no_reverse and has_avoider)
     torques, tau_max, plant_step = loop.torques, tc.tau_max, plant.step
-    end_check = EndCheck(R, env.bounds, world.clearance_fast, env.stop_on_collision, env.goal, env.goal_tolerance)
-    metrics_stream = MetricsStream(cfg, ref)  # the metrics block by block: no whole trace needed
-    recorder = Recorder(cfg.log.flush_every, sink, should_stop, metrics_stream.add, keep_trace)
     record, loop_values, ref_at, ref_index = recorder.add, loop.record_values, ref.at, ref.index
 
     status, reason = "timeout", f"goal not reached within {t_max:.3g} s"
@@ -222,6 +207,37 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
     if sink is not None:
         sink.end(result)
     return result
+
+
+def _unplanned(setup_error, plan_info, plan_arrays, layout, world: World, plant: Plant, R: float, sink, wall0):
+    """The result of an episode with no path to follow (e.g. the goal walled in, or a stop request while
+    planning): nothing was simulated."""
+    status = "interrupted" if plan_info.get("status") == "interrupted" else "error"  # a stop request in planning
+    result = EpisodeResult(status, setup_error, 0, 0.0, {"reached_goal": False, **_plan_metrics(plan_info)},
+                           np.zeros(0, dtype=STATE_DTYPE), None, plan_info, time.perf_counter() - wall0,
+                           plan_arrays, layout, final=final_row(0.0, plant.state, R, world, plant))
+    if sink is not None:
+        sink.end(result)
+    return result
+
+
+def _period_parts(cfg: Config, world: World, ref: Reference, plant: Plant, sink, should_stop, keep_trace):
+    """The parts of one control period (:mod:`navexp.episode.steps`) and what records it, built for this
+    episode: the velocity loop, the avoider (and whether one drives), the mode switch, the goal sense, the
+    targets, the end check, the streamed metrics and the recorder."""
+    env, tc, T0, R = cfg.env, cfg.tracker, cfg.env.T0, cfg.env.robot.R
+    loop = make_velocity_loop(tc, T0, plant)
+    avoider = _make_avoider(cfg)
+    has_avoider = avoider.active  # False (avoider=none): the Kanayama law always drives
+    switch = ModeSwitch(has_avoider, cfg.avoider_only, int(round(cfg.avoid_hold_s / T0)),
+                        cfg.rule1 and not cfg.avoider_only, int(round(cfg.rule1_lookahead_s / T0)), ref)
+    goal_sense = GoalSense(world.goal_list, cfg.avoider_only, env.goal,
+                           avoider.away_point if avoider.uses_progress else None)
+    targets = Targets(tc, avoider if has_avoider else None, R, T0, cfg.track_no_reverse and has_avoider)
+    end_check = EndCheck(R, env.bounds, world.clearance_fast, env.stop_on_collision, env.goal, env.goal_tolerance)
+    metrics_stream = MetricsStream(cfg, ref)  # the metrics block by block: no whole trace needed
+    recorder = Recorder(cfg.log.flush_every, sink, should_stop, metrics_stream.add, keep_trace)
+    return loop, avoider, has_avoider, switch, goal_sense, targets, end_check, metrics_stream, recorder
 
 
 def _free_path_error(env, world: World) -> Optional[str]:

@@ -69,16 +69,21 @@ def _draw_world(ax, world, t: float):
 
 def draw_figures(log: NavexpLog, out_dir: Path) -> List[Path]:
     """Write trajectory.png and signals.png for ``log`` into ``out_dir``; return the paths."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cfg, world = _scene(log)
+    return [_trajectory_figure(log, cfg, world, out_dir / "trajectory.png"),
+            _signals_figure(log.state, cfg, out_dir / "signals.png")]
+
+
+def _trajectory_figure(log: NavexpLog, cfg, world, p: Path) -> Path:
+    """The scene, the planned path, the reference and the robot's path, drawn into ``p``."""
     plt = pyplot()
     from matplotlib.patches import Circle
 
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     s = log.state
-    cfg, world = _scene(log)
     t = s["t"]
     names = s.dtype.names
-    written = []
 
     fig, ax = plt.subplots(figsize=(6.5, 6.5))
     if world is not None:
@@ -111,10 +116,16 @@ def draw_figures(log: NavexpLog, out_dir: Path) -> List[Path]:
     ax.set_ylabel("y [m]")
     ax.legend(fontsize=7, loc="best")
     fig.tight_layout()
-    p = out_dir / "trajectory.png"
     fig.savefig(p, dpi=110)
     plt.close(fig)
-    written.append(p)
+    return p
+
+
+def _signals_figure(s, cfg, p: Path) -> Path:
+    """One panel per logged signal against time, drawn into ``p``."""
+    plt = pyplot()
+    t = s["t"]
+    names = s.dtype.names
 
     panels = []
     if "e" in names:
@@ -147,11 +158,9 @@ def draw_figures(log: NavexpLog, out_dir: Path) -> List[Path]:
             ax.axvline(cfg.env.mass_change.time_s, color="k", lw=0.6, ls=":")
     axes[-1, 0].set_xlabel("t [s]")
     fig.tight_layout()
-    p = out_dir / "signals.png"
     fig.savefig(p, dpi=100)
     plt.close(fig)
-    written.append(p)
-    return written
+    return p
 
 
 def animate(log: NavexpLog, out_dir: Path, frames: int = 60) -> List[Path]:
