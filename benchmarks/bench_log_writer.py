@@ -8,7 +8,7 @@ written to a real file in a temporary directory, zstd / lz4 / no compression.
   message indexes and the file write.
 * ``fast_nf``: the same without ``flush_chunk`` per block (chunks cut at ``chunk_size`` = 1 MiB).
 * ``ref``: ``Writer(chunk_size=16384)`` with one ``add_message`` per message and ``fh.flush()``
-  per block (what navexp.log.sink.McapSink does today).
+  per block (how a log was written before navexp.log.writer.McapBlockWriter).
 
 The payload is smooth (trajectory-like) doubles by default; ``--random`` uses incompressible
 bytes, ``--state-mcap run.mcap`` the real /state payloads of a navexp log (cycled; their size
@@ -18,7 +18,7 @@ loaded machine the CPU time is the better figure.
     python benchmarks/bench_log_writer.py [--messages 40000] [--random | --state-mcap run.mcap]
     python benchmarks/bench_log_writer.py --sink [overrides ...]
 
-``--sink`` times the whole logger instead: ``navexp.log.McapSink`` (``begin``, one ``write`` per
+``--sink`` times the whole logger instead: ``navexp.log.sink.McapSink`` (``begin``, one ``write`` per
 ``log.flush_every`` block, ``close``) on the trace of a real episode (the default integrated run, or the
 config the overrides compose), i.e. the /state blocks with the scene topics interleaved by log time, per
 /state message (best of ``--repeats``).

@@ -167,7 +167,7 @@ import pytest
 import navexp.sim.plant
 pytestmark = [pytest.mark.slow, pytest.mark.filterwarnings("ignore")]
 def test_a():
-    import navexp.avoider.vehicle
+    import navexp.avoider.nets
 """
 MIXED_FILE = """
 import pytest

@@ -1,6 +1,7 @@
 """Helpers shared by test files of several folders (the conftest holds the fixtures and the run helpers)."""
 from __future__ import annotations
 
+import ast
 import io
 import json
 import os
@@ -143,3 +144,43 @@ def pids_writing(path: Path):
         except OSError:
             continue
     return out
+
+
+def string_constants(node) -> set:
+    """The string constants an AST node is or holds (a tuple, list or set of them)."""
+    if isinstance(node, ast.Constant) and isinstance(node.value, str):
+        return {node.value}
+    if isinstance(node, (ast.Tuple, ast.List, ast.Set)):
+        return set().union(*(string_constants(e) for e in node.elts)) if node.elts else set()
+    return set()
+
+
+NAMEISH = ("avoider", "planner", "tracker", "loop", "name", "group", "vehicle", "variant")
+
+
+def name_dispatches(source: str, names) -> list:
+    """(line, code) of each comparison of a variant's name with a string naming one of ``names`` (``x.name ==
+    "none"``, ``vehicle in ("nn1", "plain")``, ``tc.name.startswith("rbf")``) and each ``match`` case on one. A
+    comparison counts when its other side mentions a family, a name, a group, a vehicle or a variant (a
+    variant's name may also be an option of another setting, e.g. ``goal_turn == "none"``)."""
+    names = set(names)
+    found = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Compare):
+            operands = [node.left, *node.comparators]
+            for i, op in enumerate(operands):
+                if string_constants(op) & names:
+                    others = " ".join(ast.unparse(o) for j, o in enumerate(operands) if j != i).lower()
+                    if any(k in others for k in NAMEISH):
+                        found.append((node.lineno, ast.unparse(node)))
+        elif isinstance(node, ast.match_case):
+            pats = [n.value for n in ast.walk(node.pattern) if isinstance(n, ast.MatchValue)]
+            if any(string_constants(p) & names for p in pats):
+                found.append((node.pattern.lineno, ast.unparse(node.pattern)))
+        elif (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+              and node.func.attr in ("startswith", "endswith")
+              and any(any(n.startswith(s) or n.endswith(s) for n in names)
+                      for a in node.args for s in string_constants(a))
+              and any(k in ast.unparse(node.func.value).lower() for k in NAMEISH)):
+            found.append((node.lineno, ast.unparse(node)))
+    return found

@@ -6,7 +6,7 @@
 # 3.25 m, 13 s at v_r = 0.25 m/s; the change at 6.5 s (its middle). A straight line because on circuits with
 # corners Kanayama's transient after each corner hides the lag the NNC removes (evidence:
 # docs/deviations.md#dev-fig13-straight-line); metrics.rms_error_before/after_change_m use the windows
-# [2 s, 6.5 s) and [6.5 s, 11 s) (navexp.episode.metrics.adaptive_metrics, learning period 2 s).
+# [2 s, 6.5 s) and [6.5 s, 11 s) (navexp.episode.metrics, learning period 2 s).
 env:
   start: [-0.15, -0.15, 0.7853981633974483]
   goal: [2.15, 2.15]

@@ -7,7 +7,7 @@ defaults are composed once per distinct set of *group* overrides (``avoider=plai
 template and gets its *value* overrides (``seed=3``) applied by Hydra's own override code, exactly as Hydra
 applies them after composing (``ConfigLoaderImpl._load_configuration_impl``: compose the defaults list, then
 ``_apply_overrides_to_config``, then fill ``hydra.overrides``, ``hydra.job.override_dirname``). The result is
-the same config, node for node (``tests/test_plugins.py`` compares the YAML of both paths, hydra node
+the same config, node for node (``tests/plugins/test_plugins.py`` compares the YAML of both paths, hydra node
 included, over a sweep of group and value overrides); anything unusual (``+key``, ``~key``, ``key@pkg``) takes
 Hydra's full path.
 
@@ -15,7 +15,7 @@ Private Hydra internals used here (no public API does this; hydra-core is pinned
 - ``hydra._internal.config_loader_impl.ConfigLoaderImpl._apply_overrides_to_config`` (static): applies value
   overrides to a composed config with Hydra's semantics and error messages;
 - ``hydra._internal.config_loader_impl.get_overrides_dirname``: the ``hydra.job.override_dirname`` string.
-``tests/test_plugins.py::test_fast_composition_is_hydras_composition`` fails if either changes behaviour.
+``tests/plugins/test_plugins.py::test_fast_composition_is_hydras_composition`` fails if either changes behaviour.
 """
 from __future__ import annotations
 

@@ -41,7 +41,7 @@ def _job_dirs(config: DictConfig, hydra_context, job_overrides: Sequence[Sequenc
         hydra_ov = composer.hydra_overrides
         od = config.hydra.job.config.override_dirname
         out = []
-        for ovr in job_overrides:  # as JobComposer.compose (tests/test_plugins.py: == Hydra's composition)
+        for ovr in job_overrides:  # as JobComposer.compose (tests/plugins/test_plugins.py: == Hydra's composition)
             app = [o for o in composer.parse(hydra_ov + list(ovr)) if not o.is_hydra_override()]
             out.append(job_dir_name(get_overrides_dirname(overrides=app, kv_sep=od.kv_sep, item_sep=od.item_sep,
                                                           exclude_keys=od.exclude_keys)))

@@ -21,7 +21,7 @@ does the same, in the same order, with the same effects, except:
 Kept as in ``run_job``: the job's logging is configured from ``hydra.job_logging``; ``hydra.job.chdir``,
 ``hydra.output_subdir``, ``hydra.job.env_set`` and the callbacks (``on_job_start``, ``on_job_end`` with the
 full config) are honoured; ``HydraConfig`` and the working folder are restored afterwards.
-``tests/test_plugins.py`` runs both paths on the same jobs and compares the config handed to the task, the
+``tests/plugins/test_plugins.py`` runs both paths on the same jobs and compares the config handed to the task, the
 ``HydraConfig`` it sees, every file written (``.hydra/``, the job's log), the ``JobReturn`` and the state left
 behind; navexp_local's ``.hydra/`` files are also compared with Hydra's basic launcher's. OmegaConf internals used (omegaconf 2.3, hydra-core 1.3): a container's
 ``_content`` dict and the ``no_deepcopy_set_nodes`` flag. ``hydra.launcher.lean_jobs=false`` runs Hydra's own

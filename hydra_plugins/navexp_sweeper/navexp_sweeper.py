@@ -12,7 +12,7 @@
 
 Private Hydra internals used (no public basic sweeper exists; hydra-core is pinned to 1.3.x in pyproject):
 ``hydra._internal.core_plugins.basic_sweeper.BasicSweeper`` / ``BasicSweeperConf`` (subclassed for the
-parsing of the sweep, ``hydra.sweeper.params``, batching and ``multirun.yaml``). Covered by tests/test_sweeps.py.
+parsing of the sweep, ``hydra.sweeper.params``, batching and ``multirun.yaml``). Covered by tests/plugins/test_sweeps.py.
 """
 # no `from __future__ import annotations` here: Hydra's scan executes this module before it is in sys.modules,
 # and dataclasses then cannot resolve string annotations

@@ -8,7 +8,7 @@ the same representer (PyYAML's ``Representer`` with OmegaConf's string rule) fee
 (``yaml.CDumper``), with OmegaConf's options (block style, unicode, keys in order).
 
 The text is byte-identical to ``OmegaConf.to_yaml`` on every config navexp ships (every experiment bundle and
-group option, resolved and unresolved, the hydra node included: ``tests/test_yamldump.py``); where PyYAML was
+group option, resolved and unresolved, the hydra node included: ``tests/app/test_yamldump.py``); where PyYAML was
 built without libyaml, or a value is not a plain YAML type, it falls back to ``OmegaConf.to_yaml`` itself.
 Private OmegaConf name used: ``omegaconf._utils.OmegaConfDumper.str_representer`` (omegaconf 2.3;
 the test fails if it changes behaviour).

@@ -87,10 +87,11 @@ def estimate(cfg, max_steps: int = 50_000_000) -> dict:
         tim["planner flow"] = work.flow_ops * S_PER_FLOW_OP
     if work and work.seed_grid_cells is not None:
         mem["planner seed grids"] = work.seed_grid_cells * BYTES_PER_GRID_CELL
-    if tc.name.startswith("rbf"):
+    nets = REGISTRIES["tracker"][tc.name].impl.rbf_nets  # the velocity loop's own count of its RBF nets
+    if nets:
         n = tc.rbf.max_centers
-        mem["rbf nets"] = 2 * (3 * n * n + 20 * n) * 8
-        tim["rbf updates"] = steps * 2 * n * n * S_PER_RBF_OP
+        mem["rbf nets"] = nets * (3 * n * n + 20 * n) * 8
+        tim["rbf updates"] = steps * nets * n * n * S_PER_RBF_OP
     return {"memory": mem, "time": tim, "steps": steps}
 
 

@@ -88,7 +88,7 @@ class EnvConf:
     T0: float = 0.005  # controller period, s
     substeps: int = 4  # RK4 sub-steps of the plant per period
     # A sub-step in which a wheel speed crosses zero or comes within refine_band·v_eps of it is redone as
-    # `refine` RK4 steps (navexp.sim.plant.rk4_step_python; README "Deviations" 1 has the convergence data).
+    # `refine` RK4 steps (navexp.sim.plant_kernel.rk4_step_python; docs/deviations.md#dev-reduced-dynamics has the convergence data).
     refine: int = 64
     refine_band: float = 20.0  # in units of env.friction.v_eps (tanh'(20) ≈ 2e-17: smooth beyond it)
     goal_tolerance: float = 0.03  # reached when C is this close to the goal, m

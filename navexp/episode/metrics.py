@@ -2,7 +2,7 @@
 
 :class:`MetricsStream` takes the trace in blocks of consecutive steps (``add``, as the episode records them)
 and gives every metric at the end (``result``), bit-identical to the whole-trace definitions whatever the
-block sizes (``tests/test_metrics_stream.py``). It keeps counts, extrema, the avoider's last segment end,
+block sizes (``tests/episode/test_metrics_stream.py``). It keeps counts, extrema, the avoider's last segment end,
 chatter runs and the hand-back exclusion as running state, and per step only what an exact result needs:
 t, the position error |C − reference point| and the step length (8 bytes each), and the lateral/along
 errors of the steps that count for them (8 bytes each). Those stay because their metrics are means or sums

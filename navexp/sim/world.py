@@ -46,7 +46,7 @@ class SensorParams:
     # "sector" tuning: within this angle (rad) of an edge between two sectors the reading is shared between
     # them, linearly in the angle (a boundary layer around the relay's switching line; 0 = sharp edges as
     # the paper, pi/10 = "linear" tuning). 0.05 rad (3°): without it the vehicle slides along an edge with
-    # the lit sector flipping every period (README Deviations 5)
+    # the lit sector flipping every period (docs/deviations.md#dev-soft-goal-edges)
     goal_edge_rad: float = 0.05
 
     def validate(self):

@@ -93,8 +93,11 @@ class VelocityLoop:
 
     The episode calls :meth:`build` once, then every controller period :meth:`torques` with the target and
     measured wheel velocities (m/s) and :meth:`record_values` to log the loop's signals. Only a yardstick may
-    read ``plant`` (the learners never do).
+    read ``plant`` (the learners never do). ``rbf_nets``: how many RBF nets (:class:`~navexp.tracker.rbf.net.RBFNet`,
+    up to ``conf.rbf.max_centers`` centres each) the loop grows; the resource budget prices their memory and updates.
     """
+
+    rbf_nets = 0
 
     @classmethod
     def build(cls, conf: TrackerConf, T0: float, plant) -> "VelocityLoop":
@@ -163,9 +166,11 @@ class FELLoop(VelocityLoop):
     :func:`navexp.tracker.rbf._kernels.fel_torques` for both wheels; ``fused=False``
     runs :meth:`torques_reference`, the per-net calls (PD objects, ``predict``,
     ``update``) with the same floating-point operations in the same order
-    (``tests/test_speed_equivalence.py`` checks that both give identical bits).
+    (``tests/episode/test_speed_equivalence.py`` checks that both give identical bits).
     Do not mix the two paths on one loop.
     """
+
+    rbf_nets = 2  # one per wheel
 
     @classmethod
     def build(cls, conf: TrackerConf, T0: float, plant) -> "FELLoop":

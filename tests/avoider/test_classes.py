@@ -1,12 +1,12 @@
 """One class per avoider variant: no dispatch on the variant's name, and each class against a hand computation
 of the paper's equations (Tables 3-4 and eqs. 13-14 written out here, not read from the code under test)."""
-import ast
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from testkit import name_dispatches
 from navexp.avoider import (AVOIDERS, NN1, NN2, Avoider, AvoiderParams, Braitenberg3c, Emotional, EmotionalProgress,
                             NoAvoider, make_avoider)
 
@@ -29,50 +29,18 @@ def neuron(w, b, x, gain=1.0):
 
 
 # -- no dispatch on the avoider's name ---------------------------------------------------
-_NAMEISH = ("avoider", "name", "group", "vehicle", "variant")
-
-
-def _strings(node):
-    if isinstance(node, ast.Constant) and isinstance(node.value, str):
-        return {node.value}
-    if isinstance(node, (ast.Tuple, ast.List, ast.Set)):
-        return set().union(*(_strings(e) for e in node.elts)) if node.elts else set()
-    return set()
-
-
-def name_dispatches(source: str):
-    """(line, code) of each comparison of an avoider variant's name with a string naming one (``x.name ==
-    "none"``, ``vehicle in ("nn1", "plain")``) and each ``match`` case on one; a comparison counts when the
-    other side mentions the avoider, a name, a group, a vehicle or a variant (``"none"`` and ``"plain"`` also
-    name options of other settings, e.g. ``goal_turn == "none"``)."""
-    found = []
-    for node in ast.walk(ast.parse(source)):
-        if isinstance(node, ast.Compare):
-            operands = [node.left, *node.comparators]
-            for i, op in enumerate(operands):
-                if _strings(op) & NAMES:
-                    others = " ".join(ast.unparse(o) for j, o in enumerate(operands) if j != i).lower()
-                    if any(k in others for k in _NAMEISH):
-                        found.append((node.lineno, ast.unparse(node)))
-        elif isinstance(node, ast.match_case):
-            pats = [n.value for n in ast.walk(node.pattern) if isinstance(n, ast.MatchValue)]
-            if any(_strings(p) & NAMES for p in pats):
-                found.append((node.pattern.lineno, ast.unparse(node.pattern)))
-    return found
-
-
 def test_the_name_check_finds_the_old_forms():
     old = ('if cfg.avoider.name == "none":\n    pass\n'
            'vehicle = AVOIDERS.group_of(p.name)\nuse1 = vehicle in ("nn1", "plain", "emotional")\n'
            'ok = p.goal_turn == "none" or progress in ("auto", "plain")\n'
            'match params.name:\n    case "emotional_progress":\n        pass\n')
-    assert [ln for ln, _ in name_dispatches(old)] == [1, 4, 7]  # not the goal_turn or progress options
+    assert [ln for ln, _ in name_dispatches(old, NAMES)] == [1, 4, 7]  # not the goal_turn or progress options
 
 
 @pytest.mark.parametrize("folder", ["navexp", "hydra_plugins"])
 def test_no_source_dispatches_on_an_avoider_name(folder):
     bad = [f"{p.relative_to(ROOT)}:{ln}: {code}" for p in sorted((ROOT / folder).rglob("*.py"))
-           for ln, code in name_dispatches(p.read_text())]
+           for ln, code in name_dispatches(p.read_text(), NAMES)]
     assert not bad, bad
 
 

@@ -185,7 +185,7 @@ def test_writer_reports_whether_log_time_went_backwards(tmp_path):
 def test_interleaved_inserts_are_placed_by_log_time_and_indexed(compression):
     """McapBlockWriter.add_fixed_messages(inserts=...) against an independent merge: a block's rows and the inserted
     messages end up in the file in log-time order (inserts before rows of the same time), every byte indexed
-    right (test_mcapw's byte-level index check), and the seeking reader returns exactly what was written."""
+    right (test_writer's byte-level index check), and the seeking reader returns exactly what was written."""
     import io
 
     import numpy as np

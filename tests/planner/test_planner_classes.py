@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from conftest import REPO
+from testkit import string_constants
 
 from navexp.app.net_cache import PlannerCache
 from navexp.config.budget import estimate
@@ -29,27 +30,18 @@ CIRCLE = np.array([[1.1, 1.0, 0.3]])  # one disk across the segment start (0, 2)
 # ----------------------------------------------------------------------------
 # no dispatch on a planner's name
 # ----------------------------------------------------------------------------
-def _strings(node):
-    """The string constants ``node`` is or holds (a tuple, list or set of them)."""
-    if isinstance(node, ast.Constant) and isinstance(node.value, str):
-        return {node.value}
-    if isinstance(node, (ast.Tuple, ast.List, ast.Set)):
-        return set().union(*(_strings(e) for e in node.elts)) if node.elts else set()
-    return set()
-
-
 def name_comparisons(source: str, names):
     """(line, name) of every comparison (==, !=, in, not in, match-case) against one of ``names``."""
     hits = []
     for node in ast.walk(ast.parse(source)):
         if isinstance(node, ast.Compare):
             for side in [node.left, *node.comparators]:
-                hits += [(node.lineno, s) for s in _strings(side) & names]
+                hits += [(node.lineno, s) for s in string_constants(side) & names]
         elif isinstance(node, ast.MatchValue):
-            hits += [(node.lineno, s) for s in _strings(node.value) & names]
+            hits += [(node.lineno, s) for s in string_constants(node.value) & names]
         elif isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr in (
                 "startswith", "endswith"):
-            hits += [(node.lineno, s) for a in node.args for s in _strings(a) & names]
+            hits += [(node.lineno, s) for a in node.args for s in string_constants(a) & names]
     return hits
 
 

@@ -4,7 +4,7 @@ One call of :func:`rbf_step` is one learning step of the resource-allocating
 RBF network (paper Section 5.2, Tables 1 and 2).  The state lives in
 pre-allocated buffers owned by :class:`navexp.tracker.rbf.net.RBFNet`; the kernel mutates
 them in place.  The plain-numpy reference of the same algorithm is
-``numpy_step`` in :mod:`navexp.tracker.rbf.numpy_reference`; ``tests/test_rbf.py`` checks that
+``numpy_step`` in :mod:`navexp.tracker.rbf.numpy_reference`; ``tests/tracker/test_rbf.py`` checks that
 the two agree to rounding.
 
 Buffer layout (N = current number of centres, m = N + 1 regressors):

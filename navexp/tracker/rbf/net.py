@@ -20,7 +20,7 @@ Choices where the paper is silent or inconsistent (see paper notes §4):
   q entry η: this is a prior row (η/e)·b_new = η that fixes b_new = e_RBF
   (eq. 22) and then decays with λ like any data row.  The RLS weights are
   therefore exactly the regularised, exponentially weighted least-squares
-  solution with these prior rows (tests/test_rbf.py checks this).
+  solution with these prior rows (tests/tracker/test_rbf.py checks this).
 * δ(j) = max(δ_min, δ_max·exp(−j/T_d)), j counting update calls (or seconds
   j·step_period when ``T_d_unit == "seconds"``, the period the owner of the
   net passes to :class:`RBFNet`).
