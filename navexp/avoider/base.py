@@ -118,6 +118,21 @@ class Vehicle(Avoider):
     eqs. (13)-(14), run for the log by every vehicle (applied only by the emotional ones). Subclasses
     write ``step``."""
 
+    def _nn1(self, S) -> Tuple[float, float]:
+        """NN1's motor neurons, (right, left): tanh of Table 3's weights · the obstacle readings S1..S5 + bias."""
+        s1, s2, s3, s4, s5 = S
+        w, v = self._w1r, self._w1l
+        return (math.tanh(w[0] * s1 + w[1] * s2 + w[2] * s3 + w[3] * s4 + w[4] * s5 + self._b1r),
+                math.tanh(v[0] * s1 + v[1] * s2 + v[2] * s3 + v[3] * s4 + v[4] * s5 + self._b1l))
+
+    def _nn2_drive(self, G) -> Tuple[float, float]:
+        """NN2's weighted goal readings before its biases, (right, left): Table 4's weights · G1..G5 (the part
+        the amygdala's γ scales, Fig. 6b); NN2's output is tanh(drive + bias)."""
+        g1, g2, g3, g4, g5 = G.tolist() if hasattr(G, "tolist") else G
+        w, v = self._w2r, self._w2l
+        return (w[0] * g1 + w[1] * g2 + w[2] * g3 + w[3] * g4 + w[4] * g5,
+                v[0] * g1 + v[1] * g2 + v[2] * g3 + v[3] * g4 + v[4] * g5)
+
     def _configure(self, p: AvoiderParams) -> None:
         self._K = float(p.K)
         self._w1l, self._w1r = tuple(map(float, p.nn1_left_w)), tuple(map(float, p.nn1_right_w))  # Table 3

@@ -2,8 +2,8 @@
 and Braitenberg's vehicle No.3c, NN1 + NN2 summed (Fig. 6a). Each still runs eq. (13) for the log
 (:class:`navexp.avoider.base.Vehicle`); γ scales nothing here.
 
-Each ``step`` writes its networks out in full (no shared helper call): it runs every 5 ms control period, and
-the floating-point operations are those of the one shared class this replaced, in the same order (a silent
+The networks are :meth:`Vehicle._nn1` and :meth:`Vehicle._nn2_drive` (shared with the emotional vehicles); the
+floating-point operations are those of the one shared class this replaced, in the same order (a silent
 network's output is a literal 0.0 in the sum, as it was), so the results are bit-identical.
 """
 from __future__ import annotations
@@ -25,10 +25,7 @@ class NN1(Vehicle):
     def step(self, S, G, dt: float, vmg=None, G_mirror=None) -> Tuple[float, float]:
         S = S.tolist() if hasattr(S, "tolist") else S
         self.update_amygdala(S, dt)  # f and γ for the log only
-        s1, s2, s3, s4, s5 = S
-        w, v = self._w1r, self._w1l
-        n1r = math.tanh(w[0] * s1 + w[1] * s2 + w[2] * s3 + w[3] * s4 + w[4] * s5 + self._b1r)  # Table 3
-        n1l = math.tanh(v[0] * s1 + v[1] * s2 + v[2] * s3 + v[3] * s4 + v[4] * s5 + self._b1l)
+        n1r, n1l = self._nn1(S)  # Table 3
         self.nn1 = (n1r, n1l)
         self.nn2 = _ZERO2
         K = self._K
@@ -43,10 +40,9 @@ class NN2(Vehicle):
     def step(self, S, G, dt: float, vmg=None, G_mirror=None) -> Tuple[float, float]:
         S = S.tolist() if hasattr(S, "tolist") else S
         self.update_amygdala(S, dt)  # f and γ for the log only
-        g1, g2, g3, g4, g5 = G.tolist() if hasattr(G, "tolist") else G
-        w, v = self._w2r, self._w2l
-        n2r = math.tanh(w[0] * g1 + w[1] * g2 + w[2] * g3 + w[3] * g4 + w[4] * g5 + self._b2r)  # Table 4
-        n2l = math.tanh(v[0] * g1 + v[1] * g2 + v[2] * g3 + v[3] * g4 + v[4] * g5 + self._b2l)
+        ar, al = self._nn2_drive(G)  # Table 4
+        n2r = math.tanh(ar + self._b2r)
+        n2l = math.tanh(al + self._b2l)
         self.nn1 = _ZERO2
         self.nn2 = (n2r, n2l)
         K = self._K
@@ -61,14 +57,10 @@ class Braitenberg3c(Vehicle):
     def step(self, S, G, dt: float, vmg=None, G_mirror=None) -> Tuple[float, float]:
         S = S.tolist() if hasattr(S, "tolist") else S
         self.update_amygdala(S, dt)  # f and γ for the log only
-        s1, s2, s3, s4, s5 = S
-        w, v = self._w1r, self._w1l
-        n1r = math.tanh(w[0] * s1 + w[1] * s2 + w[2] * s3 + w[3] * s4 + w[4] * s5 + self._b1r)  # Table 3
-        n1l = math.tanh(v[0] * s1 + v[1] * s2 + v[2] * s3 + v[3] * s4 + v[4] * s5 + self._b1l)
-        g1, g2, g3, g4, g5 = G.tolist() if hasattr(G, "tolist") else G
-        w, v = self._w2r, self._w2l
-        n2r = math.tanh(w[0] * g1 + w[1] * g2 + w[2] * g3 + w[3] * g4 + w[4] * g5 + self._b2r)  # Table 4
-        n2l = math.tanh(v[0] * g1 + v[1] * g2 + v[2] * g3 + v[3] * g4 + v[4] * g5 + self._b2l)
+        n1r, n1l = self._nn1(S)  # Table 3
+        ar, al = self._nn2_drive(G)  # Table 4
+        n2r = math.tanh(ar + self._b2r)
+        n2l = math.tanh(al + self._b2l)
         self.nn1 = (n1r, n1l)
         self.nn2 = (n2r, n2l)
         K = self._K

@@ -195,14 +195,8 @@ class EmotionalProgress(Emotional):
             if G_mirror is None:
                 raise ValueError("emotional_progress with goal_turn='mirror' needs G_mirror")
             G, gain = G_mirror, -gain
-        s1, s2, s3, s4, s5 = S
-        w, v = self._w1r, self._w1l
-        n1r = math.tanh(w[0] * s1 + w[1] * s2 + w[2] * s3 + w[3] * s4 + w[4] * s5 + self._b1r)  # Table 3
-        n1l = math.tanh(v[0] * s1 + v[1] * s2 + v[2] * s3 + v[3] * s4 + v[4] * s5 + self._b1l)
-        g1, g2, g3, g4, g5 = G.tolist() if hasattr(G, "tolist") else G
-        w, v = self._w2r, self._w2l
-        ar = w[0] * g1 + w[1] * g2 + w[2] * g3 + w[3] * g4 + w[4] * g5  # Table 4
-        al = v[0] * g1 + v[1] * g2 + v[2] * g3 + v[3] * g4 + v[4] * g5
+        n1r, n1l = self._nn1(S)  # Table 3
+        ar, al = self._nn2_drive(G)  # Table 4
         if self._yield:  # item 3: near contact the goal's pull yields
             gain *= 1.0 - max(S)
         ar *= gain  # Fig. 6b: the gain scales NN2's connection weights, not its biases
