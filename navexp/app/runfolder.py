@@ -38,6 +38,7 @@ MCAP = "run.mcap"
 MAX_SUMMARY_BYTES = 64 * 2**20
 MAX_SUMMARY_DEPTH = 64
 from navexp.base.status import STATUSES  # noqa: E402
+from navexp.log.limits import NotRegularFile, open_regular_fd  # noqa: E402 - light: no MCAP library
 _KEY = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*(\.[A-Za-z0-9_\-]+|\[\d+\])*(@[A-Za-z0-9_.\-]+)?$")
 _GROUP = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*(/[A-Za-z0-9_\-]+)*(@[A-Za-z0-9_.\-]+)?$")
 
@@ -115,14 +116,12 @@ def read_summary_bytes(path, max_bytes: int = MAX_SUMMARY_BYTES) -> Tuple[bytes,
     most ``max_bytes`` read. Raises :class:`SummaryError` (one line). :func:`read_summary` is this followed by
     :func:`parse_summary`; the run table's batch reader (``analysis.batch``) parses many at once instead."""
     try:
-        fd = os.open(str(path), os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_NOCTTY", 0))
+        fd, st = open_regular_fd(path)
+    except NotRegularFile:
+        raise SummaryError("not a regular file") from None
     except OSError as e:
         raise SummaryError(f"cannot open: {e.strerror or e}") from None
     try:
-        st = os.fstat(fd)
-        if not stat.S_ISREG(st.st_mode):
-            raise SummaryError("not a regular file")
-        os.set_blocking(fd, True)
         chunks, n = [], 0
         want = min(st.st_size + 1, 1 << 20)  # the whole file in one read, usually (the size read at open)
         while True:

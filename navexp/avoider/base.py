@@ -133,6 +133,23 @@ class Vehicle(Avoider):
         return (w[0] * g1 + w[1] * g2 + w[2] * g3 + w[3] * g4 + w[4] * g5,
                 v[0] * g1 + v[1] * g2 + v[2] * g3 + v[3] * g4 + v[4] * g5)
 
+    def _nn2_scaled(self, G, gain: float) -> Tuple[float, float]:
+        """NN2's motor neurons, (right, left), with its connection weights (not its biases) scaled by ``gain``
+        (the amygdala's γ, Fig. 6b): tanh(gain · drive + bias)."""
+        ar, al = self._nn2_drive(G)  # Table 4
+        ar *= gain
+        al *= gain
+        return math.tanh(ar + self._b2r), math.tanh(al + self._b2l)
+
+    def _wheels(self, n1r: float, n1l: float, n2r: float, n2l: float) -> Tuple[float, float]:
+        """The wheel commands K · (NN1 + NN2) (Fig. 6a), kept with the networks' outputs for the log."""
+        self.nn1 = (n1r, n1l)
+        self.nn2 = (n2r, n2l)
+        K = self._K
+        self.v_right = K * (n1r + n2r)
+        self.v_left = K * (n1l + n2l)
+        return self.v_right, self.v_left
+
     def _configure(self, p: AvoiderParams) -> None:
         self._K = float(p.K)
         self._w1l, self._w1r = tuple(map(float, p.nn1_left_w)), tuple(map(float, p.nn1_right_w))  # Table 3

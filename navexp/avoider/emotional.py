@@ -8,7 +8,6 @@ with eq. (14) exactly as printed (``gamma_form: printed``, γ(0) ≈ −1; conf/
 """
 from __future__ import annotations
 
-import math
 from typing import Tuple
 
 from .base import Vehicle
@@ -25,17 +24,8 @@ class Emotional(Vehicle):
         self.update_amygdala(S, dt)  # eq. (13), eq. (14)
         gain = self.gamma
         n1r, n1l = self._nn1(S)  # Table 3
-        ar, al = self._nn2_drive(G)  # Table 4
-        ar *= gain  # Fig. 6b: γ scales NN2's connection weights, not its biases
-        al *= gain
-        n2r = math.tanh(ar + self._b2r)
-        n2l = math.tanh(al + self._b2l)
-        self.nn1 = (n1r, n1l)
-        self.nn2 = (n2r, n2l)
-        K = self._K
-        self.v_right = K * (n1r + n2r)  # Fig. 6a: sum of the motor neurons' outputs
-        self.v_left = K * (n1l + n2l)
-        return self.v_right, self.v_left
+        n2r, n2l = self._nn2_scaled(G, gain)  # Table 4, Fig. 6b: γ scales NN2's connection weights
+        return self._wheels(n1r, n1l, n2r, n2l)  # Fig. 6a: sum of the motor neurons' outputs
 
 
 AVOIDERS.add("emotional", Emotional, summary="No. 3c with the artificial amygdala, eqs. (13)-(14) with the corrected "

@@ -8,7 +8,6 @@ network's output is a literal 0.0 in the sum, as it was), so the results are bit
 """
 from __future__ import annotations
 
-import math
 from typing import Tuple
 
 from .base import Vehicle
@@ -26,12 +25,7 @@ class NN1(Vehicle):
         S = S.tolist() if hasattr(S, "tolist") else S
         self.update_amygdala(S, dt)  # f and γ for the log only
         n1r, n1l = self._nn1(S)  # Table 3
-        self.nn1 = (n1r, n1l)
-        self.nn2 = _ZERO2
-        K = self._K
-        self.v_right = K * (n1r + 0.0)  # Fig. 6a with NN2 silent (+ 0.0 as the shared form had: -0.0 -> 0.0)
-        self.v_left = K * (n1l + 0.0)
-        return self.v_right, self.v_left
+        return self._wheels(n1r, n1l, 0.0, 0.0)  # Fig. 6a with NN2 silent (+ 0.0, as the shared form had)
 
 
 class NN2(Vehicle):
@@ -40,15 +34,8 @@ class NN2(Vehicle):
     def step(self, S, G, dt: float, vmg=None, G_mirror=None) -> Tuple[float, float]:
         S = S.tolist() if hasattr(S, "tolist") else S
         self.update_amygdala(S, dt)  # f and γ for the log only
-        ar, al = self._nn2_drive(G)  # Table 4
-        n2r = math.tanh(ar + self._b2r)
-        n2l = math.tanh(al + self._b2l)
-        self.nn1 = _ZERO2
-        self.nn2 = (n2r, n2l)
-        K = self._K
-        self.v_right = K * (0.0 + n2r)  # Fig. 6a with NN1 silent
-        self.v_left = K * (0.0 + n2l)
-        return self.v_right, self.v_left
+        n2r, n2l = self._nn2_scaled(G, 1.0)  # Table 4 (x · 1.0 is x: unscaled)
+        return self._wheels(0.0, 0.0, n2r, n2l)  # Fig. 6a with NN1 silent
 
 
 class Braitenberg3c(Vehicle):
@@ -58,15 +45,8 @@ class Braitenberg3c(Vehicle):
         S = S.tolist() if hasattr(S, "tolist") else S
         self.update_amygdala(S, dt)  # f and γ for the log only
         n1r, n1l = self._nn1(S)  # Table 3
-        ar, al = self._nn2_drive(G)  # Table 4
-        n2r = math.tanh(ar + self._b2r)
-        n2l = math.tanh(al + self._b2l)
-        self.nn1 = (n1r, n1l)
-        self.nn2 = (n2r, n2l)
-        K = self._K
-        self.v_right = K * (n1r + n2r)  # Fig. 6a: sum of the motor neurons' outputs
-        self.v_left = K * (n1l + n2l)
-        return self.v_right, self.v_left
+        n2r, n2l = self._nn2_scaled(G, 1.0)  # Table 4, unscaled
+        return self._wheels(n1r, n1l, n2r, n2l)  # Fig. 6a: sum of the motor neurons' outputs
 
 
 AVOIDERS.add("nn1", NN1, summary="NN1 alone (Table 3, Fig. 5a): obstacle avoidance, repulsive")

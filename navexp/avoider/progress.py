@@ -196,19 +196,10 @@ class EmotionalProgress(Emotional):
                 raise ValueError("emotional_progress with goal_turn='mirror' needs G_mirror")
             G, gain = G_mirror, -gain
         n1r, n1l = self._nn1(S)  # Table 3
-        ar, al = self._nn2_drive(G)  # Table 4
         if self._yield:  # item 3: near contact the goal's pull yields
             gain *= 1.0 - max(S)
-        ar *= gain  # Fig. 6b: the gain scales NN2's connection weights, not its biases
-        al *= gain
-        n2r = math.tanh(ar + self._b2r)
-        n2l = math.tanh(al + self._b2l)
-        self.nn1 = (n1r, n1l)
-        self.nn2 = (n2r, n2l)
-        K = self._K
-        self.v_right = K * (n1r + n2r)  # Fig. 6a: sum of the motor neurons' outputs
-        self.v_left = K * (n1l + n2l)
-        return self.v_right, self.v_left
+        n2r, n2l = self._nn2_scaled(G, gain)  # Table 4, Fig. 6b: the gain scales NN2's connection weights
+        return self._wheels(n1r, n1l, n2r, n2l)  # Fig. 6a: sum of the motor neurons' outputs
 
 
 AVOIDERS.add("emotional_progress", EmotionalProgress,

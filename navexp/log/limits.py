@@ -31,26 +31,41 @@ class LogError(Exception):
     """A log that cannot be read safely; the message is one line."""
 
 
-def open_regular(path, what: str = "log"):
-    """Open ``path`` for reading only if it is a regular file (no FIFO, device, socket or directory; a
-    symlink is followed only to a regular file); the check is made on the opened descriptor (``fstat``), so
-    it cannot be raced. Returns a binary file object; raises :class:`LogError` (one line)."""
+class NotRegularFile(OSError):
+    """What :func:`open_regular_fd` raises for a path that is not a regular file."""
+
+
+def open_regular_fd(path):
+    """``(fd, stat)`` of ``path`` opened for reading only if it is a regular file (no FIFO, device, socket or
+    directory; a symlink is followed only to a regular file): opened without blocking, so a FIFO is refused,
+    never waited on, and checked on the opened descriptor (``fstat``), so it cannot be raced. The caller
+    closes ``fd``. Raises OSError (:class:`NotRegularFile` for a path that is no regular file)."""
     import os
     import stat
 
-    try:
-        fd = os.open(str(path), os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_NOCTTY", 0))
-    except OSError as e:
-        raise LogError(f"cannot open {what} {path}: {e.strerror or e}") from None
+    fd = os.open(str(path), os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_NOCTTY", 0))
     try:
         st = os.fstat(fd)
         if not stat.S_ISREG(st.st_mode):
-            raise LogError(f"{what} {path} is not a regular file; refusing")
+            raise NotRegularFile(f"{path} is not a regular file")
         os.set_blocking(fd, True)
-        return os.fdopen(fd, "rb")
+        return fd, st
     except BaseException:
         os.close(fd)
         raise
+
+
+def open_regular(path, what: str = "log"):
+    """:func:`open_regular_fd` as a binary file object; raises :class:`LogError` (one line)."""
+    import os
+
+    try:
+        fd, _ = open_regular_fd(path)
+    except NotRegularFile:
+        raise LogError(f"{what} {path} is not a regular file; refusing") from None
+    except OSError as e:
+        raise LogError(f"cannot open {what} {path}: {e.strerror or e}") from None
+    return os.fdopen(fd, "rb")
 
 
 def decompress_chunk(compression: str, data: bytes, size: int) -> bytes:
