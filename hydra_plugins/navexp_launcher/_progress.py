@@ -7,7 +7,7 @@ import signal
 import sys
 import time
 from collections import Counter
-from typing import Dict, List, Optional, Sequence
+from typing import Dict, Optional, Sequence
 
 __all__ = ["Progress", "job_result", "summarise", "signal_name", "FAILED_STATUSES", "EXIT_FAILED_JOBS",
            "SweepInterrupted"]

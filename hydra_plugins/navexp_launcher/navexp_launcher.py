@@ -28,7 +28,7 @@ import sys
 import time
 from multiprocessing.connection import wait as mp_wait
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Sequence
+from typing import Dict, List, Optional, Sequence
 
 from hydra.core.hydra_config import HydraConfig
 from hydra.core.singleton import Singleton

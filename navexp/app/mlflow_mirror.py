@@ -204,7 +204,7 @@ def _search_tag(client, exp_id: str, key: str, value: str):
 
 def _mirror_once(summary: dict, job_dir: Path, sweep_dir: Optional[str], uri: str, experiment: str,
                  log_mcap: bool, timeout_s: float, bundle: Optional[str]) -> str:
-    from mlflow.entities import Metric, Param, RunTag  # noqa: PLC0415
+    from mlflow.entities import Metric, Param  # noqa: PLC0415
 
     client = _client(uri, timeout_s)
     exp_id = _experiment_id(client, experiment, uri)

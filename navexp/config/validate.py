@@ -102,7 +102,7 @@ def _check_plant(env: EnvConf) -> None:
 
     from dataclasses import replace  # noqa: PLC0415
 
-    from navexp.sim.plant import FrictionParams, MassChangeParams  # noqa: PLC0415
+    from navexp.sim.plant import FrictionParams  # noqa: PLC0415
 
     def builds(friction=env.friction, mass_change=env.mass_change, substeps=env.substeps) -> bool:
         try:

@@ -255,7 +255,7 @@ class MetricsStream:
 
     def result(self, final, status) -> dict:
         self._flush()
-        env, T0, ref = self.cfg.env, self.T0, self.ref
+        T0, ref = self.T0, self.ref
         n = self.n
         reached = status == "ok"
         final = np.asarray(final).reshape(-1)[0]

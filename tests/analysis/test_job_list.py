@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import REPO, SHORT, run_cli
+from conftest import SHORT, run_cli
 
 from analysis.aggregate import main as aggregate_main
 from analysis.dataset import read_dataset

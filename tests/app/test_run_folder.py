@@ -12,11 +12,11 @@ import time
 
 import pytest
 
-from conftest import REPO, run_cli
+from conftest import run_cli
 
 from navexp.app.task import completed_summary
 from navexp.log.reader import read_log
-from navexp.app.runfolder import RunFolderBusy, SummaryError, lock_run_folder, log_mismatch, read_summary
+from navexp.app.runfolder import lock_run_folder, log_mismatch, read_summary
 
 # A run of a few seconds (pd tracker creeping along a straight line: 60,000 steps).
 LONG = ["env=empty", "planner=straight", "tracker=pd", "tracker.v_r=0.003", "env.t_max_s=300"]

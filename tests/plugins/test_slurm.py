@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import REPO, SHORT
+from conftest import SHORT
 from testkit import read_topics
 from conftest import wait_for
 from testkit import pids_writing
