@@ -294,7 +294,10 @@ DRIVER = textwrap.dedent(r"""
             signal.alarm(0)
         r["s"] = time.perf_counter() - t0
         out["summaries"][name] = r
-    out["maxrss_kib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    # this process image's own peak (VmHWM: the high-water mark of its address space since exec); getrusage's
+    # ru_maxrss would also count the pages it shared with the pytest process it was forked from
+    with open("/proc/self/status") as fh:
+        out["maxrss_kib"] = next(int(ln.split()[1]) for ln in fh if ln.startswith("VmHWM:"))
     print(json.dumps(out))
 """)
 
