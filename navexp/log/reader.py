@@ -215,9 +215,9 @@ def _read_log(fh, size: int, path, strict: bool) -> NavexpLog:
     if strict and not complete:
         n = len(messages.get("/state", []))
         raise LogError(f"{path}: truncated log (no footer; the writer did not finish); {n} /state messages read")
-    cfg = rec.metadata.get("navexp.config.schema", {}).get("config_yaml")
+    cfg = rec.metadata.get("navexp.config", {}).get("config_yaml")
     if cfg is None:
-        raise LogError(f"{path}: not a navexp log (no navexp.config.schema metadata with config_yaml)")
+        raise LogError(f"{path}: not a navexp log (no navexp.config metadata with config_yaml)")
     sdata = _state_schema(rec, path)
     msgs = messages.get("/state", [])
     # validate the schema now, so a wrong one fails here with a clear message

@@ -138,7 +138,7 @@ class McapSink:
         self._fh = open(path, "wb")
         self._w = McapBlockWriter(self._fh, profile="", library="navexp", compression="zstd",
                                   chunk_size=chunk_size)
-        self._w.add_metadata("navexp.config.schema", {"config_yaml": config_yaml})
+        self._w.add_metadata("navexp.config", {"config_yaml": config_yaml})
         self._w.add_metadata("navexp.run", {k: (v if isinstance(v, str) else json.dumps(v)) for k, v in metadata.items()})
         self._channels = {}
         self._schemas = {}  # message type name -> schema id

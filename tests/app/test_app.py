@@ -52,7 +52,7 @@ def test_single_run_writes_summary_and_mcap(cli):
     assert [round(m.t / T0) for m in states] == list(range(s["steps"]))
     for topic in ("/tf", "/reference/path", "/reference/pose", "/obstacles", "/robot", "/sensors"):
         assert counts[topic] >= 1
-    assert "config_yaml" in meta["navexp.config.schema"]
+    assert "config_yaml" in meta["navexp.config"]
     assert meta["navexp.result"]["status"] == "ok"
     # the path travelled equals the sum of logged steps (plus the last step)
     assert s["metrics"]["path_length_m"] == pytest.approx(0.5, rel=0.1)

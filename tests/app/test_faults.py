@@ -114,7 +114,7 @@ def test_sigkill_worker_in_sweep_then_salvage(tmp_path):
     summ = indexed_summary(out)
     msgs, meta = stream_read(out)
     assert summ.statistics.message_count == len(msgs)
-    assert {"navexp.config.schema", "navexp.run", "navexp.salvage"} <= set(meta)
+    assert {"navexp.config", "navexp.run", "navexp.salvage"} <= set(meta)
     assert "navexp.result" not in meta  # a killed run never looks finished
     assert meta["navexp.salvage"]["complete_source"] == "false"
     states = [m for t, m in msgs if t == "/state"]

@@ -98,7 +98,7 @@ def log_file(config=GOOD_CONFIG, body=None, footer=True, extra=b""):
     if body is None:
         body = schema() + channel() + chunk(b"".join(message(t=i * 5_000_000, payload=state_payload(i * 0.005))
                                                      for i in range(10)))
-    out = MAGIC + header() + metadata("navexp.config.schema", {"config_yaml": config}) + body + extra
+    out = MAGIC + header() + metadata("navexp.config", {"config_yaml": config}) + body + extra
     if footer:
         out += rec(0x0F, struct.pack("<I", 0)) + rec(0x02, struct.pack("<QQI", 0, 0, 0)) + MAGIC
     return out
@@ -165,7 +165,7 @@ def build_logs(d: Path) -> dict:
     w("config-unknown-key", log_file(config="env:\n  T00: 1.0\n"))
     w("config-not-a-mapping", log_file(config="- 1\n- 2\n"))
     body = s("config_yaml") + s(b"\xff\xfe")
-    w("metadata-invalid-utf8", log_file(extra=rec(0x0C, s("navexp.config.schema") + struct.pack("<I", len(body)) + body)))
+    w("metadata-invalid-utf8", log_file(extra=rec(0x0C, s("navexp.config") + struct.pack("<I", len(body)) + body)))
     w("state-payload-undecodable", log_file(body=schema() + channel() + chunk(message(payload=b"\xff" * 9))))
     w("no-footer", log_file(footer=False))
     w("stray-bytes-before-magic", log_file()[:-8] + b"\x00" * 8)

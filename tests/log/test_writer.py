@@ -43,7 +43,7 @@ def make_script(rng, n_blocks=6, block=40, flush_every=2, tf_every=10):
     """Operations: ('block', t_ns, [payloads], first_seq), ('one', topic, t_ns, msg, seq),
     ('flush',), ('meta', name, dict). /state in blocks, /tf every ``tf_every`` steps, metadata
     at the start, in the middle and at the end."""
-    ops = [("meta", "navexp.config.schema", {"config_yaml": "a: 1\nb: [2, 3]\n"})]
+    ops = [("meta", "navexp.config", {"config_yaml": "a: 1\nb: [2, 3]\n"})]
     step = 0
     for b in range(n_blocks):
         blk = random_block(rng, block, step)

@@ -40,7 +40,7 @@ def _rewrite(src: Path, dst: Path, state_payload=None, config_yaml=None, schema=
     with open(dst, "wb") as fh:
         w = Writer(fh, compression=CompressionType.ZSTD)
         w.start(profile="", library="test")
-        w.add_metadata("navexp.config.schema", {"config_yaml": config_yaml if config_yaml is not None else log.config_yaml})
+        w.add_metadata("navexp.config", {"config_yaml": config_yaml if config_yaml is not None else log.config_yaml})
         w.add_metadata("navexp.run", log.metadata["navexp.run"])
         name, data = schema if schema is not None else ("navexp.State", log.state_schema)
         sid = w.register_schema(name=name, encoding="protobuf", data=data)
