@@ -21,7 +21,7 @@ from navexp.config.validate import validate as validate_config
 
 from .paths import config_dir
 from . import schemas  # noqa: F401 - registers the config schemas and resolvers (at import)
-from .overrides import check_overrides, tracking_without_backend
+from .overrides import check_overrides, stray_tracking, tracking_without_backend
 
 __all__ = ["compose_dictconfig", "compose_run_config"]
 
@@ -45,7 +45,7 @@ def compose_run_config(overrides: Iterable[str] = (), *, validate: bool = True) 
     """The run config (:class:`navexp.config.schema.Config`) that ``python -m navexp.run *overrides`` runs.
 
     With ``validate`` (the default) it is checked as the command line checks it before any work: boolean keys
-    take only true/false/null (:func:`navexp.app.task.check_overrides`), ``tracking.*`` needs ``tracking=mlflow``,
+    take only true/false/null (:func:`navexp.app.overrides.check_overrides`), ``tracking.*`` needs ``tracking=mlflow``,
     and :func:`navexp.config.validate.validate`; a refusal raises ConfigError naming the key. ``validate=False``
     returns the composed config unchecked (for a caller that edits it and validates afterwards)."""
     ovs = _override_list(overrides)
@@ -55,7 +55,7 @@ def compose_run_config(overrides: Iterable[str] = (), *, validate: bool = True) 
     if validate:
         stray = tracking_without_backend(cfg.hydra, ovs)
         if stray:
-            raise ConfigError(f"{stray}: has no effect without tracking=mlflow (the default is tracking=none)")
+            raise ConfigError(stray_tracking(stray))
         with flag_override(cfg, ["struct", "readonly"], False):  # as hydra.compose drops it
             del cfg["hydra"]
     run_config = OmegaConf.to_object(cfg)

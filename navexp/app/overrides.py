@@ -8,7 +8,7 @@ import typing
 
 from navexp.config.schema import Config, ConfigError
 
-__all__ = ["check_overrides", "tracking_without_backend", "empty_dir_override"]
+__all__ = ["check_overrides", "tracking_without_backend", "stray_tracking", "empty_dir_override"]
 
 
 def _bool_fields(tp, prefix="", out=None) -> set:
@@ -58,6 +58,11 @@ def check_overrides(overrides) -> None:
         for v in vals:
             if v is not None and not isinstance(v, bool):
                 raise ConfigError(f"{key}: must be true or false, got {v!r}")
+
+
+def stray_tracking(key: str) -> str:
+    """Why the ``tracking.*`` override ``key`` (:func:`tracking_without_backend`'s) is refused, as ``key: message``."""
+    return f"{key}: has no effect without tracking=mlflow (the default is tracking=none)"
 
 
 def tracking_without_backend(hc, overrides) -> str | None:

@@ -23,7 +23,7 @@ from . import schemas  # noqa: F401 - registers the config schemas and resolvers
 from .cli_errors import input_error_message, mark_task_started
 from .console import silence, write_line
 from .execute import SUMMARY, RunFolderError, execute
-from .overrides import check_overrides, empty_dir_override, tracking_without_backend
+from .overrides import check_overrides, empty_dir_override, stray_tracking, tracking_without_backend
 from .provenance import config_hash
 
 __all__ = ["run_task", "cli", "completed_summary"]
@@ -100,8 +100,8 @@ def _checked_input(cfg: DictConfig, hc, overrides, multirun: bool):
         return None, (f"navexp: invalid input: {msg}", {"status": "error", "reason": msg})
     stray = tracking_without_backend(hc, overrides)
     if stray:
-        return None, (f"navexp: invalid config: {stray}: has no effect without tracking=mlflow (the default is "
-                      f"tracking=none)", {"status": "error", "reason": f"{stray}: needs tracking=mlflow"})
+        return None, (f"navexp: invalid config: {stray_tracking(stray)}",
+                      {"status": "error", "reason": f"{stray}: needs tracking=mlflow"})
     return resolved, None
 
 
