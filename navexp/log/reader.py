@@ -15,6 +15,7 @@ Every problem raises :class:`LogError` with a one-line message.
 """
 from __future__ import annotations
 
+import copy
 import struct
 from dataclasses import dataclass, field
 from typing import Dict, List, Optional, Tuple
@@ -27,7 +28,7 @@ from .log_index import LogIndex, read_log_index
 from .mcap_format import MAGIC, OP_CHANNEL, OP_DATA_END, OP_FOOTER, OP_HEADER, OP_MESSAGE, OP_METADATA, OP_SCHEMA
 from .records import ByteCursor, stream_records
 from .state_schema import REQUIRED_STATE_FIELDS, decode_state, message_class, state_layout
-from .stored_config import parse_config
+from .stored_config import parse_config, parse_config_resolved
 
 # The pieces live in limits (LogError, caps, open_regular), records (the record parser), state_schema
 # (decode_state), stored_config (parse_config) and log_index (read_log_index); this module reads a whole log
@@ -45,7 +46,7 @@ class NavexpLog:
 
     path: str
     config_yaml: str
-    metadata: Dict[str, Dict[str, str]]  # name → map (navexp.config.schema, navexp.run, navexp.result)
+    metadata: Dict[str, Dict[str, str]]  # name → map (navexp.config, navexp.run, navexp.result)
     state_schema: bytes  # the FileDescriptorSet embedded for /state
     state_raw: List[bytes]  # every /state payload, in file order
     state_log_time: np.ndarray  # int64 ns
@@ -54,6 +55,7 @@ class NavexpLog:
     _state: Optional[np.ndarray] = field(default=None, repr=False)
     _messages: Dict[str, List[Tuple[int, bytes]]] = field(default_factory=dict, repr=False)
     _schemas: Dict[str, Tuple[str, bytes]] = field(default_factory=dict, repr=False)
+    _configs: Optional[tuple] = field(default=None, repr=False)  # parse_config_resolved's, once per log
 
     @property
     def state(self) -> np.ndarray:
@@ -76,8 +78,18 @@ class NavexpLog:
         return self.metadata.get("navexp.result", {})
 
     def config(self):
-        """The stored config as a validated ``navexp.config.schema.Config``."""
-        return parse_config(self.config_yaml)
+        """The stored config as a validated ``navexp.config.schema.Config`` (a copy of its own: callers edit it)."""
+        return copy.deepcopy(self._parsed_configs()[0])
+
+    def run_config(self):
+        """The config as its episode ran it: :meth:`config` with ``env.scene``'s start, goal and known obstacles
+        generated (by the same validation, not again)."""
+        return copy.deepcopy(self._parsed_configs()[1])
+
+    def _parsed_configs(self) -> tuple:
+        if self._configs is None:
+            self._configs = parse_config_resolved(self.config_yaml)
+        return self._configs
 
     def reference_path(self) -> Optional[np.ndarray]:
         """The planned polyline (``/reference/path``), or None when absent or undecodable."""

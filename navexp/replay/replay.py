@@ -41,11 +41,9 @@ def _scene(log: NavexpLog):
     """(config or None, World or None): the stored config's obstacles (with its ``env.scene``'s start, goal and
     known obstacles) plus the unknown ones its ``env.layout`` places along the logged path (regenerated as the
     episode generated them)."""
-    from navexp.config.schema import with_scene
-
     try:
-        cfg = with_scene(log.config())
-    except (LogError, RuntimeError):
+        cfg = log.run_config()
+    except LogError:
         return None, None
     from navexp.episode.loop import layout_obstacles
     from navexp.sim.world import World
