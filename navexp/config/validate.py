@@ -178,6 +178,7 @@ def validate(cfg: Config) -> Config:
     _check_timing(env)
     d_sg = _check_start_goal(env)
     _check_obstacles(env)
+    _check_free_path(env)
     ref_len = _check_path(env, d_sg)
     _sub(cfg.tracker, "tracker")
     # the reference is sampled every T0 at v_r (navexp.tracker.reference): bound its length in samples by the
@@ -304,6 +305,22 @@ def _check_obstacles(env: EnvConf) -> None:
             for name, p in checked:
                 gap = math.hypot(p[0] - c[0], p[1] - c[1]) - c[2] - rr
                 _check(gap >= 0, name, f"({p[0]}, {p[1]}) is inside or touching {key} (gap {gap:.4g} m)")
+
+
+def _check_free_path(env: EnvConf) -> None:
+    """The static obstacles (known and unknown, at t = 0) leave the robot's disk a way from the start to the goal:
+    the episode's own check (:func:`navexp.scenario.dead_ends.free_path_exists`, a 1 cm grid), made here so that
+    a walled-in goal is refused before any work (generated layouts, placed after planning, are checked by the
+    episode: their generator never draws a closed one)."""
+    static = [c for ob in env.obstacles if ob.velocity[0] == 0 and ob.velocity[1] == 0 for c in ob.circles]
+    if not static:
+        return
+    from navexp.scenario.dead_ends import free_path_exists  # noqa: PLC0415 - numba grid: only when needed
+
+    rr = env.robot.radius
+    _check(free_path_exists(env.bounds, static, rr, env.start[:2], env.goal), "env.obstacles",
+           f"no free path from env.start to env.goal for the robot (radius {rr:.4g} m) among the static obstacles "
+           "(known and unknown) on a 1 cm grid: a gap less than about 1 cm wider than the robot reads closed")
 
 
 def _check_path(env: EnvConf, d_sg: float) -> float:

@@ -102,18 +102,28 @@ def test_free_path_exists_against_the_yardstick():
     assert n >= 25 and agree >= 0.9 * n, (agree, n)
 
 
-def test_walled_in_goal_by_unknown_obstacles_ends_error_before_simulation():
-    from navexp.config.schema import Config, EnvConf
+def test_walled_in_goal_by_unknown_obstacles_is_refused_before_any_work():
+    """A goal walled in by static obstacles (unknown ones too) is refused by the config check (exit 2 on the
+    command line, "invalid config" in a sweep); the episode keeps its own check for what the check cannot see
+    (layouts drawn after planning): run unvalidated, it still ends "error" before the first step. The same
+    ring with a gap wider than the robot passes."""
+    from navexp.config.schema import Config, ConfigError, EnvConf
     from navexp.config.validate import validate
     from navexp.episode.loop import run_episode
     from navexp.planner.params import PlannerParams
     from navexp.sim.world import ObstacleSpec
 
-    ring = [[1.8 + 0.2 * math.cos(a), 1.0 + 0.2 * math.sin(a), 0.05] for a in np.linspace(0, 2 * math.pi, 40)]
+    angles = np.linspace(0, 2 * math.pi, 40, endpoint=False)
+    ring = [[1.8 + 0.2 * math.cos(a), 1.0 + 0.2 * math.sin(a), 0.05] for a in angles]
     cfg = Config(env=EnvConf(bounds=[0.0, 2.0, 0.0, 2.0], start=[0.2, 1.0, 0.0], goal=[1.8, 1.0],
                              obstacles=[ObstacleSpec(circles=ring, known=False, name="ring")]),
                  planner=PlannerParams(name="straight"))
-    validate(cfg)
+    with pytest.raises(ConfigError, match=r"^env\.obstacles: no free path from env\.start to env\.goal"):
+        validate(cfg)
     r = run_episode(cfg, np.random.default_rng(0))
     assert r.status == "error" and r.steps == 0
     assert "no free path" in r.reason
+    # open the ring on the start's side: 7 circles out leave a gap of ~0.17 m between surfaces (> 0.08 m)
+    cfg.env.obstacles = [ObstacleSpec(circles=[c for c, a in zip(ring, angles) if abs(a - math.pi) > 0.5],
+                                      known=False, name="open ring")]
+    validate(cfg)
