@@ -17,34 +17,59 @@ from .penalty import PenaltyNet
 __all__ = ["relax_path"]
 
 
-@numba.njit(cache=True)
-def _grad_c(x, y, W1w, b1w, W2, b2):
-    """(dC/dx, dC/dy) of eq. (11) at a world point: f'(I2) sum_j W2_j f'(I1_j) W1_j."""
-    I2 = b2
-    gx = 0.0
-    gy = 0.0
+# error_model="numpy": a float division is IEEE (no zero-divisor check and branch per division); no divisor
+# here can be zero (1 + exp(.) >= 1, sn > max_step > 0), so the results are the same, bit for bit
+@numba.njit(cache=True, error_model="numpy")
+def _grad_points(X, Y, n, W1w, b1w, W2, b2, gx, gy, I2):
+    """(dC/dx, dC/dy) of eq. (11) at the world points (X[p], Y[p]), p < n, into gx, gy:
+    f'(I2) sum_j W2_j f'(I1_j) W1_j. The hidden unit j is the outer loop and the points the inner one (the
+    points' sums are independent, so the exp calls of one unit overlap), every point's sums still run over
+    j = 0 .. S-1 in order with the same operations as a point-by-point loop: the same bits."""
+    for p in range(n):
+        I2[p] = b2
+        gx[p] = 0.0
+        gy[p] = 0.0
     for j in range(W1w.shape[0]):
-        hj = 1.0 / (1.0 + math.exp(-(W1w[j, 0] * x + W1w[j, 1] * y + b1w[j])))
-        I2 += W2[j] * hj
-        t = W2[j] * hj * (1.0 - hj)
-        gx += t * W1w[j, 0]
-        gy += t * W1w[j, 1]
-    C = 1.0 / (1.0 + math.exp(-I2))
-    fp = C * (1.0 - C)
-    return fp * gx, fp * gy
+        w0 = W1w[j, 0]
+        w1 = W1w[j, 1]
+        bj = b1w[j]
+        w2 = W2[j]
+        for p in range(n):
+            hj = 1.0 / (1.0 + math.exp(-(w0 * X[p] + w1 * Y[p] + bj)))  # f(I1_j)
+            I2[p] += w2 * hj
+            t = w2 * hj * (1.0 - hj)
+            gx[p] += t * w0
+            gy[p] += t * w1
+    for p in range(n):
+        C = 1.0 / (1.0 + math.exp(-I2[p]))  # f(I2)
+        fp = C * (1.0 - C)
+        gx[p] = fp * gx[p]
+        gy[p] = fp * gy[p]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _flow(P, start, goal, W1w, b1w, W2, b2, kL, kC, dt, max_step, tol, max_iter, lo, hi, seg_samples):
     """Euler steps of eq. (12) for the via points P (N, 2), in place.
     W1w, b1w take world coordinates (input mapping folded in, so the gradient
     of eq. (11) is the world-coordinate one). With ``seg_samples`` = M > 0 the
     collision energy also counts M points inside every segment (their gradient
     shared by the segment's two ends by the linear weights); 0 is the paper's
-    E_C of eq. (4). Returns (iterations, last max move)."""
+    E_C of eq. (4). Returns (iterations, last max move).
+
+    Per iteration the gradient of every point (the N via points, then the M points of each of the N + 1
+    segments) is computed in one batch (:func:`_grad_points`), then summed into the via points in the order
+    of a segment-by-segment loop."""
     N = P.shape[0]
+    M = seg_samples
+    n = N + (N + 1) * M
+    X = np.empty(n)
+    Y = np.empty(n)
+    gx = np.empty(n)
+    gy = np.empty(n)
+    I2 = np.empty(n)
     old = P.copy()
-    eg = np.zeros((N, 2))
+    egx = np.zeros(N)
+    egy = np.zeros(N)
     it = 0
     move = np.inf
     poll_every = max(1, POLL_WORK // max(1, N * (seg_samples + 1) * W2.shape[0]))
@@ -58,21 +83,33 @@ def _flow(P, start, goal, W1w, b1w, W2, b2, kL, kC, dt, max_step, tol, max_iter,
         for i in range(N):
             old[i, 0] = P[i, 0]
             old[i, 1] = P[i, 1]
-            eg[i, 0] = 0.0
-            eg[i, 1] = 0.0
-        if seg_samples > 0:
-            for i in range(N + 1):  # segment i joins point i-1 and point i (start and goal are fixed)
-                ax, ay = (start[0], start[1]) if i == 0 else (old[i - 1, 0], old[i - 1, 1])
-                bx, by = (goal[0], goal[1]) if i == N else (old[i, 0], old[i, 1])
-                for m in range(1, seg_samples + 1):
-                    t = m / (seg_samples + 1.0)
-                    gx, gy = _grad_c(ax + t * (bx - ax), ay + t * (by - ay), W1w, b1w, W2, b2)
+            X[i] = P[i, 0]
+            Y[i] = P[i, 1]
+        q = N
+        for i in range(N + 1):  # segment i joins point i-1 and point i (start and goal are fixed)
+            ax, ay = (start[0], start[1]) if i == 0 else (old[i - 1, 0], old[i - 1, 1])
+            bx, by = (goal[0], goal[1]) if i == N else (old[i, 0], old[i, 1])
+            for m in range(1, M + 1):
+                t = m / (M + 1.0)
+                X[q] = ax + t * (bx - ax)
+                Y[q] = ay + t * (by - ay)
+                q += 1
+        _grad_points(X, Y, n, W1w, b1w, W2, b2, gx, gy, I2)  # eq. (11)
+        if M > 0:
+            for i in range(N):
+                egx[i] = 0.0
+                egy[i] = 0.0
+            q = N
+            for i in range(N + 1):
+                for m in range(1, M + 1):
+                    t = m / (M + 1.0)
                     if i > 0:
-                        eg[i - 1, 0] += (1.0 - t) * gx
-                        eg[i - 1, 1] += (1.0 - t) * gy
+                        egx[i - 1] += (1.0 - t) * gx[q]
+                        egy[i - 1] += (1.0 - t) * gy[q]
                     if i < N:
-                        eg[i, 0] += t * gx
-                        eg[i, 1] += t * gy
+                        egx[i] += t * gx[q]
+                        egy[i] += t * gy[q]
+                    q += 1
         move = 0.0
         for i in range(N):
             x = old[i, 0]
@@ -85,12 +122,11 @@ def _flow(P, start, goal, W1w, b1w, W2, b2, kL, kC, dt, max_step, tol, max_iter,
                 nx, ny = goal[0], goal[1]  # the segment into the goal is part of E_L
             else:
                 nx, ny = old[i + 1, 0], old[i + 1, 1]
-            gx, gy = _grad_c(x, y, W1w, b1w, W2, b2)  # eq. (11)
-            gx += eg[i, 0]
-            gy += eg[i, 1]
+            gxi = gx[i] + egx[i]  # egx, egy stay 0 without segment points (x + 0.0 == x)
+            gyi = gy[i] + egy[i]
             # eq. (12)
-            vx = -(kL * (2.0 * x - px - nx) + kC * gx)
-            vy = -(kL * (2.0 * y - py - ny) + kC * gy)
+            vx = -(kL * (2.0 * x - px - nx) + kC * gxi)
+            vy = -(kL * (2.0 * y - py - ny) + kC * gyi)
             sx = dt * vx
             sy = dt * vy
             if max_step > 0.0:
