@@ -197,8 +197,11 @@ def _run_episode(cfg: Config, stop: StopFlag, sink, step_cap):
         def should_stop():  # polled once per block of B steps
             polls[0] += 1
             return stop() or polls[0] * B > step_cap
-    return run_episode(cfg, rng, sink=sink, should_stop=should_stop, planner_cache=cache,
-                       keep_trace=False)  # the log holds it; the metrics are streamed
+    result = run_episode(cfg, rng, sink=sink, should_stop=should_stop, planner_cache=cache,
+                         keep_trace=False)  # the log holds it; the metrics are streamed
+    if result.plan and "cache_hit" in result.plan:  # a planner ran: did its whole plan come from the cache?
+        result.plan["path_cache_hit"] = bool(cache is not None and cache.last_plan_hit)
+    return result
 
 
 def _record(out_dir: Path, summary: dict, result, stop: StopFlag) -> None:

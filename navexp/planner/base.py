@@ -16,9 +16,11 @@ from typing import Dict, NamedTuple, Optional, Tuple
 
 import numpy as np
 
+from navexp.base import interrupt
 from navexp.base.registry import Registry
 from navexp.sim.geometry import polyline_clearance
 from navexp.sim.grid import reachable
+from .net_key import path_key
 from .params import PlannerParams
 from .penalty import PenaltyNet
 
@@ -48,6 +50,7 @@ class PlanResult:
     train_mse: float = float("nan")
     train_misclassified: int = 0
     candidates: Dict[str, Tuple[bool, float]] = field(default_factory=dict)  # name -> (collision_free, length)
+    path_cache_hit: bool = False  # the whole plan (path and report) came from the cache (Planner.plan)
 
     def to_arrays(self) -> Dict[str, np.ndarray]:
         d = {"path": np.zeros((0, 2)) if self.path is None else np.asarray(self.path, float),
@@ -142,7 +145,14 @@ class Planner:
     (docs/architecture.md#arch-variant). A new parameter
     goes in :class:`PlannerParams` (with its check in ``validate``). The planner runs once per episode, so
     it needs no compiled per-step form.
+
+    A class with ``PATH_CACHE = True`` (the planners that train: nn_penalty, nn_escape) has its whole plan
+    looked up in, or stored to, a cache that offers ``get_or_create_plan(key, create)`` (the run layer's
+    :class:`navexp.app.net_cache.PlannerCache`), keyed by :func:`navexp.planner.net_key.path_key`
+    (docs/architecture.md#arch-path-cache): a scene planned before is not planned again.
     """
+
+    PATH_CACHE = False
 
     def __init__(self, params: PlannerParams):
         variant = PLANNERS[params.name]  # refuses an unknown name, listing the variants
@@ -170,8 +180,24 @@ class Planner:
         goal = np.asarray(goal, dtype=float).reshape(2)
         circles = np.asarray(known_circles, dtype=float).reshape(-1, 3)
         bounds = tuple(float(b) for b in bounds)
-        reach, _ = reachable(bounds, circles, robot_radius, start, goal, self.params.reach_cell_m)
-        res = self.solve(Scene(bounds, start, goal, circles, robot_radius, bool(reach)), cache)
+
+        def create() -> PlanResult:
+            reach, _ = reachable(bounds, circles, robot_radius, start, goal, self.params.reach_cell_m)
+            return self.solve(Scene(bounds, start, goal, circles, robot_radius, bool(reach)), cache)
+
+        def create_entry() -> Tuple[PlanResult, bool]:
+            r = create()  # (plan, to be stored): a plan cut short by a stop request is not the plan
+            return r, r.status != "interrupted" and not interrupt.requested()
+
+        get = getattr(cache, "get_or_create_plan", None) if self.PATH_CACHE else None
+        if get is None:
+            res = create()
+        else:
+            key = path_key(self.params, bounds, start, goal, circles, robot_radius)
+            res, hit = get(key, create_entry)
+            if hit:
+                res.train_time_s = time.perf_counter() - t_all  # the lookup (the net came with the entry)
+                res.cache_hit = res.path_cache_hit = True
         res.time_s = time.perf_counter() - t_all
         return res
 

@@ -41,6 +41,8 @@ class NNPenaltyPlanner(Planner):
     :meth:`candidates`.
     """
 
+    PATH_CACHE = True  # the whole plan is cached beside the net (Planner.plan)
+
     def solve(self, scene: Scene, cache=None) -> PlanResult:
         t0 = time.perf_counter()
         net, snet, info, hit = self.train(scene, cache)
