@@ -9,6 +9,11 @@ import pytest
 
 REPO = Path(__file__).resolve().parent.parent
 
+# numba's cache of compiled kernels stays the user's (<user cache>/numba, navexp.base.cachedir), fixed here before
+# XDG_CACHE_HOME moves: the kernels compile once, not once per test session
+os.environ.setdefault("NUMBA_CACHE_DIR", os.path.join(os.environ.get("XDG_CACHE_HOME", "")
+                                                      if os.path.isabs(os.environ.get("XDG_CACHE_HOME", ""))
+                                                      else os.path.expanduser("~/.cache"), "navexp", "numba"))
 # The planner cache defaults to $XDG_CACHE_HOME/navexp: the tests (and the runs they start) share one of
 # their own, never the user's.
 os.environ["XDG_CACHE_HOME"] = tempfile.mkdtemp(prefix="navexp-test-xdg-cache-")

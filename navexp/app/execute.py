@@ -6,7 +6,9 @@ from __future__ import annotations
 
 import errno
 import logging
+import os
 import signal
+import sys
 import time
 import traceback
 from pathlib import Path
@@ -85,7 +87,13 @@ def _execute(cfg_dc: Config, out_dir: Path, overrides, resolved, experiment, ste
     wall0 = time.perf_counter()
     run_cfg = _validated(cfg_dc, out_dir, summary)  # env.scene generated: the episode runs this one
     _mark_started(out_dir, summary)
+    stamp = _first_compile_notice()
     _simulate(run_cfg, out_dir, summary, step_cap)
+    if stamp is not None and summary["status"] != "error":
+        try:  # the kernels are in numba's cache now: later runs load them and say nothing
+            stamp.touch()
+        except OSError:
+            pass
     summary["wall_time_s"] = time.perf_counter() - wall0
     summary["finished"] = True
     try:
@@ -94,6 +102,25 @@ def _execute(cfg_dc: Config, out_dir: Path, overrides, resolved, experiment, ste
         raise folder_error(out_dir, f"write the summary (run ended {summary['status']}: {summary['reason']})",
                            e) from e
     return summary
+
+
+def _first_compile_notice():
+    """On a machine whose numba cache holds no kernels of this navexp yet: one line on the console (stderr) that
+    the run compiles them first, and the stamp to write when it is done; else None
+    (docs/architecture.md#arch-numba-cache)."""
+    from .console import write_line  # noqa: PLC0415
+    from .net_cache import FIRST_COMPILE_S, kernels_stamp  # noqa: PLC0415
+
+    stamp = kernels_stamp()
+    if stamp is None or stamp.exists():
+        return None
+    try:  # the compilation's CPU seconds, stretched by a busy machine's load
+        busy = max(1.0, os.getloadavg()[0] / (os.cpu_count() or 1))
+    except OSError:
+        busy = 1.0
+    write_line(f"navexp: compiling navexp's kernels once for this machine (~{FIRST_COMPILE_S * busy:.0f} s)",
+               sys.stderr)
+    return stamp
 
 
 def _new_summary(cfg_dc: Config, overrides, resolved: dict, experiment) -> dict:

@@ -30,10 +30,12 @@ from typing import Callable, Optional, Tuple, TypeVar
 
 import numpy as np
 
+from navexp.base.cachedir import user_cache_dir
 from navexp.base.files import read_regular
 from navexp.planner.net_key import net_arrays, net_from_arrays, plan_arrays, plan_from_arrays
 
-__all__ = ["PlannerCache", "default_cache_dir", "resolve_cache_dir", "code_digest", "MAX_ENTRY_BYTES"]
+__all__ = ["PlannerCache", "default_cache_dir", "resolve_cache_dir", "code_digest", "MAX_ENTRY_BYTES",
+           "kernels_stamp", "FIRST_COMPILE_S"]
 
 T = TypeVar("T")
 
@@ -47,8 +49,7 @@ _CODE_FOLDERS = ("planner", "sim", "base")
 
 def default_cache_dir() -> Path:
     """``$XDG_CACHE_HOME/navexp``, else ``~/.cache/navexp`` (the XDG base-directory default)."""
-    base = os.environ.get("XDG_CACHE_HOME") or ""
-    return (Path(base) if os.path.isabs(base) else Path.home() / ".cache") / "navexp"
+    return user_cache_dir()
 
 
 def resolve_cache_dir(value: Optional[str]) -> Optional[Path]:
@@ -83,6 +84,27 @@ def code_digest() -> str:
             h.update(f"{folder}/{f.name}".encode())
             h.update(f.read_bytes())
     return h.hexdigest()
+
+
+#: a first run's compilation of navexp's kernels into numba's cache, CPU s (the default run: planner, sensors,
+#: plant, tracker, avoider; ~9 s measured on a 2-core EPYC VM, docs/benchmarks.md#bench-numba-cache)
+FIRST_COMPILE_S = 10
+
+
+def kernels_stamp() -> Optional[Path]:
+    """The file that says a run of this checkout of navexp, with this numba and Python, finished with numba's
+    cache in ``NUMBA_CACHE_DIR`` (so its kernels load from there); None when numba is off or has no cache
+    folder. Its absence makes a run say, in one line, that it compiles them (navexp.app.execute)."""
+    import platform  # noqa: PLC0415
+
+    import numba  # noqa: PLC0415
+
+    folder = os.environ.get("NUMBA_CACHE_DIR")
+    if not folder or numba.config.DISABLE_JIT:
+        return None
+    tag = hashlib.sha256(f"{Path(__file__).resolve().parents[1]} {numba.__version__} "
+                         f"{platform.python_version()}".encode()).hexdigest()[:16]
+    return Path(folder) / f".navexp-kernels-{tag}"
 
 
 def _load_npz(path: Path):
