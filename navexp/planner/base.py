@@ -149,7 +149,8 @@ class Planner:
     A class with ``PATH_CACHE = True`` (the planners that train: nn_penalty, nn_escape) has its whole plan
     looked up in, or stored to, a cache that offers ``get_or_create_plan(key, create)`` (the run layer's
     :class:`navexp.app.net_cache.PlannerCache`), keyed by :func:`navexp.planner.net_key.path_key`
-    (docs/architecture.md#arch-path-cache): a scene planned before is not planned again.
+    (docs/architecture.md#arch-path-cache): a scene planned before is not planned again. A subclass in a module
+    outside navexp (``module: ...``) is never path-cached (the key's code digest covers navexp's sources only).
     """
 
     PATH_CACHE = False
@@ -189,7 +190,9 @@ class Planner:
             r = create()  # (plan, to be stored): a plan cut short by a stop request is not the plan
             return r, r.status != "interrupted" and not interrupt.requested()
 
-        get = getattr(cache, "get_or_create_plan", None) if self.PATH_CACHE else None
+        # navexp's own planners only: the key's code digest covers navexp's sources, not a user's module
+        own = type(self).__module__.startswith("navexp.planner.")
+        get = getattr(cache, "get_or_create_plan", None) if self.PATH_CACHE and own else None
         if get is None:
             res = create()
         else:
