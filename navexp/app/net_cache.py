@@ -32,6 +32,7 @@ import numpy as np
 
 from navexp.base.cachedir import user_cache_dir
 from navexp.base.files import read_regular
+from navexp.planner.base import PlanResult
 from navexp.planner.net_key import net_arrays, net_from_arrays, plan_arrays, plan_from_arrays
 
 __all__ = ["PlannerCache", "default_cache_dir", "resolve_cache_dir", "code_digest", "MAX_ENTRY_BYTES",
@@ -184,7 +185,8 @@ class PlannerCache:
         full = self._plan_key(key)
         try:
             with _load_npz(self._plan_path(full)) as d:
-                return plan_from_arrays(d, full)
+                fields = plan_from_arrays(d, full)
+            return None if fields is None else PlanResult(**fields)
         except Exception:  # noqa: BLE001 - corrupt, truncated, foreign or oversized file: plan again
             return None
 

@@ -99,12 +99,10 @@ def plan_arrays(key: str, res) -> Dict[str, np.ndarray]:
     return arrays
 
 
-def plan_from_arrays(d, key: str):
-    """The :class:`navexp.planner.base.PlanResult` of a plan entry's arrays ``d`` (``time_s``, ``train_time_s``
-    0 and ``cache_hit`` True: the caller sets them), or None when it belongs to another key; ValueError/KeyError
-    for malformed arrays."""
-    from .base import PlanResult  # noqa: PLC0415 (base imports this module's neighbours)
-
+def plan_from_arrays(d, key: str) -> Optional[Dict[str, object]]:
+    """The :class:`navexp.planner.base.PlanResult` fields (constructor keywords) of a plan entry's arrays ``d``
+    (``time_s``, ``train_time_s`` 0 and ``cache_hit`` True: the caller sets them), or None when it belongs to
+    another key; ValueError/KeyError for malformed arrays."""
     if str(d["key"]) != key:
         return None
     path = np.asarray(d["path"], dtype=float)
@@ -112,10 +110,11 @@ def plan_from_arrays(d, key: str):
         raise ValueError("plan arrays: malformed path")
     cands = json.loads(str(d["candidates"]))
     sc = {k: d[k].item() for k in _PLAN_SCALARS}
-    net = PenaltyNet.from_arrays(d, "net_") if bool(d["has_net"]) else None
-    return PlanResult(str(sc["status"]), path if bool(d["has_path"]) else None, bool(sc["collision_free"]),
-                      float(sc["length_m"]), int(sc["iterations"]), 0.0, 0.0, True, net=net,
-                      min_clearance_m=float(sc["min_clearance_m"]), method=str(sc["method"]),
-                      train_epochs=int(sc["train_epochs"]), train_mse=float(sc["train_mse"]),
-                      train_misclassified=int(sc["train_misclassified"]),
-                      candidates={k: (bool(v[0]), float(v[1])) for k, v in cands.items()})
+    return dict(status=str(sc["status"]), path=path if bool(d["has_path"]) else None,
+                collision_free=bool(sc["collision_free"]), length_m=float(sc["length_m"]),
+                iterations=int(sc["iterations"]), time_s=0.0, train_time_s=0.0, cache_hit=True,
+                net=PenaltyNet.from_arrays(d, "net_") if bool(d["has_net"]) else None,
+                min_clearance_m=float(sc["min_clearance_m"]), method=str(sc["method"]),
+                train_epochs=int(sc["train_epochs"]), train_mse=float(sc["train_mse"]),
+                train_misclassified=int(sc["train_misclassified"]),
+                candidates={k: (bool(v[0]), float(v[1])) for k, v in cands.items()})
