@@ -87,9 +87,9 @@ def code_digest() -> str:
     return h.hexdigest()
 
 
-#: a first run's compilation of navexp's kernels into numba's cache, CPU s (the default run: planner, sensors,
-#: plant, tracker, avoider; ~9 s measured on a 2-core EPYC VM, docs/benchmarks.md#bench-numba-cache)
-FIRST_COMPILE_S = 10
+#: a first run's compilation of navexp's kernels into numba's cache, CPU s (the default run: planner training and
+#: flow, sensors, plant, tracker, avoider; ~15-17 s measured on a 2-core EPYC VM, docs/benchmarks.md#bench-numba-cache)
+FIRST_COMPILE_S = 15
 
 
 def kernels_stamp() -> Optional[Path]:
