@@ -5,7 +5,8 @@ checkout: :func:`setup_numba_cache`, called by ``navexp/__init__.py`` before any
 points ``NUMBA_CACHE_DIR`` at ``<user cache>/numba`` (``$XDG_CACHE_HOME/navexp/numba``, else
 ``~/.cache/navexp/numba``) unless the user set it. Numba writes its index and data files to a temporary name
 and renames them, so parallel workers that compile the same kernel at once both succeed (one file wins).
-Paths from the environment only: no file I/O here.
+A cache folder that cannot be created or written leaves numba's default. The only file I/O here is that folder's
+creation.
 """
 from __future__ import annotations
 
@@ -30,7 +31,10 @@ def setup_numba_cache() -> str:
     if not folder:
         try:
             folder = str(user_cache_dir() / "numba")
-        except RuntimeError:  # no home folder: leave numba's default (beside the sources)
+            os.makedirs(folder, exist_ok=True)
+        except (RuntimeError, OSError):  # no home folder, or none we may write: numba's default (beside the sources)
+            return ""
+        if not os.access(folder, os.W_OK | os.X_OK):
             return ""
         os.environ["NUMBA_CACHE_DIR"] = folder
         config = getattr(sys.modules.get("numba.core.config"), "CACHE_DIR", None)
