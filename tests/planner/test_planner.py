@@ -246,32 +246,38 @@ def test_walled_in_goal_is_no_path(name, cache):
     assert r.path is None or len(r.path) <= 1
 
 
+class NetCache(PlannerCache):
+    """The trained-net cache alone (no whole plans: tests/app/test_path_cache.py tests those)."""
+
+    get_or_create_plan = None
+
+
 def test_cache_hit_identical_and_corrupt_cache_rebuilt(tmp_path):
     bounds, s, g, circles = fig10_scene()
     p = PlannerParams(name="nn_penalty", max_epochs=300)  # a short training suffices here
     d = str(tmp_path)
-    r1 = plan(p, bounds, s, g, circles, RR, cache=PlannerCache(d))
+    r1 = plan(p, bounds, s, g, circles, RR, cache=NetCache(d))
     files = [f for f in os.listdir(d) if f.endswith(".npz")]
     assert not r1.cache_hit and len(files) == 1
-    r2 = plan(p, bounds, s, g, circles, RR, cache=PlannerCache(d))
+    r2 = plan(p, bounds, s, g, circles, RR, cache=NetCache(d))
     assert r2.cache_hit
     for k, v in r1.net.to_arrays().items():
         assert np.array_equal(v, r2.net.to_arrays()[k])
     assert np.array_equal(r1.path, r2.path)
     # a different scene or training parameter is a different key
-    r3 = plan(PlannerParams(name="nn_penalty", max_epochs=301), bounds, s, g, circles, RR, cache=PlannerCache(d))
+    r3 = plan(PlannerParams(name="nn_penalty", max_epochs=301), bounds, s, g, circles, RR, cache=NetCache(d))
     assert not r3.cache_hit
     # corrupt file: ignored and rebuilt, result identical to a fresh training
     path = os.path.join(d, files[0])
     with open(path, "wb") as f:
         f.write(b"not an npz file at all")
-    r4 = plan(p, bounds, s, g, circles, RR, cache=PlannerCache(d))
+    r4 = plan(p, bounds, s, g, circles, RR, cache=NetCache(d))
     assert not r4.cache_hit and np.array_equal(r4.net.W1, r1.net.W1)
-    assert plan(p, bounds, s, g, circles, RR, cache=PlannerCache(d)).cache_hit
+    assert plan(p, bounds, s, g, circles, RR, cache=NetCache(d)).cache_hit
     # a valid npz of another scene under this name: key mismatch, rebuilt
     other = os.path.join(d, [f for f in os.listdir(d) if f.endswith(".npz") and f != files[0]][0])
     os.replace(other, path)
-    r5 = plan(p, bounds, s, g, circles, RR, cache=PlannerCache(d))
+    r5 = plan(p, bounds, s, g, circles, RR, cache=NetCache(d))
     assert not r5.cache_hit and np.array_equal(r5.net.W1, r1.net.W1)
 
 
