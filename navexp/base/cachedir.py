@@ -37,7 +37,7 @@ def setup_numba_cache() -> str:
         if not os.access(folder, os.W_OK | os.X_OK):
             return ""
         os.environ["NUMBA_CACHE_DIR"] = folder
-        config = getattr(sys.modules.get("numba.core.config"), "CACHE_DIR", None)
-        if config is not None and not config:  # numba imported before navexp, without a cache folder
-            sys.modules["numba.core.config"].CACHE_DIR = folder
+        config = sys.modules.get("numba.core.config")
+        if config is not None and not getattr(config, "CACHE_DIR", ""):  # numba imported before navexp, no folder
+            config.CACHE_DIR = folder
     return folder
