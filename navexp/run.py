@@ -1,10 +1,14 @@
 """Entry point: ``python -m navexp.run [overrides]``, ``python -m navexp.run -m <sweep>``, or the ``navexp`` command."""
 import gc
 
-import hydra
+from navexp.app import signals
 
-from navexp.app.task import cli, run_task
-from navexp.app.paths import config_dir
+signals.catch_early()  # before Hydra and the rest are imported: a stop signal from now on only latches
+
+import hydra  # noqa: E402
+
+from navexp.app.task import cli, run_task  # noqa: E402
+from navexp.app.paths import config_dir  # noqa: E402
 
 
 @hydra.main(version_base="1.3", config_path=config_dir(), config_name="config")

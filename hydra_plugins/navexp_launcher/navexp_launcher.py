@@ -10,10 +10,14 @@ callbacks as every Hydra launcher), by default through its lean copy
 - A worker that dies (SIGKILL, OOM killer, segfault) costs only its own job: that run stays as it is on disk
   (``summary.json`` says ``finished: false``), the job is reported ``interrupted`` with the cause, a fresh
   worker takes over and every other job runs.
-- SIGINT (Ctrl-C) or SIGTERM to the sweep: no new job starts; running jobs are told to stop (the signal is
-  forwarded and repeated) and end ``interrupted`` at their next block with a closed log; a worker still busy
-  after ``stop_grace_s`` is killed; no worker outlives the launcher, which exits 130 (SIGINT) or 143 (SIGTERM)
-  after the closing summary. Rerunning into the same ``hydra.sweep.dir`` completes the rest.
+- SIGINT (Ctrl-C), SIGTERM, SIGUSR2 or SIGHUP to the sweep: no new job starts; running jobs are told to stop
+  (the signal is forwarded and repeated) and end ``interrupted`` at their next block with a closed log; a
+  worker still busy after ``stop_grace_s`` is killed; no worker outlives the launcher, which exits 128 + the
+  signal (130, 143, 140, 129) after the closing summary. Rerunning into the same ``hydra.sweep.dir`` completes
+  the rest.
+- The launcher killed outright (SIGKILL, OOM killer): each worker holds only its own pipe end, so it sees EOF,
+  and it is told by SIGTERM (Linux's parent-death signal, and a watchdog on its parent's pid elsewhere): its
+  job ends ``interrupted`` with a closed log and the worker exits; killed after ``ORPHAN_GRACE_S`` if not.
 - Its stdout a pipe whose reader went away (``... | head -1`` has its line): the same, as after SIGPIPE (the
   runs are told by SIGTERM), the summary on stderr, exit 141 (:mod:`navexp.app.console`).
 - Progress (n/N, failures, time left) on stderr: a tqdm bar on a terminal, else a line at most every 10 s.
@@ -25,6 +29,7 @@ import multiprocessing as mp
 import os
 import signal
 import sys
+import threading
 import time
 from multiprocessing.connection import wait as mp_wait
 from pathlib import Path
@@ -35,6 +40,7 @@ from hydra.core.singleton import Singleton
 from hydra.core.utils import JobReturn, JobStatus, configure_log, filter_overrides, run_job, setup_globals
 from hydra.plugins.launcher import Launcher
 from hydra.types import HydraContext, TaskFunction
+from navexp.app import signals
 from navexp.app.console import output_gone
 from omegaconf import DictConfig, open_dict
 
@@ -47,7 +53,13 @@ log = logging.getLogger(__name__)
 
 __all__ = ["NavexpLauncher", "run_one_job"]
 
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+#: signals that stop the sweep (forwarded to the running jobs as they are): Ctrl-C, kill/SIGTERM, SIGUSR2 (a
+#: batch system's warning before a time limit) and SIGHUP (the terminal went away); docs/running.md#run-signal-table
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGUSR2, signal.SIGHUP)
+#: a worker whose launcher died: told by SIGTERM (its run ends `interrupted` with a closed log), killed if it is
+#: still alive this long after
+ORPHAN_GRACE_S = 10.0
+PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 
 
 def _death(exitcode: Optional[int]) -> str:
@@ -85,18 +97,48 @@ def run_one_job(composer: JobComposer, hydra_context: HydraContext, task_functio
 
 
 # -- worker process ----------------------------------------------------------------------------------
-def _worker_main(conn, state) -> None:
-    """Run jobs sent over ``conn`` until None; a stop signal between jobs makes it refuse new ones."""
-    stop = {"sig": None}
+def _die_with_parent(parent_pid: int) -> None:
+    """This worker ends when its launcher does, however the launcher ends (SIGKILL included): Linux's parent-death
+    signal (SIGTERM: the running job ends `interrupted` at its next block with a closed log) and, on every
+    system, a watchdog thread on ``os.getppid()`` that sends the same SIGTERM, then SIGKILL after
+    :data:`ORPHAN_GRACE_S`."""
+    try:
+        import ctypes  # noqa: PLC0415
 
-    def on_stop(signum, _frame):
-        stop["sig"] = signum
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+    except (OSError, AttributeError):  # not Linux: the watchdog alone
+        pass
 
-    for s in STOP_SIGNALS:
-        signal.signal(s, on_stop)
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(0.5)
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(ORPHAN_GRACE_S)
+        os.kill(os.getpid(), signal.SIGKILL)
+
+    threading.Thread(target=watch, name="navexp-orphan-watchdog", daemon=True).start()
+    if os.getppid() != parent_pid:  # the launcher died before the parent-death signal was set
+        os.kill(os.getpid(), signal.SIGTERM)
+
+
+def _worker_main(conn, state, parent_pid: int, not_mine) -> None:
+    """Run jobs sent over ``conn`` until None (or the launcher is gone); a stop signal makes it refuse new ones."""
+    for c in not_mine:  # the launcher's ends of every pipe (this worker's, its siblings'): held here, they would
+        c.close()  # hide the launcher's death from the workers (no EOF) and keep each other blocked forever
+    signals.reset()
+    signals.catch_early()  # a stop signal latches; the job running takes it (navexp.app.signals.StopFlag)
+    _die_with_parent(parent_pid)
     hydra_context, config, task_function, singleton_state, composer, lean = state
     setup_globals()
     Singleton.set_state(singleton_state)
+
+    def send(msg) -> None:
+        try:
+            conn.send(msg)
+        except (OSError, ValueError):  # the launcher is gone: nothing to report to
+            os._exit(0)
+
     while True:
         try:
             msg = conn.recv()
@@ -105,19 +147,20 @@ def _worker_main(conn, state) -> None:
         if msg is None:
             break
         pos, idx, overrides = msg
-        if stop["sig"] is not None:
-            conn.send(("done", pos, {"status": "interrupted", "reason": "not started", "finished": False}))
+        if signals.received() is not None:
+            send(("done", pos, {"status": "interrupted", "reason": "not started", "finished": False}))
             continue
         result = run_one_job(composer, hydra_context, task_function, idx, overrides,
-                             on_start=lambda d: conn.send(("start", pos, d)), lean=lean)
-        conn.send(("done", pos, result))
+                             on_start=lambda d: send(("start", pos, d)), lean=lean)
+        send(("done", pos, result))
     conn.close()
 
 
 class _Worker:
-    def __init__(self, ctx, state):
+    def __init__(self, ctx, state, siblings: Sequence["_Worker"] = ()):
         self.conn, child = ctx.Pipe(duplex=True)
-        self.proc = ctx.Process(target=_worker_main, args=(child, state), daemon=True)
+        not_mine = [self.conn] + [w.conn for w in siblings if not w.conn.closed]
+        self.proc = ctx.Process(target=_worker_main, args=(child, state, os.getpid(), not_mine), daemon=True)
         self.proc.start()
         child.close()
         self.job: Optional[int] = None  # position of the job it runs
@@ -149,7 +192,10 @@ class _Sweep:
         """Run the jobs on ``k`` workers until all are done or a stop signal ends the sweep; no worker outlives it."""
         old = {s: signal.signal(s, self.on_stop) for s in STOP_SIGNALS}
         try:
-            self.workers = [_Worker(self.ctx, self.state) for _ in range(k)]
+            if self.stop_sig is None and signals.received() is not None:  # latched during the start-up
+                self.on_stop(signals.received(), None)
+            for _ in range(k):
+                self.workers.append(_Worker(self.ctx, self.state, self.workers))
             while True:
                 if self.stop_sig is None and output_gone():  # `| head -1` has its line: stop as after SIGPIPE
                     self.on_stop(signal.SIGPIPE, None)
@@ -184,8 +230,9 @@ class _Sweep:
                 except (OSError, ValueError):  # an idle worker that died: replace it, job kept
                     self.todo.append(pos)
                     self.workers.remove(w)
+                    w.conn.close()
                     w.proc.join(0.1)
-                    self.workers.append(_Worker(self.ctx, self.state))
+                    self.workers.append(_Worker(self.ctx, self.state, self.workers))
 
     def _stop_busy(self, busy: List[_Worker]) -> None:
         """The stop signal forwarded to the running jobs, repeated; their workers killed after the grace time."""
@@ -240,7 +287,7 @@ class _Sweep:
         w.conn.close()
         self.workers.remove(w)
         if self.todo and self.stop_sig is None:
-            self.workers.append(_Worker(self.ctx, self.state))
+            self.workers.append(_Worker(self.ctx, self.state, self.workers))
 
     def _shut_down(self) -> None:
         """Every worker told to end, and killed if still alive after 2 s."""

@@ -7,6 +7,7 @@ from __future__ import annotations
 import errno
 import logging
 import signal
+import threading
 import time
 import traceback
 from pathlib import Path
@@ -41,13 +42,14 @@ def folder_error(out_dir, what, e: OSError) -> RunFolderError:
 
 
 def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None = None,
-            experiment: str | None = None, step_cap: int | None = None) -> dict:
+            experiment: str | None = None, step_cap: int | None = None, time_cap_s: float | None = None) -> dict:
     """Validate, simulate and log one episode into ``out_dir``; return the summary.
 
     Never raises for a failed run: the summary says ``error`` with the reason.
     A :class:`ConfigError` is re-raised after the summary is written so the
     caller can exit non-zero before any simulation happened. ``step_cap`` ends the episode (as
-    ``interrupted``) at the first block of steps beyond that many steps (``replay --verify``).
+    ``interrupted``) at the first block of steps beyond that many steps, ``time_cap_s`` (as ``interrupted``, signal
+    ``SIGALRM``) once the episode has run that long, planning included (both: ``replay --verify``).
     """
     from .runfolder import lock_run_folder  # noqa: PLC0415
 
@@ -66,12 +68,13 @@ def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None =
             raise
         raise folder_error(out_dir, "lock the folder", e) from e
     try:
-        return _execute(cfg_dc, out_dir, overrides, resolved, experiment, step_cap)
+        return _execute(cfg_dc, out_dir, overrides, resolved, experiment, step_cap, time_cap_s)
     finally:
         lock.__exit__(None, None, None)
 
 
-def _execute(cfg_dc: Config, out_dir: Path, overrides, resolved, experiment, step_cap=None) -> dict:
+def _execute(cfg_dc: Config, out_dir: Path, overrides, resolved, experiment, step_cap=None,
+             time_cap_s=None) -> dict:
     # the episode's and the log's modules are imported here, before the run's clock starts, and not at the
     # top: that keeps `--help` and composition fast
     import navexp.app.net_cache  # noqa: F401, PLC0415
@@ -85,9 +88,11 @@ def _execute(cfg_dc: Config, out_dir: Path, overrides, resolved, experiment, ste
     wall0 = time.perf_counter()
     run_cfg = _validated(cfg_dc, out_dir, summary)  # env.scene generated: the episode runs this one
     _mark_started(out_dir, summary)
-    _simulate(run_cfg, out_dir, summary, step_cap)
+    _simulate(run_cfg, out_dir, summary, step_cap, time_cap_s)
     summary["wall_time_s"] = time.perf_counter() - wall0
-    summary["finished"] = True
+    # the run ran to its end (a result, or an error that ended it); one stopped by a signal did not, though its
+    # summary is final and its log closed (docs/outputs.md#out-statuses)
+    summary["finished"] = summary["status"] != "interrupted"
     try:
         write_json_atomic(out_dir / SUMMARY, strict_json(summary))
     except OSError as e:
@@ -144,14 +149,23 @@ def _mark_started(out_dir: Path, summary: dict) -> None:
              " ".join(summary["overrides"]) or "none")
 
 
-def _simulate(cfg: Config, out_dir: Path, summary: dict, step_cap) -> None:
+def _simulate(cfg: Config, out_dir: Path, summary: dict, step_cap, time_cap_s=None) -> None:
     """Run the episode with its log into ``out_dir`` and record its outcome in ``summary``; a failure (of the
     episode or of its log) is recorded there, never raised."""
     sink = None
     try:
         with StopFlag() as stop:
-            sink = _open_log(cfg, out_dir, summary)
-            result = _run_episode(cfg, stop, sink, step_cap)
+            timer = None
+            if time_cap_s is not None:  # stops the run as a signal would (the planner's loops poll it too)
+                timer = threading.Timer(max(0.0, time_cap_s), stop.request, (signal.SIGALRM,))
+                timer.daemon = True
+                timer.start()
+            try:
+                sink = _open_log(cfg, out_dir, summary)
+                result = _run_episode(cfg, stop, sink, step_cap)
+            finally:
+                if timer is not None:
+                    timer.cancel()
         _record(out_dir, summary, result, stop)
     except Exception as e:  # noqa: BLE001 - a failed run is recorded, never hidden
         summary.update(status="error", reason=f"{type(e).__name__}: {e}", traceback=traceback.format_exc())

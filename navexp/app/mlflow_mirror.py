@@ -23,6 +23,13 @@ The outcome goes back into the job's ``summary.json`` (rewritten atomically) und
 (server down, mlflow missing, a locked store) never fails the job: the sweep completes and each summary says
 that mirroring failed and why.
 
+Sweep-wide circuit breaker (docs/running.md#run-tracking-breaker): a mirror that times out or finds the server
+unreachable marks the server down for the rest of the sweep (the marker file :data:`DOWN_MARKER` in the sweep
+folder, seen by every worker process and Slurm task; removed when a sweep starts). Every later job of that
+sweep is not mirrored and its summary says so (``"status": "skipped"`` with the reason); the sweep pays one
+timeout per worker at most (those already waiting on the server when it was marked), not one per job. A
+rerun of the sweep mirrors them (a skipped job whose mirror failed or was skipped is mirrored on the rerun).
+
 Not mirrored twice: a job skipped as already finished is left alone when its summary says it was mirrored to
 the same URI and experiment; otherwise (its earlier mirror failed, or another store is named) it is mirrored
 now. Each MLflow run carries the tag ``navexp.attempt`` (job folder + start time of the summary), and a run
@@ -57,6 +64,11 @@ KEY_PARAMS = ("env.name", "planner.name", "avoider.name", "tracker.name", "seed"
 RUN_STATUS = {"ok": "FINISHED", "collision": "FINISHED", "timeout": "FINISHED", "diverged": "FINISHED",
               "error": "FAILED", "interrupted": "KILLED"}
 ATTEMPTS = 3  # tries per job (a locked SQLite store, a busy server), with 0.5 s, 1 s back-off
+#: in the sweep folder: the tracking server was found down (timeout, unreachable) by a job of this sweep
+DOWN_MARKER = ".navexp-tracking-down.json"
+#: the package to install for a database driver a tracking URI needs (SQLAlchemy's dialects)
+DRIVER_PACKAGES = {"psycopg2": "psycopg2-binary", "pymysql": "PyMySQL", "MySQLdb": "mysqlclient",
+                   "cx_Oracle": "cx-Oracle", "sqlalchemy": "-e '.[mlflow]' (mlflow with its database stores)"}
 
 
 def default_uri(cwd: Optional[Path] = None) -> str:
@@ -78,7 +90,7 @@ def _http(uri: str) -> bool:
 def _limit_http(timeout_s: float) -> None:
     """Bound the MLflow client's HTTP retries (its defaults retry an unreachable server for minutes); a user's
     own settings in the environment win."""
-    os.environ.setdefault("MLFLOW_HTTP_REQUEST_MAX_RETRIES", "1")
+    os.environ.setdefault("MLFLOW_HTTP_REQUEST_MAX_RETRIES", "0")  # a hung call costs one timeout, not two
     os.environ.setdefault("MLFLOW_HTTP_REQUEST_BACKOFF_FACTOR", "1")
     os.environ.setdefault("MLFLOW_HTTP_REQUEST_TIMEOUT", str(max(1, int(math.ceil(timeout_s)))))
 
@@ -94,8 +106,43 @@ def _check_server(uri: str, timeout_s: float) -> None:
         raise ConnectionError(f"tracking server {uri} unreachable ({reason})") from None
 
 
+#: SQLAlchemy's default driver of each database scheme (``postgresql+pg8000://`` names its own)
+DB_DRIVERS = {"postgresql": "psycopg2", "postgres": "psycopg2", "mysql": "MySQLdb", "mssql": "pyodbc",
+              "oracle": "cx_Oracle"}
+DRIVER_MODULES = {"psycopg": "psycopg", "pg8000": "pg8000", "pymysql": "pymysql", "mysqldb": "MySQLdb",
+                  "pyodbc": "pyodbc", "pymssql": "pymssql", "oracledb": "oracledb", "cx_oracle": "cx_Oracle",
+                  "psycopg2": "psycopg2", "asyncpg": "asyncpg"}
+
+
+def missing_module(uri: str) -> Optional[str]:
+    """The first module the mirror needs for ``uri`` that is not installed (mlflow; for a database URI,
+    SQLAlchemy and the database's driver), or None. Checked before the client is made: MLflow reports a missing
+    driver in ways that name neither (an ImportError read as "mlflow is not installed")."""
+    import importlib.util  # noqa: PLC0415
+
+    scheme = uri.split("://", 1)[0].lower() if "://" in uri else ""
+    base, _, driver = scheme.partition("+")
+    needed = ["mlflow"]
+    if base in DB_DRIVERS or base == "sqlite":
+        needed.append("sqlalchemy")
+        if driver:
+            needed.append(DRIVER_MODULES.get(driver, driver))
+        elif base in DB_DRIVERS:
+            needed.append(DB_DRIVERS[base])
+    for mod in needed:
+        try:
+            if importlib.util.find_spec(mod) is None:
+                return mod
+        except (ImportError, ValueError):
+            return mod
+    return None
+
+
 def _client(uri: str, timeout_s: float):
     _limit_http(timeout_s)
+    mod = missing_module(uri)
+    if mod is not None:
+        raise ModuleNotFoundError(f"No module named {mod!r}", name=mod)
     if _http(uri):
         _check_server(uri, timeout_s)
     from mlflow.tracking import MlflowClient  # noqa: PLC0415 - optional extra, imported only when mirroring
@@ -245,16 +292,84 @@ def _read_summary(job_dir: Path) -> Optional[dict]:
     return s if isinstance(s, dict) else None
 
 
+def _import_error(e: ImportError, uri: str) -> str:
+    """The module really missing: mlflow itself, or a driver the tracking URI needs (``postgresql://`` without
+    psycopg2 is not "mlflow is not installed")."""
+    name = (getattr(e, "name", None) or "").split(".")[0]
+    if not name or name == "mlflow":
+        return f"mlflow is not installed (pip install -e '.[mlflow]'): {e}"
+    scheme = uri.split(":", 1)[0]
+    return (f"the tracking URI's backend ({scheme}) needs the Python module {name}, which is not installed "
+            f"(pip install {DRIVER_PACKAGES.get(name, name)}): {e}")
+
+
+def _is_timeout(e: BaseException) -> bool:
+    """A request that timed out (the MLflow client wraps requests' ReadTimeout in an MlflowException)."""
+    seen = 0
+    while e is not None and seen < 10:
+        if isinstance(e, TimeoutError) or "timeout" in type(e).__name__.lower():
+            return True
+        text = str(e).lower()
+        if "timed out" in text or "read timeout" in text or "timeout=" in text:
+            return True
+        e, seen = e.__cause__ or e.__context__, seen + 1
+    return False
+
+
+def _down_marker(sweep_dir: Optional[str], uri: str) -> Optional[dict]:
+    """The breaker's marker of this sweep for ``uri``, or None (no sweep, no marker, another URI's)."""
+    if not sweep_dir:
+        return None
+    try:
+        with open(Path(sweep_dir) / DOWN_MARKER, "rb") as fh:
+            d = json.loads(fh.read(65536))
+    except (OSError, ValueError):
+        return None
+    return d if isinstance(d, dict) and d.get("uri") == uri else None
+
+
+def _mark_down(sweep_dir: Optional[str], uri: str, job_dir: Path, error: str) -> None:
+    """Open the breaker for the rest of the sweep (the first job to find the server down writes the marker)."""
+    if not sweep_dir:
+        return
+    path = Path(sweep_dir) / DOWN_MARKER
+    body = json.dumps({"uri": uri, "job_dir": str(job_dir), "error": error[:1000], "pid": os.getpid(),
+                       "at": time.strftime("%Y-%m-%dT%H:%M:%S%z")}).encode()
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+    except FileExistsError:
+        return
+    except OSError:
+        return  # a sweep folder that cannot take the marker: each job then tries the server (no worse than before)
+    try:
+        os.write(fd, body)
+    finally:
+        os.close(fd)
+    print(f"navexp: tracking: {uri} marked down for the rest of this sweep ({error[:300]}); the remaining jobs "
+          f"are not mirrored (rerun the sweep to mirror them)")
+
+
+def clear_down_marker(sweep_dir) -> None:
+    """A new sweep (or a rerun) tries the server again."""
+    try:
+        (Path(sweep_dir) / DOWN_MARKER).unlink()
+    except OSError:
+        pass
+
+
 def mirror_job(job_dir: Path, uri: str, experiment: str, log_mcap: bool = False, timeout_s: float = 10.0,
                sweep_dir: Optional[str] = None, skipped: bool = False,
                bundle: Optional[str] = None) -> Optional[dict]:
     """Mirror the finished job in ``job_dir`` and record the outcome in its summary; returns the note written
-    (None when there is no finished summary, or a skipped job already mirrored to this store)."""
+    (None when there is no final summary, or a skipped job already mirrored to this store). A run stopped by a
+    signal (``finished: false`` with its ``signal``) has a final summary and is mirrored too (status KILLED).
+    In a sweep (``sweep_dir``) whose server was marked down, nothing is tried: the note says ``skipped``."""
     from .jsonio import write_json_atomic  # noqa: PLC0415
 
     job_dir = Path(job_dir).resolve()
     summary = _read_summary(job_dir)
-    if summary is None or not summary.get("finished"):
+    if summary is None or not (summary.get("finished") or (summary.get("status") == "interrupted"
+                                                           and summary.get("signal"))):
         return None
     prev = summary.get("tracking") or {}
     if (skipped and prev.get("status") == "mirrored" and prev.get("uri") == uri
@@ -263,19 +378,32 @@ def mirror_job(job_dir: Path, uri: str, experiment: str, log_mcap: bool = False,
     note: Dict[str, Any] = {"backend": "mlflow", "uri": uri, "experiment": experiment}
     body = {k: v for k, v in summary.items() if k != "tracking"}
     errors: List[str] = []
+    down = _down_marker(sweep_dir, uri)
+    if down is not None:
+        note.update(status="skipped", run_id=None,
+                    error=f"not tried: the tracking server was marked down for this sweep by the job "
+                          f"{down.get('job_dir')} ({str(down.get('error'))[:300]}); rerun the sweep to mirror it")
+        summary["tracking"] = note
+        write_json_atomic(job_dir / SUMMARY, summary)
+        return note
     for i in range(ATTEMPTS):
         try:
             note.update(status="mirrored", run_id=_mirror_once(body, job_dir, sweep_dir, uri, experiment,
                                                                log_mcap, timeout_s, bundle), error=None)
             break
         except ImportError as e:
-            errors.append(f"mlflow is not installed (pip install -e '.[mlflow]'): {e}")
+            errors.append(_import_error(e, uri))
             break
         except ConnectionError as e:
             errors.append(str(e))
+            _mark_down(sweep_dir, uri, job_dir, errors[-1])
             break
         except Exception as e:  # noqa: BLE001 - a mirror that fails never fails the job
             errors.append(f"{type(e).__name__}: {str(e)[:500]}")
+            if _is_timeout(e):  # the server is up but does not answer: not retried, and down for the sweep
+                errors[-1] = f"tracking server {uri} timed out ({timeout_s:g} s): {errors[-1]}"
+                _mark_down(sweep_dir, uri, job_dir, errors[-1])
+                break
             if i + 1 < ATTEMPTS:
                 time.sleep(0.5 * 2 ** i)
     if note.get("status") != "mirrored":
@@ -293,6 +421,9 @@ class MlflowCallback(Callback):
         # a local store: create it and the experiment once, before the workers race to (SQLite schema
         # migrations); a server does that itself
         uri, experiment, _, timeout_s = _tracking_conf(config)
+        sweep_dir = OmegaConf.select(config, "hydra.sweep.dir")
+        if sweep_dir:
+            clear_down_marker(sweep_dir)  # this launch tries the server afresh
         if _http(uri):
             return
         try:
@@ -318,5 +449,5 @@ class MlflowCallback(Callback):
         bundle = OmegaConf.select(config, "hydra.runtime.choices.experiment")
         note = mirror_job(job_dir, uri, experiment, log_mcap, timeout_s, sweep_dir=sweep_dir, skipped=skipped,
                           bundle=None if bundle in (None, "none") else str(bundle))
-        if note is not None and note["status"] != "mirrored":
+        if note is not None and note["status"] == "failed":  # "skipped": the breaker's one line said it
             print(f"navexp: tracking: mirroring {job_dir} to {uri} failed: {note['error']}")

@@ -178,7 +178,9 @@ def cli(hydra_main) -> None:
     os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra re-raises; the decision below is ours
     try:
         hydra_main()
-    except SystemExit:
+    except SystemExit as e:
+        if e.code in (None, 0):
+            _exit_if_signalled()
         raise
     except BrokenPipeError:  # stdout's reader went away (`... | head -1`): quiet, as a process ended by SIGPIPE
         silence(sys.stdout)
@@ -193,3 +195,15 @@ def cli(hydra_main) -> None:
             sys.exit(1 if msg is None else 2)
         print(f"navexp: invalid input: {msg}", file=sys.stderr)
         sys.exit(2)
+    _exit_if_signalled()
+
+
+def _exit_if_signalled() -> None:
+    """A stop signal latched at any moment (start-up, the summary's writing, the exit; docs/running.md
+    #run-signal-table): the process exits 128 + the signal, as one killed by it would."""
+    from .signals import received  # noqa: PLC0415
+
+    sig = received()
+    if sig is not None:
+        print(f"navexp: interrupted by {signal.Signals(sig).name}", file=sys.stderr)
+        sys.exit(128 + int(sig))

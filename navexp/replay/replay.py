@@ -11,7 +11,9 @@ on PATH). ``--verify`` re-simulates the run from the config stored in the log
 into a temporary folder and compares every ``/state`` payload byte for byte.
 
 Exit status: 0 done / exact match, 1 mismatch, 2 bad input (unreadable,
-truncated or hostile log, invalid stored config).
+truncated or hostile log, invalid stored config, a salvaged log, a re-simulation estimated above
+``--budget-s``), 3 not verified (the re-simulation ran out of ``--budget-s``), 128 + the signal when
+stopped by SIGINT/SIGTERM/SIGUSR2/SIGHUP (docs/outputs.md#out-verify).
 """
 from __future__ import annotations
 
@@ -19,8 +21,10 @@ import argparse
 import json
 import math
 import shutil
+import signal
 import sys
 import tempfile
+import time
 from pathlib import Path
 from typing import List, Optional
 
@@ -229,9 +233,18 @@ def animate(log: NavexpLog, out_dir: Path, frames: int = 60) -> List[Path]:
     return written
 
 
+#: the default time budget of ``--verify`` (log reading and re-simulation), in seconds
+VERIFY_BUDGET_S = 600.0
+EXIT_MISMATCH, EXIT_BAD_INPUT, EXIT_OUT_OF_BUDGET = 1, 2, 3
+
+
 class VerifyResult:
-    def __init__(self, match: bool, message: str, step: Optional[int] = None, field: Optional[str] = None):
+    """``code``: the exit status (0 match, 1 mismatch, 3 out of budget, 128 + the signal: interrupted)."""
+
+    def __init__(self, match: bool, message: str, step: Optional[int] = None, field: Optional[str] = None,
+                 code: Optional[int] = None):
         self.match, self.message, self.step, self.field = match, message, step, field
+        self.code = code if code is not None else (0 if match else EXIT_MISMATCH)
 
     def __repr__(self):
         return f"VerifyResult(match={self.match}, step={self.step}, field={self.field!r})"
@@ -286,23 +299,35 @@ def _cross_backend(log: NavexpLog, fresh: NavexpLog, logged_backend: str, summar
                               f"{d.max():.3g} m (status {summary['status']})")
 
 
-def verify(log: NavexpLog, keep_dir: Optional[Path] = None) -> VerifyResult:
-    """Re-simulate ``log`` from its stored config and compare every /state payload."""
+def verify(log: NavexpLog, keep_dir: Optional[Path] = None, budget_s: float = VERIFY_BUDGET_S,
+           t0: Optional[float] = None) -> VerifyResult:
+    """Re-simulate ``log`` from its stored config and compare every /state payload, within ``budget_s`` seconds
+    from ``t0`` (``time.monotonic()``; default now): a config estimated above it is refused (LogError), a
+    re-simulation still running at its end is stopped (``code`` 3); a stop signal ends it ``interrupted``
+    (``code`` 128 + the signal), never as a mismatch. A salvaged log is refused (LogError): its tail is lost, so
+    the re-simulation cannot agree with it."""
     from navexp.app.execute import execute
 
     from navexp.config.budget import BudgetConf  # noqa: PLC0415
     from navexp.config.schema import ConfigError  # noqa: PLC0415
     from navexp.config.validate import validate  # noqa: PLC0415
 
+    t0 = time.monotonic() if t0 is None else t0
+    if "navexp.salvage" in log.metadata:
+        raise LogError("cannot verify a salvaged log (the run's last steps are lost; replay draws it, --verify "
+                       "needs the original run.mcap)")
     cfg = log.config()  # LogError when the stored config is unsafe or invalid
     # in isolation: no path from the log is used (the planner cache it names, its output folders), the
-    # re-simulation is bounded by the default resource budget (not the log's) and stops one block after the
-    # logged number of steps
+    # re-simulation is bounded by the default resource budget (not the log's), its time by budget_s, and
+    # stops one block after the logged number of steps
     cfg.cache_dir = None
-    cfg.budget = BudgetConf()
+    cfg.budget = BudgetConf(time_s=min(BudgetConf().time_s, budget_s))
     try:
         validate(cfg)
     except ConfigError as e:
+        if str(e).startswith("budget.time_s"):
+            raise LogError(f"cannot verify within --budget-s {budget_s:g}: {e}".replace(
+                "raise budget.time_s", "raise --budget-s")) from None
         raise LogError(f"config: refused for re-simulation: {e}") from None
     try:
         overrides = json.loads(log.metadata.get("navexp.run", {}).get("overrides", "[]"))
@@ -312,7 +337,17 @@ def verify(log: NavexpLog, keep_dir: Optional[Path] = None) -> VerifyResult:
         overrides = []
     td = tempfile.mkdtemp(prefix="navexp-verify-") if keep_dir is None else str(keep_dir)
     try:
-        summary = execute(cfg, Path(td), overrides, step_cap=len(log.state_raw) + 1)
+        left = budget_s - (time.monotonic() - t0)
+        summary = execute(cfg, Path(td), overrides, step_cap=len(log.state_raw) + 1, time_cap_s=left)
+        if summary["status"] == "interrupted" and summary.get("signal"):
+            if summary["signal"] == "SIGALRM":
+                return VerifyResult(False, f"NOT VERIFIED: the re-simulation ran out of its time budget "
+                                           f"(--budget-s {budget_s:g}) after {summary['steps']} of "
+                                           f"{len(log.state_raw)} steps ({summary['reason']})",
+                                    code=EXIT_OUT_OF_BUDGET)
+            sig = getattr(signal, summary["signal"], signal.SIGTERM)
+            return VerifyResult(False, f"interrupted by {summary['signal']} after {summary['steps']} of "
+                                       f"{len(log.state_raw)} steps: not verified", code=128 + int(sig))
         fresh = read_log(Path(td) / "run.mcap")
         logged_backend = log.metadata.get("navexp.run", {}).get("backend", "numba")
         if logged_backend != summary.get("backend"):
@@ -352,31 +387,56 @@ def main(argv=None) -> int:
     ap.add_argument("--frames", type=int, default=60, help="frames of the animation (default 60)")
     ap.add_argument("--verify", action="store_true", help="re-simulate and compare every /state message")
     ap.add_argument("--no-figures", action="store_true", help="with --verify: skip the figures")
+    ap.add_argument("--budget-s", type=float, default=VERIFY_BUDGET_S, metavar="S",
+                    help=f"with --verify: its time budget in seconds, reading and re-simulation (default "
+                         f"{VERIFY_BUDGET_S:g}); a log estimated above it is refused, one still running is stopped")
     args = ap.parse_args(argv)
+    if not (math.isfinite(args.budget_s) and args.budget_s > 0):
+        print(f"navexp.replay: error: --budget-s: must be a positive number of seconds, got {args.budget_s:g}",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
+    t0 = time.monotonic()
+    if args.verify:
+        from navexp.app import signals  # noqa: PLC0415
+
+        signals.catch_early()  # a stop signal latches: the re-simulation ends interrupted, checked below
     try:
-        log = read_log(args.mcap, strict=True)
-        log.config()  # refuse a log whose stored config is unsafe or does not match the schemas
-        out = Path(args.out) if args.out else Path(args.mcap).resolve().parent / "replay"
-        if not (args.verify and args.no_figures):
-            if len(log.state_raw) == 0:
-                raise LogError(f"{args.mcap}: the log has no /state messages")
-            for p in draw_figures(log, out):
-                print(f"navexp.replay: wrote {p}")
-            if args.animate:
-                for p in animate(log, out, frames=max(2, args.frames)):
-                    print(f"navexp.replay: wrote {p}")
-        if args.verify:
-            res = verify(log)
-            print(f"navexp.replay: {res.message}")
-            return 0 if res.match else 1
-        return 0
+        code = _main(args, t0)
     except LogError as e:
         print(f"navexp.replay: error: {e}", file=sys.stderr)
-        return 2
+        code = EXIT_BAD_INPUT
     except Exception as e:  # noqa: BLE001 - never a traceback for a bad file
         msg = str(e).splitlines()[0][:200] if str(e) else ""
         print(f"navexp.replay: error: cannot replay {args.mcap}: {type(e).__name__}: {msg}", file=sys.stderr)
-        return 2
+        code = EXIT_BAD_INPUT
+    if args.verify:
+        from navexp.app import signals  # noqa: PLC0415
+
+        sig = signals.received()
+        if sig is not None and code < 128:  # stopped outside the re-simulation (reading, comparing)
+            print(f"navexp.replay: interrupted by {signal.Signals(sig).name}: not verified")
+            return 128 + int(sig)
+    return code
+
+
+def _main(args, t0: float) -> int:
+    """Replay (and verify) the log named by ``args``; the exit status (LogError for a bad log)."""
+    log = read_log(args.mcap, strict=True)
+    log.config()  # refuse a log whose stored config is unsafe or does not match the schemas
+    out = Path(args.out) if args.out else Path(args.mcap).resolve().parent / "replay"
+    if not (args.verify and args.no_figures):
+        if len(log.state_raw) == 0:
+            raise LogError(f"{args.mcap}: the log has no /state messages")
+        for p in draw_figures(log, out):
+            print(f"navexp.replay: wrote {p}")
+        if args.animate:
+            for p in animate(log, out, frames=max(2, args.frames)):
+                print(f"navexp.replay: wrote {p}")
+    if args.verify:
+        res = verify(log, budget_s=args.budget_s, t0=t0)
+        print(f"navexp.replay: {res.message}")
+        return res.code
+    return 0
 
 
 if __name__ == "__main__":

@@ -194,7 +194,7 @@ def test_sigterm_single_run_log_complete_and_salvage_is_lossless(tmp_path):
     rc, run = signal_single_run(tmp_path, [*SHORT, LONG, "env.t_max_s=5000"], signal.SIGTERM)
     assert rc == 128 + signal.SIGTERM
     s = summary(run)
-    assert s["finished"] is True and s["status"] == "interrupted" and "SIGTERM" in s["reason"]
+    assert s["finished"] is False and s["status"] == "interrupted" and s["signal"] and "SIGTERM" in s["reason"]
     summ = indexed_summary(run / "run.mcap")
     assert summ.statistics.channel_message_counts[1] == s["steps"]  # channel 1 is /state
     # salvage of a complete file loses nothing

@@ -124,8 +124,11 @@ def test_server_down_sweep_completes_and_each_summary_notes_the_failure(cli):
     for s in got.values():
         assert s["status"] == "ok" and s["finished"] and s["metrics"]["reached_goal"] is True
         tk = s["tracking"]
-        assert (tk["status"], tk["backend"], tk["uri"], tk["run_id"]) == ("failed", "mlflow", down, None)
+        # the first job(s) to find it down: failed; the breaker skips any later one (its note names the cause)
+        assert (tk["status"] in ("failed", "skipped"), tk["backend"], tk["uri"], tk["run_id"]) == (
+            True, "mlflow", down, None)
         assert "unreachable" in tk["error"], tk
+    assert any(s["tracking"]["status"] == "failed" for s in got.values())
     assert "mirroring" in r.stdout and "failed" in r.stdout
 
 
@@ -135,7 +138,9 @@ def test_a_failed_mirror_is_made_good_once_on_the_rerun(cli, server):
     sweep = cli.cwd / "runs" / "late"
     down = f"http://127.0.0.1:{free_port()}"
     r = cli(*sweep_args(sweep, down, name, seeds="0,1", serial=True), timeout=600)
-    assert r.returncode == 0 and all(s["tracking"]["status"] == "failed" for s in summaries(sweep).values())
+    # one at a time: the first job finds the server down, the breaker skips the second
+    assert r.returncode == 0 and sorted(s["tracking"]["status"] for s in summaries(sweep).values()) == [
+        "failed", "skipped"]
     before = {k: {kk: vv for kk, vv in s.items() if kk != "tracking"} for k, s in summaries(sweep).items()}
     for _ in range(2):  # the server is up now: the skipped jobs are mirrored on the first rerun only
         r = cli(*sweep_args(sweep, MLFLOW_URI, name, seeds="0,1", serial=True), timeout=600)

@@ -47,8 +47,10 @@ def test_a_sweep_stops_cleanly_when_its_output_pipe_closes_and_a_rerun_completes
     assert "Traceback" not in stderr and "Exception ignored" not in stderr and "invalid input" not in stderr
     first = _summaries(sweep)
     assert 1 <= len(first) < 20, len(first)  # stopped: not every job started
-    # every run that started ended cleanly: finished (the result line's EPIPE fails no run) or interrupted
-    assert all(s["finished"] is True and s["status"] in ("ok", "interrupted") for s in first.values()), first
+    # every run that started ended cleanly: finished (the result line's EPIPE fails no run) or interrupted by the
+    # signal (its summary final, not finished)
+    assert all((s["status"], s["finished"]) in (("ok", True), ("interrupted", False)) for s in first.values()), first
+    assert all(s.get("signal") for s in first.values() if s["status"] == "interrupted"), first
     done = sum(s["status"] == "ok" for s in first.values())
     assert done >= 1
     r = run_cli(args, tmp_path, timeout=600)

@@ -50,7 +50,7 @@ def test_signal_during_planner_training_ends_the_run_interrupted(tmp_path, sig):
     assert p.returncode == 128 + sig, err[-2000:]
     assert took < END_BOUND_S
     s = json.loads((run / "summary.json").read_text())
-    assert s["status"] == "interrupted" and s["finished"] is True and s["signal"] == sig.name, s["reason"]
+    assert s["status"] == "interrupted" and s["finished"] is False and s["signal"] == sig.name, s["reason"]
     assert s["plan"]["status"] == "interrupted" and s["plan"]["train_epochs"] > 0  # stopped inside training
     assert s["steps"] == 0 and "Traceback" not in err
     from navexp.app.runfolder import log_mismatch  # a complete log that agrees with the summary

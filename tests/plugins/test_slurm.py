@@ -119,7 +119,7 @@ def test_scancel_of_a_running_job_is_reported_and_only_it_is_rerun(slurm, tmp_pa
             p.kill()
     assert p.returncode == 3, out + err
     s = json.loads((long_dir / "summary.json").read_text())
-    assert s["finished"] is True and s["status"] == "interrupted" and "SIGTERM" in s["reason"], s
+    assert s["finished"] is False and s["status"] == "interrupted" and s["signal"] and "SIGTERM" in s["reason"], s
     counts, _, _ = read_topics(long_dir / "run.mcap")
     assert counts["/state"] == s["steps"] > 0
     line = next(ln for ln in out.splitlines() if ln.strip().startswith("interrupted: job #0"))
@@ -172,7 +172,7 @@ def test_a_time_limit_ends_the_run_interrupted_with_its_true_step_count(slurm, t
     assert r.returncode == 3, r.stdout + r.stderr
     (run,) = [p.parent for p in sweep.glob("*/summary.json")]
     s = json.loads((run / "summary.json").read_text())
-    assert s["finished"] is True and s["status"] == "interrupted", s
+    assert s["finished"] is False and s["status"] == "interrupted" and s["signal"], s
     assert "SIGUSR2" in s["reason"] or "SIGTERM" in s["reason"], s["reason"]
     counts, _, meta = read_topics(run / "run.mcap")  # closed and indexed
     assert counts["/state"] == s["steps"] > 100

@@ -169,7 +169,7 @@ def test_signal_stops_the_sweep_and_a_rerun_completes_it(tmp_path, sig, to_group
     started = sorted(p.parent for p in sweep.glob("*/summary.json"))
     for d in running:
         s = json.loads((d / "summary.json").read_text())
-        assert s["finished"] is True and s["status"] == "interrupted", s
+        assert s["finished"] is False and s["status"] == "interrupted" and s["signal"], s
         assert signal.Signals(sig).name in s["reason"]
         counts, _, _ = read_topics(d / "run.mcap")  # a closed, indexed log with the true step count
         assert counts["/state"] == s["steps"] > 0
@@ -188,7 +188,7 @@ def test_sigusr2_ends_a_run_interrupted_with_its_true_step_count(tmp_path):
     """submitit's warning before a Slurm time limit (--signal=USR2@...) must not record `error` with 0 steps."""
     _rc, run = signal_single_run(tmp_path, [*SHORT, "tracker.v_r=0.0002", "env.t_max_s=5000"], signal.SIGUSR2)
     s = json.loads((run / "summary.json").read_text())
-    assert s["finished"] is True and s["status"] == "interrupted" and "SIGUSR2" in s["reason"], s
+    assert s["finished"] is False and s["status"] == "interrupted" and s["signal"] and "SIGUSR2" in s["reason"], s
     counts, _, meta = read_topics(run / "run.mcap")
     assert counts["/state"] == s["steps"] > 100  # the bug recorded 0 steps
     assert meta["navexp.result"]["status"] == "interrupted"
