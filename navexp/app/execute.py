@@ -156,8 +156,10 @@ def _simulate(cfg: Config, out_dir: Path, summary: dict, step_cap, time_cap_s=No
     try:
         with StopFlag() as stop:
             timer = None
-            if time_cap_s is not None:  # stops the run as a signal would (the planner's loops poll it too)
-                timer = threading.Timer(max(0.0, time_cap_s), stop.request, (signal.SIGALRM,))
+            if time_cap_s is not None and time_cap_s <= 0:  # no time left: stopped at its first block
+                stop.request(signal.SIGALRM)
+            elif time_cap_s is not None:  # stops the run as a signal would (the planner's loops poll it too)
+                timer = threading.Timer(time_cap_s, stop.request, (signal.SIGALRM,))
                 timer.daemon = True
                 timer.start()
             try:

@@ -83,8 +83,11 @@ class StopFlag:
         _latch(signum)
 
     def request(self, signum: int) -> None:
-        """Stop the run as this signal would (any thread: it only sets flags; ``replay --verify``'s budget)."""
-        self._handler(signum, None)
+        """Stop this run as the signal would, without latching it for the process (any thread: it only sets
+        flags; ``replay --verify``'s time budget)."""
+        if self.signal is None:
+            self.signal = signum
+        interrupt.request(signum)
 
     def __enter__(self):
         interrupt.clear()
@@ -94,7 +97,7 @@ class StopFlag:
                     continue
                 self._old[s] = signal.signal(s, self._handler)
         if _RECEIVED[0] is not None:  # arrived during start-up: the run stops at its first block
-            self._handler(_RECEIVED[0], None)
+            self.request(_RECEIVED[0])
         return self
 
     def __exit__(self, *exc):
