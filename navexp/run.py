@@ -1,9 +1,12 @@
 """Entry point: ``python -m navexp.run [overrides]``, ``python -m navexp.run -m <sweep>``, or the ``navexp`` command."""
 import gc
+import sys
+from pathlib import Path
 
 from navexp.app import signals
 
-signals.catch_early()  # before Hydra and the rest are imported: a stop signal from now on only latches
+if __name__ == "__main__" or Path(sys.argv[0]).name == "navexp":  # the command line, not an import
+    signals.catch_early()  # before Hydra and the rest are imported: a stop signal from now on only latches
 
 import hydra  # noqa: E402
 
@@ -19,6 +22,7 @@ def hydra_main(cfg):
 def main():
     """The command line (``navexp`` and ``python -m navexp.run``): invalid input prints one line and exits 2,
     a crash exits 1 (:func:`navexp.app.task.cli`)."""
+    signals.catch_early()  # (done at import when run as the command)
     try:
         cli(hydra_main)
     finally:

@@ -23,7 +23,7 @@ from typing import Optional
 
 from navexp.base import interrupt
 
-__all__ = ["STOP_SIGNALS", "StopFlag", "catch_early", "received", "reset"]
+__all__ = ["STOP_SIGNALS", "StopFlag", "catch_early", "restore", "received", "reset"]
 
 #: signals that end a run `interrupted` at its next block: SIGTERM (kill, scancel, a time limit), SIGINT
 #: (Ctrl-C), SIGUSR2 (submitit's --signal=USR2@signal_delay_s warning before a Slurm time limit) and SIGHUP
@@ -40,17 +40,26 @@ def _latch(signum, _frame=None) -> None:
     interrupt.request(signum)
 
 
-def catch_early() -> None:
-    """From now on a stop signal only latches (see the module doc); main thread only."""
+def catch_early() -> dict:
+    """From now on a stop signal only latches (see the module doc); main thread only. Returns the handlers it
+    replaced (for :func:`restore`, when a command runs inside another program, e.g. a test)."""
+    old = {}
     if threading.current_thread() is not threading.main_thread():
-        return
+        return old
     for s in STOP_SIGNALS:
         if s in _IGNORED:
             continue
         if signal.getsignal(s) == signal.SIG_IGN:
             _IGNORED.add(s)
             continue
-        signal.signal(s, _latch)
+        old[s] = signal.signal(s, _latch)
+    return old
+
+
+def restore(old: dict) -> None:
+    """The handlers :func:`catch_early` replaced, back."""
+    for s, h in old.items():
+        signal.signal(s, h)
 
 
 def received() -> Optional[int]:

@@ -395,28 +395,27 @@ def main(argv=None) -> int:
         print(f"navexp.replay: error: --budget-s: must be a positive number of seconds, got {args.budget_s:g}",
               file=sys.stderr)
         return EXIT_BAD_INPUT
+    from navexp.app import signals  # noqa: PLC0415
+
     t0 = time.monotonic()
-    if args.verify:
-        from navexp.app import signals  # noqa: PLC0415
-
-        signals.catch_early()  # a stop signal latches: the re-simulation ends interrupted, checked below
+    old = signals.catch_early() if args.verify else {}  # a stop signal latches: checked below
     try:
-        code = _main(args, t0)
-    except LogError as e:
-        print(f"navexp.replay: error: {e}", file=sys.stderr)
-        code = EXIT_BAD_INPUT
-    except Exception as e:  # noqa: BLE001 - never a traceback for a bad file
-        msg = str(e).splitlines()[0][:200] if str(e) else ""
-        print(f"navexp.replay: error: cannot replay {args.mcap}: {type(e).__name__}: {msg}", file=sys.stderr)
-        code = EXIT_BAD_INPUT
-    if args.verify:
-        from navexp.app import signals  # noqa: PLC0415
-
-        sig = signals.received()
+        try:
+            code = _main(args, t0)
+        except LogError as e:
+            print(f"navexp.replay: error: {e}", file=sys.stderr)
+            code = EXIT_BAD_INPUT
+        except Exception as e:  # noqa: BLE001 - never a traceback for a bad file
+            msg = str(e).splitlines()[0][:200] if str(e) else ""
+            print(f"navexp.replay: error: cannot replay {args.mcap}: {type(e).__name__}: {msg}", file=sys.stderr)
+            code = EXIT_BAD_INPUT
+        sig = signals.received() if args.verify else None
         if sig is not None and code < 128:  # stopped outside the re-simulation (reading, comparing)
             print(f"navexp.replay: interrupted by {signal.Signals(sig).name}: not verified")
             return 128 + int(sig)
-    return code
+        return code
+    finally:
+        signals.restore(old)
 
 
 def _main(args, t0: float) -> int:
