@@ -158,3 +158,33 @@ def test_a_signal_or_kill_of_a_local_sweep_leaves_no_worker(tmp_path, sig):
     finally:
         out.close()
         _kill_group(p.pid)
+
+
+def test_a_signal_after_the_run_ended_still_exits_128_plus_it(monkeypatch, tmp_path):
+    """The last phase (the summary written, the result line printed, the exit): the result stands, the exit
+    code says the process was signalled. In-process: a stand-in for Hydra's main runs a real short run, then
+    the signal arrives."""
+    from navexp.app import signals
+    from navexp.app.execute import execute
+    from navexp.app.task import cli
+    from conftest import compose_config
+
+    monkeypatch.setattr(sys, "argv", ["navexp"])
+    monkeypatch.setenv("HYDRA_FULL_ERROR", "0")
+    old = signals.catch_early()
+    summary = {}
+    try:
+        def main():
+            summary.update(execute(compose_config(*LONG_RUN[:2], "env.t_max_s=0.2"), tmp_path / "run"))
+            os.kill(os.getpid(), signal.SIGHUP)  # latched, not delivered as SIGHUP's default (exit)
+            time.sleep(0.05)
+
+        with pytest.raises(SystemExit) as e:
+            cli(main)
+        assert e.value.code == 128 + signal.SIGHUP
+        assert summary["status"] == "timeout" and summary["finished"] is True  # the run had ended: its result
+        on_disk = json.loads((tmp_path / "run" / "summary.json").read_text())
+        assert (on_disk["status"], on_disk["finished"]) == ("timeout", True)
+    finally:
+        signals.restore(old)
+        signals.reset()
