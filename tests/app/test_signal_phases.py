@@ -5,9 +5,9 @@ Each test starts real ``python -m navexp.run`` processes (each in its own sessio
 is its own) and sends one signal at a spread of instants: during the interpreter's start-up and imports, during
 Hydra's composition, when the task starts (the run folder's ``.hydra/`` files appear: validation), and during
 the episode (its log growing). What must hold, whatever the instant (the table in docs/running.md): the
-process ends with 128 + the signal (before navexp's handler is installed, in the interpreter's first
-instants, the signal's default action ends it: exit -signal, or 1 for SIGINT's KeyboardInterrupt, and nothing
-is written); a run that reached its
+process ends with 128 + the signal (sent before navexp's handler is installed, as /proc's SigCgt shows, in the
+interpreter's first instants, the signal's default action ends it: exit -signal, or 1 for SIGINT's
+KeyboardInterrupt, and nothing is written); a run that reached its
 folder leaves a summary that says ``interrupted``, names the signal and is not ``finished``; and no process of
 its group is left. The sweeps: SIGKILL, SIGUSR2 and SIGHUP to a local sweep's main process leave no worker
 behind (before issue 28 both workers stayed blocked forever on each other's pipe ends)."""
@@ -76,6 +76,18 @@ INSTANTS = [("interpreter", 0.05), ("imports", 0.4), ("composition", 1.0),
             ("task start", ".hydra/overrides.yaml"), ("episode", "run.mcap")]
 
 
+def navexp_catches(pid: int) -> bool:
+    """Has navexp's handler been installed (``SigCgt`` in /proc: it installs SIGTERM, SIGINT, SIGUSR2, SIGHUP
+    in this order, and nothing else in the process catches SIGHUP)?"""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("SigCgt:"):
+                return bool(int(line.split()[1], 16) >> (signal.SIGHUP - 1) & 1)
+    except OSError:
+        pass
+    return False
+
+
 def _due(p, run: Path, t0: float, when) -> bool:
     if isinstance(when, float):
         return time.monotonic() - t0 >= when
@@ -83,38 +95,43 @@ def _due(p, run: Path, t0: float, when) -> bool:
     return f.exists() and (when != "run.mcap" or f.stat().st_size > 20_000)
 
 
+STOP = [signal.SIGINT, signal.SIGTERM, signal.SIGUSR2, signal.SIGHUP]
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGUSR2, signal.SIGHUP],
-                         ids=lambda s: s.name)
-def test_a_signal_at_any_phase_of_a_run_ends_it_interrupted_with_no_process_left(tmp_path, sig):
+def test_each_signal_at_any_phase_of_a_run_ends_it_interrupted_with_no_process_left(tmp_path):
     procs = {}
-    for name, when in INSTANTS:  # all at once: the load spreads the instants further
-        run = tmp_path / name.replace(" ", "_")
-        procs[name] = (_start([*LONG_RUN, f"hydra.run.dir={run}"], tmp_path), run, when, time.monotonic())
+    for sig in STOP:  # all at once (20 processes): the load spreads the instants further
+        for name, when in INSTANTS:
+            run = tmp_path / f"{sig.name}-{name.replace(' ', '_')}"
+            procs[(sig, name)] = (_start([*LONG_RUN, f"hydra.run.dir={run}"], tmp_path), run, when, time.monotonic())
     sent = {}
     try:
-        deadline = time.monotonic() + 120
+        deadline = time.monotonic() + 180
         while len(sent) < len(procs) and time.monotonic() < deadline:
-            for name, (p, run, when, t0) in procs.items():
-                if name not in sent and _due(p, run, t0, when):
-                    assert p.poll() is None, f"{name}: the run ended before its signal (exit {p.returncode})"
+            for (sig, name), (p, run, when, t0) in procs.items():
+                if (sig, name) not in sent and _due(p, run, t0, when):
+                    assert p.poll() is None, f"{sig.name} {name}: the run ended before its signal (exit {p.returncode})"
+                    caught = navexp_catches(p.pid)
                     p.send_signal(sig)
-                    sent[name] = time.monotonic()
+                    sent[(sig, name)] = caught
             time.sleep(0.01)
         assert len(sent) == len(procs), f"never reached: {set(procs) - set(sent)}"
-        for name, (p, run, _when, _t0) in procs.items():
+        for (sig, name), (p, run, _when, _t0) in procs.items():
+            what = f"{sig.name} during {name}"
             rc = p.wait(timeout=GONE_S + 30)
             left = _wait_group_gone(p.pid, 2.0)
-            assert not left, f"{name}: processes left in its group: {left}"
+            assert not left, f"{what}: processes left in its group: {left}"
             summary = run / "summary.json"
-            # before navexp's first line runs (the interpreter's own start-up, site packages) the signal's
-            # default action applies: killed by it (for SIGINT, Python's KeyboardInterrupt: exit 1 or -2)
-            if name == "interpreter" and rc in (-sig, 1 if sig == signal.SIGINT else -sig):
+            # before navexp's first line runs (the interpreter's own start-up, site packages: its handler not
+            # installed yet when the signal was sent) the signal's default action applies: killed by it (for
+            # SIGINT, Python's KeyboardInterrupt: exit 1 or -2)
+            if not sent[(sig, name)] and rc in (-sig, 1 if sig == signal.SIGINT else -sig):
                 assert not summary.exists()
                 continue
-            assert rc == 128 + sig, f"{name}: exit {rc}"
+            assert rc == 128 + sig, f"{what}: exit {rc}"
             s = json.loads(summary.read_text())  # the task always starts: the signal only latched
-            assert (s["status"], s["finished"], s.get("signal")) == ("interrupted", False, sig.name), (name, s)
+            assert (s["status"], s["finished"], s.get("signal")) == ("interrupted", False, sig.name), (what, s)
             assert s["steps"] < 24_000
     finally:
         for p, *_ in procs.values():
@@ -135,29 +152,36 @@ def _running(sd: Path, n: int):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGUSR2, signal.SIGHUP], ids=lambda s: s.name)
-def test_a_signal_or_kill_of_a_local_sweep_leaves_no_worker(tmp_path, sig):
-    p, sd, out = _sweep(tmp_path, "sw")
+def test_a_signal_or_kill_of_a_local_sweep_leaves_no_worker(tmp_path):
+    sweeps = {sig: _sweep(tmp_path, sig.name) for sig in (signal.SIGKILL, signal.SIGUSR2, signal.SIGHUP)}
     try:
-        deadline = time.monotonic() + 120
-        while not _running(sd, 2) and time.monotonic() < deadline and p.poll() is None:
+        sent = set()
+        deadline = time.monotonic() + 180
+        while len(sent) < len(sweeps) and time.monotonic() < deadline:
+            for sig, (p, sd, _out) in sweeps.items():
+                if sig not in sent and _running(sd, 2):
+                    workers = [q for q in group_alive(p.pid) if q != p.pid]
+                    assert len(workers) == 2, (sig.name, workers)
+                    p.send_signal(sig)
+                    sent.add(sig)
+                assert p.poll() is None or sig in sent, (tmp_path / f"{sig.name}.out").read_text()[-2000:]
             time.sleep(0.1)
-        assert _running(sd, 2), (tmp_path / "sw.out").read_text()[-2000:]
-        workers = [q for q in group_alive(p.pid) if q != p.pid]
-        assert len(workers) == 2, workers
-        p.send_signal(sig)
-        rc = p.wait(timeout=GONE_S + 30)
-        left = _wait_group_gone(p.pid, GONE_S)
-        assert not left, f"processes left after {sig.name} of the sweep: {left}"
-        assert rc == (-sig if sig == signal.SIGKILL else 128 + sig), (rc, (tmp_path / "sw.out").read_text()[-2000:])
-        got = {f.parent.name: json.loads(f.read_text()) for f in sd.glob("*/summary.json")}
-        assert len(got) == 2, got.keys()  # the third job never started
-        for s in got.values():  # each worker's run ended at its next block, its log closed
-            told = signal.SIGTERM if sig == signal.SIGKILL else sig  # a dead launcher's workers: SIGTERM
-            assert (s["status"], s["finished"], s.get("signal")) == ("interrupted", False, told.name), s
+        assert len(sent) == len(sweeps), f"never running: {set(sweeps) - sent}"
+        for sig, (p, sd, _out) in sweeps.items():
+            rc = p.wait(timeout=GONE_S + 30)
+            left = _wait_group_gone(p.pid, GONE_S)
+            assert not left, f"processes left after {sig.name} of the sweep: {left}"
+            assert rc == (-sig if sig == signal.SIGKILL else 128 + sig), (
+                sig.name, rc, (tmp_path / f"{sig.name}.out").read_text()[-2000:])
+            got = {f.parent.name: json.loads(f.read_text()) for f in sd.glob("*/summary.json")}
+            assert len(got) == 2, (sig.name, got.keys())  # the third job never started
+            for s in got.values():  # each worker's run ended at its next block, its log closed
+                told = signal.SIGTERM if sig == signal.SIGKILL else sig  # a dead launcher's workers: SIGTERM
+                assert (s["status"], s["finished"], s.get("signal")) == ("interrupted", False, told.name), s
     finally:
-        out.close()
-        _kill_group(p.pid)
+        for p, _sd, out in sweeps.values():
+            out.close()
+            _kill_group(p.pid)
 
 
 def test_a_signal_after_the_run_ended_still_exits_128_plus_it(monkeypatch, tmp_path):
