@@ -321,7 +321,7 @@ def verify(log: NavexpLog, keep_dir: Optional[Path] = None, budget_s: float = VE
     # re-simulation is bounded by the default resource budget (not the log's), its time by budget_s, and
     # stops one block after the logged number of steps
     cfg.cache_dir = None
-    cfg.budget = BudgetConf(time_s=min(BudgetConf().time_s, budget_s))
+    cfg.budget = BudgetConf(time_s=budget_s)  # the default memory budget, and --verify's own time budget
     try:
         validate(cfg)
     except ConfigError as e:

@@ -97,7 +97,7 @@ def test_a_log_that_trains_near_the_one_hour_budget_is_refused_within_the_verify
     assert f"--budget-s {VERIFY_BUDGET_S:g}" in line
     assert "--budget-s" in line and "planner training" in line, line
     # with a budget that covers it, the estimate no longer refuses it (stopped by its time budget instead)
-    res = verify(read_log(log), budget_s=4000, t0=time.monotonic() - 3999.9)
+    res = verify(read_log(log), budget_s=3600, t0=time.monotonic() - 3599.9)
     assert res.code == EXIT_OUT_OF_BUDGET and "time budget" in res.message and not res.match
 
 
