@@ -23,7 +23,7 @@ import numpy as np
 import pandas as pd
 
 from .aggregate import _numeric
-from .stats import bootstrap_ci, t_ci
+from .stats import bootstrap_ci, mean_ci
 
 __all__ = ["barn_runs", "barn_rows", "barn_table", "main"]
 
@@ -66,7 +66,7 @@ def barn_rows(d: pd.DataFrame) -> List[dict]:
         w = g.groupby("_world")[[f"_{n}" for n, _s in OUTCOMES] + ["_score", "_t"]].mean()
         row = dict(prior=prior, planner=planner, avoider=avoider, worlds=len(w), runs=len(g))
         for name, _s in OUTCOMES:
-            m, _sd, n, lo, hi = t_ci(w[f"_{name}"].to_numpy())
+            m, _sd, n, lo, hi = mean_ci(w[f"_{name}"].to_numpy())
             row[name] = (m, lo, hi)
         m, _n, lo, hi = bootstrap_ci(w["_score"].to_numpy())
         row["score"] = (m, lo, hi)

@@ -4,11 +4,20 @@ One claim per measurable statement (Rule 1's lag and its delay are two claims; t
 jump angle). A claim selects runs by exact config values (``config.avoider.name`` = ``emotional``, never a
 regex over override text), optionally one verdict per level of a stratifying column (``per``).
 
-Verdicts: ``supported`` / ``not supported`` / ``inconclusive`` at α = 0.05 — a comparison by a paired test
-where the runs share seed and layout (McNemar for rates, paired t with Wilcoxon beside it for values), else
-Fisher's exact or Welch's test; a bound by the 95 % interval — and ``not evaluated`` when the data lack the
-runs or the metric. When every run of each group gives the same value (the seeds change nothing that the
-metric sees), the verdict is read off the values and marked ``deterministic``, never "inconclusive".
+Every claim is judged over units (:mod:`analysis.units`: the layout, scene or world; the run seed only on a
+fixed scene), the runs of a unit averaged first; the section's other factors are strata (one verdict per
+level), never replicates. A comparison pairs the units both groups ran (McNemar's exact test for 0/1 per unit,
+else Wilcoxon's signed-rank test; Fisher / Mann-Whitney where no units are shared); a bound tests the units'
+mean against the threshold (the exact binomial test for 0/1 per unit, else Wilcoxon's signed-rank test of the
+differences). p-values are adjusted by Holm's method across the whole report (:class:`analysis.stats.Family`).
+
+Verdicts: ``supported`` (adjusted p < α, the effect and its 95 % interval on the claimed side),
+``contradicted`` (adjusted p < α, the interval excludes the claimed side), ``inconclusive`` (anything else:
+fewer than ``MIN_N`` units, too few discordant units, an interval across the claimed line), ``baseline (not
+judged)`` for a stratum whose device is a baseline (the ``straight`` planner, the ``none`` avoider, the ``pd``
+tracker, a yardstick: compared against, never judged as the paper's device) and ``not evaluated`` when the data
+lack the runs or the metric. When every run of each group gives the same value on a fixed scene (the seeds
+change nothing that the metric sees), the verdict is read off the values and marked ``deterministic``.
 """
 from __future__ import annotations
 
@@ -20,10 +29,11 @@ import numpy as np
 import pandas as pd
 
 from .aggregate import _numeric, _text, as_text
-from .stats import is_rate, paired, t_ci, unpaired
+from .stats import MIN_N, SMALL, is_rate, mean_ci, paired, pending, rng_for, unpaired
+from .units import strata, unit_means, unit_of
 
 __all__ = ["Claim", "CLAIMS", "evaluate_claim", "ALPHA", "AVOIDER", "TRACKER", "RULE1", "LIMITER", "SIZE",
-           "PAIR_KEYS"]
+           "PAIR_KEYS", "BASELINES", "is_baseline", "VERDICTS"]
 
 ALPHA = 0.05
 AVOIDER = "config.avoider.name"
@@ -46,6 +56,27 @@ def members(family: str, group: str) -> Tuple[str, ...]:
     reg = REGISTRIES[family]
     names = tuple(n for n in reg.names() if reg.group_of(n) == group and not reg[n].paper)
     return names or (group,)
+
+
+#: variants that are baselines or yardsticks, not the paper's devices: compared against, never judged
+BASELINES = {PLANNER: ("straight", "visibility", "astar", "rrt_star", "bit_star"),
+             AVOIDER: ("none", "dwa", "apf", "vfh", "orca"),
+             TRACKER: ("pd", "oracle", "computed_torque", "nmpc", "slotine_li")}
+VERDICTS = ("supported", "contradicted", "inconclusive", "baseline (not judged)", "not evaluated")
+
+
+def is_baseline(column: str, level: str) -> bool:
+    """A baseline or a yardstick (``yardstick=True`` in its registry) of the family of ``column``."""
+    if str(level) in BASELINES.get(column, ()):
+        return True
+    try:
+        from navexp.config.variants import REGISTRIES
+    except ImportError:
+        return False
+    fam = {PLANNER: "planner", AVOIDER: "avoider", TRACKER: "tracker"}.get(column)
+    if fam is None or str(level) not in REGISTRIES[fam].names():
+        return False
+    return bool(REGISTRIES[fam][str(level)].yardstick)
 
 
 NN1, NN2, PLAIN = members("avoider", "nn1"), members("avoider", "nn2"), members("avoider", "plain")
@@ -142,55 +173,60 @@ def _in(d: pd.DataFrame, cols: str, values: Sequence[str]) -> pd.Series:
     return m
 
 
-def _interval(vals: np.ndarray) -> str:
-    m, _sd, n, lo, hi = t_ci(vals)
+def _interval(vals: np.ndarray, runs: int, key=()) -> str:
+    """The units' mean with its interval (or why none), n units and the runs they average."""
+    m, _sd, n, lo, hi = mean_ci(vals, rng_for("claim", *key))
+    of = f"n = {n} units" + (f", {runs} runs" if runs != n else "")
     if n == 0:
         return "– (n = 0)"
     if n > 1 and np.all(vals == vals[0]):
-        return f"{_fmt(m)} (identical in all {n} runs)"
+        return f"{_fmt(m)} (identical in all {n} units; {of})"
     if not math.isfinite(lo):
-        return f"{_fmt(m)} (n = {n})"
-    return f"{_fmt(m)} [{_fmt(lo)}, {_fmt(hi)}] (n = {n})"
+        return f"{_fmt(m)} ({SMALL} for an interval; {of})"
+    return f"{_fmt(m)} [{_fmt(lo)}, {_fmt(hi)}] ({of})"
 
 
-def _verdict(claim: Claim, diff: float, p: float) -> str:
-    want = -1 if claim.direction == "lower" else 1
-    if not math.isfinite(p):
+def verdict(direction: str, diff: float, lo: float, hi: float, p_adj: float, small: bool = False,
+            discordant=None) -> str:
+    """The verdict of a claim that the effect ``diff`` (a − b for a comparison, mean − threshold for a bound) is
+    negative (``direction`` "lower") or positive ("higher"), from the Holm-adjusted p and the effect's interval:
+    supported / contradicted / inconclusive (see the module docstring)."""
+    if small or not math.isfinite(p_adj):
         return "inconclusive"
-    if p < ALPHA and np.sign(diff) == want:
-        return "supported"
-    if p < ALPHA:
-        return "not supported"
-    return "inconclusive"
+    if discordant is not None and sum(discordant) < 6:
+        # with k <= 5 discordant units McNemar's exact two-sided p is at least 2 * 0.5**5 = 0.0625: no power
+        return "inconclusive"
+    want = -1.0 if direction == "lower" else 1.0
+    if p_adj >= ALPHA or diff == 0 or not math.isfinite(diff):
+        return "inconclusive"
+    has_ci = math.isfinite(lo) and math.isfinite(hi)
+    if np.sign(diff) == want:
+        on_side = (hi < 0) if want < 0 else (lo > 0)
+        return "supported" if (on_side or not has_ci) else "inconclusive"
+    excludes = (lo >= 0) if want < 0 else (hi <= 0)
+    return "contradicted" if (excludes or not has_ci) else "inconclusive"
 
 
-def _pairs(d: pd.DataFrame, col: str, a_mask, b_mask, metric_vals: pd.Series, others: List[str]):
-    keys = [k for k in PAIR_KEYS if k in d.columns] + [o for o in others if o in d.columns and o != col]
-    if not any(k in d.columns for k in PAIR_KEYS):
-        return None
-    key = as_text(d[keys]).agg("\x1f".join, axis=1) if keys else pd.Series("", index=d.index)
-    ka, kb = key[a_mask], key[b_mask]
-    if ka.duplicated().any() or kb.duplicated().any():
-        return None  # several "better" runs for one seed/layout: not a pairing (e.g. pooled levels)
-    common = sorted(set(ka) & set(kb))
-    if len(common) < 2:
-        return None
-    ia = pd.Series(ka.index, index=ka.values)
-    ib = pd.Series(kb.index, index=kb.values)
-    a = metric_vals.loc[ia[common].values].to_numpy(float)
-    b = metric_vals.loc[ib[common].values].to_numpy(float)
-    return a, b, len(ka) + len(kb) - 2 * len(common)
+def _judged(direction: str, r: dict, small: bool) -> Tuple[str, str]:
+    """(verdict, "p = …, Holm p = …") — placeholders resolved once the report's every p is known."""
+    p = r.get("p", math.nan)
+    if not math.isfinite(p):
+        return "inconclusive", "no test"
+    later = pending(p)
+    v = later(lambda pa: verdict(direction, r["diff"], r["lo"], r["hi"], pa, small, r.get("discordant")))
+    return v, f"p = {_fmt(p, 3)}, Holm p = {later(lambda pa: _fmt(pa, 3))}"
 
 
 def evaluate_claim(claim: Claim, d: pd.DataFrame, others: Sequence[str] = (), note: str = "",
                    fixed_scene: bool = True) -> List[dict]:
-    """Judge ``claim`` on the valid runs of ``d``: one dict per stratum (``per``) with ``verdict``,
-    ``deterministic``, ``stratum``, ``metric`` and ``detail`` (the numbers). ``others``: the other factor
-    columns of the section (pairs share them too). ``note`` is added to the detail (e.g. what seeds vary).
-    ``fixed_scene``: the runs of a group differ only in the run seed (the disturbance); only then do
-    identical values across them make a verdict "deterministic"."""
+    """Judge ``claim`` on the valid runs of ``d``: one dict per stratum (``per`` and the section's other factors
+    ``others``, columns of ``d``) with ``verdict``, ``deterministic``, ``baseline``, ``stratum``, ``metric``,
+    ``unit`` and ``detail`` (the numbers). ``note`` is added to the detail. ``fixed_scene``: the runs of a group
+    differ only in the run seed (the disturbance); only then do identical values make a verdict
+    "deterministic". Call inside :func:`analysis.stats.report_family` (the verdicts are placeholders until the
+    report's p-values are adjusted together)."""
     d = d[d["valid"]] if "valid" in d.columns else d
-    base = dict(claim=claim, metric=claim.metric, stratum="", deterministic=False)
+    base = dict(claim=claim, metric=claim.metric, stratum="", deterministic=False, baseline=False, unit="")
     for cols, values in claim.within:
         m = _in(d, cols, values)
         if not m.any():
@@ -202,104 +238,156 @@ def evaluate_claim(claim: Claim, d: pd.DataFrame, others: Sequence[str] = (), no
         return [dict(base, verdict="not evaluated", detail=f"metric {claim.metric} not defined in these runs")]
     if claim.kind == "ratio" and f"metrics.{claim.metric_b}" not in d.columns:
         return [dict(base, verdict="not evaluated", detail=f"metric {claim.metric_b} not in the data")]
-    strata = [("", d)]
-    if claim.per and claim.per in d.columns and as_text(d[claim.per]).nunique() > 1:
-        lv = d[claim.per].map(lambda v: str(int(v)) if isinstance(v, float) and v.is_integer() else _text(v))
-        strata = [(f"{_short(claim.per)} = {k}", g) for k, g in d.groupby(lv, sort=True)]
-        strata.sort(key=lambda kg: _num_key(kg[0]))
-    col_f = claim.factor
-    others = [o for o in others if col_f not in (f"config.{o}", f"config.{o}.name", o) and o != claim.per]
+    f = claim.factor
+
+    def _same(o: str, c: str) -> bool:
+        return c in (o, f"config.{o}", f"config.{o}.name")
+
+    others = [o for o in others if o in d.columns and not (f and _same(o, f)) and not (claim.per and _same(o, claim.per))]
+    split = ([claim.per] if claim.per and claim.per in d.columns else []) + others
+    if claim.per and claim.per in d.columns:
+        d = d.assign(**{claim.per: d[claim.per].map(
+            lambda v: str(int(v)) if isinstance(v, float) and v.is_integer() else _text(v))})
+    unit_cols, unit_txt = unit_of(d)
     out = []
-    for label, g in strata:
-        r = (_bound(claim, g, fixed_scene) if claim.kind in ("bound", "ratio")
-             else _compare(claim, g, others, fixed_scene))
-        r = dict(base, stratum=label, **r)
+    for label, g in sorted(strata(d, split), key=lambda kg: _num_key(kg[0])):
+        if claim.per and claim.per in g.columns and is_baseline(claim.per, str(g[claim.per].iloc[0])):
+            r = (_bound(claim, g, unit_cols, fixed_scene, judge=False) if claim.kind in ("bound", "ratio")
+                 else dict(detail="a baseline: shown for comparison"))
+            r.update(verdict="baseline (not judged)", baseline=True)
+        elif claim.kind in ("bound", "ratio"):
+            r = _bound(claim, g, unit_cols, fixed_scene)
+        else:
+            # each pair of the groups' variants is its own row (emotional, emotional_progress: not replicates)
+            for sub in _variant_pairs(claim, g):
+                rr = dict(base, stratum=", ".join(x for x in (label, sub[0]) if x), unit=unit_txt,
+                          **_compare(claim, sub[1], sub[2], sub[3], unit_cols, fixed_scene))
+                if note and rr["verdict"] != "not evaluated":
+                    rr["detail"] += f"; {note}"
+                out.append(rr)
+            continue
+        r = dict(base, stratum=label, unit=unit_txt, **r)
         if note and r["verdict"] != "not evaluated":
             r["detail"] += f"; {note}"
         out.append(r)
     return out
 
 
+def _variant_pairs(claim: Claim, g: pd.DataFrame):
+    """(label, runs, mask better, mask worse) per pair of the groups' variants present in ``g``."""
+    col = claim.factor
+    if col not in g.columns:
+        return [("", g, None, None)]
+    ma, mb = _in(g, col, claim.better), _in(g, col, claim.worse)
+    va = sorted(as_text(g.loc[ma, col]).unique()) or [None]
+    vb = sorted(as_text(g.loc[mb, col]).unique()) or [None]
+    out = []
+    for a in va:
+        for b in vb:
+            ka = ma & (as_text(g[col]) == a) if a is not None else ma
+            kb = mb & (as_text(g[col]) == b) if b is not None else mb
+            lab = f"{_short(col)}: {a} vs {b}" if (len(va) > 1 or len(vb) > 1) else ""
+            out.append((lab, g, ka, kb))
+    return out
+
+
 def _short(col: str) -> str:
-    return {"jump_deg": "jump Δθ [°]"}.get(col, col[len("config."):] if col.startswith("config.") else col)
+    if col == "jump_deg":
+        return "jump Δθ [°]"
+    col = col[len("config."):] if col.startswith("config.") else col
+    return col[:-len(".name")] if col.endswith(".name") else col
 
 
 def _num_key(label: str):
     v = label.rpartition("= ")[2]
     try:
-        return (0, float(v), "")
+        return (0, float(v), label)
     except ValueError:
-        return (1, 0.0, v)
+        return (1, 0.0, label)
 
 
-def _bound(claim: Claim, g: pd.DataFrame, fixed_scene: bool = True) -> dict:
+def _bound(claim: Claim, g: pd.DataFrame, unit_cols, fixed_scene: bool = True, judge: bool = True) -> dict:
+    from scipy import stats  # noqa: PLC0415
+
     vals = _numeric(g[f"metrics.{claim.metric}"])
     name = claim.metric
     if claim.kind == "ratio":
         vals = vals / _numeric(g[f"metrics.{claim.metric_b}"])
         name = f"{claim.metric}/{claim.metric_b}"
-    a = vals.to_numpy(float)
-    a = a[np.isfinite(a)]
+    u = unit_means(g, unit_cols, vals)
+    a = u.to_numpy(float)
     T = claim.threshold
     rel = "below" if claim.direction == "lower" else "above"
     if len(a) == 0:
         return dict(metric=name, verdict="not evaluated", detail=f"{name} undefined in all {len(g)} runs (n = 0)")
-    m, _sd, n, lo, hi = t_ci(a)
-    text = f"{name} = {_interval(a)} of {len(g)} runs; claim: {rel} {_fmt(T)}"
-    if fixed_scene and len(a) > 1 and np.all(a == a[0]):
+    runs = int(np.isfinite(vals.to_numpy(float)).sum())
+    text = f"{name} = {_interval(a, runs, (claim.text, len(g)))}; claim: {rel} {_fmt(T)}"
+    if not judge:
+        return dict(metric=name, detail=text + " — a baseline: shown for comparison")
+    if fixed_scene and runs > 1 and np.all(vals.dropna() == vals.dropna().iloc[0]):
         ok = (a[0] < T) if claim.direction == "lower" else (a[0] > T)
-        return dict(metric=name, verdict="supported" if ok else "not supported", deterministic=True,
+        return dict(metric=name, verdict="supported" if ok else "contradicted", deterministic=True,
                     detail=text + " — every run gives the same value")
-    if n < 2 or not math.isfinite(lo):
-        return dict(metric=name, verdict="inconclusive", detail=text)
-    if claim.direction == "lower":
-        v = "supported" if hi < T else ("not supported" if lo >= T else "inconclusive")
+    n = len(a)
+    m, _sd, _n, lo, hi = mean_ci(a, rng_for("claim", claim.text, len(g)))
+    if n < MIN_N:
+        return dict(metric=name, verdict="inconclusive", detail=text + f"; {SMALL} for a test ({n} units < {MIN_N})")
+    if is_rate(a) and 0.0 <= T <= 1.0:
+        k = int(a.sum())
+        p = float(stats.binomtest(k, n, T).pvalue)
+        test = f"exact binomial test against {_fmt(T)}"
     else:
-        v = "supported" if lo > T else ("not supported" if hi <= T else "inconclusive")
-    return dict(metric=name, verdict=v, detail=text + " (judged by the 95 % interval)")
+        x = a - T
+        p = 1.0 if np.all(x == 0) else float(stats.wilcoxon(x, zero_method="wilcox").pvalue)
+        test = f"Wilcoxon signed-rank test against {_fmt(T)}"
+    r = dict(diff=m - T, lo=lo - T, hi=hi - T, p=p)
+    v, ptxt = _judged(claim.direction, r, False)
+    return dict(metric=name, verdict=v, detail=text + f"; {test}, {ptxt}")
 
 
-def _compare(claim: Claim, g: pd.DataFrame, others: List[str], fixed_scene: bool = True) -> dict:
+def _compare(claim: Claim, g: pd.DataFrame, ma, mb, unit_cols, fixed_scene: bool = True) -> dict:
     col = claim.factor
     if col not in g.columns:
         return dict(verdict="not evaluated", detail=f"no column {col}")
-    ma, mb = _in(g, col, claim.better), _in(g, col, claim.worse)
     if not ma.any() or not mb.any():
         missing = claim.better if not ma.any() else claim.worse
         return dict(verdict="not evaluated", detail=f"no valid run with {_short(col)} in {{{', '.join(missing)}}}")
     vals = _numeric(g[f"metrics.{claim.metric}"])
-    a_all, b_all = vals[ma].to_numpy(float), vals[mb].to_numpy(float)
-    a_def, b_def = a_all[np.isfinite(a_all)], b_all[np.isfinite(b_all)]
-    la, lb = "/".join(claim.better), "/".join(claim.worse)
-    head = (f"{_short(col)} = {la}: {_interval(a_def)} of {len(a_all)} runs; {lb}: {_interval(b_def)} of "
-            f"{len(b_all)} runs")
-    if len(a_def) == 0 or len(b_def) == 0:
+    ua, ub = unit_means(g[ma], unit_cols, vals[ma]), unit_means(g[mb], unit_cols, vals[mb])
+    la = "/".join(sorted(as_text(g.loc[ma, col]).unique()))
+    lb = "/".join(sorted(as_text(g.loc[mb, col]).unique()))
+    ra, rb = int(vals[ma].notna().sum()), int(vals[mb].notna().sum())
+    key = (claim.text, len(g))
+    head = (f"{_short(col)} = {la}: {_interval(ua.to_numpy(float), ra, key + ('a',))}; "
+            f"{lb}: {_interval(ub.to_numpy(float), rb, key + ('b',))}")
+    if len(ua) == 0 or len(ub) == 0:
         return dict(verdict="not evaluated", detail=head + f"; {claim.metric} undefined in one group")
     want = -1 if claim.direction == "lower" else 1
+    a_def, b_def = vals[ma].dropna().to_numpy(float), vals[mb].dropna().to_numpy(float)
     if (fixed_scene and len(a_def) > 1 and len(b_def) > 1 and np.all(a_def == a_def[0])
             and np.all(b_def == b_def[0])):
-        # every seed gives the same outcome in each group
-        diff = float(a_def[0] - b_def[0])
-        v = "supported" if np.sign(diff) == want else "not supported"
+        diff = float(a_def[0] - b_def[0])  # every seed gives the same outcome in each group
+        v = "supported" if np.sign(diff) == want else ("inconclusive" if diff == 0 else "contradicted")
         return dict(verdict=v, deterministic=True,
                     detail=head + f"; difference {_fmt(diff)} in every run (no spread: "
                                   f"{'no difference' if diff == 0 else 'the seeds change nothing here'}); "
                                   f"claim: {claim.direction}")
-    pr = _pairs(g, col, ma, mb, vals, others) if claim.paired else None
-    if pr is not None:
-        a, b, unmatched = pr
-        r = paired(a, b)
-        how = f"{r['n_pairs']} pairs sharing seed and layout" + (f" ({unmatched} runs unmatched)" if unmatched else "")
+    common = ua.index.intersection(ub.index)
+    if claim.paired and len(common) >= 2:
+        r = paired(ua[common].to_numpy(float), ub[common].to_numpy(float), rng_for("claim", *key, "d"))
+        how = f"{r['n_pairs']} units paired"
+        unmatched = len(ua) + len(ub) - 2 * len(common)
+        how += f" ({unmatched} unmatched)" if unmatched else ""
+        small = r["n_pairs"] < MIN_N
     else:
-        r = unpaired(a_def, b_def)
-        how = "unpaired"
-    diff, p = float(r.get("diff", math.nan)), float(r.get("p", math.nan))
-    if r.get("identical"):
-        v = "not supported"
-    else:
-        v = _verdict(claim, diff, p)
+        r = unpaired(ua.to_numpy(float), ub.to_numpy(float), rng_for("claim", *key, "d"))
+        how = f"unpaired, {r['n_a']} vs {r['n_b']} units"
+        small = min(r["n_a"], r["n_b"]) < MIN_N
+    diff = float(r.get("diff", math.nan))
+    if small:
+        return dict(verdict="inconclusive", detail=head + f"; difference {_fmt(diff)}; {SMALL} for a test or an "
+                                                         f"effect size ({how}; at least {MIN_N}); claim: {claim.direction}")
+    v, ptxt = _judged(claim.direction, r, False)
     ci = f" [{_fmt(r['lo'])}, {_fmt(r['hi'])}]" if math.isfinite(r.get("lo", math.nan)) else ""
-    extra = f", Wilcoxon p = {_fmt(r['p_wilcoxon'], 3)}" if "p_wilcoxon" in r else ""
-    rate = " (rates)" if is_rate(a_def, b_def) else ""
-    return dict(verdict=v, detail=head + f"; difference {_fmt(diff)}{ci}{rate}, {r.get('effect') or '–'}; "
-                                         f"{r['test']} p = {_fmt(p, 3)}{extra} ({how}); claim: {claim.direction}")
+    return dict(verdict=v, detail=head + f"; difference {_fmt(diff)}{ci}, {r.get('effect') or '–'}; "
+                                         f"{r['test']}, {ptxt} ({how}); claim: {claim.direction}")

@@ -22,7 +22,7 @@ from navexp.replay.plots import draw_bounds, draw_obstacles, obstacle_arrays, py
 
 from .aggregate import _numeric
 from .figures import bounds_of, goal_of, obstacles_of, scene_of
-from .stats import t_ci
+from .stats import mean_ci
 
 __all__ = ["scene_table", "scene_figure", "KIND", "PLANNER"]
 
@@ -45,9 +45,9 @@ def _rate(x: pd.Series) -> str:
     x = x.dropna().astype(float)
     if not len(x):
         return "–"
-    m, _sd, n, lo, hi = t_ci(x.to_numpy())
+    m, _sd, n, lo, hi = mean_ci(x.to_numpy())  # Wilson's over the scenes (one run each); none below MIN_N
     k = int(round(m * n))
-    ci = f" [{100 * lo:.1f}, {100 * hi:.1f}]" if n > 1 else ""
+    ci = f" [{100 * lo:.1f}, {100 * hi:.1f}]" if np.isfinite(lo) else (" (n too small)" if n > 1 else "")
     return f"{k}/{n} ({100 * m:.1f} %{ci})"
 
 

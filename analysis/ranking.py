@@ -31,9 +31,7 @@ import pandas as pd
 
 __all__ = ["MIN_N", "MetricSpec", "RankRow", "Ranking", "holm", "unit_means", "rank_methods", "wilson"]
 
-MIN_N = 5  # fewer units than this: no interval, no test ("n too small")
-ALPHA = 0.05
-N_BOOT = 2000
+from .stats import ALPHA, MIN_N, N_BOOT, boot_ci, holm, wilson  # noqa: F401 (one implementation: analysis.stats)
 
 
 @dataclass(frozen=True)
@@ -85,37 +83,6 @@ class Ranking:
         return pd.DataFrame([r.__dict__ for r in self.rows])
 
 
-def wilson(k: int, n: int, level: float = 0.95) -> Tuple[float, float]:
-    """Wilson's score interval for k successes of n."""
-    from scipy import stats  # noqa: PLC0415
-
-    if n == 0:
-        return math.nan, math.nan
-    z = float(stats.norm.ppf(0.5 + level / 2))
-    p = k / n
-    den = 1.0 + z * z / n
-    centre = (p + z * z / (2 * n)) / den
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    # exactly 0 (1) when no (every) trial succeeded: the formula's rounding would leave 1e-17 there
-    return (0.0 if k == 0 else max(0.0, centre - half)), (1.0 if k == n else min(1.0, centre + half))
-
-
-def holm(p: Sequence[float]) -> np.ndarray:
-    """Holm's step-down adjusted p-values (NaN entries stay NaN and are not counted)."""
-    p = np.asarray(p, dtype=float)
-    out = np.full(p.shape, np.nan)
-    idx = np.flatnonzero(np.isfinite(p))
-    m = len(idx)
-    if not m:
-        return out
-    order = idx[np.argsort(p[idx], kind="mergesort")]
-    running = 0.0
-    for i, j in enumerate(order):
-        running = max(running, min(1.0, (m - i) * p[j]))
-        out[j] = running
-    return out
-
-
 def unit_means(d: pd.DataFrame, method_col: str, unit_cols: Sequence[str], metric: str) -> pd.DataFrame:
     """units x methods: the metric averaged over the runs of each (unit, method) (NaN where none is defined)."""
     vals = pd.to_numeric(d[metric], errors="coerce")
@@ -128,9 +95,7 @@ def unit_means(d: pd.DataFrame, method_col: str, unit_cols: Sequence[str], metri
 
 
 def _boot_mean(x: np.ndarray, rng: np.random.Generator, n_boot: int) -> Tuple[float, float]:
-    idx = rng.integers(0, len(x), size=(n_boot, len(x)))
-    means = x[idx].mean(axis=1)
-    return float(np.quantile(means, 0.025)), float(np.quantile(means, 0.975))
+    return boot_ci(x, rng, n_boot)
 
 
 def _is_binary(x: np.ndarray) -> bool:

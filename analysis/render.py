@@ -9,6 +9,7 @@ import numpy as np
 import pandas as pd
 
 from .claims import ALPHA, CLAIMS, evaluate_claim
+from .stats import MIN_N
 from .figures import bar_panels, grid_panels, trajectory_panels
 from .logfigures import examples, mass_change_figure, plan_figure, read_logs
 from .baselines import baselines_section
@@ -80,9 +81,9 @@ def _header(lines: List[str], d: pd.DataFrame, ab: Ablation) -> str:
 
 def _metric_figures(lines: List[str], ab: Ablation, title: str, out_dir: Path, slug: str) -> None:
     """The note under the cells' tables, the grid (two factors) or bar chart of the cells, the sensitivity."""
-    lines.append("Each cell: mean [95 % interval] (n = runs where the metric is defined; a delay or time to "
-                 "the goal exists only for runs that reached it). Rates use Wilson's interval, other metrics "
-                 "Student's t.")
+    lines.append(f"Each cell: mean over units [95 % interval] (n = units where the metric is defined; unit: "
+                 f"{ab.unit}; a delay or time to the goal exists only for runs that reached it); intervals as in "
+                 "the table's caption (docs/outputs.md#report-statistics).")
     lines.append("")
     stats = {tuple(k): cell_stats(g, ab.metrics) for k, g in ab.cells}
     if len(ab.factors) == 2:
@@ -114,10 +115,12 @@ def _comparisons(lines: List[str], ab: Ablation) -> None:
                       f"{c['a'] if not np.isfinite(c.get('mean_a', np.nan)) else c['b']})"
                       for c in ab.comparisons if c["test"] in ("no pairs", "a group without values")})
     lines += ["### Comparisons", "",
-              "Levels compared in runs that share the run seed, the layout and the other factors' levels "
-              "(paired: McNemar's exact test for rates, the paired t-test with Wilcoxon's signed-rank test "
-              "beside it for values; effect size Cohen's d_z); unpaired where no such pairs exist (Fisher's "
-              "exact test, Welch's t-test; Hedges' g). p-values are not adjusted for multiple comparisons.",
+              f"Unit of analysis: {ab.unit}; the runs of a unit are averaged first. Levels are compared within "
+              "each combination of the other factors' levels (one row each: never pooled), paired by unit "
+              "(McNemar's exact test for 0/1 per unit, else Wilcoxon's signed-rank test, effect size the "
+              "rank-biserial r), unpaired where the levels share no units (Fisher's exact test, Mann-Whitney's "
+              "U); the difference's interval is a bootstrap over units. No test or effect size below "
+              f"{MIN_N} units. p raw / Holm-adjusted across every test of this report.",
               "", comparisons_table(ab), ""]
     if skipped:
         lines += ["Not compared (the metric is undefined in every run of a level): " + ", ".join(skipped) + ".", ""]
@@ -191,8 +194,12 @@ def _claims(lines: List[str], key: str, ab: Ablation, note: str, verdicts: list)
     if not claims:
         return
     lines += ["### The paper's claims", "",
-              f"Each claim judged on the metric it names only, at α = {ALPHA}; \"deterministic\": every run "
-              "of each group gives the same value, so the verdict is read off the values.", ""]
+              f"Each claim judged on the metric it names only, over units ({ab.unit}; the runs of a unit "
+              f"averaged first, the other factors as strata), at α = {ALPHA} after Holm's adjustment across this "
+              "report: *supported* / *contradicted* (the interval excludes the claimed side) / *inconclusive* "
+              f"(also below {MIN_N} units or too few discordant units); baselines are compared against, not "
+              "judged; \"deterministic\": every run of each group gives the same value, so the verdict is read "
+              "off the values.", ""]
     rows = []
     for c in claims:
         for v in evaluate_claim(c, ab.frame, others=ab.factors, note=note and "seeds vary only the disturbance",

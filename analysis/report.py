@@ -33,6 +33,7 @@ from .claims import CLAIMS, Claim, evaluate_claim
 from .markdown import md_table
 from .render import MAX_BAR_CELLS, ORDER, section_order, write_section
 from .sections import SECTION_OF_BUNDLE, TITLES, derived, section_key
+from .stats import family, report_family
 
 __all__ = ["Claim", "CLAIMS", "evaluate_claim", "build_report", "main", "derived", "MAX_BAR_CELLS"]
 
@@ -56,7 +57,8 @@ def build_report(folders: Sequence, out_dir, progress: bool = True, draw_logs: b
     out_dir.mkdir(parents=True, exist_ok=True)
     stage = Path(tempfile.mkdtemp(prefix=STAGING, dir=out_dir))
     try:
-        _build(df, folders, stage, progress, draw_logs)
+        with report_family():  # every p-value of the report, adjusted together (Holm) when it is written
+            _build(df, folders, stage, progress, draw_logs)
         return _commit(stage, out_dir)
     finally:
         shutil.rmtree(stage, ignore_errors=True)
@@ -141,11 +143,16 @@ def _build(df: pd.DataFrame, folders: Sequence, out_dir: Path, progress: bool, d
         lines += ["## Paper bundles without runs here", "",
                   "(no run recorded one of these bundles; `scripts/reproduce_paper.sh` runs them all)", "",
                   *[f"- {t}" for t in missing], ""]
-    if verdicts:
-        counts = pd.Series([v["verdict"] + (" (deterministic)" if v.get("deterministic") else "")
-                            for _k, v in verdicts]).value_counts()
-        lines += ["## Claims summary", "", ", ".join(f"{n} {k}" for k, n in counts.items()) + ".", ""]
-    (out_dir / "report.md").write_text("\n".join(lines))
+    fam = family()
+    judged = [v for _k, v in verdicts if not v.get("baseline")]
+    if judged:
+        counts = pd.Series([fam.resolve(v["verdict"]) + (" (deterministic)" if v.get("deterministic") else "")
+                            for v in judged]).value_counts()
+        nb = len(verdicts) - len(judged)
+        lines += ["## Claims summary", "", ", ".join(f"{n} {k}" for k, n in counts.items()) + "."
+                  + (f" ({nb} rows of baselines shown for comparison, not judged.)" if nb else "")
+                  + f" Holm's adjustment over the {fam.m} tests of this report.", ""]
+    (out_dir / "report.md").write_text(fam.resolve("\n".join(lines)))
 
 
 def main(argv=None) -> int:

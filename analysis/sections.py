@@ -7,11 +7,12 @@ any other bundle and runs without one get an ablation section of their own. Neve
 The ablation analysis (:func:`ablation`) of a section: the factors are the overrides that vary across its
 runs (a key some runs do not override takes the value from their config); the constant overrides are
 listed once; the run seed, the layout seed and the scene seed are repetitions. One row per cell gives, per metric, the n
-of runs where the metric is defined beside its mean and 95 % interval. Comparisons of the levels of each
-factor pair runs that share seed, layout and the other factors' levels (McNemar for rates, paired t with
-Wilcoxon beside it for values, with effect sizes), unpaired (Fisher, Welch) where no such pairs exist; a
-factor with more than two levels also gets an overall test (Cochran's Q / Friedman over complete blocks,
-else χ² / Kruskal–Wallis).
+of units where the metric is defined beside its mean and 95 % interval (:func:`analysis.stats.mean_ci`).
+Comparisons of the levels of each factor are made within each combination of the other factors' levels (a
+stratum: never pooled as replicates), paired by unit (McNemar for 0/1 per unit, Wilcoxon otherwise, with
+effect sizes), unpaired (Fisher, Mann-Whitney) where the levels share no units; a factor with more than two
+levels also gets an overall test per stratum (Cochran's Q / Friedman over complete units, else χ² /
+Kruskal–Wallis). Their p-values join the report's Holm adjustment.
 """
 from __future__ import annotations
 
@@ -24,8 +25,8 @@ import numpy as np
 import pandas as pd
 
 from .aggregate import BOOKKEEPING, REPETITION_COLUMNS, _numeric, as_text, override_columns, varying_metrics
-from .claims import PAIR_KEYS
-from .stats import overall, paired, t_ci, unpaired
+from .stats import mean_ci, overall, paired, rng_for, unpaired
+from .units import strata, unit_means, unit_of
 
 __all__ = ["SECTION_OF_BUNDLE", "TITLES", "section_key", "figure_of", "section_title", "Ablation", "ablation", "derived"]
 
@@ -161,6 +162,8 @@ class Ablation:
     repetitions: str
     disturbance_only: bool
     frame: pd.DataFrame  # the runs with one text column per factor (named as the factor)
+    unit: str = "run"  # the unit of analysis, in words (analysis.units.unit_of)
+    unit_cols: List[str] = field(default_factory=list)
     comparisons: List[dict] = field(default_factory=list)
     overall: List[dict] = field(default_factory=list)
 
@@ -223,35 +226,45 @@ def _pick_metrics(d: pd.DataFrame, factors: List[str], section: str) -> List[str
             m = c[len("metrics."):]
             if m not in want and m not in BOOKKEEPING:
                 want.append(m)
-    return want
+    return _distinct(d, want)
 
 
-def _pair_key(g: pd.DataFrame, others: List[str]) -> pd.Series:
-    cols = [k for k in PAIR_KEYS if k in g.columns] + others
-    if not cols:
-        return pd.Series("", index=g.index)
-    return as_text(g[cols]).agg("\x1f".join, axis=1)
+def _distinct(d: pd.DataFrame, metrics: List[str]) -> List[str]:
+    """``metrics`` without one equal, run for run, to a metric before it (``reached_goal`` is ``success``):
+    one metric, one test."""
+    valid = d[d["valid"]] if "valid" in d.columns else d
+    out, seen = [], []
+    for m in metrics:
+        v = _numeric(valid[f"metrics.{m}"]).to_numpy(float) if f"metrics.{m}" in valid.columns else None
+        if v is not None and any(np.array_equal(v, w, equal_nan=True) for w in seen):
+            continue
+        out.append(m)
+        if v is not None:
+            seen.append(v)
+    return out
 
 
-def _compare_levels(fr: pd.DataFrame, f: str, la: str, lb: str, metric: str, others: List[str]) -> dict:
+def _compare_levels(fr: pd.DataFrame, f: str, la: str, lb: str, metric: str, others: List[str],
+                    unit_cols: List[str]) -> List[dict]:
+    """Level ``la`` against ``lb`` of factor ``f`` on ``metric``: one row per stratum of the other factors,
+    over units (paired by unit where both levels ran it)."""
     valid = fr[fr["valid"]]
-    vals = _numeric(valid[f"metrics.{metric}"])
-    key = _pair_key(valid, others)
-    ma, mb = valid[f] == la, valid[f] == lb
-    ka, kb = key[ma], key[mb]
-    row = {"factor": f, "a": la, "b": lb, "metric": metric}
-    paired_ok = not ka.duplicated().any() and not kb.duplicated().any() and len(set(ka) & set(kb)) >= 2
-    if paired_ok:
-        common = sorted(set(ka) & set(kb))
-        ia, ib = pd.Series(ka.index, index=ka.values), pd.Series(kb.index, index=kb.values)
-        a = vals.loc[ia[common].values].to_numpy(float)
-        b = vals.loc[ib[common].values].to_numpy(float)
-        r = paired(a, b)
-        row.update(r, n=f"{r['n_pairs']} pairs", design="paired")
-    else:
-        r = unpaired(vals[ma], vals[mb])
-        row.update(r, n=f"{r['n_a']} vs {r['n_b']}", design="unpaired")
-    return row
+    rows = []
+    for label, g in strata(valid, others):
+        vals = _numeric(g[f"metrics.{metric}"])
+        ma, mb = g[f] == la, g[f] == lb
+        ua, ub = unit_means(g[ma], unit_cols, vals[ma]), unit_means(g[mb], unit_cols, vals[mb])
+        common = ua.index.intersection(ub.index)
+        row = {"factor": f, "a": la, "b": lb, "metric": metric, "stratum": label}
+        rng = rng_for("comparison", f, la, lb, metric, label)
+        if len(common) >= 2:
+            r = paired(ua[common].to_numpy(float), ub[common].to_numpy(float), rng)
+            row.update(r, n=f"{r['n_pairs']} units", design="paired")
+        else:
+            r = unpaired(ua.to_numpy(float), ub.to_numpy(float), rng)
+            row.update(r, n=f"{r['n_a']} vs {r['n_b']} units", design="unpaired")
+        rows.append(row)
+    return rows
 
 
 def ablation(d: pd.DataFrame, section: str = "none") -> Ablation:
@@ -267,37 +280,48 @@ def ablation(d: pd.DataFrame, section: str = "none") -> Ablation:
         cells = [((), fr)]
     reps, dist = _repetitions(d)
     metrics = _pick_metrics(d, factors, section)
-    ab = Ablation(factors, constants, lv, metrics, cells, reps, dist, fr)
+    unit_cols, unit = unit_of(d)
+    ab = Ablation(factors, constants, lv, metrics, cells, reps, dist, fr, unit=unit, unit_cols=unit_cols)
     for f in factors:
         others = [o for o in factors if o != f]
         L = lv[f]
         pairs = list(combinations(L, 2)) if len(L) <= 4 else [(L[0], x) for x in L[1:]]
         for m in metrics:
             for la, lb in pairs:
-                ab.comparisons.append(_compare_levels(fr, f, lb, la, m, others))
+                ab.comparisons += _compare_levels(fr, f, lb, la, m, others, unit_cols)
             if len(L) > 2:
-                ab.overall.append(dict(_overall(fr, f, L, m, others), factor=f, metric=m))
+                ab.overall += [dict(o, factor=f, metric=m) for o in _overall(fr, f, L, m, others, unit_cols)]
     return ab
 
 
-def _overall(fr: pd.DataFrame, f: str, L: List[str], metric: str, others: List[str]) -> dict:
+def _overall(fr: pd.DataFrame, f: str, L: List[str], metric: str, others: List[str],
+             unit_cols: List[str]) -> List[dict]:
+    """The overall test of factor ``f``'s levels ``L`` per stratum of the other factors, over units: blocks are
+    the units every level ran."""
     valid = fr[fr["valid"]]
-    vals = _numeric(valid[f"metrics.{metric}"])
-    key = _pair_key(valid, others)
-    blocks = None
-    tab = pd.DataFrame({"key": key, "lev": valid[f], "v": vals}).dropna(subset=["v"])
-    if not tab.duplicated(["key", "lev"]).any():
-        wide = tab.pivot(index="key", columns="lev", values="v").reindex(columns=L).dropna()
-        if len(wide) >= 2:
-            blocks = wide.to_numpy(float)
-    groups = [vals[valid[f] == lvl].to_numpy(float) for lvl in L]
-    return overall(groups, blocks)
+    out = []
+    for label, g in strata(valid, others):
+        vals = _numeric(g[f"metrics.{metric}"])
+        per = {lvl: unit_means(g[g[f] == lvl], unit_cols, vals[g[f] == lvl]) for lvl in L}
+        wide = pd.DataFrame(per).reindex(columns=L).dropna()
+        blocks = wide.to_numpy(float) if len(wide) >= 2 else None
+        out.append(dict(overall([per[lvl].to_numpy(float) for lvl in L], blocks), stratum=label))
+    return out
 
 
-def cell_stats(g: pd.DataFrame, metrics: Sequence[str]) -> Dict[str, tuple]:
+def cell_stats(g: pd.DataFrame, metrics: Sequence[str], unit_cols: Optional[Sequence[str]] = None
+               ) -> Dict[str, tuple]:
+    """Per metric, (mean, sd, n units, lo, hi) over the units of the cell's valid runs (:func:`mean_ci`;
+    ``unit_cols`` default: the cell's own unit, :func:`analysis.units.unit_of`)."""
     gv = g[g["valid"]]
+    if unit_cols is None:
+        unit_cols = unit_of(gv)[0]
     out = {}
     for m in metrics:
         c = f"metrics.{m}"
-        out[m] = t_ci(_numeric(gv[c])) if c in gv.columns else (math.nan, math.nan, 0, math.nan, math.nan)
+        if c not in gv.columns:
+            out[m] = (math.nan, math.nan, 0, math.nan, math.nan)
+            continue
+        u = unit_means(gv, unit_cols, _numeric(gv[c]))
+        out[m] = mean_ci(u.to_numpy(float), rng_for("cell", m, len(gv), *map(str, u.index[:3])))
     return out

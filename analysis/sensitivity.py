@@ -23,7 +23,8 @@ from navexp.replay.plots import pyplot
 
 from .aggregate import _numeric
 from .figures import _finish, metric_label, metric_unit
-from .stats import t_ci
+from .stats import mean_ci
+from .units import unit_means, unit_of
 
 __all__ = ["numeric_factors", "reference_levels", "sensitivity_curves", "sensitivity_figure", "SKIP"]
 
@@ -65,7 +66,7 @@ def reference_levels(frame: pd.DataFrame, numeric: List[str]) -> Dict[str, str]:
 def sensitivity_curves(frame: pd.DataFrame, factors: List[str], levels: Dict[str, List[str]],
                        metrics: List[str]) -> Tuple[Dict[str, str], List[dict]]:
     """(reference levels, curves): one curve per (numeric factor, metric, series of the categorical factors)
-    with ``x`` (level values), ``stats`` (t_ci tuples over the valid runs) and ``series`` (its label)."""
+    with ``x`` (level values), ``stats`` (mean_ci tuples over the units of the valid runs) and ``series`` (its label)."""
     numeric = numeric_factors(factors, levels)
     ref = reference_levels(frame, numeric)
     cats = [f for f in factors if f not in numeric]
@@ -85,9 +86,10 @@ def sensitivity_curves(frame: pd.DataFrame, factors: List[str], levels: Dict[str
             for key, g in groups:
                 xs, st = [], []
                 for lv in levels[f]:
-                    v = _numeric(g.loc[g[f] == lv, col])
+                    gl = g[g[f] == lv]
+                    v = unit_means(gl, unit_of(gl)[0], _numeric(gl[col]))  # over units, runs of a unit averaged
                     xs.append(_num(lv))
-                    st.append(t_ci(v))
+                    st.append(mean_ci(v.to_numpy(float)))
                 if sum(s[2] > 0 for s in st) >= 2:  # a curve needs two levels (e.g. not another avoider's constant)
                     curves.append(dict(factor=f, metric=m, series=", ".join(f"{c.split('.')[-1]} = {v}"
                                                                             for c, v in zip(cats, key)) or "all runs",
