@@ -367,7 +367,7 @@ def _compare(claim: Claim, g: pd.DataFrame, ma, mb, unit_cols, fixed_scene: bool
     if (fixed_scene and len(a_def) > 1 and len(b_def) > 1 and np.all(a_def == a_def[0])
             and np.all(b_def == b_def[0])):
         diff = float(a_def[0] - b_def[0])  # every seed gives the same outcome in each group
-        v = "supported" if np.sign(diff) == want else ("inconclusive" if diff == 0 else "contradicted")
+        v = "supported" if np.sign(diff) == want else "contradicted"  # no difference at all: not the claimed one
         return dict(verdict=v, deterministic=True,
                     detail=head + f"; difference {_fmt(diff)} in every run (no spread: "
                                   f"{'no difference' if diff == 0 else 'the seeds change nothing here'}); "

@@ -357,10 +357,10 @@ class report_family:
 
 def pending(p: float) -> Callable[[Callable[[float], str]], str]:
     """Register the raw ``p`` with the report's family; returns ``later``: ``later(fn)`` is a placeholder for
-    ``fn(adjusted p)``. Outside a report (:func:`report_family`) there is no family and this raises."""
+    ``fn(adjusted p)``. Outside a report (:func:`report_family`) the test is its own family: ``fn(p)`` at once."""
     fam = family()
     if fam is None:
-        raise RuntimeError("pending() outside report_family()")
+        return lambda fn: fn(float(p))
     i = fam.add(p)
     return lambda fn: fam.later(i, fn)
 

@@ -50,9 +50,12 @@ def unit_of(d: pd.DataFrame) -> Tuple[List[str], str]:
 
 def unit_keys(d: pd.DataFrame, cols: Sequence[str]) -> pd.Series:
     """One text key per run naming its unit (the run's own index where ``cols`` is empty)."""
+    cols = list(dict.fromkeys(cols))
+    if not len(d):
+        return pd.Series([], index=d.index, dtype=object)
     if not cols:
         return pd.Series(d.index.astype(str), index=d.index)
-    return as_text(d[list(cols)]).agg(" | ".join, axis=1)
+    return as_text(d[cols]).agg(" | ".join, axis=1)
 
 
 def unit_means(d: pd.DataFrame, cols: Sequence[str], values: pd.Series) -> pd.Series:
@@ -66,7 +69,7 @@ def unit_means(d: pd.DataFrame, cols: Sequence[str], values: pd.Series) -> pd.Se
 def strata(d: pd.DataFrame, cols: Sequence[str]) -> Iterator[Tuple[str, pd.DataFrame]]:
     """(label, runs) per combination of the levels of ``cols`` that actually split ``d``; ("", d) when none
     does. A factor not under comparison is stratified, never pooled as replicates."""
-    cols = [c for c in cols if c in d.columns and as_text(d[c]).nunique() > 1]
+    cols = [c for c in dict.fromkeys(cols) if c in d.columns and as_text(d[c]).nunique() > 1]
     if not cols:
         yield "", d
         return

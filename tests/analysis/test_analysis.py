@@ -128,9 +128,9 @@ def test_claim_verdicts_follow_the_data(tmp_path):
         p_ = df[df["config.avoider.name"] == "plain"].set_index("seed")["metrics.success"].reindex(e.index)
         n10, n01 = int(((e == 1) & (p_ == 0)).sum()), int(((e == 0) & (p_ == 1)).sum())
         p = stats.binomtest(min(n10, n01), n10 + n01, 0.5).pvalue
-        expect = "inconclusive" if p >= 0.05 else ("supported" if n10 > n01 else "not supported")
+        expect = "inconclusive" if p >= 0.05 else ("supported" if n10 > n01 else "contradicted")
         assert v["verdict"] == expect, v["detail"]
-        assert "McNemar" in v["detail"] and "n = 20" in v["detail"] and "20 pairs" in v["detail"]
+        assert "McNemar" in v["detail"] and "n = 20 units" in v["detail"] and "20 units paired" in v["detail"]
     assert {expect} <= {"inconclusive"}  # the last case: equal rates
 
 

@@ -113,7 +113,7 @@ def _fig14(tmp_path, lag, delay, n=6):
 
 
 def test_rule1_lag_and_delay_are_judged_apart(tmp_path):
-    """Lag lower with Rule 1 and delay higher (as measured): lag supported, delay not supported."""
+    """Lag lower with Rule 1 and delay higher (as measured): lag supported, delay contradicted."""
     _fig14(tmp_path, lag={"true": 0.02, "false": 0.13}, delay={"true": 0.79, "false": 0.16})
     d = derived(load_runs([tmp_path], progress=False))
     # layout seeds are repetitions, not a factor (in the report and in aggregate's default grouping)
@@ -127,15 +127,15 @@ def test_rule1_lag_and_delay_are_judged_apart(tmp_path):
     (vl,) = evaluate_claim(lag, d, others=["rule1"], fixed_scene=False)
     (vd,) = evaluate_claim(delay, d, others=["rule1"], fixed_scene=False)
     assert vl["verdict"] == "supported" and vl["metric"] == "lag_after_detour_m"
-    assert vd["verdict"] == "not supported" and vd["metric"] == "delay_s", vd["detail"]
-    assert "6 pairs sharing seed and layout" in vl["detail"]
+    assert vd["verdict"] == "contradicted" and vd["metric"] == "delay_s", vd["detail"]
+    assert "6 units paired" in vl["detail"] and "layout (" in vl["unit"]
 
 
 def test_limiter_claims_are_judged_per_jump_angle(tmp_path):
     paths = {45: [[0.2, 1.0], [1.2, 1.0], [1.7657, 1.5657]], 90: [[0.2, 1.0], [1.2, 1.0], [1.2, 1.8]]}
     for deg, path in paths.items():
         for lim in (True, False):
-            for s in range(4):
+            for s in range(6):  # 6 run seeds (the unit on this fixed scene): at least MIN_N = 5
                 # the limiter lowers the peak at 90° and raises it at 45°
                 peak = (0.46 if lim else 0.61) if deg == 90 else (0.34 if lim else 0.32)
                 _run(tmp_path / f"p={deg},lim={lim},s={s}", s,
@@ -148,11 +148,11 @@ def test_limiter_claims_are_judged_per_jump_angle(tmp_path):
     v = {r["stratum"]: r for r in evaluate_claim(claim, d, others=["tracker.limiter", "jump_deg"])}
     assert set(v) == {"jump Δθ [°] = 45", "jump Δθ [°] = 90"}
     assert v["jump Δθ [°] = 90"]["verdict"] == "supported"
-    assert v["jump Δθ [°] = 45"]["verdict"] == "not supported"
+    assert v["jump Δθ [°] = 45"]["verdict"] == "contradicted"
     # settling: the same value in every run of both groups (fixed scene): deterministic, not inconclusive
     st = next(c for c in CLAIMS if c.figure == "fig12" and c.metric == "settling_time_lb_s")
     for r in evaluate_claim(st, d, fixed_scene=True):
-        assert r["deterministic"] and r["verdict"] == "not supported"  # equal, so not longer with the limiter
+        assert r["deterministic"] and r["verdict"] == "contradicted"  # equal, so not longer with the limiter
 
 
 def test_identical_plans_read_deterministic(tmp_path):
