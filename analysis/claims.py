@@ -91,7 +91,7 @@ class Claim:
     ``threshold``. kind ``ratio``: per run ``metric / metric_b`` is below/above ``threshold``.
     ``within``: restrictions, AND-ed, each (columns separated by "|", allowed values) — a run passes if
     any of the columns holds an allowed value. ``per``: one verdict per level of that column.
-    ``paired``: pair runs on seed and layout (False when the factor itself changes the scene)."""
+    ``paired``: pair the groups by unit (False when the factor itself changes the scene)."""
 
     figure: str
     text: str
@@ -239,6 +239,11 @@ def evaluate_claim(claim: Claim, d: pd.DataFrame, others: Sequence[str] = (), no
     if claim.kind == "ratio" and f"metrics.{claim.metric_b}" not in d.columns:
         return [dict(base, verdict="not evaluated", detail=f"metric {claim.metric_b} not in the data")]
     f = claim.factor
+    if claim.kind == "compare" and f in d.columns:
+        for group in (claim.better, claim.worse):
+            if not _in(d, f, group).any():  # one row, not one per stratum
+                return [dict(base, verdict="not evaluated",
+                             detail=f"no valid run with {_short(f)} in {{{', '.join(group)}}}")]
 
     def _same(o: str, c: str) -> bool:
         return c in (o, f"config.{o}", f"config.{o}.name")
@@ -384,9 +389,9 @@ def _compare(claim: Claim, g: pd.DataFrame, ma, mb, unit_cols, fixed_scene: bool
         how = f"unpaired, {r['n_a']} vs {r['n_b']} units"
         small = min(r["n_a"], r["n_b"]) < MIN_N
     diff = float(r.get("diff", math.nan))
-    if small:
-        return dict(verdict="inconclusive", detail=head + f"; difference {_fmt(diff)}; {SMALL} for a test or an "
-                                                         f"effect size ({how}; at least {MIN_N}); claim: {claim.direction}")
+    if small:  # no difference, test or effect size quoted on fewer than MIN_N units
+        return dict(verdict="inconclusive", detail=head + f"; {SMALL} for a test or an effect size ({how}; at "
+                                                         f"least {MIN_N}); claim: {claim.direction}")
     v, ptxt = _judged(claim.direction, r, False)
     ci = f" [{_fmt(r['lo'])}, {_fmt(r['hi'])}]" if math.isfinite(r.get("lo", math.nan)) else ""
     return dict(verdict=v, detail=head + f"; difference {_fmt(diff)}{ci}, {r.get('effect') or '–'}; "

@@ -103,9 +103,11 @@ def comparisons_table(ab: Ablation) -> str:
             if c["test"] in ("no pairs", "a group without values"):
                 continue  # the metric is undefined at one level (listed below the table)
             ci = f" [{fmt(c.get('lo'))}, {fmt(c.get('hi'))}]" if math.isfinite(c.get("lo", math.nan)) else ""
+            small = str(c["test"]).startswith(SMALL)  # no difference or effect size quoted below MIN_N units
             rows.append([factor_name(c["factor"]), c.get("stratum") or "–", f"{c['a']} − {c['b']}", c["metric"],
                          f"{c['design']}, {c['n']}", fmt(c.get("mean_a")), fmt(c.get("mean_b")),
-                         f"{fmt(c.get('diff'))}{ci}", c.get("effect") or "–", c["test"], p_pair(c.get("p"), fam)])
+                         SMALL if small else f"{fmt(c.get('diff'))}{ci}", c.get("effect") or "–", c["test"],
+                         p_pair(c.get("p"), fam)])
         text = md_table(["factor", "other factors held at", "levels a − b", "metric", "design, n units", "mean a",
                          "mean b", "difference a − b [95 % CI]", "effect size", "test", "p raw / Holm"], rows)
         return fam.resolve(text) if own else text

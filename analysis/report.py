@@ -151,7 +151,8 @@ def _build(df: pd.DataFrame, folders: Sequence, out_dir: Path, progress: bool, d
         nb = len(verdicts) - len(judged)
         lines += ["## Claims summary", "", ", ".join(f"{n} {k}" for k, n in counts.items()) + "."
                   + (f" ({nb} rows of baselines shown for comparison, not judged.)" if nb else "")
-                  + f" Holm's adjustment over the {fam.m} tests of this report.", ""]
+                  + (f" p-values adjusted by Holm's method over the {fam.m} tests of this report "
+                     "(docs/outputs.md#report-statistics)." if fam.m else ""), ""]
     (out_dir / "report.md").write_text(fam.resolve("\n".join(lines)))
 
 
