@@ -97,7 +97,8 @@ def boot_ci(x, rng: np.random.Generator, n_boot: int = N_BOOT, level: float = 0.
     if len(x) < MIN_N:
         return math.nan, math.nan
     if np.all(x == x[0]):
-        return float(x[0]), float(x[0])
+        m = float(x.mean())  # (not x[0]: the mean of equal values can differ from them by an ulp)
+        return m, m
     r = stats.bootstrap((x,), np.mean, n_resamples=n_boot, confidence_level=level, method="percentile",
                         vectorized=True, rng=rng)
     lo, hi = float(r.confidence_interval.low), float(r.confidence_interval.high)
@@ -119,7 +120,7 @@ def mean_ci(values, rng: Optional[np.random.Generator] = None, level: float = 0.
         lo, hi = wilson(int(a.sum()), n, level)
         return m, sd, n, lo, hi
     lo, hi = boot_ci(a, rng if rng is not None else rng_for("mean_ci", n, m), level=level)
-    return m, sd, n, lo, hi
+    return m, sd, n, min(lo, m), max(hi, m)  # the interval holds the mean (error bars: never negative)
 
 
 def t_ci(values, level: float = 0.95):

@@ -65,18 +65,23 @@ def test_ablation_cells_n_per_metric_and_paired_comparisons(tmp_path):
     # never the constant settling_time_lb_s
     assert {"lag_after_detour_m", "delay_s", "success"} <= set(ab.metrics)
     assert "plan_time_s" not in ab.metrics and "settling_time_lb_s" not in ab.metrics
-    # rule1 true vs false on the lag: paired over 12 (seed, avoider) pairs, checked against scipy
-    c = next(c for c in ab.comparisons if c["factor"] == "rule1" and c["metric"] == "lag_after_detour_m")
-    assert c["design"] == "paired" and c["n_pairs"] == 12 and (c["a"], c["b"]) == ("true", "false")
-    a = np.array([truth[(av, "true", s)] for av in ("emotional", "plain") for s in range(6)])
-    b = np.array([truth[(av, "false", s)] for av in ("emotional", "plain") for s in range(6)])
-    assert c["p"] == pytest.approx(stats.ttest_rel(a, b).pvalue, rel=1e-9)
-    assert c["diff"] == pytest.approx((a - b).mean(), rel=1e-12)
-    assert c["p_wilcoxon"] == pytest.approx(stats.wilcoxon(a, b).pvalue, rel=1e-9)
-    # the success rate: McNemar on the discordant pairs (plain reaches the goal only for seeds 0, 1)
-    s = next(c for c in ab.comparisons if c["factor"] == "avoider" and c["metric"] == "success")
-    assert s["design"] == "paired" and "McNemar" in s["test"]
-    assert s["p"] == pytest.approx(stats.binomtest(0, 8, 0.5).pvalue)
+    # rule1 true vs false on the lag: one row per avoider (the other factor is a stratum, never pooled), each
+    # paired over the 6 run seeds (the unit on this fixed scene), checked against scipy
+    cs = {c["stratum"]: c for c in ab.comparisons if c["factor"] == "rule1" and c["metric"] == "lag_after_detour_m"}
+    assert set(cs) == {"avoider = emotional", "avoider = plain"}
+    for av in ("emotional", "plain"):
+        c = cs[f"avoider = {av}"]
+        assert c["design"] == "paired" and c["n_pairs"] == 6 and (c["a"], c["b"]) == ("true", "false")
+        a = np.array([truth[(av, "true", s)] for s in range(6)])
+        b = np.array([truth[(av, "false", s)] for s in range(6)])
+        assert c["p"] == pytest.approx(stats.wilcoxon(a, b).pvalue, rel=1e-9)
+        assert c["diff"] == pytest.approx((a - b).mean(), rel=1e-12)
+        assert c["lo"] <= c["diff"] <= c["hi"] < 0
+    # the success rate: McNemar on the discordant seeds, per rule1 level (plain reaches the goal only for
+    # seeds 0, 1: 0 vs 4 discordant)
+    for s_ in (c for c in ab.comparisons if c["factor"] == "avoider" and c["metric"] == "success"):
+        assert s_["design"] == "paired" and "McNemar" in s_["test"] and s_["discordant"] == (0, 4)
+        assert s_["p"] == pytest.approx(stats.binomtest(0, 4, 0.5).pvalue)
     # the report's cell table: delay's n counts only the runs that reached the goal
     rep = build_report([tmp_path], tmp_path / "rep", progress=False, draw_logs=False).read_text()
     row = next(line for line in rep.splitlines() if line.startswith("| plain | false | 6 | 6 |") and "n = 2" in line)
