@@ -150,10 +150,12 @@ def _build(df: pd.DataFrame, folders: Sequence, out_dir: Path, progress: bool, d
                             for v in judged]).value_counts()
         nb = len(verdicts) - len(judged)
         lines += ["## Claims summary", "", ", ".join(f"{n} {k}" for k, n in counts.items()) + "."
-                  + (f" ({nb} rows of baselines shown for comparison, not judged.)" if nb else "")
-                  + (f" p-values adjusted by Holm's method over the {fam.m} tests of this report "
-                     "(docs/outputs.md#report-statistics)." if fam.m else ""), ""]
-    (out_dir / "report.md").write_text(fam.resolve("\n".join(lines)))
+                  + (f" ({nb} rows of baselines shown for comparison, not judged.)" if nb else ""), ""]
+    if fam.m:
+        lines += [f"Multiple comparisons: the p-values of this report are adjusted together by Holm's method over "
+                  f"the {fam.m} tests of this report (\"raw / Holm\"; docs/outputs.md#report-statistics).", ""]
+    lines[:] = [fam.resolve(line) for line in lines]  # the adjusted p-values and verdicts, now that all are known
+    (out_dir / "report.md").write_text("\n".join(lines))
 
 
 def main(argv=None) -> int:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import matplotlib
@@ -18,7 +19,7 @@ from analysis.claims import CLAIMS, evaluate_claim
 from analysis.figures import bar_panels, grid_panels, renderer, tick_overlaps
 from analysis.report import build_report, main as report_main
 from analysis.sections import ablation, derived, section_key
-from testkit import _run
+from testkit import _run, need_package
 
 
 def _ablation_sweep(root: Path, n=6, experiment="absent"):
@@ -87,6 +88,17 @@ def test_ablation_cells_n_per_metric_and_paired_comparisons(tmp_path):
     row = next(line for line in rep.splitlines() if line.startswith("| plain | false | 6 | 6 |") and "n = 2" in line)
     assert "(n = 6)" in row
     assert "seeds vary only the disturbance" in rep.replace("run seeds vary only", "seeds vary only")
+    # Holm across the whole report: every "p raw / Holm" and "p = …, Holm p = …" pair printed, against
+    # statsmodels' Holm over all the raw p printed (3 significant digits each), no placeholder left
+    need_package("statsmodels")
+    from statsmodels.stats.multitest import multipletests
+
+    assert "\x00" not in rep
+    pairs = [(float(a), float(b)) for a, b in re.findall(r"\| ([0-9.e-]+) / ([0-9.e-]+) \|", rep)]
+    pairs += [(float(a), float(b)) for a, b in re.findall(r"p = ([0-9.e-]+), Holm p = ([0-9.e-]+)", rep)]
+    assert len(pairs) >= 10 and f"over the {len(pairs)} tests of this report" in rep
+    raw, adj = np.array(pairs).T
+    assert adj == pytest.approx(multipletests(raw, method="holm")[1], rel=5e-3, abs=1e-3)
 
 
 OFF = {"pd": 0.0, "rbf_rls": 0.013, "oracle": 0.02}

@@ -16,7 +16,7 @@ from analysis.sections import _distinct
 from analysis.stats import (MIN_N, Family, boot_ci, holm, mean_ci, paired, pending, report_family, unpaired,
                             wilson)
 from analysis.units import strata, unit_means, unit_of
-from tests.testkit import need_package
+from testkit import need_package
 
 
 def _runs(layouts=8, seeds=1, K=(0.55, 0.7, 0.85), success=None):
