@@ -30,7 +30,7 @@ import pandas as pd
 
 from .aggregate import _numeric, _text, as_text
 from .stats import MIN_N, SMALL, is_rate, mean_ci, paired, pending, rng_for, unpaired
-from .units import strata, unit_means, unit_of
+from .units import _short, strata, unit_means, unit_of
 
 __all__ = ["Claim", "CLAIMS", "evaluate_claim", "ALPHA", "AVOIDER", "TRACKER", "RULE1", "LIMITER", "SIZE",
            "PAIR_KEYS", "BASELINES", "is_baseline", "VERDICTS"]
@@ -294,13 +294,6 @@ def _variant_pairs(claim: Claim, g: pd.DataFrame):
             lab = f"{_short(col)}: {a} vs {b}" if (len(va) > 1 or len(vb) > 1) else ""
             out.append((lab, g, ka, kb))
     return out
-
-
-def _short(col: str) -> str:
-    if col == "jump_deg":
-        return "jump Δθ [°]"
-    col = col[len("config."):] if col.startswith("config.") else col
-    return col[:-len(".name")] if col.endswith(".name") else col
 
 
 def _num_key(label: str):
