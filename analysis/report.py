@@ -144,9 +144,11 @@ def _build(df: pd.DataFrame, folders: Sequence, out_dir: Path, progress: bool, d
                   "(no run recorded one of these bundles; `scripts/reproduce_paper.sh` runs them all)", "",
                   *[f"- {t}" for t in missing], ""]
     fam = family()
+    for _k, v in verdicts:  # the verdicts read the Holm-adjusted p of the whole report (placeholders until now)
+        v["verdict"] = fam.resolve(v["verdict"])
     judged = [v for _k, v in verdicts if not v.get("baseline")]
     if judged:
-        counts = pd.Series([fam.resolve(v["verdict"]) + (" (deterministic)" if v.get("deterministic") else "")
+        counts = pd.Series([v["verdict"] + (" (deterministic)" if v.get("deterministic") else "")
                             for v in judged]).value_counts()
         nb = len(verdicts) - len(judged)
         lines += ["## Claims summary", "", ", ".join(f"{n} {k}" for k, n in counts.items()) + "."
