@@ -145,7 +145,7 @@ def _build(df: pd.DataFrame, folders: Sequence, out_dir: Path, progress: bool, d
                   *[f"- {t}" for t in missing], ""]
     fam = family()
     for _k, v in verdicts:  # the verdicts read the Holm-adjusted p of the whole report (placeholders until now)
-        v["verdict"] = fam.resolve(v["verdict"])
+        v["verdict"], v["detail"] = fam.resolve(v["verdict"]), fam.resolve(v.get("detail", ""))
     judged = [v for _k, v in verdicts if not v.get("baseline")]
     if judged:
         counts = pd.Series([v["verdict"] + (" (deterministic)" if v.get("deterministic") else "")
