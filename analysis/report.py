@@ -7,8 +7,9 @@ bundles get their figure's section (Fig. 10–15) with the paper's claims judged
 (:mod:`analysis.claims`); any other bundle, and runs without one (``python -m navexp.run -m
 avoider=plain,emotional``), get an ablation section (:mod:`analysis.sections`). Every section lists the
 constant overrides once, the factors (the overrides that vary), one row per cell with, per metric, the
-number of runs where it is defined beside its mean and 95 % interval, paired comparisons of the factor
-levels with effect sizes, and figures (:mod:`analysis.figures`); each section is written by
+number of units (layouts, scenes, worlds; see docs/outputs.md#report-statistics) where it is defined beside
+its mean and 95 % interval, comparisons of the factor levels paired by unit with effect sizes, every p-value
+adjusted by Holm's method across the whole report (:class:`analysis.stats.Family`), and figures (:mod:`analysis.figures`); each section is written by
 :mod:`analysis.render`. Numbers come from ``summary.json``; only the time series of Fig. 13 and the example
 trajectories are read from a few MCAP logs (the safe reader). Everything is written under the output folder
 (default ``<first folder>/report``); nothing else is touched. No runs found: nothing is written, exit 2.
