@@ -7,8 +7,9 @@ bundles get their figure's section (Fig. 10–15) with the paper's claims judged
 (:mod:`analysis.claims`); any other bundle, and runs without one (``python -m navexp.run -m
 avoider=plain,emotional``), get an ablation section (:mod:`analysis.sections`). Every section lists the
 constant overrides once, the factors (the overrides that vary), one row per cell with, per metric, the
-number of runs where it is defined beside its mean and 95 % interval, paired comparisons of the factor
-levels with effect sizes, and figures (:mod:`analysis.figures`); each section is written by
+number of units (layouts, scenes, worlds; see docs/outputs.md#report-statistics) where it is defined beside
+its mean and 95 % interval, comparisons of the factor levels paired by unit with effect sizes, every p-value
+adjusted by Holm's method across the whole report (:class:`analysis.stats.Family`), and figures (:mod:`analysis.figures`); each section is written by
 :mod:`analysis.render`. Numbers come from ``summary.json``; only the time series of Fig. 13 and the example
 trajectories are read from a few MCAP logs (the safe reader). Everything is written under the output folder
 (default ``<first folder>/report``); nothing else is touched. No runs found: nothing is written, exit 2.
@@ -33,6 +34,7 @@ from .claims import CLAIMS, Claim, evaluate_claim
 from .markdown import md_table
 from .render import MAX_BAR_CELLS, ORDER, section_order, write_section
 from .sections import SECTION_OF_BUNDLE, TITLES, derived, section_key
+from .stats import family, report_family
 
 __all__ = ["Claim", "CLAIMS", "evaluate_claim", "build_report", "main", "derived", "MAX_BAR_CELLS"]
 
@@ -56,7 +58,8 @@ def build_report(folders: Sequence, out_dir, progress: bool = True, draw_logs: b
     out_dir.mkdir(parents=True, exist_ok=True)
     stage = Path(tempfile.mkdtemp(prefix=STAGING, dir=out_dir))
     try:
-        _build(df, folders, stage, progress, draw_logs)
+        with report_family():  # every p-value of the report, adjusted together (Holm) when it is written
+            _build(df, folders, stage, progress, draw_logs)
         return _commit(stage, out_dir)
     finally:
         shutil.rmtree(stage, ignore_errors=True)
@@ -141,10 +144,20 @@ def _build(df: pd.DataFrame, folders: Sequence, out_dir: Path, progress: bool, d
         lines += ["## Paper bundles without runs here", "",
                   "(no run recorded one of these bundles; `scripts/reproduce_paper.sh` runs them all)", "",
                   *[f"- {t}" for t in missing], ""]
-    if verdicts:
+    fam = family()
+    for _k, v in verdicts:  # the verdicts read the Holm-adjusted p of the whole report (placeholders until now)
+        v["verdict"], v["detail"] = fam.resolve(v["verdict"]), fam.resolve(v.get("detail", ""))
+    judged = [v for _k, v in verdicts if not v.get("baseline")]
+    if judged:
         counts = pd.Series([v["verdict"] + (" (deterministic)" if v.get("deterministic") else "")
-                            for _k, v in verdicts]).value_counts()
-        lines += ["## Claims summary", "", ", ".join(f"{n} {k}" for k, n in counts.items()) + ".", ""]
+                            for v in judged]).value_counts()
+        nb = len(verdicts) - len(judged)
+        lines += ["## Claims summary", "", ", ".join(f"{n} {k}" for k, n in counts.items()) + "."
+                  + (f" ({nb} rows of baselines shown for comparison, not judged.)" if nb else ""), ""]
+    if fam.m:
+        lines += [f"Multiple comparisons: the p-values of this report are adjusted together by Holm's method over "
+                  f"the {fam.m} tests of this report (\"raw / Holm\"; docs/outputs.md#report-statistics).", ""]
+    lines[:] = [fam.resolve(line) for line in lines]  # the adjusted p-values and verdicts, now that all are known
     (out_dir / "report.md").write_text("\n".join(lines))
 
 

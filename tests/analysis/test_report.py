@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import matplotlib
@@ -18,7 +19,7 @@ from analysis.claims import CLAIMS, evaluate_claim
 from analysis.figures import bar_panels, grid_panels, renderer, tick_overlaps
 from analysis.report import build_report, main as report_main
 from analysis.sections import ablation, derived, section_key
-from testkit import _run
+from testkit import _run, need_package
 
 
 def _ablation_sweep(root: Path, n=6, experiment="absent"):
@@ -65,23 +66,39 @@ def test_ablation_cells_n_per_metric_and_paired_comparisons(tmp_path):
     # never the constant settling_time_lb_s
     assert {"lag_after_detour_m", "delay_s", "success"} <= set(ab.metrics)
     assert "plan_time_s" not in ab.metrics and "settling_time_lb_s" not in ab.metrics
-    # rule1 true vs false on the lag: paired over 12 (seed, avoider) pairs, checked against scipy
-    c = next(c for c in ab.comparisons if c["factor"] == "rule1" and c["metric"] == "lag_after_detour_m")
-    assert c["design"] == "paired" and c["n_pairs"] == 12 and (c["a"], c["b"]) == ("true", "false")
-    a = np.array([truth[(av, "true", s)] for av in ("emotional", "plain") for s in range(6)])
-    b = np.array([truth[(av, "false", s)] for av in ("emotional", "plain") for s in range(6)])
-    assert c["p"] == pytest.approx(stats.ttest_rel(a, b).pvalue, rel=1e-9)
-    assert c["diff"] == pytest.approx((a - b).mean(), rel=1e-12)
-    assert c["p_wilcoxon"] == pytest.approx(stats.wilcoxon(a, b).pvalue, rel=1e-9)
-    # the success rate: McNemar on the discordant pairs (plain reaches the goal only for seeds 0, 1)
-    s = next(c for c in ab.comparisons if c["factor"] == "avoider" and c["metric"] == "success")
-    assert s["design"] == "paired" and "McNemar" in s["test"]
-    assert s["p"] == pytest.approx(stats.binomtest(0, 8, 0.5).pvalue)
+    # rule1 true vs false on the lag: one row per avoider (the other factor is a stratum, never pooled), each
+    # paired over the 6 run seeds (the unit on this fixed scene), checked against scipy
+    cs = {c["stratum"]: c for c in ab.comparisons if c["factor"] == "rule1" and c["metric"] == "lag_after_detour_m"}
+    assert set(cs) == {"avoider = emotional", "avoider = plain"}
+    for av in ("emotional", "plain"):
+        c = cs[f"avoider = {av}"]
+        assert c["design"] == "paired" and c["n_pairs"] == 6 and (c["a"], c["b"]) == ("true", "false")
+        a = np.array([truth[(av, "true", s)] for s in range(6)])
+        b = np.array([truth[(av, "false", s)] for s in range(6)])
+        assert c["p"] == pytest.approx(stats.wilcoxon(a, b).pvalue, rel=1e-9)
+        assert c["diff"] == pytest.approx((a - b).mean(), rel=1e-12)
+        assert c["lo"] <= c["diff"] <= c["hi"] < 0
+    # the success rate: McNemar on the discordant seeds, per rule1 level (plain reaches the goal only for
+    # seeds 0, 1: 0 vs 4 discordant)
+    for s_ in (c for c in ab.comparisons if c["factor"] == "avoider" and c["metric"] == "success"):
+        assert s_["design"] == "paired" and "McNemar" in s_["test"] and s_["discordant"] == (0, 4)
+        assert s_["p"] == pytest.approx(stats.binomtest(0, 4, 0.5).pvalue)
     # the report's cell table: delay's n counts only the runs that reached the goal
     rep = build_report([tmp_path], tmp_path / "rep", progress=False, draw_logs=False).read_text()
     row = next(line for line in rep.splitlines() if line.startswith("| plain | false | 6 | 6 |") and "n = 2" in line)
     assert "(n = 6)" in row
     assert "seeds vary only the disturbance" in rep.replace("run seeds vary only", "seeds vary only")
+    # Holm across the whole report: every "p raw / Holm" and "p = …, Holm p = …" pair printed, against
+    # statsmodels' Holm over all the raw p printed (3 significant digits each), no placeholder left
+    need_package("statsmodels")
+    from statsmodels.stats.multitest import multipletests
+
+    assert "\x00" not in rep
+    pairs = [(float(a), float(b)) for a, b in re.findall(r"\| ([0-9.e-]+) / ([0-9.e-]+) \|", rep)]
+    pairs += [(float(a), float(b)) for a, b in re.findall(r"p = ([0-9.e-]+), Holm p = ([0-9.e-]+)", rep)]
+    assert len(pairs) >= 10 and f"over the {len(pairs)} tests of this report" in rep
+    raw, adj = np.array(pairs).T
+    assert adj == pytest.approx(multipletests(raw, method="holm")[1], rel=5e-3, abs=1e-3)
 
 
 OFF = {"pd": 0.0, "rbf_rls": 0.013, "oracle": 0.02}
@@ -113,7 +130,7 @@ def _fig14(tmp_path, lag, delay, n=6):
 
 
 def test_rule1_lag_and_delay_are_judged_apart(tmp_path):
-    """Lag lower with Rule 1 and delay higher (as measured): lag supported, delay not supported."""
+    """Lag lower with Rule 1 and delay higher (as measured): lag supported, delay contradicted."""
     _fig14(tmp_path, lag={"true": 0.02, "false": 0.13}, delay={"true": 0.79, "false": 0.16})
     d = derived(load_runs([tmp_path], progress=False))
     # layout seeds are repetitions, not a factor (in the report and in aggregate's default grouping)
@@ -127,15 +144,15 @@ def test_rule1_lag_and_delay_are_judged_apart(tmp_path):
     (vl,) = evaluate_claim(lag, d, others=["rule1"], fixed_scene=False)
     (vd,) = evaluate_claim(delay, d, others=["rule1"], fixed_scene=False)
     assert vl["verdict"] == "supported" and vl["metric"] == "lag_after_detour_m"
-    assert vd["verdict"] == "not supported" and vd["metric"] == "delay_s", vd["detail"]
-    assert "6 pairs sharing seed and layout" in vl["detail"]
+    assert vd["verdict"] == "contradicted" and vd["metric"] == "delay_s", vd["detail"]
+    assert "6 units paired" in vl["detail"] and "layout (" in vl["unit"]
 
 
 def test_limiter_claims_are_judged_per_jump_angle(tmp_path):
     paths = {45: [[0.2, 1.0], [1.2, 1.0], [1.7657, 1.5657]], 90: [[0.2, 1.0], [1.2, 1.0], [1.2, 1.8]]}
     for deg, path in paths.items():
         for lim in (True, False):
-            for s in range(4):
+            for s in range(6):  # 6 run seeds (the unit on this fixed scene): at least MIN_N = 5
                 # the limiter lowers the peak at 90° and raises it at 45°
                 peak = (0.46 if lim else 0.61) if deg == 90 else (0.34 if lim else 0.32)
                 _run(tmp_path / f"p={deg},lim={lim},s={s}", s,
@@ -148,11 +165,11 @@ def test_limiter_claims_are_judged_per_jump_angle(tmp_path):
     v = {r["stratum"]: r for r in evaluate_claim(claim, d, others=["tracker.limiter", "jump_deg"])}
     assert set(v) == {"jump Δθ [°] = 45", "jump Δθ [°] = 90"}
     assert v["jump Δθ [°] = 90"]["verdict"] == "supported"
-    assert v["jump Δθ [°] = 45"]["verdict"] == "not supported"
+    assert v["jump Δθ [°] = 45"]["verdict"] == "contradicted"
     # settling: the same value in every run of both groups (fixed scene): deterministic, not inconclusive
     st = next(c for c in CLAIMS if c.figure == "fig12" and c.metric == "settling_time_lb_s")
     for r in evaluate_claim(st, d, fixed_scene=True):
-        assert r["deterministic"] and r["verdict"] == "not supported"  # equal, so not longer with the limiter
+        assert r["deterministic"] and r["verdict"] == "contradicted"  # equal, so not longer with the limiter
 
 
 def test_identical_plans_read_deterministic(tmp_path):
