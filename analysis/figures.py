@@ -1,10 +1,16 @@
 """Figures of the report: metric panels per cell, two-factor grids, trajectory panels, the paper's drawings.
 
 Conventions every figure follows: axis labels with units (:func:`metric_label`), factor names on the
-ticks (``avoider = plain``), no bar for a missing value (a gap and "n = 0"), a log axis where the values
-span more than a decade, tick labels that neither overlap nor leave the figure (:func:`fit_ticklabels`,
-checked by the tests through their bounding boxes), legends outside the data area. Every function draws,
-saves and returns the figure (closed); ``None`` when there is nothing to draw.
+ticks (``avoider = plain``), no bar for a missing value (a gap and "n = 0"), a log axis only where the
+values AND every interval end are positive and span more than a decade, and on a log axis points with
+interval whiskers, never bars (a bar's base is arbitrary on a log scale); no interval end is clipped: one
+that would leave a log axis keeps the axis linear. Tick labels neither overlap nor leave the figure
+(:func:`fit_ticklabels`, checked by the tests through their bounding boxes), legends outside the data area.
+Trajectories: the reference broken at Rule 1's jumps (dotted connectors in the legend,
+:func:`navexp.replay.plots.draw_reference`), none for the vehicle alone (``avoider_only``); panel titles
+name the run seed and the layout's or scene's seed apart. Every function draws, saves and returns the figure
+(closed; ``fig.navexp_shown`` lists the metrics drawn, for the caption); ``None`` when there is nothing to
+draw.
 """
 from __future__ import annotations
 
@@ -17,10 +23,11 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from navexp.replay.plots import draw_obstacles, obstacle_arrays, pyplot
+from navexp.replay.plots import (JUMP_LABEL, draw_obstacles, draw_reference, has_reference, obstacle_arrays,
+                                 pyplot)
 
 __all__ = ["metric_label", "metric_title", "bar_panels", "grid_panels", "trajectory_panels", "series_figure",
-           "fit_ticklabels", "tick_overlaps", "renderer", "METRIC_INFO"]
+           "fit_ticklabels", "tick_overlaps", "renderer", "METRIC_INFO", "seeds_text"]
 
 #: metric → (title, unit); unit "rate" = a fraction of runs, "1" = dimensionless, "count".
 METRIC_INFO: Dict[str, Tuple[str, str]] = {
@@ -186,11 +193,12 @@ def bar_panels(cells: List[Tuple[str, Dict[str, Stats]]], metrics: List[str], ti
         lo = np.array([s[3] for s in st], dtype=float)
         hi = np.array([s[4] for s in st], dtype=float)
         have = np.isfinite(means)
-        log = metric_unit(m) != "rate" and _log_wanted(list(means[have]) + [v for v in lo[have] if np.isfinite(v) and v > 0])
+        log = metric_unit(m) != "rate" and _log_wanted(list(means[have]) + _ends(lo[have]) + _ends(hi[have]))
         err = np.vstack([np.where(np.isfinite(lo), means - lo, 0), np.where(np.isfinite(hi), hi - means, 0)])
-        if log:
-            err[0] = np.minimum(err[0], means * 0.999)
-        ax.bar(x[have], means[have], yerr=err[:, have], capsize=3, color="tab:blue", alpha=0.8, width=0.65)
+        if log:  # points with whiskers: no bar on a log axis (every interval end is > 0 here: none clipped)
+            ax.errorbar(x[have], means[have], yerr=err[:, have], fmt="o", ms=4, capsize=3, color="tab:blue")
+        else:
+            ax.bar(x[have], means[have], yerr=err[:, have], capsize=3, color="tab:blue", alpha=0.8, width=0.65)
         for i in np.flatnonzero(~have):
             ax.text(x[i], 0.03, "n = 0", transform=ax.get_xaxis_transform(), ha="center", va="bottom",
                     fontsize=7, color="0.3")
@@ -198,7 +206,13 @@ def bar_panels(cells: List[Tuple[str, Dict[str, Stats]]], metrics: List[str], ti
         if metric_unit(m) == "rate":
             ax.set_ylim(0, 1.05)
         used.append(ax)
+    fig.navexp_shown = list(metrics)
     return _close_panels(fig, axes, used, title, path)
+
+
+def _ends(a) -> list:
+    """The finite interval ends of ``a`` (all of them: a negative one must keep the axis linear)."""
+    return [float(v) for v in np.asarray(a, dtype=float) if np.isfinite(v)]
 
 
 def grid_panels(a_name: str, a_levels: List[str], b_name: str, b_levels: List[str],
@@ -219,7 +233,8 @@ def grid_panels(a_name: str, a_levels: List[str], b_name: str, b_levels: List[st
     used = []
     handles = {}
     for ax, m in zip(axes.flat, metrics):
-        allv = [s.get(m, (math.nan,) * 5)[0] for s in stats.values() if s.get(m, (0, 0, 0))[2] > 0]
+        allv = [v for s in stats.values() if s.get(m, (0, 0, 0))[2] > 0
+                for v in (s[m][0], s[m][3], s[m][4]) if np.isfinite(v)]  # means and interval ends
         log = metric_unit(m) != "rate" and _log_wanted(allv)
         for j, bl in enumerate(b_levels):
             for i, al in enumerate(a_levels):
@@ -231,11 +246,12 @@ def grid_panels(a_name: str, a_levels: List[str], b_name: str, b_levels: List[st
                     continue
                 lo = s[0] - s[3] if np.isfinite(s[3]) else 0.0
                 hi = s[4] - s[0] if np.isfinite(s[4]) else 0.0
-                if log:
-                    lo = min(lo, s[0] * 0.999)
-                h = ax.bar([xpos], [s[0]], width=width * 0.95, yerr=[[lo], [hi]], capsize=2, color=f"C{j}",
-                           alpha=0.85)
-                handles[bl] = h
+                if log:  # points with whiskers: no bar on a log axis (no interval end clipped: all > 0)
+                    h = ax.errorbar([xpos], [s[0]], yerr=[[lo], [hi]], fmt="o", ms=4, capsize=2, color=f"C{j}")
+                else:
+                    h = ax.bar([xpos], [s[0]], width=width * 0.95, yerr=[[lo], [hi]], capsize=2, color=f"C{j}",
+                               alpha=0.85)
+                handles.setdefault(bl, h)
                 ax.annotate(f"n={s[2]}", (xpos, s[0] + hi), xytext=(0, 2), textcoords="offset points",
                             ha="center", va="bottom", fontsize=6)
         _metric_axis(ax, m, log, [f"{a_name} = {al}" for al in a_levels])
@@ -247,6 +263,7 @@ def grid_panels(a_name: str, a_levels: List[str], b_name: str, b_levels: List[st
     if handles:
         fig.legend([handles[b] for b in b_levels if b in handles], [f"{b_name} = {b}" for b in b_levels if b in handles],
                    loc="upper left", bbox_to_anchor=(1.0, 0.95), fontsize=8, frameon=False)
+    fig.navexp_shown = list(metrics)
     return _close_panels(fig, axes, used, title, path)
 
 
@@ -266,7 +283,9 @@ def _close_panels(fig, axes, used, title: str, path: Path):
     """Blank the unused panels, title the figure, save it."""
     for ax in list(axes.flat)[len(used):]:
         ax.axis("off")
-    fig.suptitle(f"{title}: mean and 95 % interval per cell", fontsize=10)
+    fig.suptitle(f"{title}: mean and 95 % interval per cell"
+                 + (" (log axes: points and whiskers)" if any(a.get_yscale() == "log" for a in used) else ""),
+                 fontsize=10)
     return _finish(fig, path, used)
 
 
@@ -418,9 +437,15 @@ def trajectory_panels(examples: List[Tuple[str, str, dict, Optional[list]]], log
             marks = [float(k) for k in np.arange(step, t[-1] if len(t) else 0, step)]
         draw_obstacles(ax, *obstacle_arrays(obstacles_of(row, layout)), t_end=float(t[-1]) if len(t) else None,
                        t_marks=marks if moving_marks_s else None)
-        h1, = ax.plot(s["x_ref"], s["y_ref"], "--", color="0.35", lw=1)
+        follows = has_reference(row.get("config.avoider_only"))  # the vehicle alone follows no reference
+        if follows:
+            names = s.dtype.names or ()
+            h1, hj = draw_reference(ax, s["x_ref"], s["y_ref"], s["ref_index"] if "ref_index" in names else None,
+                                    _max_ref_step(row))
+            handles.setdefault("reference (time-indexed)", h1)
+            if hj is not None:
+                handles.setdefault(JUMP_LABEL, hj)
         h2, = ax.plot(s["x"], s["y"], color="tab:blue", lw=1.3)
-        handles.setdefault("reference", h1)
         handles.setdefault("robot (point C)", h2)
         if marks:
             idx = [int(np.searchsorted(t, m)) for m in marks]
@@ -432,7 +457,7 @@ def trajectory_panels(examples: List[Tuple[str, str, dict, Optional[list]]], log
                                 fontsize=5, ha="center", color="tab:blue")
                 handles.setdefault("moving obstacle at the end of the run", ax.scatter([], [], s=30, color="tab:red"))
             handles.setdefault(f"robot every {step:g} s", h3)
-            if equal_time_s:
+            if equal_time_s and follows:
                 h4 = ax.scatter(np.asarray(s["x_ref"])[idx], np.asarray(s["y_ref"])[idx], s=14, facecolors="none",
                                 edgecolors="k", zorder=3)
                 handles.setdefault("reference at the same times", h4)
@@ -452,7 +477,8 @@ def trajectory_panels(examples: List[Tuple[str, str, dict, Optional[list]]], log
         ax.set_xlabel("x [m]", fontsize=8)
         ax.set_ylabel("y [m]", fontsize=8)
         ax.tick_params(labelsize=7)
-        ax.set_title(textwrap.fill(label, 46) + f"\n{row.get('status')}, seed {row.get('seed')}", fontsize=7)
+        ax.set_title(textwrap.fill(label, 46) + f"\n{row.get('status')}, {seeds_text(row)}"
+                     + ("" if follows else "\n(vehicle alone: no reference)"), fontsize=7)
     for ax in list(axes.flat)[len(ex):]:
         ax.axis("off")
     fig.legend(list(handles.values()), list(handles.keys()), loc="upper left", bbox_to_anchor=(1.0, 0.95),
@@ -460,6 +486,37 @@ def trajectory_panels(examples: List[Tuple[str, str, dict, Optional[list]]], log
     fig.suptitle(f"{title}: one example run per variant (its own obstacles; grey known, orange unknown)",
                  fontsize=10)
     return _finish(fig, path)
+
+
+def _max_ref_step(row) -> Optional[float]:
+    """v_r T0 of the run (how far its reference moves in one step), for logs without ``ref_index``."""
+    try:
+        return 1.001 * float(row.get("config.tracker.v_r", 0.25)) * float(row.get("config.env.T0", 0.01))
+    except (TypeError, ValueError):
+        return None
+
+
+def _int_or_none(v) -> Optional[int]:
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return None
+    return int(f) if math.isfinite(f) else None
+
+
+def seeds_text(row) -> str:
+    """Which seeds a run had, each named: ``run seed 0, layout large seed 3`` (the run seed draws the
+    disturbance; the layout's and the generated scene's seeds place the obstacles)."""
+    parts = [f"run seed {_int_or_none(row.get('seed'))}"]
+    lk = row.get("config.env.layout.kind")
+    if isinstance(lk, str) and lk and lk != "None":
+        parts.append(f"layout {lk} seed {_int_or_none(row.get('config.env.layout.seed'))}")
+    sk = row.get("config.env.scene.kind")
+    if isinstance(sk, str) and sk in _GENERATED:
+        parts.append(f"scene {sk} seed {_int_or_none(row.get('config.env.scene.seed'))}")
+    elif isinstance(sk, str) and sk:
+        parts.append(f"scene {sk}")
+    return ", ".join(parts)
 
 
 def series_figure(curves: List[Tuple[str, np.ndarray, np.ndarray]], xlabel: str, ylabel: str, title: str,

@@ -18,13 +18,13 @@ from typing import List, Optional, Tuple
 import numpy as np
 import pandas as pd
 
-from navexp.replay.plots import draw_bounds, draw_obstacles, obstacle_arrays, pyplot
+from navexp.replay.plots import draw_bounds, draw_obstacles, obstacle_arrays, obstacle_color, pyplot
 
 from .aggregate import _numeric
 from .figures import bounds_of, goal_of, obstacles_of, scene_of
 from .stats import t_ci
 
-__all__ = ["scene_table", "scene_figure", "KIND", "PLANNER"]
+__all__ = ["scene_table", "scene_figure", "draw_scene_figure", "KIND", "PLANNER"]
 
 KIND = "config.env.scene.kind"
 PLANNER = "config.planner.name"
@@ -105,25 +105,42 @@ def _path_of(run: str) -> Optional[np.ndarray]:
 
 def scene_figure(d: pd.DataFrame, out: Path, max_cols: int = 4) -> Tuple[Optional[Path], str]:
     """Per family and planner, the run with the worst outcome (a collision, else the longest path relative
-    to the yardstick), its path over its known obstacles; None and why when nothing can be drawn."""
+    to the yardstick), its path over its known obstacles, written to ``out``; None and why when nothing can
+    be drawn (:func:`draw_scene_figure` draws it)."""
+    plt = pyplot()
+    fig, msg = draw_scene_figure(d, max_cols)
+    if fig is None:
+        return None, msg
+    fig.savefig(out, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return out, msg
+
+
+def draw_scene_figure(d: pd.DataFrame, max_cols: int = 4):
+    """(Figure or None, message) of :func:`scene_figure`: each panel in metres (x, y axes with ticks, equal
+    aspect, the workspace's walls), the start (its scene's), the goal, the known obstacles and the planned
+    path, all named in the figure's legend; the panel's title names the scene family, its seed and the
+    planner."""
     d = _scene_runs(d)
     if not len(d):
         return None, "no run has a generated scene"
     kinds = sorted(d[KIND].unique())
     planners = sorted(d[PLANNER].unique())[:max_cols]
     plt = pyplot()
-    fig, axes = plt.subplots(len(kinds), len(planners), figsize=(3.2 * len(planners), 3.3 * len(kinds)),
+    from matplotlib.patches import Circle, Rectangle  # noqa: PLC0415
+
+    fig, axes = plt.subplots(len(kinds), len(planners), figsize=(3.4 * len(planners) + 1.8, 3.6 * len(kinds)),
                              squeeze=False)
     drawn = 0
+    handles = {}
     for i, kind in enumerate(kinds):
         for j, planner in enumerate(planners):
             ax = axes[i, j]
             g = d[(d[KIND] == kind) & (d[PLANNER] == planner)].copy()
             g = g[_col(g, "metrics.plan_yardstick_length_m").notna()]
-            ax.set_xticks([])
-            ax.set_yticks([])
             if not len(g):
                 ax.set_title(f"{kind}, {planner}: no solvable run", fontsize=8)
+                ax.axis("off")
                 continue
             bad = _col(g, "metrics.plan_collision_free") != 1
             g["_key"] = np.where(bad, np.inf, _col(g, "metrics.plan_length_ratio").fillna(-1.0))
@@ -134,29 +151,40 @@ def scene_figure(d: pd.DataFrame, out: Path, max_cols: int = 4) -> Tuple[Optiona
                 path = np.vstack([sc[0][:2], sc[1]])
             b = bounds_of(row) or [-0.2, 2.2, -0.2, 2.2]
             draw_bounds(ax, b)
-            draw_obstacles(ax, *obstacle_arrays(obstacles_of(row)))
+            arrays = obstacle_arrays(obstacles_of(row))
+            draw_obstacles(ax, *arrays)
+            for kn in sorted(set(arrays[2].tolist()), reverse=True):
+                handles.setdefault(f"{'known' if kn else 'unknown'} obstacle",
+                                   Circle((0, 0), 1, color=obstacle_color(kn), alpha=0.8, lw=0))
+            handles.setdefault("workspace walls", Rectangle((0, 0), 1, 1, fill=False, lw=1.0, color="k"))
             goal = goal_of(row)
+            start = sc[0][:2] if sc is not None else (path[0] if path is not None else None)
             if path is not None:
-                ax.plot(path[:, 0], path[:, 1], "-", color="tab:red", lw=1.6)
-                ax.plot(*path[0], "k^", ms=5)
+                handles.setdefault("planned path", ax.plot(path[:, 0], path[:, 1], "-", color="tab:red", lw=1.6)[0])
+            if start is not None:
+                handles.setdefault("start", ax.plot(start[0], start[1], "k^", ms=6, ls="none")[0])
             if goal:
-                ax.plot(goal[0], goal[1], "*", color="tab:green", ms=10)
+                handles.setdefault("goal", ax.plot(goal[0], goal[1], "*", color="tab:green", ms=10, ls="none")[0])
             ratio = row.get("metrics.plan_length_ratio")
             cf = row.get("metrics.plan_collision_free")
             what = ("collides" if cf is not None and float(cf) != 1 else
-                    f"ratio {float(ratio):.3f}" if ratio is not None and math.isfinite(float(ratio)) else "no path")
+                    f"length ratio {float(ratio):.3f}" if ratio is not None and math.isfinite(float(ratio))
+                    else "no path")
             seed = row.get("config.env.scene.seed")
-            ax.set_title(f"{kind} scene {seed}, {planner}:\nworst of {len(g)} ({what})", fontsize=8)
+            ax.set_title(f"{kind} scene seed {seed}, planner {planner}:\nworst of {len(g)} solvable ({what})",
+                         fontsize=8)
             ax.set_xlim(b[0], b[1])
             ax.set_ylim(b[2], b[3])
             ax.set_aspect("equal")
+            ax.set_xlabel("x [m]", fontsize=8)
+            ax.set_ylabel("y [m]", fontsize=8)
+            ax.tick_params(labelsize=7)
             drawn += 1
     if not drawn:
         plt.close(fig)
         return None, "no solvable scene among the runs"
-    fig.suptitle("Planner on generated scenes: each cell's worst run (red: planned path; green star: goal)",
-                 fontsize=9)
+    fig.legend(list(handles.values()), list(handles.keys()), loc="upper left", bbox_to_anchor=(1.0, 0.92),
+               fontsize=8, frameon=False)
+    fig.suptitle("Planner on generated scenes: each family's and planner's worst run", fontsize=9)
     fig.tight_layout()
-    fig.savefig(out, dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    return out, "each family's and planner's worst run"
+    return fig, "each family's and planner's worst run"

@@ -8,6 +8,8 @@ from typing import List
 import numpy as np
 import pandas as pd
 
+from navexp.replay.plots import has_reference
+
 from .claims import ALPHA, CLAIMS, evaluate_claim
 from .figures import bar_panels, grid_panels, trajectory_panels
 from .logfigures import examples, mass_change_figure, plan_figure, read_logs
@@ -37,10 +39,10 @@ def write_section(lines: List[str], section: str, d: pd.DataFrame, out_dir: Path
     """Append the section of the runs ``d`` (bundle ``section``) to ``lines``, its figures into ``out_dir``
     (named after ``slug``), and its claims' verdicts to ``verdicts``."""
     key = figure_of(section)
-    lines += [f"## {section_title(section)}", ""]
     ab = ablation(d, key)
+    lines += [f"## {heading(section, ab)}", ""]
     title = (TITLES[key].split(" — ")[0] + f" ({section})" if key in TITLES
-             else section_title(section).split(" — ")[0])
+             else f"Ablation of {varied(ab)}".replace("`", ""))
     note = _header(lines, d, ab)
     if not ab.metrics:
         lines += ["No metric is defined in these runs.", ""]
@@ -64,6 +66,71 @@ def write_section(lines: List[str], section: str, d: pd.DataFrame, out_dir: Path
     _claims(lines, key, ab, note, verdicts)
 
 
+def varied(ab: Ablation) -> str:
+    """What an ablation varied, in words: its factors joined by ×, or "one cell" (nothing varied)."""
+    return " × ".join(f"`{factor_name(f)}`" for f in ab.factors) if ab.factors else "one cell (nothing varied)"
+
+
+def heading(section: str, ab: Ablation) -> str:
+    """The section's title; an ablation's names what was varied (never the bare bundle name ``none``)."""
+    t = section_title(section)
+    return t + f" of {varied(ab)}" if figure_of(section) == "ablation" else t
+
+
+def _ints(v) -> List[int]:
+    out = []
+    for x in v:
+        try:
+            f = float(x)
+        except (TypeError, ValueError):
+            continue
+        if np.isfinite(f):
+            out.append(int(f))
+    return sorted(set(out))
+
+
+def _seed_list(seeds: List[int]) -> str:
+    if not seeds:
+        return "–"
+    if seeds == list(range(seeds[0], seeds[-1] + 1)) and len(seeds) > 2:
+        return f"{seeds[0]}–{seeds[-1]}"
+    return ", ".join(map(str, seeds))
+
+
+def scenes_text(d: pd.DataFrame) -> str:
+    """The scenes the runs ``d`` ran on, for a caption: the generated layouts (kind and seeds), the generated
+    scenes, else the environments' names, with how many distinct ones."""
+    parts = []
+    for key, what in (("layout", "layout"), ("scene", "scene")):
+        kc, sc = f"config.env.{key}.kind", f"config.env.{key}.seed"
+        if kc not in d.columns:
+            continue
+        used = d[d[kc].map(lambda v: isinstance(v, str) and v not in ("", "None"))]
+        for kind, g in used.groupby(kc, sort=True):
+            seeds = _ints(g[sc]) if sc in g.columns else []
+            many = "s" if len(seeds) != 1 else ""
+            parts.append(f"{len(seeds)} {kind} {what}{many} ({what} seed{many} {_seed_list(seeds)})"
+                         if kind in ("random", "blocked") or key == "layout" else f"{kind} {what}s")
+    if not parts and "config.env.name" in d.columns:
+        names = sorted({str(v) for v in d["config.env.name"].dropna()})
+        parts.append("environment " + ", ".join(f"`{n}`" for n in names) if names else "")
+    return "; ".join(p for p in parts if p) or "the default scene"
+
+
+def figure(lines: List[str], alt: str, name: str, caption: str) -> None:
+    """An image and its caption (``*Figure k.* ...``, numbered through the report) below it."""
+    k = 1 + sum(1 for ln in lines if ln.startswith("!["))
+    lines += [f"![{alt}]({name})", "", f"*Figure {k}.* {caption}", ""]
+
+
+def _shown(fig, ab: Ablation) -> str:
+    shown = list(getattr(fig, "navexp_shown", []))
+    have = [m for m in ab.metrics]
+    left = [m for m in have if m not in shown]
+    return (f"{len(shown)} of the section's {len(have)} metrics ({', '.join(f'`{m}`' for m in shown)})"
+            + (f"; not drawn: {', '.join(f'`{m}`' for m in left)} (in the tables)" if left else ""))
+
+
 def _header(lines: List[str], d: pd.DataFrame, ab: Ablation) -> str:
     """The runs, repetitions, constant overrides and factors of the section; returns its disturbance note."""
     lines.append(f"{len(d)} runs ({int(d['valid'].sum())} valid); repetitions: {ab.repetitions}.")
@@ -85,12 +152,16 @@ def _metric_figures(lines: List[str], ab: Ablation, title: str, out_dir: Path, s
                  "Student's t.")
     lines.append("")
     stats = {tuple(k): cell_stats(g, ab.metrics) for k, g in ab.cells}
+    valid = ab.frame[ab.frame["valid"]] if "valid" in ab.frame.columns else ab.frame
+    where = f"{len(valid)} valid runs in {len(ab.cells)} cells, over {scenes_text(valid)}"
     if len(ab.factors) == 2:
         fa, fb = ab.factors
         fig = grid_panels(factor_name(fa), ab.levels[fa], factor_name(fb), ab.levels[fb], stats, ab.metrics, title,
                           out_dir / f"{slug}_grid.png")
         if fig is not None:
-            lines += [f"![{slug} grid]({slug}_grid.png)", ""]
+            figure(lines, f"{title}: metrics per cell", f"{slug}_grid.png",
+                   f"Mean and 95 % interval per cell of {varied(ab)}: {_shown(fig, ab)}. n (above each mean) = "
+                   f"the runs of the cell where the metric is defined; {where}.")
     else:
         cells = [(("\n".join(f"{factor_name(f)} = {v}" for f, v in zip(ab.factors, k)) or "all runs"),
                   stats[tuple(k)]) for k, _g in ab.cells]
@@ -100,13 +171,17 @@ def _metric_figures(lines: List[str], ab: Ablation, title: str, out_dir: Path, s
         else:
             fig = bar_panels(cells, ab.metrics, title, out_dir / f"{slug}_metrics.png")
             if fig is not None:
-                lines += [f"![{slug} metrics]({slug}_metrics.png)", ""]
+                figure(lines, f"{title}: metrics per cell", f"{slug}_metrics.png",
+                       f"Mean and 95 % interval per cell" + (f" of {varied(ab)}" if ab.factors else "")
+                       + f": {_shown(fig, ab)}. n (under each tick) = the runs of the cell where the metric is "
+                       f"defined; {where}.")
     from .sensitivity import sensitivity_figure  # noqa: PLC0415
 
     want = [m for m in ("success", "collided", "time_to_goal_s") if m in ab.metrics] or ab.metrics[:3]
     p, msg = sensitivity_figure(ab.frame, ab.factors, ab.levels, want, title, out_dir / f"{slug}_sensitivity.png")
     if p is not None:
-        lines += [f"![{slug} sensitivity]({p.name})", "", f"Sensitivity: {msg}.", ""]
+        figure(lines, f"{title}: sensitivity", p.name,
+               f"Sensitivity to the numeric factors of `{'`, `'.join(want)}`: {msg}; {where}.")
 
 
 def _comparisons(lines: List[str], ab: Ablation) -> None:
@@ -136,8 +211,13 @@ def _planner_scenes(lines: List[str], d: pd.DataFrame, out_dir: Path, slug: str,
               "trained their net (wall clock).", "", md_table(header, rows), ""]
     if draw_logs:
         p, msg = scene_figure(d, out_dir / f"{slug}_worst.png")
-        lines += ([f"![worst scenes]({p.name})", "", f"Figure: {msg}.", ""] if p
-                  else [f"Scene figure not drawn: {msg}.", ""])
+        if p:
+            figure(lines, "the planners' worst scenes", p.name,
+                   f"Per scene family and planner, the worst run of the solvable scenes (a collision, else the "
+                   f"longest path relative to the exact shortest path): its planned path over its known obstacles, "
+                   f"axes in metres; {len(d)} runs over {scenes_text(d)}.")
+        else:
+            lines += [f"Scene figure not drawn: {msg}.", ""]
 
 
 def _barn(lines: List[str], d: pd.DataFrame) -> None:
@@ -159,13 +239,20 @@ def _log_figures(lines: List[str], key: str, d: pd.DataFrame, ab: Ablation, titl
     """The figures drawn from run folders: Fig. 10's plan, Fig. 13's series, else example trajectories."""
     if key == "fig10":
         p, msg = plan_figure(d, out_dir / f"{slug}_plan.png")
-        lines += ([f"![planned path and penalty]({p.name})", "", f"Planner figure {msg}.", ""] if p
-                  else [f"Planner figure not drawn: {msg}.", ""])
+        if p:
+            figure(lines, "planned path and penalty", p.name,
+                   f"The collision penalty C(x, y) of the trained net and the planned path of one run ({msg}), "
+                   f"of {len(d)} runs over {scenes_text(d)}.")
+        else:
+            lines += [f"Planner figure not drawn: {msg}.", ""]
         return
     if key == "fig13":
         p, notes = mass_change_figure(ab, out_dir / f"{slug}_series.png", progress)
         if p:
-            lines += [f"![tracking error around the mass change]({p.name})", ""]
+            figure(lines, "tracking error around the mass change", p.name,
+                   f"Tracking error |C − reference| against the time from the mass change, the first two runs (lowest "
+                   f"run seeds) of each of the {len(ab.cells)} cells, one colour per cell; {len(d)} runs over "
+                   f"{scenes_text(d)}.")
         lines += [f"- {n}" for n in notes] + ([""] if notes else [])
         return
     if key == "planner_scenes":
@@ -181,8 +268,17 @@ def _log_figures(lines: List[str], key: str, d: pd.DataFrame, ab: Ablation, titl
                  "line joins them: the lag)." if key == "fig14" else
                  " The moving obstacles are drawn along their traces at 1 s intervals (numbers: time in s), "
                  "the robot dotted at the same times." if key == "fig15" else "")
-        lines += [f"![example trajectories]({slug}_trajectories.png)", "",
-                  f"One example run per cell (the lowest seed), each over its own obstacles.{extra}", ""]
+        alone = ("config.avoider_only" in d.columns
+                 and d["config.avoider_only"].map(lambda v: not has_reference(v)).any())
+        figure(lines, f"{title}: example trajectories", f"{slug}_trajectories.png",
+               f"One example run per cell (its lowest run seed), {len(logs)} of the {len(ab.cells)} cells' "
+               f"{int(d['valid'].sum())} valid runs, each over its own obstacles (panel titles: the run seed and "
+               f"the layout's or scene's seed); {len(d)} runs over {scenes_text(d)}."
+               + (" Vehicle-alone runs (`avoider_only`) follow no reference: none is drawn." if alone else "")
+               + ("" if alone and d["config.avoider_only"].map(lambda v: not has_reference(v)).all() else
+                  " Where Rule 1 re-indexed the reference, its line is broken and the jump drawn dotted (× where "
+                  "it lands).")
+               + extra)
     lines += [f"- {n}" for n in notes] + ([""] if notes else [])
 
 

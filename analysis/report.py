@@ -11,7 +11,9 @@ number of runs where it is defined beside its mean and 95 % interval, paired com
 levels with effect sizes, and figures (:mod:`analysis.figures`); each section is written by
 :mod:`analysis.render`. Numbers come from ``summary.json``; only the time series of Fig. 13 and the example
 trajectories are read from a few MCAP logs (the safe reader). Everything is written under the output folder
-(default ``<first folder>/report``); nothing else is touched. No runs found: nothing is written, exit 2.
+(default ``<first folder>/report``), with ``report.html`` beside ``report.md``: the same report in one
+self-contained file, figures inline (:mod:`analysis.html`); nothing else is touched. No runs found: nothing is
+written, exit 2.
 """
 from __future__ import annotations
 
@@ -30,6 +32,7 @@ import pandas as pd
 
 from .aggregate import find_runs, load_runs, write_tables
 from .claims import CLAIMS, Claim, evaluate_claim
+from .html import write_html
 from .markdown import md_table
 from .render import MAX_BAR_CELLS, ORDER, section_order, write_section
 from .sections import SECTION_OF_BUNDLE, TITLES, derived, section_key
@@ -40,7 +43,8 @@ STAGING = ".report-staging-"
 
 
 def build_report(folders: Sequence, out_dir, progress: bool = True, draw_logs: bool = True) -> Path:
-    """Aggregate ``folders`` and write ``report.md``, its PNGs and runs.parquet/csv into ``out_dir``.
+    """Aggregate ``folders`` and write ``report.md``, ``report.html``, its PNGs and runs.parquet/csv into
+    ``out_dir``.
 
     Everything is written into a staging folder inside ``out_dir`` first and moved into place at the end
     (signals blocked for those renames; ``report.md`` last), so an exception or a stop signal part-way
@@ -146,6 +150,7 @@ def _build(df: pd.DataFrame, folders: Sequence, out_dir: Path, progress: bool, d
                             for _k, v in verdicts]).value_counts()
         lines += ["## Claims summary", "", ", ".join(f"{n} {k}" for k, n in counts.items()) + ".", ""]
     (out_dir / "report.md").write_text("\n".join(lines))
+    write_html(out_dir / "report.md")  # report.html: the same report, self-contained (analysis.html)
 
 
 def main(argv=None) -> int:
@@ -166,6 +171,7 @@ def main(argv=None) -> int:
               "(if any) is unchanged", file=sys.stderr)
         return 128 + e.signum
     print(f"wrote {p}")
+    print(f"wrote {p.with_suffix('.html')}")
     return 0
 
 

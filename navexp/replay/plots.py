@@ -4,15 +4,26 @@ the obstacle colours and the obstacle and workspace drawings. I/O layer: the num
 Conventions: known obstacles grey, unknown orange; a static obstacle is a filled disk; a moving one is drawn
 as a dashed outline where it starts and its dotted track to ``t_end``; given ``t_marks`` (may be empty), also a
 red disk where it is at ``t_end`` and translucent disks labelled with those times.
+
+The time-indexed reference point moves at most one sample per control step; Rule 1 (Section 5.3) re-indexes
+it after a detour, so it can jump (back or ahead) by many samples in one step. :func:`reference_pieces` splits
+the logged reference at those jumps: drawn solid only where it moved by at most one sample, each jump a dotted
+connector with its own legend entry (a solid line across a jump would run through the obstacle the detour went
+round). Runs with ``avoider_only`` follow no reference (the vehicle alone drives toward the fixed goal):
+:func:`has_reference` says so and no reference is drawn for them.
 """
 from __future__ import annotations
 
+import math
 from typing import List, Optional, Sequence
 
 import numpy as np
 
 __all__ = ["pyplot", "KNOWN_COLOR", "UNKNOWN_COLOR", "obstacle_color", "draw_bounds", "draw_circles",
-           "draw_obstacles", "obstacle_arrays"]
+           "draw_obstacles", "obstacle_arrays", "reference_pieces", "draw_reference", "has_reference",
+           "JUMP_LABEL"]
+
+JUMP_LABEL = "Rule 1 re-indexes the reference (jump; × where it lands)"
 
 KNOWN_COLOR, UNKNOWN_COLOR, END_COLOR = "0.45", "tab:orange", "tab:red"
 
@@ -83,3 +94,47 @@ def obstacle_arrays(specs) -> tuple:
             vel.append(v)
             known.append(bool(o.get("known")))
     return (np.array(circles, float).reshape(-1, 3), np.array(vel, float).reshape(-1, 2), np.array(known, bool))
+
+
+def reference_pieces(x_ref, y_ref, ref_index=None, max_step_m: Optional[float] = None):
+    """(solid, jumps) of a logged reference: ``solid`` = (x, y) with NaN where the line breaks, ``jumps`` = a
+    list of ((x0, y0), (x1, y1)) where it jumped. A jump is a step whose ``ref_index`` changes by anything but
+    0 or +1 (Rule 1); without ``ref_index``, a step longer than ``max_step_m`` (none without either)."""
+    x = np.asarray(x_ref, dtype=float)
+    y = np.asarray(y_ref, dtype=float)
+    if len(x) < 2:
+        return (x, y), []
+    if ref_index is not None and np.isfinite(np.asarray(ref_index, dtype=float)).all():
+        di = np.diff(np.asarray(ref_index, dtype=float))
+        jump = (di != 0.0) & (di != 1.0)
+    elif max_step_m is not None:
+        jump = np.hypot(np.diff(x), np.diff(y)) > max_step_m
+    else:
+        jump = np.zeros(len(x) - 1, dtype=bool)
+    k = np.flatnonzero(jump)  # the jump goes from sample k to k + 1
+    jumps = [((x[i], y[i]), (x[i + 1], y[i + 1])) for i in k]
+    xs, ys = np.insert(x, k + 1, np.nan), np.insert(y, k + 1, np.nan)
+    return (xs, ys), jumps
+
+
+def draw_reference(ax, x_ref, y_ref, ref_index=None, max_step_m: Optional[float] = None, color="0.35",
+                   lw: float = 1.0, label: str = "reference (time-indexed)"):
+    """The reference dashed, broken at Rule 1's jumps, each jump a thin dotted connector; returns
+    (reference line, jump line or None) for the legend (``JUMP_LABEL``)."""
+    (xs, ys), jumps = reference_pieces(x_ref, y_ref, ref_index, max_step_m)
+    h, = ax.plot(xs, ys, "--", color=color, lw=lw, label=label)
+    hj = None
+    for (x0, y0), (x1, y1) in jumps:
+        hj, = ax.plot([x0, x1], [y0, y1], ":", color=color, lw=0.9, marker="x", ms=5, markevery=[1],
+                      label=JUMP_LABEL if hj is None else None)  # the cross: where the jump lands
+    return h, hj
+
+
+def has_reference(avoider_only) -> bool:
+    """False for a run of the vehicle alone (``avoider_only`` true: it follows no reference; the x_ref it
+    logs is the unused time-indexed point); True otherwise, also when the value is missing (NaN, None)."""
+    if isinstance(avoider_only, str):
+        return avoider_only.strip().lower() not in ("true", "1")
+    if avoider_only is None or (isinstance(avoider_only, float) and math.isnan(avoider_only)):
+        return True
+    return not bool(avoider_only)

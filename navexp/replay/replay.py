@@ -21,15 +21,16 @@ import math
 import shutil
 import sys
 import tempfile
+import textwrap
 from pathlib import Path
 from typing import List, Optional
 
 import numpy as np
 
 from navexp.log.reader import LogError, NavexpLog, decode_state, read_log
-from .plots import draw_bounds, draw_circles, draw_obstacles, pyplot
+from .plots import draw_bounds, draw_circles, draw_obstacles, draw_reference, has_reference, pyplot
 
-__all__ = ["main", "draw_figures", "animate", "verify", "VerifyResult"]
+__all__ = ["main", "draw_figures", "trajectory_figure", "signals_figure", "animate", "verify", "VerifyResult"]
 
 
 def _finite_any(a) -> bool:
@@ -77,6 +78,16 @@ def draw_figures(log: NavexpLog, out_dir: Path) -> List[Path]:
 def _trajectory_figure(log: NavexpLog, cfg, world, p: Path) -> Path:
     """The scene, the planned path, the reference and the robot's path, drawn into ``p``."""
     plt = pyplot()
+    fig = trajectory_figure(log, cfg, world)
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return p
+
+
+def trajectory_figure(log: NavexpLog, cfg, world):
+    """The Figure of :func:`_trajectory_figure` (not saved): the reference broken at Rule 1's jumps (dotted
+    connectors, in the legend), none for a vehicle-alone run (``avoider_only``)."""
+    plt = pyplot()
     from matplotlib.patches import Circle
 
     s = log.state
@@ -91,7 +102,9 @@ def _trajectory_figure(log: NavexpLog, cfg, world, p: Path) -> Path:
     path = log.reference_path()
     if path is not None and len(path):
         ax.plot(path[:, 0], path[:, 1], "o-", color="tab:green", ms=3, lw=1, label="planned path")
-    ax.plot(s["x_ref"], s["y_ref"], "--", color="tab:blue", lw=1, label="reference (time-indexed)")
+    if cfg is None or has_reference(cfg.avoider_only):  # the vehicle alone (avoider_only) follows none
+        draw_reference(ax, s["x_ref"], s["y_ref"], s["ref_index"] if "ref_index" in names else None,
+                       _max_ref_step(cfg), color="tab:blue")
     ax.plot(s["x"], s["y"], "-", color="tab:red", lw=1.5, label="robot (point C)")
     if "mode" in names and _finite_any(s["mode"]):
         av = s["mode"] == 1
@@ -108,34 +121,51 @@ def _trajectory_figure(log: NavexpLog, cfg, world, p: Path) -> Path:
         if k < len(s):
             ax.plot(s["x"][k], s["y"][k], "ko", ms=6, label="mass change")
     status = log.result.get("status", "?")
-    ax.set_title(f"{Path(log.path).parent.name}: {status}, {len(s)} steps", fontsize=9)
+    ax.set_title(textwrap.fill(f"{Path(log.path).parent.name}: {status}, {len(s)} steps", 70), fontsize=9)
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.legend(fontsize=7, loc="best")
     fig.tight_layout()
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    return p
+    return fig
+
+
+def _max_ref_step(cfg) -> Optional[float]:
+    """How far the reference moves in one control step (v_r T0), for logs without ``ref_index``."""
+    try:
+        return 1.001 * float(cfg.tracker.v_r) * float(cfg.env.T0)
+    except (AttributeError, TypeError, ValueError):
+        return None
 
 
 def _signals_figure(s, cfg, p: Path) -> Path:
     """One panel per logged signal against time, drawn into ``p``."""
     plt = pyplot()
+    fig = signals_figure(s, cfg)
+    fig.savefig(p, dpi=100)
+    plt.close(fig)
+    return p
+
+
+def signals_figure(s, cfg):
+    """The Figure of :func:`_signals_figure` (not saved): every y label with its unit; e1, e2 [m] and e3
+    [rad] on separate axes."""
+    plt = pyplot()
     t = s["t"]
     names = s.dtype.names
 
     panels = []
-    if "e" in names:
-        panels.append(("posture error eq. (16)", [(s["e"][:, i], f"e{i + 1}") for i in range(s["e"].shape[1])]
-                       if s["e"].ndim == 2 else [(s["e"], "e")]))
-    panels.append(("tracking error |C − ref| [m]", [(np.hypot(s["x"] - s["x_ref"], s["y"] - s["y_ref"]), "|e|")]))
+    if "e" in names and s["e"].ndim == 2 and s["e"].shape[1] == 3:  # e1, e2 in metres, e3 in radians
+        panels.append(("posture error e1, e2\neq. (16) [m]", [(s["e"][:, 0], "e1 (along)"), (s["e"][:, 1], "e2 (lateral)")]))
+        panels.append(("heading error e3\neq. (16) [rad]", [(s["e"][:, 2], "e3")]))
+    if cfg is None or has_reference(cfg.avoider_only):
+        panels.append(("tracking error\n|C − ref| [m]", [(np.hypot(s["x"] - s["x_ref"], s["y"] - s["y_ref"]), "|e|")]))
     for a, b, lab in (("v", "v_t", "v [m/s]"), ("omega", "omega_t", "ω [rad/s]")):
         if a in names:
             panels.append((lab, [(s[a], a)] + ([(s[b], b)] if b in names else [])))
     for f, lab in (("tau", "torque [N·m]"), ("tau_n", "RBF τ_n [N·m]"), ("v_wheel", "wheel speed [m/s]"),
-                   ("clearance", "clearance [m]"), ("mode", "mode (1 = avoid)"), ("frustration", "frustration f"),
-                   ("gamma", "γ"), ("rbf_centers", "RBF centres"), ("mass", "mass [kg]")):
+                   ("clearance", "clearance [m]"), ("mode", "mode [–]\n(1 = avoid)"), ("frustration", "frustration f [–]"),
+                   ("gamma", "γ [–]"), ("rbf_centers", "RBF centres [count]"), ("mass", "mass [kg]")):
         if f in names and _finite_any(s[f]):
             col = s[f]
             if col.ndim == 2:
@@ -156,9 +186,7 @@ def _signals_figure(s, cfg, p: Path) -> Path:
             ax.axvline(cfg.env.mass_change.time_s, color="k", lw=0.6, ls=":")
     axes[-1, 0].set_xlabel("t [s]")
     fig.tight_layout()
-    fig.savefig(p, dpi=100)
-    plt.close(fig)
-    return p
+    return fig
 
 
 def animate(log: NavexpLog, out_dir: Path, frames: int = 60) -> List[Path]:
@@ -184,6 +212,7 @@ def animate(log: NavexpLog, out_dir: Path, frames: int = 60) -> List[Path]:
         ax.plot(*cfg.env.goal, "k*", ms=10)
     trail, = ax.plot([], [], "-", color="tab:red", lw=1.2)
     refpt, = ax.plot([], [], "o", color="tab:blue", ms=4)
+    follows = cfg is None or has_reference(cfg.avoider_only)
     body = Circle((s["x"][0], s["y"][0]), rr, fill=False, color="tab:red")
     ax.add_patch(body)
     head, = ax.plot([], [], "-", color="k", lw=1)
@@ -197,7 +226,8 @@ def animate(log: NavexpLog, out_dir: Path, frames: int = 60) -> List[Path]:
     for k in idx:
         x, y, th = s["x"][k], s["y"][k], s["theta"][k]
         trail.set_data(s["x"][:k + 1], s["y"][:k + 1])
-        refpt.set_data([s["x_ref"][k]], [s["y_ref"][k]])
+        if follows:  # the vehicle alone (avoider_only) follows no reference point
+            refpt.set_data([s["x_ref"][k]], [s["y_ref"][k]])
         body.center = (x, y)
         head.set_data([x, x + rr * math.cos(th)], [y, y + rr * math.sin(th)])
         if world is not None and world.moving:
