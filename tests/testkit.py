@@ -4,6 +4,7 @@ from __future__ import annotations
 import ast
 import io
 import json
+import math
 import os
 import struct
 import zlib
@@ -198,3 +199,26 @@ def need_package(package: str, extra: str = "baselines") -> None:
         if os.environ.get("CI") == "true":
             pytest.fail(f"{why} (CI=true: this test must not be skipped)")
         pytest.skip(why)
+
+
+def check_reference_lines(ax, state, v_r: float, T0: float) -> None:
+    """A trajectory figure's reference (tests/analysis/test_figures.py, tests/replay/test_replay_figures.py):
+    one solid/dashed line holding every logged sample with no step longer than v_r T0 (how far the reference
+    moves in one control step), and Rule 1's jumps, found in the logged ref_index (a change other than 0 or
+    +1), as that many dotted connectors."""
+    import numpy as np  # noqa: PLC0415
+
+    ref = [ln for ln in ax.get_lines() if "reference" in str(ln.get_label()) and ln.get_linestyle() != ":"]
+    dotted = [ln for ln in ax.get_lines() if ln.get_linestyle() == ":" and ln.get_marker() == "x"]
+    assert len(ref) == 1
+    x, y = (np.asarray(v, dtype=float) for v in ref[0].get_data())
+    assert np.count_nonzero(np.isfinite(x)) == len(state)  # every sample drawn
+    seg = np.hypot(np.diff(x), np.diff(y))
+    seg = seg[np.isfinite(seg)]
+    assert seg.max() <= v_r * T0 * (1 + 1e-9), seg.max()
+    d = np.diff(np.asarray(state["ref_index"], dtype=float))
+    n_jumps = int(np.count_nonzero((d != 0) & (d != 1)))
+    assert n_jumps >= 1  # this run's Rule 1 re-indexed the reference: the check above is not vacuous
+    assert len(dotted) == n_jumps
+    lengths = [math.hypot(*np.diff(np.asarray(ln.get_data(), dtype=float), axis=1).ravel()) for ln in dotted]
+    assert max(lengths) > 10 * v_r * T0  # a real jump (back by hundreds of samples), drawn dotted

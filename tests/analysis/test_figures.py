@@ -24,7 +24,7 @@ from analysis.report import build_report
 from analysis.sections import ablation, cell_stats, derived
 from conftest import compose_config
 from navexp.app.execute import execute
-from navexp.log.reader import read_log
+from testkit import check_reference_lines
 
 UNIT = re.compile(r"\[[^\]]+\]")  # "[m]", "[s]", "[–]", "[fraction of runs]", ...
 
@@ -46,29 +46,6 @@ def sweep(tmp_path_factory):
     return root
 
 
-def _jumps(ref_index) -> int:
-    d = np.diff(np.asarray(ref_index, dtype=float))
-    return int(np.count_nonzero((d != 0) & (d != 1)))
-
-
-def _check_reference_lines(ax, state, v_r: float, T0: float) -> None:
-    """Solid/dashed reference lines hold every logged sample and no step longer than v_r T0 (how far the
-    reference moves in one control step); the jumps are the dotted connectors, as many as ref_index has."""
-    ref = [ln for ln in ax.get_lines() if "reference" in str(ln.get_label()) and ln.get_linestyle() != ":"]
-    dotted = [ln for ln in ax.get_lines() if ln.get_linestyle() == ":" and ln.get_marker() == "x"]
-    assert len(ref) == 1
-    x, y = (np.asarray(v, dtype=float) for v in ref[0].get_data())
-    assert np.count_nonzero(np.isfinite(x)) == len(state)  # every sample drawn
-    seg = np.hypot(np.diff(x), np.diff(y))
-    seg = seg[np.isfinite(seg)]
-    assert seg.max() <= v_r * T0 * (1 + 1e-9), seg.max()
-    n_jumps = _jumps(state["ref_index"])
-    assert n_jumps >= 1  # this run's Rule 1 re-indexed the reference: the check above is not vacuous
-    assert len(dotted) == n_jumps
-    lengths = [math.hypot(*np.diff(np.asarray(ln.get_data(), dtype=float), axis=1).ravel()) for ln in dotted]
-    assert max(lengths) > 10 * v_r * T0  # a real jump (back by hundreds of samples), drawn dotted
-
-
 def _run_dir(root: Path, ov) -> str:
     return str(root / ",".join(ov))
 
@@ -83,7 +60,7 @@ def test_trajectory_panels_break_the_reference_at_rule1_jumps_and_draw_none_for_
     fig = trajectory_panels(ex, logs, "t", tmp_path / "tr.png", equal_time_s=1.0)
     ax_rule1, ax_alone = fig.axes[:2]
     cfg = compose_config(*RULE1)
-    _check_reference_lines(ax_rule1, logs[ex[0][1]].state, cfg.tracker.v_r, cfg.env.T0)
+    check_reference_lines(ax_rule1, logs[ex[0][1]].state, cfg.tracker.v_r, cfg.env.T0)
     # the vehicle alone: no reference line, no reference markers, and the title says why
     assert not [ln for ln in ax_alone.get_lines() if "reference" in str(ln.get_label())]
     assert "no reference" in ax_alone.get_title()
@@ -93,29 +70,6 @@ def test_trajectory_panels_break_the_reference_at_rule1_jumps_and_draw_none_for_
     assert "run seed 0" in ax_rule1.get_title() and "layout large seed 0" in ax_rule1.get_title()
     for ax in (ax_rule1, ax_alone):
         assert UNIT.search(ax.get_xlabel()) and UNIT.search(ax.get_ylabel())
-
-
-def test_replay_trajectory_and_signals_figures(sweep):
-    from navexp.replay.replay import _scene, signals_figure, trajectory_figure
-
-    log = read_log(Path(_run_dir(sweep, RULE1)) / "run.mcap")
-    cfg, world = _scene(log)
-    fig = trajectory_figure(log, cfg, world)
-    ax = fig.axes[0]
-    _check_reference_lines(ax, log.state, cfg.tracker.v_r, cfg.env.T0)
-    assert any("Rule 1" in t.get_text() for t in ax.get_legend().get_texts())
-    sig = signals_figure(log.state, cfg)
-    labels = [a.get_ylabel() for a in sig.axes]
-    assert all(UNIT.search(lb) for lb in labels), labels
-    e12 = [lb for lb in labels if "e1, e2" in lb]
-    e3 = [lb for lb in labels if "e3" in lb]
-    assert len(e12) == 1 and e12[0].endswith("[m]") and len(e3) == 1 and e3[0].endswith("[rad]")
-    # the vehicle alone: no reference in either figure (its logged x_ref is the unused time-indexed point)
-    log = read_log(Path(_run_dir(sweep, ALONE)) / "run.mcap")
-    cfg, world = _scene(log)
-    ax = trajectory_figure(log, cfg, world).axes[0]
-    assert not [ln for ln in ax.get_lines() if "reference" in str(ln.get_label())]
-    assert not [a for a in signals_figure(log.state, cfg).axes if "|C − ref|" in a.get_ylabel()]
 
 
 def test_scene_panels_have_axes_in_metres_ticks_and_a_legend(sweep):
