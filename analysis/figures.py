@@ -4,7 +4,8 @@ Conventions every figure follows: axis labels with units (:func:`metric_label`),
 ticks (``avoider = plain``), no bar for a missing value (a gap and "n = 0"), a log axis only where the
 values AND every interval end are positive and span more than a decade, and on a log axis points with
 interval whiskers, never bars (a bar's base is arbitrary on a log scale); no interval end is clipped: one
-that would leave a log axis keeps the axis linear. Tick labels neither overlap nor leave the figure
+that would leave a log axis keeps the axis linear; a mean without an interval (too few runs) says "no
+interval". Tick labels neither overlap nor leave the figure
 (:func:`fit_ticklabels`, checked by the tests through their bounding boxes), legends outside the data area.
 Trajectories: the reference broken at Rule 1's jumps (dotted connectors in the legend,
 :func:`navexp.replay.plots.draw_reference`), none for the vehicle alone (``avoider_only``); panel titles
@@ -202,6 +203,9 @@ def bar_panels(cells: List[Tuple[str, Dict[str, Stats]]], metrics: List[str], ti
         for i in np.flatnonzero(~have):
             ax.text(x[i], 0.03, "n = 0", transform=ax.get_xaxis_transform(), ha="center", va="bottom",
                     fontsize=7, color="0.3")
+        for i in np.flatnonzero(have & ~(np.isfinite(lo) & np.isfinite(hi))):  # a mean without its interval
+            ax.annotate("no interval", (x[i], means[i]), xytext=(0, 3), textcoords="offset points", ha="center",
+                        va="bottom", fontsize=6, color="0.3")
         _metric_axis(ax, m, log, [f"{k}\nn = {s[2]}" for (k, _), s in zip(cells, st)])
         if metric_unit(m) == "rate":
             ax.set_ylim(0, 1.05)
@@ -252,8 +256,9 @@ def grid_panels(a_name: str, a_levels: List[str], b_name: str, b_levels: List[st
                     h = ax.bar([xpos], [s[0]], width=width * 0.95, yerr=[[lo], [hi]], capsize=2, color=f"C{j}",
                                alpha=0.85)
                 handles.setdefault(bl, h)
-                ax.annotate(f"n={s[2]}", (xpos, s[0] + hi), xytext=(0, 2), textcoords="offset points",
-                            ha="center", va="bottom", fontsize=6)
+                full = np.isfinite(s[3]) and np.isfinite(s[4])
+                ax.annotate(f"n={s[2]}" + ("" if full else "\nno interval"), (xpos, s[0] + hi), xytext=(0, 2),
+                            textcoords="offset points", ha="center", va="bottom", fontsize=6)
         _metric_axis(ax, m, log, [f"{a_name} = {al}" for al in a_levels])
         if metric_unit(m) == "rate":
             ax.set_ylim(0, 1.15)
