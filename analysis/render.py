@@ -109,8 +109,12 @@ def scenes_text(d: pd.DataFrame) -> str:
         for kind, g in used.groupby(kc, sort=True):
             seeds = _ints(g[sc]) if sc in g.columns else []
             many = "s" if len(seeds) != 1 else ""
-            parts.append(f"{len(seeds)} {kind} {what}{many} ({what} seed{many} {_seed_list(seeds)})"
-                         if kind in ("random", "blocked") or key == "layout" else f"{kind} {what}s")
+            if kind in ("random", "blocked") or key == "layout":
+                parts.append(f"{len(seeds)} {kind} {what}{many} ({what} seed{many} {_seed_list(seeds)})")
+            else:  # a scene file, a map, a benchmark's worlds: how many distinct files
+                paths = sorted({str(v) for v in g.get(f"config.env.{key}.path", pd.Series(dtype=object)).dropna()})
+                parts.append(f"{len(paths) or 'the'} {kind} {what}{'s' if len(paths) != 1 else ''}"
+                             + (f" (`{paths[0]}`)" if len(paths) == 1 else ""))
     if not parts and "config.env.name" in d.columns:
         names = sorted({str(v) for v in d["config.env.name"].dropna()})
         parts.append("environment " + ", ".join(f"`{n}`" for n in names) if names else "")
@@ -125,7 +129,7 @@ def figure(lines: List[str], alt: str, name: str, caption: str) -> None:
 
 def _shown(fig, ab: Ablation) -> str:
     shown = list(getattr(fig, "navexp_shown", []))
-    have = [m for m in ab.metrics]
+    have = list(ab.metrics)
     left = [m for m in have if m not in shown]
     return (f"{len(shown)} of the section's {len(have)} metrics ({', '.join(f'`{m}`' for m in shown)})"
             + (f"; not drawn: {', '.join(f'`{m}`' for m in left)} (in the tables)" if left else ""))
@@ -271,9 +275,9 @@ def _log_figures(lines: List[str], key: str, d: pd.DataFrame, ab: Ablation, titl
         alone = ("config.avoider_only" in d.columns
                  and d["config.avoider_only"].map(lambda v: not has_reference(v)).any())
         figure(lines, f"{title}: example trajectories", f"{slug}_trajectories.png",
-               f"One example run per cell (its lowest run seed), {len(logs)} of the {len(ab.cells)} cells' "
-               f"{int(d['valid'].sum())} valid runs, each over its own obstacles (panel titles: the run seed and "
-               f"the layout's or scene's seed); {len(d)} runs over {scenes_text(d)}."
+               f"{len(logs)} example runs, one per cell (its lowest run seed), of the {int(d['valid'].sum())} valid "
+               f"runs in {len(ab.cells)} cells, each over its own obstacles (panel titles: the run seed and the "
+               f"layout's or scene's seed); {len(d)} runs over {scenes_text(d)}."
                + (" Vehicle-alone runs (`avoider_only`) follow no reference: none is drawn." if alone else "")
                + ("" if alone and d["config.avoider_only"].map(lambda v: not has_reference(v)).all() else
                   " Where Rule 1 re-indexed the reference, its line is broken and the jump drawn dotted (× where "

@@ -21,7 +21,6 @@ import math
 import shutil
 import sys
 import tempfile
-import textwrap
 from pathlib import Path
 from typing import List, Optional
 
@@ -100,9 +99,10 @@ def trajectory_figure(log: NavexpLog, cfg, world):
         draw_obstacles(ax, world.circles0, world.velocities, world.known, t_end=float(t[-1]) if len(t) else None,
                        t_marks=())
     path = log.reference_path()
-    if path is not None and len(path):
+    follows = cfg is None or has_reference(cfg.avoider_only)  # the vehicle alone (avoider_only) follows none
+    if follows and path is not None and len(path):
         ax.plot(path[:, 0], path[:, 1], "o-", color="tab:green", ms=3, lw=1, label="planned path")
-    if cfg is None or has_reference(cfg.avoider_only):  # the vehicle alone (avoider_only) follows none
+    if follows:
         draw_reference(ax, s["x_ref"], s["y_ref"], s["ref_index"] if "ref_index" in names else None,
                        _max_ref_step(cfg), color="tab:blue")
     ax.plot(s["x"], s["y"], "-", color="tab:red", lw=1.5, label="robot (point C)")
@@ -121,13 +121,27 @@ def trajectory_figure(log: NavexpLog, cfg, world):
         if k < len(s):
             ax.plot(s["x"][k], s["y"][k], "ko", ms=6, label="mass change")
     status = log.result.get("status", "?")
-    ax.set_title(textwrap.fill(f"{Path(log.path).parent.name}: {status}, {len(s)} steps", 70), fontsize=9)
+    ax.set_title(_wrap_at_commas(f"{Path(log.path).parent.name}: {status}, {len(s)} steps", 70), fontsize=9)
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.legend(fontsize=7, loc="best")
     fig.tight_layout()
     return fig
+
+
+def _wrap_at_commas(text: str, width: int) -> str:
+    """``text`` in lines of at most ``width`` characters, broken after commas (a job folder's name has no
+    spaces: key=value,key=value,...); a longer piece stays whole."""
+    lines, cur = [], ""
+    for piece in text.split(","):
+        add = piece if not cur else "," + piece
+        if cur and len(cur) + len(add) > width:
+            lines.append(cur + ",")
+            cur = piece
+        else:
+            cur += add
+    return "\n".join(lines + [cur])
 
 
 def _max_ref_step(cfg) -> Optional[float]:
@@ -206,13 +220,13 @@ def animate(log: NavexpLog, out_dir: Path, frames: int = 60) -> List[Path]:
     fig, ax = plt.subplots(figsize=(4.5, 4.5), dpi=80)
     obst = _draw_world(ax, world, 0.0)
     path = log.reference_path()
-    if path is not None and len(path):
+    follows = cfg is None or has_reference(cfg.avoider_only)  # the vehicle alone follows no path nor point
+    if follows and path is not None and len(path):
         ax.plot(path[:, 0], path[:, 1], "o-", color="tab:green", ms=2, lw=0.8)
     if cfg is not None:
         ax.plot(*cfg.env.goal, "k*", ms=10)
     trail, = ax.plot([], [], "-", color="tab:red", lw=1.2)
     refpt, = ax.plot([], [], "o", color="tab:blue", ms=4)
-    follows = cfg is None or has_reference(cfg.avoider_only)
     body = Circle((s["x"][0], s["y"][0]), rr, fill=False, color="tab:red")
     ax.add_patch(body)
     head, = ax.plot([], [], "-", color="k", lw=1)

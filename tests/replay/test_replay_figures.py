@@ -57,7 +57,7 @@ def test_replay_trajectory_and_signals_figures(sweep):
     log = read_log(Path(_run_dir(sweep, ALONE)) / "run.mcap")
     cfg, world = _scene(log)
     ax = trajectory_figure(log, cfg, world).axes[0]
-    assert not [ln for ln in ax.get_lines() if "reference" in str(ln.get_label())]
+    assert not [ln for ln in ax.get_lines() if "reference" in str(ln.get_label()) or "planned" in str(ln.get_label())]
     assert not [a for a in signals_figure(log.state, cfg).axes if "|C − ref|" in a.get_ylabel()]
 
 
