@@ -209,6 +209,8 @@ def bar_panels(cells: List[Tuple[str, Dict[str, Stats]]], metrics: List[str], ti
         _metric_axis(ax, m, log, [f"{k}\nn = {s[2]}" for (k, _), s in zip(cells, st)])
         if metric_unit(m) == "rate":
             ax.set_ylim(0, 1.05)
+        else:
+            ax.margins(y=0.1)  # room for the "no interval" notes
         used.append(ax)
     fig.navexp_shown = list(metrics)
     return _close_panels(fig, axes, used, title, path)
@@ -281,7 +283,7 @@ def _metric_axis(ax, m: str, log: bool, ticklabels: List[str]) -> None:
     ax.set_xlim(-0.6, len(ticklabels) - 0.4)
     ax.set_ylabel(metric_label(m), fontsize=8)
     ax.set_title(metric_title(m) + (" (log scale)" if log else ""), fontsize=9)
-    ax.tick_params(axis="y", labelsize=7)
+    ax.tick_params(axis="y", which="both", labelsize=7)  # the minor labels of a log axis too
 
 
 def _close_panels(fig, axes, used, title: str, path: Path):
