@@ -31,9 +31,9 @@ from typing import List, Optional
 import numpy as np
 
 from navexp.log.reader import LogError, NavexpLog, decode_state, read_log
-from .plots import draw_bounds, draw_circles, draw_obstacles, pyplot
+from .plots import draw_bounds, draw_circles, draw_obstacles, draw_reference, has_reference, pyplot
 
-__all__ = ["main", "draw_figures", "animate", "verify", "VerifyResult"]
+__all__ = ["main", "draw_figures", "trajectory_figure", "signals_figure", "animate", "verify", "VerifyResult"]
 
 
 def _finite_any(a) -> bool:
@@ -81,6 +81,16 @@ def draw_figures(log: NavexpLog, out_dir: Path) -> List[Path]:
 def _trajectory_figure(log: NavexpLog, cfg, world, p: Path) -> Path:
     """The scene, the planned path, the reference and the robot's path, drawn into ``p``."""
     plt = pyplot()
+    fig = trajectory_figure(log, cfg, world)
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return p
+
+
+def trajectory_figure(log: NavexpLog, cfg, world):
+    """The Figure of :func:`_trajectory_figure` (not saved): the reference broken at Rule 1's jumps (dotted
+    connectors, in the legend), none for a vehicle-alone run (``avoider_only``)."""
+    plt = pyplot()
     from matplotlib.patches import Circle
 
     s = log.state
@@ -93,9 +103,12 @@ def _trajectory_figure(log: NavexpLog, cfg, world, p: Path) -> Path:
         draw_obstacles(ax, world.circles0, world.velocities, world.known, t_end=float(t[-1]) if len(t) else None,
                        t_marks=())
     path = log.reference_path()
-    if path is not None and len(path):
+    follows = cfg is None or has_reference(cfg.avoider_only)  # the vehicle alone (avoider_only) follows none
+    if follows and path is not None and len(path):
         ax.plot(path[:, 0], path[:, 1], "o-", color="tab:green", ms=3, lw=1, label="planned path")
-    ax.plot(s["x_ref"], s["y_ref"], "--", color="tab:blue", lw=1, label="reference (time-indexed)")
+    if follows:
+        draw_reference(ax, s["x_ref"], s["y_ref"], s["ref_index"] if "ref_index" in names else None,
+                       _max_ref_step(cfg), color="tab:blue")
     ax.plot(s["x"], s["y"], "-", color="tab:red", lw=1.5, label="robot (point C)")
     if "mode" in names and _finite_any(s["mode"]):
         av = s["mode"] == 1
@@ -112,34 +125,65 @@ def _trajectory_figure(log: NavexpLog, cfg, world, p: Path) -> Path:
         if k < len(s):
             ax.plot(s["x"][k], s["y"][k], "ko", ms=6, label="mass change")
     status = log.result.get("status", "?")
-    ax.set_title(f"{Path(log.path).parent.name}: {status}, {len(s)} steps", fontsize=9)
+    ax.set_title(_wrap_at_commas(f"{Path(log.path).parent.name}: {status}, {len(s)} steps", 70), fontsize=9)
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.legend(fontsize=7, loc="best")
     fig.tight_layout()
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    return p
+    return fig
+
+
+def _wrap_at_commas(text: str, width: int) -> str:
+    """``text`` in lines of at most ``width`` characters, broken after commas (a job folder's name has no
+    spaces: key=value,key=value,...); a longer piece stays whole."""
+    lines, cur = [], ""
+    for piece in text.split(","):
+        add = piece if not cur else "," + piece
+        if cur and len(cur) + len(add) > width:
+            lines.append(cur + ",")
+            cur = piece
+        else:
+            cur += add
+    return "\n".join(lines + [cur])
+
+
+def _max_ref_step(cfg) -> Optional[float]:
+    """How far the reference moves in one control step (v_r T0), for logs without ``ref_index``."""
+    try:
+        return 1.001 * float(cfg.tracker.v_r) * float(cfg.env.T0)
+    except (AttributeError, TypeError, ValueError):
+        return None
 
 
 def _signals_figure(s, cfg, p: Path) -> Path:
     """One panel per logged signal against time, drawn into ``p``."""
     plt = pyplot()
+    fig = signals_figure(s, cfg)
+    fig.savefig(p, dpi=100)
+    plt.close(fig)
+    return p
+
+
+def signals_figure(s, cfg):
+    """The Figure of :func:`_signals_figure` (not saved): every y label with its unit; e1, e2 [m] and e3
+    [rad] on separate axes."""
+    plt = pyplot()
     t = s["t"]
     names = s.dtype.names
 
     panels = []
-    if "e" in names:
-        panels.append(("posture error eq. (16)", [(s["e"][:, i], f"e{i + 1}") for i in range(s["e"].shape[1])]
-                       if s["e"].ndim == 2 else [(s["e"], "e")]))
-    panels.append(("tracking error |C − ref| [m]", [(np.hypot(s["x"] - s["x_ref"], s["y"] - s["y_ref"]), "|e|")]))
+    if "e" in names and s["e"].ndim == 2 and s["e"].shape[1] == 3:  # e1, e2 in metres, e3 in radians
+        panels.append(("posture error e1, e2\neq. (16) [m]", [(s["e"][:, 0], "e1 (along)"), (s["e"][:, 1], "e2 (lateral)")]))
+        panels.append(("heading error e3\neq. (16) [rad]", [(s["e"][:, 2], "e3")]))
+    if cfg is None or has_reference(cfg.avoider_only):
+        panels.append(("tracking error\n|C − ref| [m]", [(np.hypot(s["x"] - s["x_ref"], s["y"] - s["y_ref"]), "|e|")]))
     for a, b, lab in (("v", "v_t", "v [m/s]"), ("omega", "omega_t", "ω [rad/s]")):
         if a in names:
             panels.append((lab, [(s[a], a)] + ([(s[b], b)] if b in names else [])))
     for f, lab in (("tau", "torque [N·m]"), ("tau_n", "RBF τ_n [N·m]"), ("v_wheel", "wheel speed [m/s]"),
-                   ("clearance", "clearance [m]"), ("mode", "mode (1 = avoid)"), ("frustration", "frustration f"),
-                   ("gamma", "γ"), ("rbf_centers", "RBF centres"), ("mass", "mass [kg]")):
+                   ("clearance", "clearance [m]"), ("mode", "mode [–]\n(1 = avoid)"), ("frustration", "frustration f [–]"),
+                   ("gamma", "γ [–]"), ("rbf_centers", "RBF centres [count]"), ("mass", "mass [kg]")):
         if f in names and _finite_any(s[f]):
             col = s[f]
             if col.ndim == 2:
@@ -160,9 +204,7 @@ def _signals_figure(s, cfg, p: Path) -> Path:
             ax.axvline(cfg.env.mass_change.time_s, color="k", lw=0.6, ls=":")
     axes[-1, 0].set_xlabel("t [s]")
     fig.tight_layout()
-    fig.savefig(p, dpi=100)
-    plt.close(fig)
-    return p
+    return fig
 
 
 def animate(log: NavexpLog, out_dir: Path, frames: int = 60) -> List[Path]:
@@ -182,7 +224,8 @@ def animate(log: NavexpLog, out_dir: Path, frames: int = 60) -> List[Path]:
     fig, ax = plt.subplots(figsize=(4.5, 4.5), dpi=80)
     obst = _draw_world(ax, world, 0.0)
     path = log.reference_path()
-    if path is not None and len(path):
+    follows = cfg is None or has_reference(cfg.avoider_only)  # the vehicle alone follows no path nor point
+    if follows and path is not None and len(path):
         ax.plot(path[:, 0], path[:, 1], "o-", color="tab:green", ms=2, lw=0.8)
     if cfg is not None:
         ax.plot(*cfg.env.goal, "k*", ms=10)
@@ -201,7 +244,8 @@ def animate(log: NavexpLog, out_dir: Path, frames: int = 60) -> List[Path]:
     for k in idx:
         x, y, th = s["x"][k], s["y"][k], s["theta"][k]
         trail.set_data(s["x"][:k + 1], s["y"][:k + 1])
-        refpt.set_data([s["x_ref"][k]], [s["y_ref"][k]])
+        if follows:  # the vehicle alone (avoider_only) follows no reference point
+            refpt.set_data([s["x_ref"][k]], [s["y_ref"][k]])
         body.center = (x, y)
         head.set_data([x, x + rr * math.cos(th)], [y, y + rr * math.sin(th)])
         if world is not None and world.moving:
