@@ -20,6 +20,7 @@ from .metrics import MetricsStream, barn_metrics
 from navexp.sim.plant import Plant
 from navexp.tracker.reference import Reference
 from navexp.base.status import Diverged
+from . import compiled as _compiled
 from .percept import Percept
 from .steps import EndCheck, EpisodeEnd, GoalSense, ModeSwitch, Targets, bound_torques
 from .record import STATE_DTYPE, STATE_FIELDS, Recorder, StopRequested, final_row
@@ -48,6 +49,10 @@ class EpisodeResult:
     # the state after the last step (t, posture, v, ω, wheel velocities, clearance, mass, inertia; the rest
     # NaN): one STATE_DTYPE row, logged as /state_final
     final: Optional[np.ndarray] = None
+    # which code ran the control periods: "compiled" (navexp.episode.compiled) or "general" (the Python parts
+    # of navexp.episode.steps); period_note says why not compiled ("" when it was)
+    period_path: str = "general"
+    period_note: str = ""
 
 
 def _plan(cfg: Config, world: World, planner_cache=None):
@@ -152,7 +157,7 @@ def _world_and_path(cfg: Config, planner_cache):
 
 def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
                 should_stop: Optional[Callable[[], bool]] = None, planner_cache=None,
-                keep_trace: bool = True) -> EpisodeResult:
+                keep_trace: bool = True, compiled: Optional[bool] = None) -> EpisodeResult:
     """Simulate one episode. ``cfg`` must have passed :func:`navexp.config.validate.validate`: either the config
     it returns (``env.scene`` already generated: the run layer passes that one) or the config it checked (the
     scene is generated here, by :func:`navexp.config.schema.with_scene`, a no-op on a resolved config).
@@ -164,6 +169,10 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
     penalty nets; without it the planner trains afresh. The metrics are computed block by block
     (:class:`navexp.episode.metrics.MetricsStream`); ``keep_trace=False`` (the run layer: the log has the trace)
     keeps no trace in memory (``result.trace`` empty), so a long run's memory stays ~100 B per step.
+
+    ``compiled`` (default None: when every device has a compiled form) runs the control periods in one numba
+    kernel (:mod:`navexp.episode.compiled`, bit-identical); False forces the general path (so does the
+    environment variable ``NAVEXP_PERIOD=general``). ``result.period_path`` says which ran.
     """
     wall0 = time.perf_counter()
     cfg = with_scene(cfg)  # env.scene's generated start, goal and known obstacles, unless already resolved
@@ -185,15 +194,70 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
     # -- the period's parts (navexp.episode.steps), in the order they run ----------------
     (loop, avoider, has_avoider, switch, goal_sense, targets, end_check, metrics_stream,
      recorder) = _period_parts(cfg, world, ref, plant, sink, should_stop, keep_trace)
-    percept = avoider.percept if has_avoider else None  # what a baseline needs beyond S and G (else None)
-    sense = world.sense_list
-    torques, tau_max, plant_step = loop.torques, tc.tau_max, plant.step
-    record, loop_values, ref_at, ref_index = recorder.add, loop.record_values, ref.at, ref.index
-
     status, reason = "timeout", f"goal not reached within {t_max:.3g} s"
-    k = 0
     x, y, th, v, w = plant.state
     clr = world.clearance(x, y, 0.0)  # clearance at the start of the current step
+    note = "compiled=false" if compiled is False else _compiled.unsupported(cfg, loop, avoider, has_avoider, world)
+    if not note:
+        cp = _compiled.CompiledPeriod(cfg, world, ref, plant, loop, avoider, has_avoider, targets, switch, n_max,
+                                      clr, recorder.B)
+        status, reason, n, (x, y, th, v, w), trace = _run_compiled(cp, recorder, end_check, T0, status, reason)
+    else:
+        status, reason, n, (x, y, th, v, w), trace = _run_general(
+            loop, avoider, has_avoider, switch, goal_sense, targets, end_check, recorder, world, ref, plant, T0,
+            R, tc.tau_max, n_max, clr, status, reason)
+    final = final_row(n * T0, (x, y, th, v, w), R, world, plant)
+    metrics = metrics_stream.result(final, status)
+    metrics.update(_plan_metrics(plan_info))
+    result = EpisodeResult(status, reason, n, n * T0, metrics, trace, ref, plan_info,
+                           time.perf_counter() - wall0, plan_arrays, layout, final,
+                           "general" if note else "compiled", note)
+    if sink is not None:
+        sink.end(result)
+    return result
+
+
+def _run_compiled(cp, recorder: Recorder, end_check: EndCheck, T0: float, status: str, reason: str):
+    """The control periods in the compiled kernel (:mod:`navexp.episode.compiled`), a block at a time:
+    (status, reason, steps, the last state, the trace)."""
+    try:
+        while True:
+            code = cp.run(recorder.flat)
+            if code == _compiled.R_FULL:
+                recorder.push_block()
+                cp.clear_rows()
+                continue
+            if code == _compiled.R_END:  # the general check on the same state raises the same EpisodeEnd
+                end_check(*cp.state(), (cp.k - 1) * T0 + T0)  # t + T0 of the last period
+                raise RuntimeError("compiled period: the end check disagrees with the general path's")
+            if code == _compiled.R_RBF:
+                raise cp.rbf_error()
+            break  # R_DONE: n_max periods
+    except EpisodeEnd as s:
+        status, reason = s.status, s.reason
+    except StopRequested:
+        status, reason = "interrupted", "stop requested (signal)"
+    except Diverged as e:  # the RBF net's divergence guard
+        k = cp.k
+        status, reason = "diverged", f"{e} at t = {k * T0:.4f} s"
+        nb = cp.rows
+        recorder.flat[nb] = (k * T0, *cp.state()) + (math.nan,) * (recorder.width - 6)
+        cp.is_[_compiled.I_NB] = nb + 1
+    cp.write_back()
+    trace = recorder.finish_written(cp.rows)
+    return status, reason, recorder.n, cp.state(), trace
+
+
+def _run_general(loop, avoider, has_avoider, switch, goal_sense, targets, end_check, recorder, world, ref, plant,
+                 T0, R, tau_max, n_max, clr, status, reason):
+    """The control periods through the Python parts of :mod:`navexp.episode.steps` (every device):
+    (status, reason, steps, the last state, the trace)."""
+    percept = avoider.percept if has_avoider else None  # what a baseline needs beyond S and G (else None)
+    sense = world.sense_list
+    torques, plant_step = loop.torques, plant.step
+    record, loop_values, ref_at, ref_index = recorder.add, loop.record_values, ref.at, ref.index
+    k = 0
+    x, y, th, v, w = plant.state
     nan2, nan4 = (math.nan,) * 2, (math.nan,) * 4
     try:
         for k in range(n_max):
@@ -233,15 +297,7 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
         # the failing step: its time and the state it started from, the signals it never produced NaN
         recorder.add_last((k * T0, x, y, th, v, w) + (math.nan,) * (recorder.width - 6))
     trace = recorder.finish()
-    n = recorder.n
-    final = final_row(n * T0, (x, y, th, v, w), R, world, plant)
-    metrics = metrics_stream.result(final, status)
-    metrics.update(_plan_metrics(plan_info))
-    result = EpisodeResult(status, reason, n, n * T0, metrics, trace, ref, plan_info,
-                           time.perf_counter() - wall0, plan_arrays, layout, final)
-    if sink is not None:
-        sink.end(result)
-    return result
+    return status, reason, recorder.n, (x, y, th, v, w), trace
 
 
 def _unplanned(setup_error, plan_info, plan_arrays, layout, world: World, plant: Plant, R: float, sink, wall0,

@@ -82,6 +82,19 @@ class Recorder:
             if self.should_stop is not None and self.should_stop():
                 raise StopRequested
 
+    def push_block(self) -> None:
+        """The compiled period (:mod:`navexp.episode.compiled`) wrote all ``B`` rows into ``flat``: hand the
+        block on and poll ``should_stop``, as :meth:`add` does for its ``B``-th row."""
+        self._emit(self.block.copy())
+        if self.should_stop is not None and self.should_stop():
+            raise StopRequested
+
+    def finish_written(self, nb: int) -> np.ndarray:
+        """:meth:`finish` when the compiled period wrote the last ``nb`` rows into ``flat``."""
+        if nb:
+            self._emit(self.block[:nb].copy())
+        return np.concatenate(self.blocks) if self.blocks else np.zeros(0, dtype=STATE_DTYPE)
+
     def add_last(self, row: tuple) -> None:
         """A row after which no other comes (the failing step of a divergence): kept, neither flushed nor polled."""
         self.rows.append(row)
