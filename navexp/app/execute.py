@@ -207,6 +207,10 @@ def _record(out_dir: Path, summary: dict, result, stop: StopFlag) -> None:
         np.savez_compressed(out_dir / PLAN, **result.plan_arrays)
     summary.update(status=result.status, reason=result.reason, steps=result.steps,
                    sim_time_s=result.sim_time_s, metrics=result.metrics, plan=result.plan)
+    # which code ran the control periods (docs/architecture.md#arch-compiled-period), and why not compiled
+    summary["period_path"] = getattr(result, "period_path", "general")
+    if getattr(result, "period_note", ""):
+        summary["period_note"] = result.period_note
     if result.layout:
         summary["layout"] = [{"circles": ob.circles, "velocity": ob.velocity, "name": ob.name}
                              for ob in result.layout]

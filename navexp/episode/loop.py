@@ -224,8 +224,8 @@ def _run_compiled(cp, recorder: Recorder, end_check: EndCheck, T0: float, status
         while True:
             code = cp.run(recorder.flat)
             if code == _compiled.R_FULL:
+                cp.clear_rows()  # (before the poll: a stop request leaves no rows to write again)
                 recorder.push_block()
-                cp.clear_rows()
                 continue
             if code == _compiled.R_END:  # the general check on the same state raises the same EpisodeEnd
                 end_check(*cp.state(), (cp.k - 1) * T0 + T0)  # t + T0 of the last period
