@@ -766,8 +766,11 @@ class CompiledPeriod:
     def _disturbance(self) -> None:
         """The plant's next disturbance block, drawn from its generator as ``Plant.step`` would."""
         plant = self.plant
-        plant._draw_disturbance_block()
-        self._dblk = np.array(plant._dblock, dtype=np.float64).reshape(-1, 2)
+        dp = plant.disturbance_params  # Plant._draw_disturbance_block, kept as an array (the same draws)
+        u = plant._drng.uniform(-1.0, 1.0, size=(int(dp.block_size), 2))
+        u[:, 0] *= dp.force_max
+        u[:, 1] *= dp.torque_max
+        self._dblk = u
         self.is_[I_DPOS] = 0
 
     def run(self, blk_flat: np.ndarray) -> int:

@@ -229,7 +229,13 @@ class MetricsStream:
             self._buf = np.empty(self.batch, dtype=b.dtype)
         if self._k + m > self.batch:
             self._flush()
-        self._buf[self._k:self._k + m] = b
+        if b.dtype.names is not None and b.flags.c_contiguous and b.dtype.itemsize % 8 == 0 and all(
+                b.dtype[n].base == np.float64 for n in b.dtype.names):  # the record's bytes as floats: the same
+            # bits, without numpy's field-by-field structured assignment (~1 ms per 80-step block)
+            w = b.dtype.itemsize // 8
+            self._buf.view(np.float64).reshape(self.batch, w)[self._k:self._k + m] = b.view(np.float64).reshape(m, w)
+        else:
+            self._buf[self._k:self._k + m] = b
         self._k += m
 
     def _flush(self) -> None:
