@@ -22,7 +22,9 @@ cost grows: the sensors against the number of obstacles (1..100 circles,
 r = 0.04 m, in a 2 m x 2 m workspace, robot crossing it) and the fused RBF
 tracker step against the number of centres per net (10..200, fixed).
 
-Best of ``--repeat`` runs each (the machine may be shared).
+With the compiled control period (navexp.episode.compiled) it also prints the compiled kernel's own
+steps/s and the share of the step loop spent outside compiled code (the recorder, the streamed metrics and
+the sink between blocks). Best of ``--repeat`` runs each (the machine may be shared).
 """
 import argparse
 import math
@@ -96,9 +98,40 @@ def main():
     print(f"set-up before the loop : {1e3 * best['setup_off']:10.1f} ms  (planning with warm cache, layout, plant)")
     print(f"whole run via execute  : {1e3 * min(t_exec):10.1f} ms  (fixed cost beyond the loop: "
           f"{1e3 * (min(t_exec) - loop_on):.1f} ms)")
+    print(f"control periods ran on  : the {res.period_path} path {res.period_note}")
+    if res.period_path == "compiled":
+        inside(episode, a.repeat, loop_off, loop_on, steps)
     if not a.no_components:
         components(fresh(), res, a.repeat, loop_on, loop_off)
         scaling(fresh(), a.repeat)
+
+
+def inside(episode, repeat, loop_off, loop_on, steps):
+    """The share of the step loop spent outside the compiled kernel (navexp.episode.compiled.run_block): the
+    Python between blocks (the recorder, the streamed metrics, the disturbance draws, the MCAP sink)."""
+    import navexp.episode.compiled as C
+
+    kernel = C.run_block
+    spent = [0.0]
+
+    def timed(*args):
+        t0 = time.perf_counter()
+        r = kernel(*args)
+        spent[0] += time.perf_counter() - t0
+        return r
+
+    C.run_block = timed
+    try:
+        for key, log, loop in (("off", False, loop_off), ("on", True, loop_on)):
+            best = math.inf
+            for _ in range(repeat):
+                spent[0] = 0.0
+                episode(log)
+                best = min(best, spent[0])
+            print(f"compiled kernel, log {key:3s}: {steps / best:10.0f} steps/s  ({1e6 * best / steps:6.1f} µs/step); "
+                  f"share of the step loop outside compiled code {max(0.0, 1.0 - best / loop):6.1%}")
+    finally:
+        C.run_block = kernel
 
 
 def _best(fn, repeat):
@@ -231,7 +264,7 @@ def scaling(cfg, repeat):
         def run():
             lp = FELLoop(conf, cfg.env.T0)
             for net in (lp.net_r, lp.net_l):
-                for c in rng.uniform(-1, 1, (N, 3)):
+                for c in rng.uniform(-1, 1, (N, net.n_inputs)):
                     net.add_center(c, 0.5, 0.0, prior=1e-2)
             t0 = time.perf_counter()
             for i in range(n):

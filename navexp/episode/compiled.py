@@ -40,8 +40,15 @@ except ImportError:  # pragma: no cover
     _numba = None
     AVAILABLE = False
 
-#: avoider names with a compiled form, and their vehicle kind in the kernel
-VEHICLES = {"emotional": 0, "emotional_paper": 0, "plain": 1, "nn1": 2, "nn2": 3}
+
+
+def _vehicle_kinds():
+    """The avoider classes with a compiled form and their kind in the kernel (emotional_paper is Emotional
+    with the printed sign of eq. 14, a constant)."""
+    from navexp.avoider.emotional import Emotional  # noqa: PLC0415
+    from navexp.avoider.nets import NN1, NN2, Braitenberg3c  # noqa: PLC0415
+
+    return {Emotional: 0, Braitenberg3c: 1, NN1: 2, NN2: 3}
 LOOP_PD, LOOP_FEL, LOOP_ORACLE = 0, 1, 2
 LIMIT_CODES = {"both": 0, "scale": 1, "v": 2, "none": 3}
 
@@ -643,8 +650,7 @@ def unsupported(cfg, loop, avoider, has_avoider, world) -> str:
     elif type(loop) not in (PDLoop, OracleLoop):
         return f"tracker: {cfg.tracker.name} has no compiled form"
     if has_avoider:
-        if cfg.avoider.name not in VEHICLES or type(avoider).__name__ not in ("Emotional", "Braitenberg3c", "NN1",
-                                                                               "NN2"):
+        if type(avoider) not in _vehicle_kinds():
             return f"avoider: {cfg.avoider.name} has no compiled form"
         if avoider.needs or avoider.self_engaging or avoider.uses_progress:
             return f"avoider: {cfg.avoider.name} needs more than S and G"
@@ -726,7 +732,7 @@ class CompiledPeriod:
             self.grid = (z, z, np.zeros(0, np.int64))
         if has_avoider:
             p = avoider.params
-            ip[Q_VEH] = VEHICLES[cfg.avoider.name]
+            ip[Q_VEH] = _vehicle_kinds()[type(avoider)]
             fp[P_K] = avoider._K
             fp[P_W1R:P_W1R + 5], fp[P_W1L:P_W1L + 5] = avoider._w1r, avoider._w1l
             fp[P_W2R:P_W2R + 5], fp[P_W2L:P_W2L + 5] = avoider._w2r, avoider._w2l

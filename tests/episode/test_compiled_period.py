@@ -100,7 +100,7 @@ def test_experiment_bundle(name, cache):
     _assert_same(gen, com, expect_compiled=False)
     if com.period_path == "general":
         assert com.period_note  # why not compiled is said
-        assert cfg.avoider.name not in C.VEHICLES or cfg.tracker.name not in ("pd", "rbf_rls", "rbf_rls_paper",
+        assert cfg.avoider.name not in ("emotional", "emotional_paper", "plain", "nn1", "nn2", "none") or cfg.tracker.name not in ("pd", "rbf_rls", "rbf_rls_paper",
                                                                               "rbf_lms", "oracle")
 
 
