@@ -11,7 +11,8 @@ metrics and the disturbance draws between blocks; logging off):
 * obstacle count: the emotional vehicle crossing a 2 m x 2 m workspace strewn with K = 0 .. 2000 unknown
   circles of 1 cm (the world's spatial index from 32 static circles on), 10 s simulated, collisions not
   stopping the run;
-* episode length: Fig. 13 with the goal unreachable (tolerance 1e-9 m) run for 10^4 .. 10^6 steps with no trace
+* episode length: Fig. 13 with the pd tracker (rbf_rls's nets turn ill-conditioned after ~85,000 steps of
+  hovering at the goal) and the goal unreachable (tolerance 1e-9 m) run for 10^4 .. 10^6 steps with no trace
   kept (as the run layer does), with the process's peak RSS after each: the step loop itself allocates
   nothing per step; the streamed metrics keep 24-40 bytes per step (navexp.episode.metrics: the sums that
   must round as numpy's pairwise sums over the whole run).
@@ -145,10 +146,10 @@ def obstacles(quick):
 def length(quick):
     from navexp.app.compose import compose_run_config
 
-    print(f"\nepisode length (Fig. 13, goal unreachable, no trace kept) [load {load()}]")
+    print(f"\nepisode length (Fig. 13, pd, goal unreachable, no trace kept) [load {load()}]")
     print("    steps  kernel steps/s  loop steps/s   peak RSS MiB")
     for n in ((10_000, 100_000) if quick else (10_000, 100_000, 1_000_000)):
-        cfg = compose_run_config(["experiment=fig13_mass_change", "tracker=rbf_rls", "env.goal_tolerance=1e-9",
+        cfg = compose_run_config(["experiment=fig13_mass_change", "tracker=pd", "env.goal_tolerance=1e-9",
                                   f"env.t_max_s={n * 0.005}"])
         steps, ks, ls, path = run(cfg, repeat=1)
         rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
@@ -158,10 +159,10 @@ def length(quick):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--only", nargs="*", default=["centres", "obstacles", "length"])
     a = ap.parse_args()
-    centres(a.quick)
-    obstacles(a.quick)
-    length(a.quick)
+    for name in a.only:
+        {"centres": centres, "obstacles": obstacles, "length": length}[name](a.quick)
 
 
 if __name__ == "__main__":

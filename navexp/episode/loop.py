@@ -198,6 +198,9 @@ def run_episode(cfg: Config, rng: np.random.Generator, sink=None,
     x, y, th, v, w = plant.state
     clr = world.clearance(x, y, 0.0)  # clearance at the start of the current step
     note = "compiled=false" if compiled is False else _compiled.unsupported(cfg, loop, avoider, has_avoider, world)
+    if not note and recorder.width != _compiled.ROW_WIDTH:  # STATE_FIELDS changed and the kernel's row did not
+        raise RuntimeError(f"compiled period: writes {_compiled.ROW_WIDTH} fields a row, STATE_FIELDS has "
+                           f"{recorder.width}")
     if not note:
         cp = _compiled.CompiledPeriod(cfg, world, ref, plant, loop, avoider, has_avoider, targets, switch, n_max,
                                       clr, recorder.B)
