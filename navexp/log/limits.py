@@ -22,7 +22,9 @@ MAX_CHUNK_RATIO = 64
 MAX_TOTAL_DECOMPRESSED = 4 * 2**30  # all chunks of a file together (and at most MAX_CHUNK_RATIO x the file size)
 MAX_LOG_TIME = 2**63 - 1  # ns; log times are stored as int64
 MAX_CONFIG_DEPTH = 32  # nesting of the stored config YAML (a navexp config nests ~6 deep)
-MAX_CONFIG_BYTES = 4 * 2**20
+#: the stored config's YAML (a navexp config is ~5 KB; 10,000 inline obstacles ~1 MB; scene files are stored apart,
+#: as navexp.scene): checked before any parser sees it
+MAX_CONFIG_BYTES = 2**20
 MAX_SCHEMA_BYTES = 4 * 2**20
 MAX_SUMMARY_SECTION_BYTES = 64 * 2**20  # the summary section of a navexp log (indexes) is far smaller
 MAX_METADATA_RECORD_BYTES = 8 * 2**20

@@ -24,6 +24,7 @@ import numpy as np
 
 from .limits import (MAX_CHUNK_RATIO, MAX_FILE_BYTES, MAX_LOG_TIME, MAX_SCHEMA_BYTES, MAX_TOTAL_DECOMPRESSED, LogError,
                      open_regular)
+from .bounds import LimitExceeded, MessageBounds
 from .log_index import LogIndex, read_log_index
 from .mcap_format import MAGIC, OP_CHANNEL, OP_DATA_END, OP_FOOTER, OP_HEADER, OP_MESSAGE, OP_METADATA, OP_SCHEMA
 from .records import ByteCursor, stream_records
@@ -101,15 +102,19 @@ class NavexpLog:
     def reference_path(self) -> Optional[np.ndarray]:
         """The planned polyline (``/reference/path``), or None when absent or undecodable."""
         msgs = self._messages.get("/reference/path")
-        if not msgs:
+        if not msgs or "/reference/path" not in self._schemas:
             return None
         try:
-            cls = message_class(*self._schemas["/reference/path"])
-            m = cls()
-            m.ParseFromString(msgs[0][1])
-            return np.array([[p.position.x, p.position.y] for p in m.poses], dtype=float).reshape(-1, 2)
+            return _path_points(self._schemas["/reference/path"], msgs[0][1])
         except Exception:  # noqa: BLE001 - optional decoration of the figure
             return None
+
+
+def _path_points(schema: Tuple[str, bytes], payload: bytes) -> np.ndarray:
+    """The (x, y) points of a ``/reference/path`` payload (a PosesInFrame) decoded with its schema."""
+    m = message_class(*schema)()
+    m.ParseFromString(payload)
+    return np.array([[p.position.x, p.position.y] for p in m.poses], dtype=float).reshape(-1, 2)
 
 
 def read_log(path, strict: bool = True) -> NavexpLog:
@@ -130,7 +135,9 @@ class _RecordCollector:
     """The sink of :func:`navexp.log.records.stream_records`: what a log's records hold, collected (schemas,
     channels, metadata, the messages of the kept topics, the count of every other topic's messages)."""
 
-    def __init__(self):
+    def __init__(self, path="log"):
+        self.path = path
+        self.bounds = MessageBounds(path, self._config_yaml, self._reference_points)  # the per-log record limits
         self.schemas: Dict[int, Tuple[str, str, bytes]] = {}  # id -> (name, encoding, data)
         self.channels: Dict[int, Tuple[str, int, str]] = {}  # id -> (topic, schema id, message encoding)
         self.metadata: Dict[str, Dict[str, str]] = {}
@@ -156,8 +163,10 @@ class _RecordCollector:
         elif op == OP_MESSAGE:
             self._message(c)
         elif op == OP_METADATA:
+            self.bounds.metadata_record(c.end - c.i)  # the count and size before anything is decoded
             name = c.string()
             self.metadata[name] = c.strmap()
+            self.bounds.metadata_fields(name, self.metadata[name])
         elif op == OP_DATA_END:
             self.seen["data_end"] = True
         elif op == OP_FOOTER:
@@ -171,6 +180,7 @@ class _RecordCollector:
         if cid not in self.channels:
             raise LogError(f"corrupt file: message on unknown channel {cid}")
         topic = self.channels[cid][0]
+        self.bounds.message(topic)
         if topic == "/state" and cid != self.state_cid:
             if self.state_cid is not None:
                 raise LogError("not a navexp log: more than one /state channel")
@@ -181,6 +191,19 @@ class _RecordCollector:
             self.messages.setdefault(topic, []).append((t, c.raw(c.end - c.i)))
         else:
             self.counts[topic] = self.counts.get(topic, 0) + 1  # counted only
+
+    def _config_yaml(self):
+        """The stored config's YAML, None before its navexp.config metadata (navexp writes it first)."""
+        return self.metadata.get("navexp.config", {}).get("config_yaml")
+
+    def _reference_points(self):
+        """The planned path when its message came before the first /state message (as navexp writes it)."""
+        msgs = self.messages.get("/reference/path")
+        ch = next((ch for ch in self.channels.values() if ch[0] == "/reference/path"), None)
+        if not msgs or ch is None or ch[1] not in self.schemas:
+            return None
+        name, _enc, data = self.schemas[ch[1]]
+        return _path_points((name, data), msgs[0][1])
 
 
 def _collect(fh, size: int, path, strict: bool) -> Tuple[_RecordCollector, bool]:
@@ -195,11 +218,11 @@ def _collect(fh, size: int, path, strict: bool) -> Tuple[_RecordCollector, bool]
     if len(head) < len(MAGIC) or head != MAGIC:
         raise LogError(f"{path} is not an MCAP file (bad magic bytes)" if head else f"{path} is empty (0 bytes)")
     total_cap = min(MAX_TOTAL_DECOMPRESSED, MAX_CHUNK_RATIO * size + 2**20)
-    rec = _RecordCollector()
+    rec = _RecordCollector(path)
     try:
         last = stream_records(fh, size, path, rec, total_cap)
     except LogError as e:
-        if strict or not rec.seen["header"]:
+        if strict or not rec.seen["header"] or isinstance(e, LimitExceeded):
             raise LogError(f"{path}: {e}") from None
         last = None  # best effort: keep what was read before the damage
     except OSError as e:

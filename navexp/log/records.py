@@ -12,6 +12,7 @@ from __future__ import annotations
 import struct
 import zlib
 
+from .bounds import LimitExceeded, chunk_record_cap
 from .limits import MAX_RECORD_BYTES, LogError, decompress_chunk
 from .mcap_format import MAGIC, OP_CHUNK
 
@@ -98,10 +99,16 @@ def open_chunk(size: int, crc: int, comp: str, data: bytes) -> bytes:
     return out
 
 
-def parse_records(buf: ByteCursor, sink, depth=0):
-    """Parse records until ``buf.end``; call ``sink(op, content_buf)``; returns the op of the last one."""
+def parse_records(buf: ByteCursor, sink, depth=0, max_records=None):
+    """Parse records until ``buf.end``; call ``sink(op, content_buf)``; returns the op of the last one.
+    ``max_records``: the most records ``buf`` may hold (a chunk's :func:`navexp.log.bounds.chunk_record_cap`)."""
     last = None
+    count = 0
     while buf.i < buf.end:
+        count += 1
+        if max_records is not None and count > max_records:
+            raise LimitExceeded(f"a chunk holds more than {max_records} records for its {max_records - 64} "
+                                "compressed bytes (a flood of tiny messages); refusing")
         if depth == 0 and buf.end - buf.i == len(MAGIC) and bytes(buf.b[buf.i:buf.end]) == MAGIC:
             return "magic"
         op = buf.u8()
@@ -112,8 +119,9 @@ def parse_records(buf: ByteCursor, sink, depth=0):
         if op == OP_CHUNK:
             if depth:
                 raise LogError("corrupt file: chunk inside a chunk")
-            out = open_chunk(*chunk_fields(content))
-            parse_records(ByteCursor(out, 0, len(out), "chunk"), sink, depth + 1)
+            size, crc, comp, data = chunk_fields(content)
+            out = open_chunk(size, crc, comp, data)
+            parse_records(ByteCursor(out, 0, len(out), "chunk"), sink, depth + 1, chunk_record_cap(comp, len(data)))
         else:
             sink(op, content)
         last = op
@@ -164,8 +172,9 @@ def stream_records(fh, size: int, path, sink, total_cap: int):
             total += usize
             del content, c
             out = open_chunk(usize, crc, comp, data)
+            cap = chunk_record_cap(comp, len(data))
             del data
-            parse_records(ByteCursor(out, 0, len(out), "chunk"), sink, 1)
+            parse_records(ByteCursor(out, 0, len(out), "chunk"), sink, 1, cap)
         else:
             sink(op, c)
         last = op

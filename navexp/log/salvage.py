@@ -19,9 +19,12 @@ run was killed before its first chunk), 2 when the input is empty (0 bytes:
 the run ended before its log was written, nothing to recover), not a regular
 file (FIFO, device, directory, symlink loop: refused without blocking), not an
 MCAP file or cannot be read, the output would overwrite the input, or writing
-fails. Chunks are decompressed within the reader's bounds (navexp.log.limits:
-declared size, 64x the compressed bytes, 4 GiB over the file), and a run of
-zero bytes (opcode 0, e.g. a preallocated tail) ends the salvage there.
+fails, or the file is over one of the reader's record limits (navexp.log.bounds:
+metadata records, a flood of tiny messages in a chunk, more messages than the
+stored config's episode can write; docs/outputs.md#log-limits). Chunks are
+decompressed within the reader's bounds (navexp.log.limits: declared size, 64x
+the compressed bytes, 4 GiB over the file), and a run of zero bytes (opcode 0,
+e.g. a preallocated tail) ends the salvage there.
 """
 from __future__ import annotations
 
@@ -112,6 +115,7 @@ def _bounded_records(records, fh: "_Bounded"):
     decompression is unbounded for lz4) and broken up into its records."""
     from mcap.stream_reader import breakup_chunk  # noqa: PLC0415
 
+    from .bounds import LimitExceeded, chunk_record_cap  # noqa: PLC0415
     from .limits import LogError, decompress_chunk  # noqa: PLC0415
 
     for rec in records:
@@ -121,10 +125,15 @@ def _bounded_records(records, fh: "_Bounded"):
                 out = decompress_chunk(rec.compression, rec.data, rec.uncompressed_size)
             except LogError as e:
                 raise ValueError(str(e)) from None
+            cap = chunk_record_cap(rec.compression, len(rec.data))
             plain = Chunk(compression="", data=out, message_start_time=rec.message_start_time,
                           message_end_time=rec.message_end_time, uncompressed_crc=rec.uncompressed_crc,
                           uncompressed_size=rec.uncompressed_size)
-            yield from breakup_chunk(plain, validate_crc=True)
+            for k, r in enumerate(breakup_chunk(plain, validate_crc=True), start=1):
+                if cap is not None and k > cap:
+                    raise LimitExceeded(f"a chunk holds more than {cap} records for its {len(rec.data)} "
+                                        "compressed bytes (a flood of tiny messages); refusing")
+                yield r
         else:
             yield rec
 
@@ -163,6 +172,9 @@ def salvage(src: str | os.PathLike, dst: str | os.PathLike | None = None, chunk_
         raw_fh.close()
         raise ValueError(f"input: {src} is empty (0 bytes): the run ended before its log was written; "
                          "there is nothing to salvage")
+    from .bounds import LimitExceeded  # noqa: PLC0415
+
+    bounds = _salvage_bounds(src, items, schemas, channels)
     with raw_fh as raw:
         fh = _Bounded(_Counting(raw), size)
         reader = StreamReader(fh, validate_crcs=True, record_size_limit=RECORD_SIZE_LIMIT, emit_chunks=True)
@@ -174,6 +186,8 @@ def salvage(src: str | os.PathLike, dst: str | os.PathLike | None = None, chunk_
             except StopIteration:
                 rep.stopped = rep.stopped or "end of file"
                 break
+            except LimitExceeded as e:  # a hostile file, not a truncated one: refused whole
+                raise ValueError(f"input: {src}: {e}") from None
             except McapError as e:
                 if first:
                     raise ValueError(f"input: {src} is not an MCAP file ({type(e).__name__}: {e})") from None
@@ -197,6 +211,10 @@ def salvage(src: str | os.PathLike, dst: str | os.PathLike | None = None, chunk_
                     channels[rec.id] = rec
                     items.append(rec)
             elif isinstance(rec, (Metadata, Message)):
+                try:
+                    _count(bounds, rec, channels)
+                except LimitExceeded as e:
+                    raise ValueError(f"input: {src}: {e}") from None
                 items.append(rec)
             elif isinstance(rec, Footer):
                 rep.complete = True
@@ -204,6 +222,36 @@ def salvage(src: str | os.PathLike, dst: str | os.PathLike | None = None, chunk_
                 continue
     _write(items, schemas, channels, rep, dst, chunk_size)
     return rep
+
+
+def _salvage_bounds(src, items, schemas, channels):
+    """The reader's record limits (:mod:`navexp.log.bounds`) over the records salvage collects: the stored
+    config (as plain data) and the planned path are taken from ``items`` when the first /state message comes."""
+    from .bounds import MessageBounds  # noqa: PLC0415
+    from .reader import _path_points  # noqa: PLC0415
+
+    def config_yaml():
+        rec = next((r for r in items if isinstance(r, Metadata) and r.name == "navexp.config"), None)
+        return None if rec is None else dict(rec.metadata).get("config_yaml")
+
+    def reference_points():
+        for r in items:
+            if isinstance(r, Message) and channels[r.channel_id].topic == "/reference/path":
+                sc = schemas.get(channels[r.channel_id].schema_id)
+                return None if sc is None else _path_points((sc.name, sc.data), r.data)
+        return None
+
+    return MessageBounds(src, config_yaml, reference_points)
+
+
+def _count(bounds, rec, channels) -> None:
+    """One Metadata or Message record counted against ``bounds`` (LimitExceeded past a limit)."""
+    if isinstance(rec, Metadata):
+        m = dict(rec.metadata)
+        bounds.metadata_record(8 + len(rec.name) + sum(8 + len(k) + len(v) for k, v in m.items()))
+        bounds.metadata_fields(rec.name, m)
+    elif rec.channel_id in channels:
+        bounds.message(channels[rec.channel_id].topic)
 
 
 def _write(items, schemas, channels, rep: SalvageReport, dst: Path, chunk_size: int) -> None:
