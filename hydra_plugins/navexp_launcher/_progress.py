@@ -140,9 +140,10 @@ def summarise(results: Sequence[Dict], overrides: Sequence[Sequence[str]], sweep
     if bad:
         lines.append(f"  to redo only these {len(bad)} jobs, rerun the sweep with "
                      f"hydra.sweep.dir={shlex.quote(os.path.abspath(sweep_dir))}")
-    # the installed module name: it works from any folder, editable install or wheel (`analysis` is importable
-    # only from the repository root)
-    lines.append(f"next: python -m navexp.analysis.aggregate {shlex.quote(os.path.abspath(sweep_dir))}")
+    # the report (tables, verdicts, figures), not the aggregate's long table; by its installed module name, which
+    # works from any folder, editable install or wheel (`analysis.report`, the README's, only from the repository
+    # root)
+    lines.append(f"next: python -m navexp.analysis.report {shlex.quote(os.path.abspath(sweep_dir))}")
     stream.write("\n".join(lines) + "\n")
     stream.flush()
     return len(bad)

@@ -39,7 +39,8 @@ def input_error_message(e: BaseException, task_started: bool | None = None) -> s
         missing = str(e.missing_cfg_file or "")
         group, _, name = missing.rpartition("/")
         if group:
-            return f"{group}={name}: no such option; choose one of {', '.join(sorted(e.options))}"
+            return (f"{group}={name}: no such option; choose one of {', '.join(sorted(e.options))}"
+                    f"{_did_you_mean(name, e.options)}")
         return f"{_first_line(e)}; choose one of {', '.join(sorted(e.options))}"
     if isinstance(e, OverrideParseException):
         return f"cannot parse the override {e.override!r}: {_first_line(e.message)}"
@@ -59,11 +60,21 @@ def input_error_message(e: BaseException, task_started: bool | None = None) -> s
         return "; ".join(lines[:2])[:400]
     if isinstance(e, OSError) and not started:
         return f"cannot create or write the run folder: {e}"
+    if isinstance(e, RecursionError) and not started:  # os.makedirs of a folder thousands of levels deep
+        return "cannot create the run folder: nested too deep"
     if not started and isinstance(e, (ValueError, TypeError, KeyError)) and _raised_in(e, ("hydra", "omegaconf")):
         # Hydra's own checks of an override that its grammar accepted (e.g. `=1`: "Config group override
         # must be a string or a list")
         return f"invalid override: {_first_line(e) or type(e).__name__}"
     return None
+
+
+def _did_you_mean(name: str, options) -> str:
+    """``"; did you mean X?"`` for the closest option to a mistyped ``name`` (difflib), else ``""``."""
+    import difflib  # noqa: PLC0415
+
+    close = difflib.get_close_matches(name, sorted(options), n=1, cutoff=0.6)
+    return f"; did you mean {close[0]}?" if close else ""
 
 
 def _raised_in(e: BaseException, packages) -> bool:

@@ -23,7 +23,7 @@ from . import schemas  # noqa: F401 - registers the config schemas and resolvers
 from .cli_errors import input_error_message, mark_task_started
 from .console import silence, write_line
 from .execute import SUMMARY, RunFolderError, execute
-from .overrides import check_overrides, empty_dir_override, stray_tracking, tracking_without_backend
+from .overrides import argv_problem, check_overrides, empty_dir_override, stray_tracking, tracking_without_backend
 from .provenance import config_hash
 from .scene_pin import pin_scene
 
@@ -165,6 +165,11 @@ def _reported(summary: dict, out_dir: Path, multirun: bool) -> dict:
             "steps": summary["steps"], "wall_time_s": summary["wall_time_s"]}
 
 
+def _shortened(msg: str, limit: int = 600) -> str:
+    """A message cut to ``limit`` characters (Hydra repeats a refused value whole: a list of 10,000 elements)."""
+    return msg if len(msg) <= limit else f"{msg[:limit]}... ({len(msg)} characters)"
+
+
 def cli(hydra_main) -> None:
     """Run a ``@hydra.main`` function as the command line does: invalid input (a wrong option, key, type,
     value, interpolation or run folder) prints ONE line naming the key and exits 2; a crash prints its
@@ -174,6 +179,10 @@ def cli(hydra_main) -> None:
     if bad:
         print(f"navexp: invalid input: {bad}: must not be empty (the run would be written into the working "
               "folder)", file=sys.stderr)
+        sys.exit(2)
+    bad = argv_problem(sys.argv[1:])
+    if bad:
+        print(f"navexp: invalid input: {bad}", file=sys.stderr)
         sys.exit(2)
     os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra re-raises; the decision below is ours
     try:
@@ -191,5 +200,5 @@ def cli(hydra_main) -> None:
         if msg is None or user_full:
             traceback.print_exc()
             sys.exit(1 if msg is None else 2)
-        print(f"navexp: invalid input: {msg}", file=sys.stderr)
+        print(f"navexp: invalid input: {_shortened(msg)}", file=sys.stderr)
         sys.exit(2)

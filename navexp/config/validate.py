@@ -81,6 +81,9 @@ def _check_types(obj, tp, key):
     elif tp is int:
         _check(isinstance(obj, int) and not isinstance(obj, bool), key,
                f"must be an integer, got {type(obj).__name__} {obj!r}")
+        # every integer key within int64 (numpy and the kernels take them as C longs); keys with a tighter
+        # range check it below
+        _check(-2**63 <= obj < 2**63, key, f"must be within [-2^63, 2^63), got {obj}")
     elif tp is bool or tp is str:
         _check(isinstance(obj, tp), key, f"must be a {tp.__name__}, got {type(obj).__name__} {obj!r}")
     elif origin is typing.Union:
@@ -354,7 +357,7 @@ def _check_run_settings(cfg: Config) -> None:
     _check(cfg.avoid_hold_s >= 0, "avoid_hold_s", f"must be non-negative, got {cfg.avoid_hold_s}")
     _check(cfg.avoid_hold_s / cfg.env.T0 <= MAX_STEPS, "avoid_hold_s", f"more than {MAX_STEPS} steps")
     _check(cfg.rule1_lookahead_s >= 0, "rule1_lookahead_s", f"must be non-negative, got {cfg.rule1_lookahead_s}")
-    _check(cfg.log.viz_every >= 1, "log.viz_every", f"must be >= 1, got {cfg.log.viz_every}")
+    _check(1 <= cfg.log.viz_every <= MAX_STEPS, "log.viz_every", f"must be in [1, {MAX_STEPS}], got {cfg.log.viz_every}")
     _check(1 <= cfg.log.flush_every <= 10_000, "log.flush_every", f"must be in [1, 10000], got {cfg.log.flush_every}")
     _check(1024 <= cfg.log.chunk_size <= 64 * 2**20, "log.chunk_size", f"must be in [1 KiB, 64 MiB], got {cfg.log.chunk_size}")
 

@@ -110,7 +110,7 @@ def test_summary_counts_statuses_and_exit_3_names_the_failed_job(cli):
     err_line = next(ln for ln in out.splitlines() if ln.strip().startswith("error: job #1"))
     assert "seed=1" in err_line and "Not a directory" in err_line or "File exists" in err_line
     assert str(blocker) in err_line  # its folder
-    assert f"python -m navexp.analysis.aggregate {sweep}" in out
+    assert f"next: python -m navexp.analysis.report {sweep}" in out
     assert f"hydra.sweep.dir={sweep}" in out  # how to redo only the failed job
     assert "navexp sweep: 3/3 done, 1 failed" in r.stderr  # the plain progress line (not a terminal)
 
@@ -196,8 +196,9 @@ def test_sigusr2_ends_a_run_interrupted_with_its_true_step_count(tmp_path):
 
 @pytest.mark.slow
 def test_the_closing_next_command_runs_from_another_folder(tmp_path):
-    """The sweep's last line names the aggregation to run next; copied as printed into a shell in another
-    folder (not the repository root, where `analysis` is no importable module) it works."""
+    """The sweep's last line names the report to run next (not the aggregate's long table, issue 26); copied as
+    printed into a shell in another folder (not the repository root, where `analysis` is no importable module) it
+    works and writes the sweep's report."""
     sweep = tmp_path / "sw"
     r = run_cli(["-m", *SHORT, "env.t_max_s=0.2", "seed=0,1", f"hydra.sweep.dir={sweep}"], tmp_path, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
@@ -206,6 +207,7 @@ def test_the_closing_next_command_runs_from_another_folder(tmp_path):
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     cmd = nxt[0][len("next: "):].replace("python ", f"{sys.executable} ", 1)
+    assert " -m navexp.analysis.report " in cmd, cmd
     a = subprocess.run(cmd, shell=True, cwd=elsewhere, capture_output=True, text=True, timeout=300)
     assert a.returncode == 0, a.stderr[-2000:]
-    assert "2 runs" in a.stdout + a.stderr, a.stdout[-2000:]
+    assert (sweep / "report" / "report.md").is_file(), a.stdout[-2000:] + a.stderr[-2000:]
