@@ -75,20 +75,6 @@ def _one_line(e: BaseException) -> str:
     return msg or next((ln.strip() for ln in str(e).splitlines() if ln.strip()), type(e).__name__)
 
 
-def _check_values(overrides: Sequence[str]) -> None:
-    """navexp's checks of values Hydra would coerce (``rule1=True``, ``rule1=yes``), as a single run makes them."""
-    try:
-        from navexp.app.overrides import check_overrides  # noqa: PLC0415
-        from navexp.config.schema import ConfigError  # noqa: PLC0415
-    except ImportError:  # the sweeper used by another application
-        return
-    try:
-        check_overrides(list(overrides))
-    except ConfigError as e:
-        raise SweepRefused(f"navexp: invalid swept value {_culprit(overrides, str(e))}: {e} "
-                           "(sweep refused, no job started)") from None
-
-
 def _culprit(overrides: Sequence[str], message: str) -> str:
     """The override(s) of a job that the validation message ``key: ...`` points at, else all of them."""
     key = message.split(":", 1)[0].strip()
@@ -116,7 +102,6 @@ class NavexpBasicSweeper(BasicSweeper):
         compose = composer().compose if callable(composer) else (
             lambda o: cl.load_sweep_config(master_config=self.config, sweep_overrides=o))
         for overrides in sub:
-            _check_values(overrides)
             try:
                 sweep_cfg = compose(list(overrides))
             except (HydraException, OmegaConfBaseException) as e:

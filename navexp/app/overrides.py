@@ -63,9 +63,10 @@ def _key_text(line: str) -> str:
 
 def check_overrides(overrides) -> None:
     """Refuse command-line values that OmegaConf would silently coerce to a boolean (``yes``, ``on``, ``1``,
-    ``-5``, ``True``, ...): a boolean key takes ``true``, ``false`` or ``null`` only, lowercase as YAML's core
-    schema writes them. Raises ConfigError. Only the overrides of boolean keys are parsed (again, after Hydra):
-    a list of 10,000 elements for another key is not parsed a second time."""
+    ``-5``, ...): a boolean key takes ``true``, ``false`` or ``null`` only. Raises ConfigError. Only the
+    overrides of boolean keys are parsed (again, after Hydra): a list of 10,000 elements for another key is not
+    parsed a second time. (``True`` as typed is refused by :func:`argv_problem`: a sweep's job overrides are
+    Hydra's, which writes a swept ``true`` as ``True``.)"""
     bools = _all_bool_keys()
     for line in map(str, overrides):
         if _key_text(line) not in bools:
@@ -78,10 +79,7 @@ def check_overrides(overrides) -> None:
         for v in vals:
             if v is not None and not isinstance(v, bool):
                 raise ConfigError(f"{key}: must be true or false, got {v!r}")
-        words = re.findall(r"[A-Za-z_]\w*", line.split("=", 1)[1] if "=" in line else "")
-        for w in words:
-            if w not in ("true", "false", "null", "choice") and w.lower() in ("true", "false", "null"):
-                raise ConfigError(f"{key}: must be true or false (lowercase), got {w!r}")
+
 
 
 def stray_tracking(key: str) -> str:
@@ -167,7 +165,8 @@ def _callback_target_problem(key: str, value: str) -> str | None:
 def argv_problem(argv) -> str | None:
     """One line (``key: problem``) for a command-line argument that Hydra would accept and then fail on with a
     traceback, or take minutes over, else None (checked before Hydra parses anything; docs/running.md#cli-limits):
-    ``--cfg`` other than job/hydra/all, a list of more than MAX_OVERRIDE_LIST_ELEMENTS elements, a run folder on
+    ``--cfg`` other than job/hydra/all, a boolean not in lowercase (``rule1=True``: YAML's core schema and the
+    README say ``true``/``false``), a list of more than MAX_OVERRIDE_LIST_ELEMENTS elements, a run folder on
     /proc, /sys or /dev or more than MAX_RUN_DIR_DEPTH folders deep, a logging level that is not one, a
     ``hydra.job.env_copy`` variable that is not set, a callback ``_target_`` that does not import."""
     args = [str(a) for a in argv]
@@ -176,10 +175,15 @@ def argv_problem(argv) -> str | None:
             v = a.split("=", 1)[1] if "=" in a else (args[i + 1] if i + 1 < len(args) else "")
             if v not in ("job", "hydra", "all"):
                 return f"--cfg: {v!r} is not one of job, hydra, all"
+    bools = _all_bool_keys()
     for a in args:
         if a.startswith("-") or "=" not in a:
             continue
         key, value = _key_text(a), _value_text(a)
+        if key in bools:
+            for w in re.findall(r"[A-Za-z_]\w*", value):
+                if w not in ("true", "false", "null") and w.lower() in ("true", "false", "null"):
+                    return f"{key}: must be true or false (lowercase), got {w!r}"
         n = _list_elements(value)
         if n > MAX_OVERRIDE_LIST_ELEMENTS:
             return (f"{key}: a list of {n} elements on the command line (limit {MAX_OVERRIDE_LIST_ELEMENTS}); "

@@ -119,15 +119,21 @@ def test_navexp_does_not_parse_overrides_of_other_keys_again(monkeypatch):
     assert seen == ["rule1=false"]  # only the boolean key's override
 
 
-@pytest.mark.parametrize("value", ["True", "FALSE", "True,false", "false,True", "choice(true,False)", "Null"])
-def test_booleans_other_than_lowercase_true_false_are_refused_naming_the_key(value):
-    with pytest.raises(ConfigError, match=r"^rule1: must be true or false \(lowercase\), got '"):
-        ov.check_overrides([f"rule1={value}"])
+@pytest.mark.parametrize("argv", [["rule1=True"], ["tracker.limiter=FALSE"], ["-m", "rule1=True,false"],
+                                  ["-m", "rule1=false,True"], ["-m", "rule1=choice(true,False)"], ["rule1=Null"]])
+def test_booleans_other_than_lowercase_true_false_are_refused_naming_the_key(argv, monkeypatch, capsys):
+    code, err = refused(monkeypatch, capsys, argv)
+    key = argv[-1].split("=")[0]
+    assert code == 2 and len(err) == 1 and err[0].startswith(
+        f"navexp: invalid input: {key}: must be true or false (lowercase), got '"), (code, err)
 
 
-@pytest.mark.parametrize("value", ["true", "false", "true,false", "null"])
+@pytest.mark.parametrize("value", ["true", "false", "true,false", "null", "choice(true,false)"])
 def test_lowercase_booleans_are_accepted(value):
-    ov.check_overrides([f"rule1={value}", f"tracker.limiter={value}"])
+    assert ov.argv_problem([f"rule1={value}", f"tracker.limiter={value}"]) is None
+    ov.check_overrides([f"rule1={value}"] if "," not in value else [])
+    # a sweep's job overrides are Hydra's, which writes a swept true as True: accepted there
+    ov.check_overrides(["rule1=True", "tracker.limiter=False"])
 
 
 def _int_keys(obj, prefix=""):
@@ -214,15 +220,3 @@ def test_a_mistyped_option_inside_a_sweep_is_the_single_runs_line(tmp_path):
     assert why in lines[0] and "Could not find" not in lines[0], lines[0]
     assert not list((tmp_path / "sw").rglob("summary.json")), "a job ran"
 
-
-def test_a_sweep_refuses_a_non_lowercase_boolean_up_front(capsys):
-    """``-m rule1=True,false``: the sweeper's up-front check of its jobs refuses it as a single run does."""
-    from hydra_plugins.navexp_sweeper.navexp_sweeper import _check_values
-
-    _check_values(["rule1=true", "seed=1"])
-    with pytest.raises(SystemExit) as e:
-        _check_values(["seed=1", "rule1=True"])
-    assert e.value.code == 2
-    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
-    assert err == ["navexp: invalid swept value rule1=True: rule1: must be true or false (lowercase), got 'True' "
-                   "(sweep refused, no job started)"], err
