@@ -357,7 +357,8 @@ def _check_run_settings(cfg: Config) -> None:
     _check(cfg.avoid_hold_s >= 0, "avoid_hold_s", f"must be non-negative, got {cfg.avoid_hold_s}")
     _check(cfg.avoid_hold_s / cfg.env.T0 <= MAX_STEPS, "avoid_hold_s", f"more than {MAX_STEPS} steps")
     _check(cfg.rule1_lookahead_s >= 0, "rule1_lookahead_s", f"must be non-negative, got {cfg.rule1_lookahead_s}")
-    _check(1 <= cfg.log.viz_every <= MAX_STEPS, "log.viz_every", f"must be in [1, {MAX_STEPS}], got {cfg.log.viz_every}")
+    _check(1 <= cfg.log.viz_every <= MAX_STEPS, "log.viz_every",
+           f"must be >= 1 and at most {MAX_STEPS} (the longest episode's steps), got {cfg.log.viz_every}")
     _check(1 <= cfg.log.flush_every <= 10_000, "log.flush_every", f"must be in [1, 10000], got {cfg.log.flush_every}")
     _check(1024 <= cfg.log.chunk_size <= 64 * 2**20, "log.chunk_size", f"must be in [1 KiB, 64 MiB], got {cfg.log.chunk_size}")
 

@@ -182,7 +182,7 @@ def test_every_integer_key_has_a_range():
     assert not missed, missed
     cfg = copy.deepcopy(base)
     cfg.log.viz_every = 2**62  # within int64, beyond any run's steps
-    with pytest.raises(ConfigError, match=r"^log.viz_every: must be in \[1, 50000000\]"):
+    with pytest.raises(ConfigError, match=r"^log.viz_every: must be >= 1 and at most 50000000 "):
         validate(cfg)
 
 
