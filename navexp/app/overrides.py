@@ -81,7 +81,6 @@ def check_overrides(overrides) -> None:
                 raise ConfigError(f"{key}: must be true or false, got {v!r}")
 
 
-
 def stray_tracking(key: str) -> str:
     """Why the ``tracking.*`` override ``key`` (:func:`tracking_without_backend`'s) is refused, as ``key: message``."""
     return f"{key}: has no effect without tracking=mlflow (the default is tracking=none)"
