@@ -63,6 +63,18 @@ class SweepRefused(SystemExit):
         self.line = line
 
 
+def _one_line(e: BaseException) -> str:
+    """navexp's one line for a composition error (a mistyped option: the choices and a "did you mean"), else the
+    first line of Hydra's message."""
+    try:
+        from navexp.app.cli_errors import input_error_message  # noqa: PLC0415
+
+        msg = input_error_message(e, task_started=False)
+    except ImportError:  # the sweeper used by another application
+        msg = None
+    return msg or next((ln.strip() for ln in str(e).splitlines() if ln.strip()), type(e).__name__)
+
+
 def _culprit(overrides: Sequence[str], message: str) -> str:
     """The override(s) of a job that the validation message ``key: ...`` points at, else all of them."""
     key = message.split(":", 1)[0].strip()
@@ -93,7 +105,7 @@ class NavexpBasicSweeper(BasicSweeper):
             try:
                 sweep_cfg = compose(list(overrides))
             except (HydraException, OmegaConfBaseException) as e:
-                first = next((ln.strip() for ln in str(e).splitlines() if ln.strip()), type(e).__name__)
+                first = _one_line(e)
                 raise SweepRefused(f"navexp: invalid sweep, no job started: {first} "
                                    f"(job overrides: {' '.join(overrides)})") from None
             self._semantic_check(sweep_cfg, overrides)
