@@ -280,7 +280,12 @@ def main(argv=None) -> int:
     for f in args.folders:
         prog = None if args.quiet else (lambda k: _progress(k, k if k % 1000 else k, "summaries read")
                                         if k % 1000 == 0 else None)
-        res = update_dataset(f, args.dataset, progress=prog)
+        try:
+            res = update_dataset(f, args.dataset, progress=prog)
+        except OSError as e:  # a full disk, a read-only folder: one line; the previous dataset stays readable
+            print(f"analysis.aggregate: error: cannot write the dataset of {f}: {e.strerror or e}"
+                  f"{f' ({e.filename})' if e.filename else ''}", file=sys.stderr)
+            return 3
         print(f"dataset {res['dataset']}: {res['runs']} runs, {res['read']} summaries read, "
               f"{res['parts_written']} parts written, {res['parts_removed']} removed, {res['seconds']:.2f} s")
         frames.append(read_dataset(res["dataset"]))

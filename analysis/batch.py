@@ -17,8 +17,8 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
-from navexp.app.runfolder import (MAX_SUMMARY_DEPTH, STATUSES, SummaryError, check_override, parse_summary,
-                                  read_summary_bytes)
+from navexp.app.runfolder import (MAX_SUMMARY_DEPTH, STATUSES, STRING_METRICS, SummaryError, check_override,
+                                  parse_summary, read_summary_bytes)
 
 from .rows import experiment_of, rows_to_table, split_override, summary_row
 from .schema import (BASE_NAMES, BASE_TYPES, COUNT_METRICS, LIST_F64, LIST_STR, VALID_STATUSES, conform, convert,
@@ -32,6 +32,10 @@ _KEEP_TOP = ("status", "reason", "finished", "seed", "config_hash", "steps", "si
 _ARROW_ERRORS = (pa.ArrowInvalid, pa.ArrowNotImplementedError, pa.ArrowTypeError)
 _STRING = re.compile(rb'"(?:[^"\\]|\\.)*"', re.S)  # a JSON string, escapes included
 _OPENERS, _CLOSERS = np.frombuffer(b"[{", np.uint8), np.frombuffer(b"]}", np.uint8)
+#: a summary with more bytes, ``:`` or ``,`` than these (a run's has ~10 KB and ~350) is parsed alone, within
+#: the safe parser's limits (``navexp.app.runfolder``: all above these), and not by Arrow with the others
+_BATCH_MAX_BYTES, _BATCH_MAX_KEYS = 1 << 20, 4000
+_BIG_NUMBER = re.compile(rb"\d{19}|[eE][+-]?\d{3}")  # possibly beyond int64, or a float overflowing to inf
 _FEW_OPENERS = 512  # a summary with no more "[" and "{" cannot nest deep enough to harm Arrow's parser
 #: run folder, the folder it is counted under, its summary's stat and bytes as read
 Run = Tuple[str, str, Optional[os.stat_result], bytes]
@@ -136,10 +140,39 @@ def _accepted(raw: pa.Table) -> List[bool]:
     for k in ("metrics", "config", "versions", "plan"):
         require(k, pa.types.is_struct, null_ok=True)
     require("overrides", pa.types.is_list, _overrides_ok)
+    if "metrics" in raw.column_names and pa.types.is_struct(raw.column("metrics").type):
+        ok &= _metrics_ok(raw.column("metrics"))
     for f in raw.schema:  # the depth of the top-level object (1) and of its field
         if 1 + _depth(f.type) > MAX_SUMMARY_DEPTH:
             ok &= ~_bools(pc.is_valid(raw.column(f.name)))
     return ok.tolist()
+
+
+def _metric_type_ok(name: str, t: pa.DataType) -> bool:
+    """Would ``navexp.app.runfolder.check_metrics`` take every value of a metric column of type ``t``?"""
+    if pa.types.is_null(t) or pa.types.is_boolean(t) or _is_num_type(t):
+        return True
+    if pa.types.is_list(t):
+        v = t.value_type
+        return pa.types.is_null(v) or pa.types.is_boolean(v) or _is_num_type(v)
+    return pa.types.is_string(t) and name in STRING_METRICS
+
+
+def _metrics_ok(col: pa.ChunkedArray) -> np.ndarray:
+    """Per row: every metric a number, boolean, null or list of numbers (text only for the category metrics),
+    as ``check_metrics`` requires; a row holding a value of another type somewhere is False."""
+    ok = np.ones(len(col), dtype=bool)
+    stack = [("", col.combine_chunks() if isinstance(col, pa.ChunkedArray) else col)]
+    while stack:
+        prefix, arr = stack.pop()
+        for i, f in enumerate(arr.type):
+            sub = pc.struct_field(arr, [i])
+            name = f"{prefix}{f.name}"
+            if pa.types.is_struct(f.type):
+                stack.append((f"{name}.", sub))
+            elif not _metric_type_ok(name, f.type):
+                ok &= ~_bools(pc.is_valid(sub))
+    return ok
 
 
 def _bools(col) -> np.ndarray:
@@ -355,6 +388,9 @@ def _batch_line(raw: bytes) -> Optional[bytes]:
     data = raw.strip()
     if not data.startswith(b"{") or not data.endswith(b"}") or b"NaN" in data or b"Infinity" in data:
         return None
+    if len(data) > _BATCH_MAX_BYTES or data.count(b":") > _BATCH_MAX_KEYS or data.count(b",") > _BATCH_MAX_KEYS \
+            or _BIG_NUMBER.search(data):
+        return None  # beyond what a run writes: the safe parser's limits decide (keys, overrides, int64, ...)
     if data.count(b"[") + data.count(b"{") > _FEW_OPENERS and _nesting(data) > MAX_SUMMARY_DEPTH:
         return None  # (~100k levels crash the process)
     try:

@@ -32,6 +32,8 @@ import pyarrow as pa
 import pyarrow.dataset as pads
 import pyarrow.parquet as pq
 
+from navexp.app.jsonio import remove_quietly
+
 from .batch import build_table
 from .schema import SCHEMA_VERSION, conform, promote, unify
 from .summaries import JOBS, SKIP_DIRS, expected_jobs
@@ -61,14 +63,39 @@ def _schema_from_json(d: dict) -> pa.Schema:
 
 def _atomic_write_text(path: Path, text: str):
     tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    try:
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    except BaseException:  # a full disk: no temporary file left, the old file as it was
+        remove_quietly(tmp)
+        raise
 
 
 def _atomic_write_table(path: Path, table: pa.Table):
     tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    pq.write_table(table, tmp)
-    os.replace(tmp, path)
+    try:
+        pq.write_table(table, tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        remove_quietly(tmp)
+        raise
+
+
+#: the dataset's own JSON files (manifest, schema): a few KB a sweep; read as untrusted input all the same
+MAX_DATASET_JSON_BYTES = 64 * 2**20
+
+
+def _read_json(path: Path):
+    """The JSON file ``path`` of the dataset folder through the bounded reader (regular file, size, parse
+    limits), or None when it is absent or unusable (the dataset is then rebuilt from the summaries)."""
+    from navexp.base.boundedjson import loads_bounded  # noqa: PLC0415
+    from navexp.base.files import read_regular  # noqa: PLC0415
+
+    try:
+        return loads_bounded(read_regular(path, MAX_DATASET_JSON_BYTES).decode("utf-8"), max_depth=16,
+                             max_keys=10_000_000, max_items=20_000_000)
+    except (OSError, ValueError):
+        return None
 
 
 def _scan(root: Path) -> Dict[str, Dict[str, Tuple[int, ...]]]:
@@ -123,7 +150,11 @@ def dataset_schema(dataset_dir) -> Optional[pa.Schema]:
     p = Path(dataset_dir) / SCHEMA_FILE
     if not p.exists():
         return None
-    return _schema_from_json(json.loads(p.read_text()))
+    d = _read_json(p)
+    try:
+        return _schema_from_json(d) if d is not None else None
+    except (KeyError, TypeError, ValueError, pa.ArrowException):
+        return None
 
 
 def update_dataset(root, out=None, progress=None) -> dict:
@@ -136,7 +167,9 @@ def update_dataset(root, out=None, progress=None) -> dict:
     out = Path(out) if out is not None else root / DATASET_DIR
     out.mkdir(parents=True, exist_ok=True)
     man_path = out / MANIFEST
-    manifest = json.loads(man_path.read_text()) if man_path.exists() else {}
+    manifest = (_read_json(man_path) if man_path.exists() else None) or {}
+    if not isinstance(manifest, dict) or not isinstance(manifest.get("parts", {}), dict):
+        manifest = {}
     if manifest.get("root") not in (None, str(root)) or manifest.get("version") != SCHEMA_VERSION:
         manifest = {}  # another root or an older schema: rebuild
     parts: dict = manifest.get("parts", {})

@@ -161,6 +161,11 @@ def main(argv=None) -> int:
     except (FileNotFoundError, ValueError) as e:
         print(f"analysis.report: error: {e}", file=sys.stderr)
         return 2
+    except OSError as e:  # a full disk, a read-only folder: the staged report removed, the previous one kept
+        print(f"analysis.report: error: cannot write the report in {out}: {e.strerror or e}"
+              f"{f' ({e.filename})' if e.filename else ''}; the previous report (if any) is unchanged",
+              file=sys.stderr)
+        return 3
     except Interrupted as e:
         print(f"analysis.report: interrupted by {signal.Signals(e.signum).name}; the previous report in {out} "
               "(if any) is unchanged", file=sys.stderr)

@@ -111,16 +111,19 @@ _JOB_INDEX: dict = {}
 def check_logs(table: pa.Table) -> pa.Table:
     """Each valid run whose folder holds a ``run.mcap`` checked against it (``navexp.app.runfolder.log_mismatch``:
     complete, same number of ``/state`` messages as steps, same config hash and result); a run whose log does
-    not back its summary becomes invalid, the mismatch its reason. A run folder without a log (logging off,
-    or summaries copied without their logs) is not checked."""
+    not back its summary becomes invalid, the mismatch its reason: also one whose config has logging on
+    (``config.log.enabled`` true, as every summary ``navexp.run`` writes records) and whose ``run.mcap`` is
+    missing. A run with logging off is not checked, nor one whose summary records no config (a summary not
+    written by ``navexp.run``) when it has no log."""
     valid = table.column("valid").to_pylist()
     dirs = table.column("run_dir").to_pylist()
-    todo = [i for i, v in enumerate(valid) if v and os.path.lexists(os.path.join(dirs[i], "run.mcap"))]
+    enabled = (table.column("config.log.enabled").to_pylist() if "config.log.enabled" in table.column_names
+               else [None] * len(valid))
+    todo = [i for i, v in enumerate(valid) if v and enabled[i] is not False
+            and (enabled[i] is True or os.path.lexists(os.path.join(dirs[i], "run.mcap")))]
     if not todo:
         return table
     steps, chash, status = (table.column(c).to_pylist() for c in ("steps", "config_hash", "status"))
-    enabled = (table.column("config.log.enabled").to_pylist() if "config.log.enabled" in table.column_names
-               else [None] * len(valid))
     reason = table.column("reason").to_pylist()
     changed = False
     for i in todo:

@@ -64,6 +64,19 @@ def _job_dirs(config: DictConfig, hydra_context, job_overrides: Sequence[Sequenc
     return out
 
 
+def _refuse_escaping(dirs: Sequence[str], job_overrides: Sequence[Sequence[str]]) -> None:
+    """Refuse the sweep (ConfigError: exit 2, one line) when a job's folder would not be inside the sweep folder
+    (``navexp.app.pathsafe.job_dir_problem``), before any job starts."""
+    from navexp.app.pathsafe import job_dir_problem  # noqa: PLC0415
+    from navexp.config.schema import ConfigError  # noqa: PLC0415
+
+    for d, ovr in zip(dirs, job_overrides):
+        why = job_dir_problem(str(d))
+        if why:
+            raise ConfigError(f"hydra.sweep.subdir: the folder {str(d)[:120]!r} of the job "
+                              f"{' '.join(map(str, ovr))[:120]!r} {why}")
+
+
 def record_jobs(config: DictConfig, hydra_context, job_overrides: Sequence[Sequence[str]],
                 initial_job_idx: int, composer=None) -> None:
     """Add this launch's jobs to ``<hydra.sweep.dir>/jobs.json`` (see the module docstring). ``composer``: the
@@ -76,6 +89,12 @@ def record_jobs(config: DictConfig, hydra_context, job_overrides: Sequence[Seque
     sweep_dir = Path(str(config.hydra.sweep.dir))
     try:
         dirs = _job_dirs(config, hydra_context, job_overrides, initial_job_idx, composer)
+    except Exception as e:  # noqa: BLE001 - the list helps the analysis; the sweep runs without it
+        log.warning(f"could not record the job list in {sweep_dir}/jobs.json ({type(e).__name__}: {e}); "
+                    "analysis.aggregate will not see jobs that never started")
+        return
+    _refuse_escaping(dirs, job_overrides)
+    try:
         jobs = []
         for pos, (d, ovr) in enumerate(zip(dirs, job_overrides)):
             rel = os.path.normpath(d)

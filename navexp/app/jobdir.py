@@ -17,10 +17,20 @@ MAX_BYTES = 200  # < 255, leaving room for suffixes other tools add (``.tmp``, `
 HASH_HEX = 12
 
 
+#: characters percent-encoded in a job folder's name: a ``/`` in an override value (``env.name='x/../y'``)
+#: would make the name a path, out of the sweep folder (docs/running.md#path-safety); ``%`` itself, so the
+#: name stays unique; NUL, which no file name may hold
+_ENCODE = {"%": "%25", "/": "%2F", "\x00": "%00"}
+
+
 def job_dir_name(override_dirname: str, max_bytes: int = MAX_BYTES) -> str:
-    raw = str(override_dirname).encode()
+    """One folder name for the overrides ``override_dirname`` (see the module doc)."""
+    name = str(override_dirname)
+    if any(c in name for c in _ENCODE):
+        name = "".join(_ENCODE.get(c, c) for c in name)
+    raw = name.encode("utf-8", "surrogateescape")
     if len(raw) <= max_bytes:
-        return str(override_dirname)
+        return name
     digest = hashlib.sha256(raw).hexdigest()[:HASH_HEX]
     head = raw[:max_bytes - HASH_HEX - 1].decode("utf-8", errors="ignore")  # drops a cut multi-byte character
     return f"{head}~{digest}"

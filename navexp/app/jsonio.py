@@ -7,20 +7,32 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["write_json_atomic", "strict_json"]
+__all__ = ["write_json_atomic", "strict_json", "remove_quietly"]
 
 
 def write_json_atomic(path: Path, obj, fsync: bool = True) -> None:
     """Write JSON to a temporary file in the same folder, fsync (unless told not to), then rename."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "w") as fh:
-        json.dump(obj, fh, indent=2, sort_keys=False, default=_json_default, allow_nan=False)
-        fh.write("\n")
-        fh.flush()
-        if fsync:
-            os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "w") as fh:
+            json.dump(obj, fh, indent=2, sort_keys=False, default=_json_default, allow_nan=False)
+            fh.write("\n")
+            fh.flush()
+            if fsync:
+                os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:  # a full disk (ENOSPC), a signal: no temporary file left, the old file as it was
+        remove_quietly(tmp)
+        raise
+
+
+def remove_quietly(path) -> None:
+    """Remove ``path`` if it exists; never raises (the cleanup of a failed write)."""
+    try:
+        os.unlink(path)
+    except OSError:
+        pass
 
 
 def _json_default(o):

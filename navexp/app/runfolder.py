@@ -35,9 +35,19 @@ __all__ = ["LOCK", "RunFolderBusy", "lock_run_folder", "SummaryError", "read_sum
 LOCK = ".navexp.lock"
 SUMMARY = "summary.json"
 MCAP = "run.mcap"
-MAX_SUMMARY_BYTES = 64 * 2**20
+#: a navexp summary is ~10 KB (a generated scene's layout adds ~100 bytes per obstacle): 16 MiB is ample, and
+#: the parse of the largest one accepted costs well under 1 GiB (docs/outputs.md#summary-limits)
+MAX_SUMMARY_BYTES = 16 * 2**20
 MAX_SUMMARY_DEPTH = 64
+MAX_SUMMARY_KEYS = 100_000  # object keys in all (a summary has ~300)
+MAX_SUMMARY_VALUES = 2_000_000  # values in all (list items and object values)
+MAX_METRICS = 5_000  # metric values (nested ones counted one by one; a run records ~40)
+MAX_OVERRIDES = 5_000  # override strings (a sweep's job has a handful)
+#: the metrics that hold text (a category): every other metric is a number, a boolean, a list of numbers or
+#: null (undefined: the summary writer stores a NaN as null), never a string such as "NaN"
+STRING_METRICS = frozenset({"plan_status"})
 from navexp.base.status import STATUSES  # noqa: E402
+from navexp.base.boundedjson import JsonLimit, loads_bounded  # noqa: E402
 from navexp.base.files import TooLarge, read_fd  # noqa: E402
 from navexp.log.limits import NotRegularFile, open_regular_fd  # noqa: E402 - light: no MCAP library
 _KEY = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*(\.[A-Za-z0-9_\-]+|\[\d+\])*(@[A-Za-z0-9_.\-]+)?$")
@@ -133,31 +143,6 @@ def read_summary_bytes(path, max_bytes: int = MAX_SUMMARY_BYTES) -> Tuple[bytes,
         os.close(fd)
 
 
-def _max_depth(text: str, limit: int) -> None:
-    """Refuse JSON nested deeper than ``limit`` before parsing (the parser recurses)."""
-    depth, in_str, esc = 0, False, False
-    for ch in text:
-        if in_str:
-            if esc:
-                esc = False
-            elif ch == "\\":
-                esc = True
-            elif ch == '"':
-                in_str = False
-        elif ch == '"':
-            in_str = True
-        elif ch in "[{":
-            depth += 1
-            if depth > limit:
-                raise SummaryError(f"nested deeper than {limit} levels")
-        elif ch in "]}":
-            depth -= 1
-
-
-def _reject_constant(name):
-    raise ValueError(f"non-standard JSON constant {name}")
-
-
 def check_override(o) -> str:
     """An override string of a summary: ``key=value`` with a valid key (``+``/``++``/``~`` prefixes and
     ``group/option`` keys allowed). Returns it; raises :class:`SummaryError`."""
@@ -206,10 +191,12 @@ def parse_summary(raw: bytes) -> dict:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as e:
         raise SummaryError(f"not UTF-8 (byte {e.start})") from None
-    _max_depth(text, MAX_SUMMARY_DEPTH)
     try:
-        d = json.loads(text, parse_constant=_reject_constant)
-    except (ValueError, RecursionError) as e:
+        d = loads_bounded(text, max_depth=MAX_SUMMARY_DEPTH, max_keys=MAX_SUMMARY_KEYS,
+                          max_items=MAX_SUMMARY_VALUES)
+    except JsonLimit as e:
+        raise SummaryError(str(e)) from None
+    except ValueError as e:
         raise SummaryError(f"not valid JSON: {str(e).splitlines()[0][:120] if str(e) else type(e).__name__}") \
             from None
     if not isinstance(d, dict):
@@ -240,27 +227,65 @@ def parse_summary(raw: bytes) -> dict:
     ov = d.get("overrides", [])
     if not isinstance(ov, list):
         raise SummaryError("overrides: must be a list")
+    if len(ov) > MAX_OVERRIDES:
+        raise SummaryError(f"overrides: {len(ov)} of them, more than {MAX_OVERRIDES}")
     for o in ov:
         check_override(o)
+    if isinstance(d.get("metrics"), dict):
+        check_metrics(d["metrics"])
     return d
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float))  # (bool is an int: a yes/no metric such as reached_goal)
+
+
+def check_metrics(metrics: dict) -> None:
+    """Every metric a number, a boolean, null (undefined), a list of numbers and nulls, or an object of such
+    (one level per name part); text only for :data:`STRING_METRICS`; at most :data:`MAX_METRICS` values.
+    Raises :class:`SummaryError` naming the first metric that is not."""
+    stack, n = [("", metrics)], 0
+    while stack:
+        prefix, m = stack.pop()
+        for k, v in m.items():
+            n += 1
+            if n > MAX_METRICS:
+                raise SummaryError(f"metrics: more than {MAX_METRICS} values")
+            name = f"{prefix}{k}"
+            if v is None or _is_number(v):
+                continue
+            if isinstance(v, dict):
+                stack.append((f"{name}.", v))
+            elif isinstance(v, list) and all(x is None or _is_number(x) for x in v):
+                continue
+            elif isinstance(v, str) and name in STRING_METRICS:
+                continue
+            else:
+                raise SummaryError(f"metrics.{name[:80]}: {v!r:.40} is not a number (a metric is a number, a list "
+                                   "of numbers, or null when undefined)")
 
 
 # -- does a finished summary agree with its log? ---------------------------------------------------------------
 def log_mismatch(run_dir, summary: dict) -> Optional[str]:
     """Why ``summary`` (a finished run's) cannot be trusted against ``run_dir/run.mcap``, or None.
 
-    With logging off (``config.log.enabled`` false) there is no log to check. Otherwise the log must be
-    complete (footer present), hold ``summary['steps']`` ``/state`` messages, carry the summary's config hash
-    and the same result status."""
-    from navexp.log.reader import LogError, read_log_index  # noqa: PLC0415
+    With logging off (``config.log.enabled`` false) there is no log to check. Otherwise the log must exist,
+    be complete (footer present) and intact (its chunks CRC-checked: every one of a log up to 16 MiB, the last
+    16 MiB of a larger one: :func:`navexp.log.log_index.check_chunks`), hold ``summary['steps']`` ``/state``
+    messages, carry the summary's config hash and the same result status."""
+    from navexp.log.log_index import check_chunks, read_log_index  # noqa: PLC0415
+    from navexp.log.limits import LogError  # noqa: PLC0415
 
     cfg = summary.get("config") if isinstance(summary.get("config"), dict) else {}
     log_cfg = cfg.get("log") if isinstance(cfg.get("log"), dict) else {}
     if log_cfg.get("enabled", True) is False:
         return None
     p = Path(run_dir) / MCAP
+    if not os.path.lexists(p):
+        return f"no {MCAP} (the run's config has logging on)"
     try:
         idx = read_log_index(p)
+        check_chunks(p, idx)
     except LogError as e:
         return f"log unusable: {e}"
     n = idx.message_counts.get("/state", 0)
@@ -279,7 +304,9 @@ def log_mismatch(run_dir, summary: dict) -> Optional[str]:
 
 # -- the sweep's expected job list -----------------------------------------------------------------------------
 JOBS = "jobs.json"
-MAX_JOBS_BYTES = 64 * 2**20
+MAX_JOBS_BYTES = 64 * 2**20  # ~200 bytes a job: room for 300,000 jobs
+MAX_JOBS_KEYS = 1_000_000  # 3 a job
+MAX_JOBS_VALUES = 5_000_000
 
 
 def read_job_list(sweep_dir) -> list:
@@ -293,10 +320,10 @@ def read_job_list(sweep_dir) -> list:
         return []
     raw = read_summary_bytes(p, MAX_JOBS_BYTES)[0]
     try:
-        text = raw.decode("utf-8")
-        _max_depth(text, 8)
-        d = json.loads(text, parse_constant=_reject_constant)
-    except (UnicodeDecodeError, ValueError, RecursionError) as e:
+        d = loads_bounded(raw.decode("utf-8"), max_depth=8, max_keys=MAX_JOBS_KEYS, max_items=MAX_JOBS_VALUES)
+    except JsonLimit as e:
+        raise SummaryError(f"{JOBS}: {e}") from None
+    except (UnicodeDecodeError, ValueError) as e:
         raise SummaryError(f"{JOBS}: not valid JSON ({type(e).__name__})") from None
     jobs = d.get("jobs") if isinstance(d, dict) else None
     if not isinstance(jobs, list):

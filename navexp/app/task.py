@@ -175,6 +175,11 @@ def cli(hydra_main) -> None:
         print(f"navexp: invalid input: {bad}: must not be empty (the run would be written into the working "
               "folder)", file=sys.stderr)
         sys.exit(2)
+    from .pathsafe import unsafe_override  # noqa: PLC0415
+    bad = unsafe_override(sys.argv[1:])
+    if bad:  # before Hydra writes anything (docs/running.md#path-safety)
+        print(f"navexp: invalid input: {bad}", file=sys.stderr)
+        sys.exit(2)
     os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra re-raises; the decision below is ours
     try:
         hydra_main()

@@ -12,10 +12,15 @@ from dataclasses import dataclass
 from typing import Dict, Tuple
 
 from .limits import MAX_METADATA_RECORD_BYTES, MAX_SUMMARY_SECTION_BYTES, LogError, open_regular
-from .mcap_format import MAGIC, OP_CHANNEL, OP_FOOTER, OP_METADATA, OP_METADATA_INDEX, OP_STATISTICS
+from .mcap_format import (MAGIC, OP_CHANNEL, OP_CHUNK, OP_CHUNK_INDEX, OP_FOOTER, OP_METADATA, OP_METADATA_INDEX,
+                          OP_STATISTICS)
 from .records import ByteCursor
 
-__all__ = ["LogIndex", "read_log_index"]
+__all__ = ["LogIndex", "read_log_index", "check_chunks", "CHECK_ALL_CHUNKS_BYTES"]
+
+#: a log of at most this many bytes has every chunk CRC-checked by :func:`check_chunks`; a larger one its
+#: last chunks only, up to this many compressed bytes (the cost: one zstd decompression + CRC32 of that much)
+CHECK_ALL_CHUNKS_BYTES = 16 * 2**20
 
 _FOOTER_BYTES = 1 + 8 + 20  # opcode, length, summary start, summary offset start, summary CRC
 
@@ -28,6 +33,7 @@ class LogIndex:
     message_counts: Dict[str, int]  # topic -> messages, from the Statistics record
     run: Dict[str, str]  # the navexp.run metadata (config_hash, seed, ...)
     result: Dict[str, str]  # the navexp.result metadata (status, reason, steps)
+    chunks: Tuple[Tuple[int, int], ...] = ()  # (offset, length) of each chunk record, from the Chunk Indexes
 
 
 def read_log_index(path) -> LogIndex:
@@ -40,14 +46,17 @@ def read_log_index(path) -> LogIndex:
 
         size = os.fstat(fh.fileno()).st_size
         summ, s_start, so_start = _read_summary_section(fh, size, path)
-        channels, counts, meta_at = _parse_summary(summ, so_start - s_start, path)
+        channels, counts, meta_at, chunks = _parse_summary(summ, so_start - s_start, path)
         metas = _read_metadata_records(fh, meta_at, s_start, path)
+        for off, ln in chunks:
+            if off < len(MAGIC) or off + ln > s_start:
+                raise LogError(f"{path}: a chunk index points outside the data section")
     per_topic: Dict[str, int] = {}
     for cid, n in counts.items():
         topic = channels.get(cid, f"<channel {cid}>")
         per_topic[topic] = per_topic.get(topic, 0) + n
     return LogIndex(size=size, message_counts=per_topic, run=metas.get("navexp.run", {}),
-                    result=metas.get("navexp.result", {}))
+                    result=metas.get("navexp.result", {}), chunks=tuple(chunks))
 
 
 def _read_summary_section(fh, size: int, path):
@@ -83,6 +92,7 @@ def _parse_summary(summ: bytes, end: int, path):
     channels: Dict[int, str] = {}
     counts: Dict[int, int] = {}
     meta_at: Dict[str, Tuple[int, int]] = {}
+    chunks = []
     b = ByteCursor(summ, 0, end, "summary section")
     while b.i < b.end:
         op = b.u8()
@@ -106,7 +116,10 @@ def _parse_summary(summ: bytes, end: int, path):
         elif op == OP_METADATA_INDEX:
             off, ln = c.u64(), c.u64()
             meta_at[c.string()] = (off, ln)
-    return channels, counts, meta_at
+        elif op == OP_CHUNK_INDEX:
+            c.u64(), c.u64()  # message start and end time
+            chunks.append((c.u64(), c.u64()))
+    return channels, counts, meta_at, chunks
 
 
 def _read_metadata_records(fh, meta_at, s_start: int, path) -> Dict[str, Dict[str, str]]:
@@ -128,3 +141,34 @@ def _read_metadata_records(fh, meta_at, s_start: int, path) -> Dict[str, Dict[st
             raise LogError(f"{path}: metadata index of {name} points at another record")
         metas[name] = r.strmap()
     return metas
+
+
+def check_chunks(path, index: LogIndex, max_bytes: int = CHECK_ALL_CHUNKS_BYTES) -> None:
+    """CRC-check the chunks of a finished log (the Chunk Indexes of ``index``, from :func:`read_log_index`):
+    each is decompressed within its declared, capped size (:func:`navexp.log.records.open_chunk`) and its
+    records' CRC32 compared. Every chunk of a log within ``max_bytes``; of a larger one the last chunks, up to
+    ``max_bytes`` of them (the last one always). A log with messages and no Chunk Index is refused. Raises
+    :class:`LogError` naming the first chunk that fails."""
+    from .records import chunk_fields, open_chunk  # noqa: PLC0415
+
+    chunks = sorted(index.chunks)
+    if not chunks:
+        if sum(index.message_counts.values()):
+            raise LogError(f"{path}: messages but no chunk index")
+        return
+    todo, total = [], 0
+    for off, ln in reversed(chunks):
+        if todo and total + ln > max_bytes:
+            break
+        todo.append((off, ln))
+        total += ln
+    with open_regular(path) as fh:
+        for off, ln in reversed(todo):
+            fh.seek(off)
+            rec = fh.read(ln)
+            if len(rec) != ln or ln < 9 or rec[0] != OP_CHUNK or struct.unpack_from("<Q", rec, 1)[0] != ln - 9:
+                raise LogError(f"{path}: no chunk record at byte {off} (the chunk index disagrees)")
+            try:
+                open_chunk(*chunk_fields(ByteCursor(rec, 9, ln, "chunk")))
+            except LogError as e:
+                raise LogError(f"{path}: chunk at byte {off}: {e}") from None

@@ -1,0 +1,228 @@
+"""Hostile run folders beside good ones (issue 28 items 1-3): every tool that reads a run folder — aggregate,
+report and the sweep's skip-completed check — ends each case within 10 s and 1 GiB, with no traceback,
+exit <= 2, marks exactly the hostile run invalid with the reason, and still counts the good runs.
+
+The good runs come from one real two-job sweep (its ``env.name`` holds ``x/../../../ESCAPED``: the jobs must
+stay inside the sweep folder). Each hostile case is a copy of a good job with one thing broken.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import struct
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from conftest import run_cli
+
+GiB = 2**30
+MiB = 2**20
+
+# the measuring wrapper: runs a module as ``python -m`` would and prints its own peak RSS last on stderr
+WRAP = textwrap.dedent("""
+    import atexit, resource, runpy, sys
+    atexit.register(lambda: print(f"MAXRSS_KB {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}",
+                                  file=sys.stderr, flush=True))
+    mod = sys.argv[1]
+    sys.argv = [mod] + sys.argv[2:]
+    runpy.run_module(mod, run_name="__main__", alter_sys=True)
+""")
+
+
+def _first_chunk_middle(b: bytes) -> int:
+    i = 8
+    while i < len(b):
+        op, n = b[i], struct.unpack_from("<Q", b, i + 1)[0]
+        if op == 0x06:
+            return i + 9 + n // 2
+        i += 9 + n
+    raise AssertionError("no chunk in the log")
+
+
+def _break(case: str, job: Path) -> None:
+    p = job / "summary.json"
+    s = json.loads(p.read_text())
+    if case == "fifo":
+        p.unlink()
+        os.mkfifo(p)
+    elif case in ("dev-zero", "dev-urandom"):
+        p.unlink()
+        p.symlink_to("/dev/" + case[4:])
+    elif case == "metrics-20k":
+        s["metrics"].update({f"m{i}": float(i) for i in range(20_000)})
+    elif case == "overrides-100k":
+        s["overrides"] += [f"env.k{i}={i}" for i in range(100_000)]
+    elif case == "seed-2**70":
+        s["seed"] = 2**70
+    elif case == "valid-63MiB":
+        s["plan"]["big"] = [0.123456789012] * (63 * MiB // 16)
+    elif case == "valid-12MiB":
+        s["plan"]["big"] = [0.123456789012] * (12 * MiB // 16)
+    elif case == "metrics-NaN-strings":
+        s["metrics"] = {k: "NaN" for k in s["metrics"]}
+    elif case == "no-run.mcap":
+        (job / "run.mcap").unlink()
+    elif case == "flipped-chunk-byte":
+        b = bytearray((job / "run.mcap").read_bytes())
+        b[_first_chunk_middle(bytes(b))] ^= 0x40
+        (job / "run.mcap").write_bytes(bytes(b))
+    else:
+        raise AssertionError(case)
+    if not p.is_symlink() and p.is_file() and case not in ("no-run.mcap", "flipped-chunk-byte"):
+        p.write_text(json.dumps(s))
+
+
+#: case -> what the invalid row's reason says (None: the run stays valid)
+CASES = {
+    "fifo": "not a regular file",
+    "dev-zero": "not a regular file",
+    "dev-urandom": "not a regular file",
+    "metrics-20k": "metrics: more than 5000 values",
+    "overrides-100k": "overrides: 100",  # "100002 of them, more than 5000"
+    "seed-2**70": "outside int64",
+    "valid-63MiB": "larger than 16777216 bytes",
+    "valid-12MiB": None,  # within the 16 MiB cap: read, and counted
+    "metrics-NaN-strings": "is not a number",
+    "no-run.mcap": "no run.mcap",
+    "flipped-chunk-byte": "CRC mismatch",
+}
+
+
+@pytest.fixture(scope="module")
+def sweep(tmp_path_factory):
+    root = tmp_path_factory.mktemp("hostile_runs") / "a" / "b" / "c"
+    root.mkdir(parents=True)
+    sw = root / "sweep"
+    r = run_cli(["-m", "env=empty", "planner=straight", "env.t_max_s=0.5", "env.name='x/../../../ESCAPED'",
+                 "seed=0,1", f"hydra.sweep.dir={sw}", "hydra.launcher.n_jobs=1"], root, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    jobs = sorted(p.parent for p in sw.glob("*/summary.json"))
+    assert len(jobs) == 2, list(sw.iterdir())
+    for case in CASES:
+        dst = sw / f"case_{case.replace('*', 'x')}"
+        shutil.copytree(jobs[0], dst, symlinks=True)
+        _break(case, dst)
+    return root, sw, jobs
+
+
+def test_the_jobs_stay_inside_the_sweep_folder(sweep):
+    """``env.name='x/../../../ESCAPED'`` names one folder per job inside the sweep (it used to write both jobs
+    above the sweep folder); ``jobs.json`` lists them."""
+    root, sw, jobs = sweep
+    assert not list(root.parent.parent.rglob("ESCAPED*")), "a job escaped its sweep folder"
+    assert all(j.parent == sw and "x%2F..%2F" in j.name for j in jobs), jobs
+    listed = {j["dir"] for j in json.loads((sw / "jobs.json").read_text())["jobs"]}
+    assert listed == {j.name for j in jobs}
+
+
+def _measured(args, cwd, timeout=120):
+    r = subprocess.run([sys.executable, "-c", WRAP, *args], cwd=cwd, capture_output=True, text=True, timeout=timeout)
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    rss = [int(ln.split()[1]) * 1024 for ln in lines if ln.startswith("MAXRSS_KB ")]
+    return r, [ln for ln in lines if not ln.startswith("MAXRSS_KB ")], rss[-1] if rss else None
+
+
+def _rows(sw: Path) -> dict:
+    from analysis.dataset import read_dataset
+
+    df = read_dataset(sw / "_dataset")
+    return {Path(r).name: (bool(v), str(why)) for r, v, why in zip(df["run_dir"], df["valid"], df["reason"])}
+
+
+def _check_rows(rows: dict, jobs) -> None:
+    for j in jobs:
+        assert rows[j.name][0], (j.name, rows[j.name])  # the good runs beside the hostile ones still count
+    for case, why in CASES.items():
+        valid, reason = rows[f"case_{case.replace('*', 'x')}"]
+        if why is None:
+            assert valid, (case, reason)
+        else:
+            assert not valid and why in reason, (case, reason)
+
+
+def test_aggregate_marks_each_hostile_run_invalid_and_counts_the_good_ones(sweep):
+    root, sw, jobs = sweep
+    import time
+    t = time.monotonic()
+    r, err, rss = _measured(["navexp.analysis.aggregate", str(sw), "--quiet"], root)
+    took = time.monotonic() - t
+    assert r.returncode == 0, "\n".join(err)[-3000:]
+    assert "Traceback" not in r.stderr and not err, err
+    assert took < 10 * (len(CASES) + 2) and rss is not None and rss < GiB, (took, rss)
+    n_bad = sum(why is not None for why in CASES.values())
+    assert f"{len(CASES) + 2} runs, {len(CASES) + 2 - n_bad} valid, {n_bad} failed" in r.stdout, r.stdout[:3000]
+    fails = [ln for ln in r.stdout.splitlines() if ln.strip().startswith("FAILED ")]
+    assert len(fails) == n_bad and all(len(ln) < 1000 for ln in fails), fails  # one line per hostile run
+    _check_rows(_rows(sw), jobs)
+
+
+def test_each_hostile_run_alone_is_refused_in_time_and_memory(sweep, tmp_path):
+    """Each case alone beside the two good runs, through aggregate in a fresh process: within 10 s and 1 GiB."""
+    root, sw, jobs = sweep
+    import time
+    slow = {}
+    for case in CASES:
+        d = tmp_path / case.replace("*", "x")
+        d.mkdir()
+        for j in jobs:
+            os.symlink(j, d / j.name)
+        os.symlink(sw / f"case_{case.replace('*', 'x')}", d / "case")
+        t = time.monotonic()
+        r, err, rss = _measured(["navexp.analysis.aggregate", str(d), "--quiet", "--dataset", str(tmp_path / f"ds_{case}")],
+                                tmp_path)
+        took = time.monotonic() - t
+        assert r.returncode == 0 and not err, (case, err)
+        if took > 10 or rss is None or rss > GiB:
+            slow[case] = (took, rss)
+        assert "3 runs, " + ("3 valid" if CASES[case] is None else "2 valid") in r.stdout, (case, r.stdout[:2000])
+    assert not slow, slow
+
+
+def test_report_counts_the_good_runs_and_lists_the_hostile_ones(sweep, tmp_path):
+    root, sw, jobs = sweep
+    out = tmp_path / "report"
+    r, err, rss = _measured(["navexp.analysis.report", str(sw), "--no-logs", "-o", str(out)], root, timeout=300)
+    assert r.returncode == 0, "\n".join(err)[-3000:]
+    assert "Traceback" not in r.stderr and rss < GiB, rss
+    text = (out / "report.md").read_text()
+    for case, why in CASES.items():
+        if why is not None:
+            assert f"case_{case.replace('*', 'x')}" in text, case  # listed among the runs that do not count
+
+
+SKIP_DRIVER = textwrap.dedent("""
+    import json, resource, signal, sys, time
+    from pathlib import Path
+    from navexp.app.task import completed_summary
+    chash, out = sys.argv[1], {}
+    for d in sys.argv[2:]:
+        signal.alarm(10)  # each case within 10 s
+        t = time.monotonic()
+        out[Path(d).name] = [completed_summary(Path(d), chash) is not None, time.monotonic() - t]
+        signal.alarm(0)
+    out["_rss"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    print(json.dumps(out))
+""")
+
+
+def test_skip_completed_reruns_every_hostile_run_and_skips_the_good_ones(sweep):
+    """The sweep's skip-completed check (``navexp.app.task.completed_summary``, what a rerun calls for each job):
+    a hostile folder is redone, a good one skipped."""
+    root, sw, jobs = sweep
+    chash = json.loads((jobs[0] / "summary.json").read_text())["config_hash"]
+    dirs = [str(jobs[0])] + [str(sw / f"case_{c.replace('*', 'x')}") for c in CASES]
+    r = subprocess.run([sys.executable, "-c", SKIP_DRIVER, chash, *dirs], cwd=root, capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert out.pop("_rss") < GiB
+    assert out[jobs[0].name][0] is True
+    for case, why in CASES.items():
+        skipped, took = out[f"case_{case.replace('*', 'x')}"]
+        assert skipped is (why is None), (case, skipped)
+        assert took < 10, (case, took)
