@@ -238,11 +238,13 @@ def _mirror_once(summary: dict, job_dir: Path, sweep_dir: Optional[str], uri: st
 
 
 def _read_summary(job_dir: Path) -> Optional[dict]:
+    """The job's summary through the bounded reader (``navexp.app.runfolder.read_summary``); None if refused."""
+    from .runfolder import SummaryError, read_summary  # noqa: PLC0415
+
     try:
-        s = json.loads((job_dir / SUMMARY).read_text())
-    except (OSError, ValueError):
+        return read_summary(job_dir / SUMMARY)
+    except SummaryError:
         return None
-    return s if isinstance(s, dict) else None
 
 
 def mirror_job(job_dir: Path, uri: str, experiment: str, log_mcap: bool = False, timeout_s: float = 10.0,

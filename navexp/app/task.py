@@ -36,24 +36,33 @@ log = logging.getLogger("navexp")
 def _keep_hydra_files(out_dir: Path):
     """Hydra writes ``.hydra/*.yaml`` into the folder before the task can lock it; the lock holder puts its
     own back when it ends, so a second run refused at the lock cannot leave its config in the folder."""
+    from navexp.base.files import read_regular  # noqa: PLC0415 - bounded: regular files only, never a FIFO
+
     saved = {}
     hd = Path(out_dir) / ".hydra"
     for name in ("config.yaml", "hydra.yaml", "overrides.yaml"):
         try:
-            saved[name] = (hd / name).read_bytes()
-        except OSError:
+            saved[name] = read_regular(hd / name, MAX_HYDRA_FILE_BYTES)
+        except (OSError, ValueError):
             pass
     try:
         yield
     finally:
         for name, data in saved.items():
             try:
-                if (hd / name).read_bytes() != data:
+                if read_regular(hd / name, MAX_HYDRA_FILE_BYTES) != data:
                     tmp = hd / f".{name}.{os.getpid()}.tmp"
-                    tmp.write_bytes(data)
-                    os.replace(tmp, hd / name)
-            except OSError:
+                    try:
+                        tmp.write_bytes(data)
+                        os.replace(tmp, hd / name)
+                    except OSError:  # a full disk: no temporary file left
+                        tmp.unlink(missing_ok=True)
+                        raise
+            except (OSError, ValueError):
                 pass
+
+
+MAX_HYDRA_FILE_BYTES = 16 * 2**20  # a job's .hydra/*.yaml is a few KB
 
 
 def completed_summary(out_dir: Path, chash: str):
