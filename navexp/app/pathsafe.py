@@ -21,16 +21,16 @@ __all__ = ["MAX_NAME_BYTES", "name_problem", "relative_path_problem", "job_dir_p
 
 MAX_NAME_BYTES = 255  # a file name's limit on ext4, xfs, tmpfs, btrfs
 
-#: key -> what its value must be: a single file name, or a relative path that stays inside the folder
-_NAME_KEYS = {"hydra.job.name": "name"}
-_RELATIVE_KEYS = {"hydra.output_subdir": "relative", "hydra.sweep.subdir": "relative"}
+_NAME_KEYS = ("hydra.job.name",)  # a single file name
+_RELATIVE_KEYS = ("hydra.output_subdir", "hydra.sweep.subdir")  # a relative path that stays inside the folder
 _FOLDER_KEYS = ("hydra.run.dir", "hydra.sweep.dir", "cache_dir")
 
 
 def _long_component(path: str) -> Optional[str]:
     for part in path.split("/"):
         if len(part.encode("utf-8", "surrogateescape")) > MAX_NAME_BYTES:
-            return f"a path component of {len(part.encode('utf-8', 'surrogateescape'))} bytes (limit {MAX_NAME_BYTES})"
+            n = len(part.encode("utf-8", "surrogateescape"))
+            return f"a path component of {n} bytes (limit {MAX_NAME_BYTES})"
     return None
 
 
@@ -57,10 +57,7 @@ def relative_path_problem(value: str) -> Optional[str]:
 def job_dir_problem(rel: str) -> Optional[str]:
     """Why a job folder ``rel`` (``hydra.sweep.subdir`` resolved) is not a folder strictly inside the sweep
     folder, or None."""
-    why = relative_path_problem(rel)
-    if why is None and os.path.normpath(rel) in (".", ""):
-        why = None  # the sweep folder itself (an empty subdir: Hydra's own behaviour, kept)
-    return why
+    return relative_path_problem(rel)  # ("" is the sweep folder itself: Hydra's behaviour for an empty subdir)
 
 
 def unsafe_override(argv: Sequence[str]) -> Optional[str]:
