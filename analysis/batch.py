@@ -35,7 +35,10 @@ _OPENERS, _CLOSERS = np.frombuffer(b"[{", np.uint8), np.frombuffer(b"]}", np.uin
 #: a summary with more bytes, ``:`` or ``,`` than these (a run's has ~10 KB and ~350) is parsed alone, within
 #: the safe parser's limits (``navexp.app.runfolder``: all above these), and not by Arrow with the others
 _BATCH_MAX_BYTES, _BATCH_MAX_KEYS = 1 << 20, 4000
-_BIG_NUMBER = re.compile(rb"\d{19}|[eE][+-]?\d{3}")  # possibly beyond int64, or a float overflowing to inf
+#: digits -> "0", "." kept, every other byte -> " ": a run of 19 digits not after a "." (an integer possibly beyond
+#: int64; a float's fraction is after its ".") is then a plain substring search (a regex costs ~0.4 ms per
+#: summary); a float overflowing to inf is found on the parsed table
+_DIGIT_RUN = bytes(48 if 48 <= i <= 57 else 46 if i == 46 else 32 for i in range(256)), b" " + b"0" * 19
 _FEW_OPENERS = 512  # a summary with no more "[" and "{" cannot nest deep enough to harm Arrow's parser
 #: run folder, the folder it is counted under, its summary's stat and bytes as read
 Run = Tuple[str, str, Optional[os.stat_result], bytes]
@@ -142,6 +145,14 @@ def _accepted(raw: pa.Table) -> List[bool]:
     require("overrides", pa.types.is_list, _overrides_ok)
     if "metrics" in raw.column_names and pa.types.is_struct(raw.column("metrics").type):
         ok &= _metrics_ok(raw.column("metrics"))
+    for col in _flat(raw).columns:  # a float beyond the float range (1e999) read as inf: the safe parser refuses it
+        vals = pc.list_flatten(col) if pa.types.is_list(col.type) else col
+        if pa.types.is_floating(vals.type):
+            inf = _bools(pc.fill_null(pc.is_inf(vals), False))
+            if inf.any():
+                rows = (pc.list_parent_indices(col).to_numpy() if pa.types.is_list(col.type)
+                        else np.arange(len(inf)))
+                ok[np.unique(rows[inf])] = False
     for f in raw.schema:  # the depth of the top-level object (1) and of its field
         if 1 + _depth(f.type) > MAX_SUMMARY_DEPTH:
             ok &= ~_bools(pc.is_valid(raw.column(f.name)))
@@ -389,7 +400,7 @@ def _batch_line(raw: bytes) -> Optional[bytes]:
     if not data.startswith(b"{") or not data.endswith(b"}") or b"NaN" in data or b"Infinity" in data:
         return None
     if len(data) > _BATCH_MAX_BYTES or data.count(b":") > _BATCH_MAX_KEYS or data.count(b",") > _BATCH_MAX_KEYS \
-            or _BIG_NUMBER.search(data):
+            or _DIGIT_RUN[1] in data.translate(_DIGIT_RUN[0]):
         return None  # beyond what a run writes: the safe parser's limits decide (keys, overrides, int64, ...)
     if data.count(b"[") + data.count(b"{") > _FEW_OPENERS and _nesting(data) > MAX_SUMMARY_DEPTH:
         return None  # (~100k levels crash the process)
