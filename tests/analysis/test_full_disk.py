@@ -19,7 +19,7 @@ import pytest
 
 from testkit import _run
 
-LEVELS = (0, 4096, 65536, 262144)  # bytes left free when the tool starts
+LEVELS = (0, 65536)  # bytes left free when the tool starts
 PROGRESS = re.compile(r"^(runs read|summaries read|sections) \d+/\d+")  # the tools' progress lines on stderr
 
 

@@ -195,6 +195,10 @@ ALONE_DRIVER = textwrap.dedent("""
 """)
 
 
+#: the cases that cost time or memory if mishandled (the others are checked together above)
+ALONE = ("fifo", "dev-zero", "dev-urandom", "metrics-20k", "overrides-100k", "valid-63MiB", "valid-12MiB")
+
+
 @pytest.mark.slow
 def test_each_hostile_run_alone_is_refused_in_time_and_memory(sweep, tmp_path):
     """Each case alone beside the two good runs, through aggregate in a process of its own (forked from one
@@ -202,7 +206,7 @@ def test_each_hostile_run_alone_is_refused_in_time_and_memory(sweep, tmp_path):
     includes the ~0.3 GiB of the imported libraries), the good runs counted."""
     root, sw, jobs = sweep
     cases = {}
-    for case in CASES:
+    for case in ALONE:
         d = tmp_path / case.replace("*", "x")
         d.mkdir()
         for j in jobs + [sw / f"case_{case.replace('*', 'x')}"]:  # hard links: no copy of the big files
@@ -213,8 +217,8 @@ def test_each_hostile_run_alone_is_refused_in_time_and_memory(sweep, tmp_path):
     assert r.returncode == 0, r.stderr[-3000:]
     res = json.loads(r.stdout.strip().splitlines()[-1])
     bad = {}
-    for case, why in CASES.items():
-        o = res[case]
+    for case in ALONE:
+        why, o = CASES[case], res[case]
         want = "3 runs, " + ("3 valid" if why is None else "2 valid")
         if o["rc"] != 0 or o["stderr"].strip() or want not in o["stdout"] or o["cpu"] > 10 or o["rss"] > GiB:
             bad[case] = {k: (v[-500:] if isinstance(v, str) else v) for k, v in o.items()}
