@@ -136,6 +136,9 @@ def _build(df: pd.DataFrame, folders: Sequence, out_dir: Path, progress: bool, d
         if used_slugs[slug] > 1:
             slug += f"_{used_slugs[slug]}"
         write_section(lines, key, d, out_dir, verdicts, progress, draw_logs, slug)
+    from .tuning import find_studies, tuning_section  # noqa: PLC0415 - tuning studies (Optuna): their own section
+    for study in find_studies(folders):
+        lines += tuning_section(study)
     missing = [f"`{k}` — {TITLES[SECTION_OF_BUNDLE[k]]}" for k in ORDER if k not in present and k.startswith("fig")]
     if missing:
         lines += ["## Paper bundles without runs here", "",

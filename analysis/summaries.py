@@ -16,6 +16,7 @@ __all__ = ["SKIP_DIRS", "JOBS", "find_runs", "expected_jobs", "read_summary", "u
 
 SKIP_DIRS = (".hydra", "replay", "report", "_dataset")
 JOBS = "jobs.json"  # a sweep's expected jobs (navexp.app.runfolder.write_job_list)
+TRIAL = "trial.json"  # a sweep job that ran several episodes (objective.over): its episodes are the runs
 
 
 def find_runs(folder) -> List[Path]:
@@ -31,10 +32,11 @@ def find_runs(folder) -> List[Path]:
     for root, dirs, files in os.walk(folder):
         has_hydra = ".hydra" in dirs
         dirs[:] = sorted(d for d in dirs if d not in SKIP_DIRS and not d.startswith("."))
-        if "summary.json" in files or has_hydra:
+        if ("summary.json" in files or has_hydra) and TRIAL not in files:  # a trial: its runs are inside it
             out.add(Path(root))
         if JOBS in files:
-            out.update(Path(root) / d for d in expected_jobs(root))
+            out.update(Path(root) / d for d in expected_jobs(root)
+                       if not (Path(root) / d / TRIAL).is_file())
     return sorted(out)
 
 

@@ -35,18 +35,23 @@ class SweepInterrupted(SystemExit):
 
 
 def job_result(ret) -> Dict:
-    """The run's outcome from a Hydra JobReturn (a dict whatever happened)."""
+    """navexp's outcome of a job (a dict whatever happened): what a navexp launcher's JobReturn carries beside
+    the contract (``NavexpJobReturn.navexp``), else derived from a plain Hydra JobReturn."""
     from hydra.core.utils import JobStatus  # noqa: PLC0415
 
     if ret is None:
         return {"status": "interrupted", "reason": "not started", "finished": False}
+    side = getattr(ret, "navexp", None)
+    if isinstance(side, dict):
+        return side
     if ret.status == JobStatus.FAILED:
         return {"status": "error", "reason": f"{type(ret._return_value).__name__}: {ret._return_value}",
                 "out_dir": ret.working_dir}
     v = ret._return_value
-    if isinstance(v, dict):
+    if isinstance(v, dict) and "status" in v:
         return v
-    return {"status": "error", "reason": f"the task returned {v!r}", "out_dir": ret.working_dir}
+    # another application's task (or a number): it completed; navexp has no run status for it
+    return {"status": "completed", "reason": f"the task returned {v!r}", "out_dir": ret.working_dir}
 
 
 def _fmt_s(s: float) -> str:

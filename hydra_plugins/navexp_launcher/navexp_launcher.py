@@ -28,26 +28,28 @@ import sys
 import time
 from multiprocessing.connection import wait as mp_wait
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence
+from typing import List, Optional, Sequence
 
 from hydra.core.hydra_config import HydraConfig
 from hydra.core.singleton import Singleton
-from hydra.core.utils import JobReturn, JobStatus, configure_log, filter_overrides, run_job, setup_globals
+from hydra.core.utils import JobReturn, configure_log, filter_overrides, run_job, setup_globals
 from hydra.plugins.launcher import Launcher
 from hydra.types import HydraContext, TaskFunction
 from navexp.app.console import output_gone
-from omegaconf import DictConfig, open_dict
+from omegaconf import DictConfig, OmegaConf, open_dict
 
 from . import _run
 from ._compose import JobComposer
 from ._jobs import record_jobs
 from ._progress import Progress, SweepInterrupted, job_result, signal_name
+from ._result import NavexpJobReturn, navexp_job_return, outcome_of, unran_job_return
 
 log = logging.getLogger(__name__)
 
 __all__ = ["NavexpLauncher", "run_one_job"]
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+NOT_STARTED = {"status": "interrupted", "reason": "not started", "finished": False}
 
 
 def _death(exitcode: Optional[int]) -> str:
@@ -59,10 +61,12 @@ def _death(exitcode: Optional[int]) -> str:
 
 
 def run_one_job(composer: JobComposer, hydra_context: HydraContext, task_function: TaskFunction, idx: int,
-                overrides: Sequence[str], on_start=None, lean: bool = True) -> Dict:
+                overrides: Sequence[str], on_start=None, lean: bool = True) -> NavexpJobReturn:
     """Compose job ``idx`` and run it as Hydra's ``run_job`` does (``lean``: through
-    :func:`~hydra_plugins.navexp_launcher._run.run_job_lean`, else ``run_job`` itself); the run's outcome as a
-    dict (never raises)."""
+    :func:`~hydra_plugins.navexp_launcher._run.run_job_lean`, else ``run_job`` itself); its JobReturn as Hydra's
+    contract has it, navexp's outcome beside (:mod:`~hydra_plugins.navexp_launcher._result`), ready to be
+    pickled to the launching process. Never raises: a job that cannot even start is a FAILED JobReturn."""
+    sweep_config = None
     try:
         sweep_config = composer.compose(overrides)
         with open_dict(sweep_config):
@@ -76,12 +80,35 @@ def run_one_job(composer: JobComposer, hydra_context: HydraContext, task_functio
                 on_start(_run.job_output_dir(sweep_config))
             ret = run_job(hydra_context=hydra_context, config=sweep_config, task_function=task_function,
                           job_dir_key="hydra.sweep.dir", job_subdir_key="hydra.sweep.subdir")
-        out = dict(job_result(ret))
-        if ret.hydra_cfg is not None:
-            out.setdefault("out_dir", str(ret.hydra_cfg.hydra.runtime.output_dir))
-        return out
+        return navexp_job_return(ret, outcome_of(ret), for_transport=True)
     except Exception as e:  # noqa: BLE001 - a job that cannot even start is an error result, not a crash
-        return {"status": "error", "reason": f"{type(e).__name__}: {e}", "finished": False}
+        out = {"status": "error", "reason": f"{type(e).__name__}: {e}", "finished": False}
+        return unran_job_return(overrides, out, _split(sweep_config))
+
+
+def _split(sweep_config: Optional[DictConfig]):
+    """(the task's config, the hydra config) of a composed job config, as run_job hands them; (None, None)."""
+    if sweep_config is None:
+        return None, None
+    try:
+        return _run.task_config(sweep_config), OmegaConf.create({"hydra": sweep_config.hydra})
+    except Exception:  # noqa: BLE001
+        return None, None
+
+
+def compose_unran(composer: Optional[JobComposer], idx: int, overrides: Sequence[str]):
+    """(task config, hydra config) of job ``idx`` composed here, for the JobReturn of a job whose task never
+    returned; (None, None) when it cannot be composed."""
+    if composer is None:
+        return None, None
+    try:
+        cfg = composer.compose(list(overrides))
+        with open_dict(cfg):
+            cfg.hydra.job.id = f"{cfg.hydra.job.name}_{idx}"
+            cfg.hydra.job.num = idx
+        return _split(cfg)
+    except Exception:  # noqa: BLE001
+        return None, None
 
 
 # -- worker process ----------------------------------------------------------------------------------
@@ -106,7 +133,7 @@ def _worker_main(conn, state) -> None:
             break
         pos, idx, overrides = msg
         if stop["sig"] is not None:
-            conn.send(("done", pos, {"status": "interrupted", "reason": "not started", "finished": False}))
+            conn.send(("done", pos, None))  # not started
             continue
         result = run_one_job(composer, hydra_context, task_function, idx, overrides,
                              on_start=lambda d: conn.send(("start", pos, d)), lean=lean)
@@ -133,7 +160,7 @@ class _Sweep:
                  progress: Progress, stop_grace_s: float) -> None:
         self.ctx, self.state, self.progress, self.stop_grace_s = ctx, state, progress, stop_grace_s
         self.job_overrides, self.initial_job_idx = job_overrides, initial_job_idx
-        self.results: List[Optional[Dict]] = [None] * len(job_overrides)
+        self.results: List[Optional[JobReturn]] = [None] * len(job_overrides)
         self.todo = list(range(len(job_overrides)))
         self.todo.reverse()  # pop() from the end: jobs start in order
         self.workers: List[_Worker] = []
@@ -212,7 +239,7 @@ class _Sweep:
                     w.out_dir = payload
                 else:
                     self.results[pos] = payload
-                    self.progress.update(payload)
+                    self.progress.update(job_result(payload))
                     w.job = None
         except (EOFError, OSError):
             pass
@@ -231,7 +258,10 @@ class _Sweep:
         res = {"status": "interrupted", "finished": False, "reason": reason}
         if w.out_dir:
             res["out_dir"] = w.out_dir
-        self.results[pos] = res
+        composer = self.state[4]
+        self.results[pos] = unran_job_return(self.job_overrides[pos], res,
+                                             compose_unran(composer, self.initial_job_idx + pos,
+                                                           self.job_overrides[pos]))
         self.progress.update(res)
         log.warning(f"worker died: pid {w.proc.pid} {_death(w.proc.exitcode)} while running job "
                     f"#{self.initial_job_idx + pos} ({' '.join(filter_overrides(self.job_overrides[pos]))}); "
@@ -308,13 +338,8 @@ class NavexpLauncher(Launcher):
         sys.stderr.flush()
         sweep = _Sweep(ctx, state, job_overrides, initial_job_idx, progress, self.stop_grace_s)
         sweep.run(k)
-        rets = [self._job_return(job_overrides[pos], r) for pos, r in enumerate(sweep.results)]
+        rets = [r if r is not None else unran_job_return(job_overrides[pos], dict(NOT_STARTED))
+                for pos, r in enumerate(sweep.results)]
         if sweep.stop_sig is not None:
             raise SweepInterrupted(sweep.stop_sig, rets)
         return rets
-
-    @staticmethod
-    def _job_return(overrides, result: Optional[Dict]) -> JobReturn:
-        r = result if result is not None else {"status": "interrupted", "reason": "not started", "finished": False}
-        return JobReturn(overrides=list(overrides), working_dir=r.get("out_dir"), task_name=None,
-                         status=JobStatus.COMPLETED, _return_value=r)

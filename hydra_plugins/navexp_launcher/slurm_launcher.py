@@ -27,14 +27,16 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence
 
 from hydra.core.singleton import Singleton
-from hydra.core.utils import JobReturn, JobStatus, filter_overrides, setup_globals
+from hydra.core.utils import JobReturn, filter_overrides, setup_globals
 from hydra_plugins.hydra_submitit_launcher.submitit_launcher import LocalLauncher, SlurmLauncher
 from navexp.app.console import output_gone
+from omegaconf import OmegaConf
 
 from ._compose import JobComposer
 from ._jobs import record_jobs
-from ._progress import Progress, SweepInterrupted
-from .navexp_launcher import run_one_job
+from ._progress import Progress, SweepInterrupted, job_result
+from ._result import unran_job_return
+from .navexp_launcher import compose_unran, run_one_job
 
 log = logging.getLogger(__name__)
 
@@ -59,8 +61,9 @@ class _NavexpSubmitit:
         self.fast_compose, self.lean_jobs = fast_compose, lean_jobs
 
     # -- in the Slurm task ----------------------------------------------------------------------------
-    def __call__(self, chunk: List[Any], job_dir_key: str, singleton_state: Dict[type, Singleton]) -> List[Dict]:
-        """Run the jobs ``[(idx, overrides), ...]`` of one task; their outcomes (a dict each)."""
+    def __call__(self, chunk: List[Any], job_dir_key: str, singleton_state: Dict[type, Singleton]) -> List[Any]:
+        """Run the jobs ``[(idx, overrides), ...]`` of one task; their JobReturns (Hydra's contract, navexp's
+        outcome beside: :mod:`~hydra_plugins.navexp_launcher._result`)."""
         import submitit  # noqa: PLC0415 - lazy, as the plugin: keeps plugin discovery fast
 
         Singleton.set_state(singleton_state)
@@ -82,15 +85,15 @@ class _NavexpSubmitit:
             out = []
             for idx, overrides in chunk:
                 if stop["sig"] is not None:
-                    out.append({"status": "interrupted", "finished": False, "reason": "not started",
-                                "slurm_job": task_id})
+                    out.append(unran_job_return(overrides, {"status": "interrupted", "finished": False,
+                                                            "reason": "not started", "slurm_job": task_id}))
                     continue
-                res = run_one_job(composer, self.hydra_context, self.task_function, idx, overrides,
+                ret = run_one_job(composer, self.hydra_context, self.task_function, idx, overrides,
                                   lean=self.lean_jobs)
-                res["slurm_job"] = task_id
-                if stop["sig"] is None and res.get("status") == "interrupted":
+                ret.navexp["slurm_job"] = task_id
+                if stop["sig"] is None and ret.navexp.get("status") == "interrupted":
                     stop["sig"] = signal.SIGTERM  # the run layer took the signal: stop this task too
-                out.append(res)
+                out.append(ret)
             return out
         finally:
             for s, h in old.items():
@@ -103,8 +106,6 @@ class _NavexpSubmitit:
     def launch(self, job_overrides: Sequence[Sequence[str]], initial_job_idx: int) -> Sequence[JobReturn]:
         import submitit  # noqa: PLC0415
         from hydra_plugins.hydra_submitit_launcher.config import BaseQueueConf  # noqa: PLC0415
-        from omegaconf import OmegaConf  # noqa: PLC0415
-
         assert self.config is not None
         n = len(job_overrides)
         params = dict(self.params)
@@ -128,7 +129,7 @@ class _NavexpSubmitit:
             log.debug("\t#{} : {}".format(initial_job_idx + pos, " ".join(filter_overrides(ovr))))
         state = Singleton.get_state()
         jobs = executor.map_array(self, chunks, ["hydra.sweep.dir"] * len(chunks), [state] * len(chunks))
-        results: List[Optional[Dict]] = [None] * n
+        results: List[Optional[JobReturn]] = [None] * n
         progress = Progress(n, self.progress)
         stop = {"sig": None, "at": 0.0}
 
@@ -158,7 +159,7 @@ class _NavexpSubmitit:
                     del pending[ci]
                     for p, r in zip(range(ci * k, ci * k + len(chunks[ci])), self._chunk_results(j, chunks[ci])):
                         results[p] = r
-                        progress.update(r)
+                        progress.update(job_result(r))
                 if pending:
                     time.sleep(0.5)
         finally:
@@ -167,18 +168,18 @@ class _NavexpSubmitit:
             progress.close()
         for p in range(n):
             if results[p] is None:
-                results[p] = {"status": "interrupted", "finished": False, "reason": "not started",
-                              "slurm_job": jobs[p // k].job_id}
-        rets = [JobReturn(overrides=list(job_overrides[p]), working_dir=results[p].get("out_dir"),
-                          status=JobStatus.COMPLETED, _return_value=results[p]) for p in range(n)]
+                results[p] = unran_job_return(job_overrides[p], {"status": "interrupted", "finished": False,
+                                                                 "reason": "not started",
+                                                                 "slurm_job": jobs[p // k].job_id})
+        rets = list(results)
         if stop["sig"] is not None:
             raise SweepInterrupted(stop["sig"], rets)
         return rets
 
-    def _chunk_results(self, job, chunk) -> List[Dict]:
+    def _chunk_results(self, job, chunk) -> List[JobReturn]:
         try:
             out = job.result()
-            if isinstance(out, list) and len(out) == len(chunk):
+            if isinstance(out, list) and len(out) == len(chunk) and all(isinstance(r, JobReturn) for r in out):
                 return out
             why = f"returned {type(out).__name__} instead of {len(chunk)} results"
         except Exception as e:  # noqa: BLE001 - UncompletedJobError, FailedJobError...
@@ -194,14 +195,18 @@ class _NavexpSubmitit:
         for idx, overrides in chunk:
             r = {"status": "error", "finished": False, "slurm_job": job.job_id,
                  "reason": f"Slurm job {job.job_id} ended {state} without a result ({why}); log {job.paths.stderr}"}
-            try:
-                cfg = composer.compose(overrides)
+            cfgs = compose_unran(composer, idx, overrides)
+            if cfgs[1] is not None:
                 from hydra.core.hydra_config import HydraConfig  # noqa: PLC0415
-                HydraConfig.instance().set_config(cfg)
-                r["out_dir"] = str(Path(str(cfg.hydra.sweep.dir)) / str(cfg.hydra.sweep.subdir))
-            except Exception:  # noqa: BLE001
-                pass
-            res.append(r)
+                before = HydraConfig.instance().cfg
+                try:  # the job's folder, as the task would have resolved it
+                    HydraConfig.instance().cfg = cfgs[1]
+                    r["out_dir"] = str(Path(str(cfgs[1].hydra.sweep.dir)) / str(cfgs[1].hydra.sweep.subdir))
+                except Exception:  # noqa: BLE001
+                    pass
+                finally:
+                    HydraConfig.instance().cfg = before
+            res.append(unran_job_return(overrides, r, cfgs))
         return res
 
 

@@ -37,7 +37,7 @@ from omegaconf.errors import OmegaConfBaseException
 from hydra_plugins.navexp_launcher._progress import (EXIT_FAILED_JOBS, SweepInterrupted, job_result,
                                                       signal_name, summarise)
 
-__all__ = ["NavexpBasicSweeper", "NavexpBasicSweeperConf", "covering_subset", "SweepRefused"]
+__all__ = ["NavexpBasicSweeper", "NavexpBasicSweeperConf", "covering_subset", "SweepRefused", "check_batch"]
 
 log = logging.getLogger(__name__)
 
@@ -79,25 +79,35 @@ def _culprit(overrides: Sequence[str], message: str) -> str:
     return " ".join(hits) if hits else " ".join(overrides)
 
 
+def check_batch(hydra_context, launcher, config, batch: Sequence[Sequence[str]]) -> List[Any]:
+    """Compose the jobs of a covering subset of ``batch`` and validate each semantically (navexp's
+    ``validate``); :class:`SweepRefused` (one line, exit 2) at the first invalid one. Returns the composed
+    configs (with their hydra node). Used by every navexp sweeper before its first job."""
+    cl = hydra_context.config_loader
+    sub = covering_subset(batch)
+    t0 = time.perf_counter()
+    # navexp's launchers hand out their JobComposer (the same configs as load_sweep_config, tested): its
+    # templates made here are the ones the forked workers then start from (composed once, in the parent)
+    composer = getattr(launcher, "job_composer", None)
+    compose = composer().compose if callable(composer) else (
+        lambda o: cl.load_sweep_config(master_config=config, sweep_overrides=o))
+    out = []
+    for overrides in sub:
+        try:
+            sweep_cfg = compose(list(overrides))
+        except (HydraException, OmegaConfBaseException) as e:
+            first = next((ln.strip() for ln in str(e).splitlines() if ln.strip()), type(e).__name__)
+            raise SweepRefused(f"navexp: invalid sweep, no job started: {first} "
+                               f"(job overrides: {' '.join(overrides)})") from None
+        NavexpBasicSweeper._semantic_check(sweep_cfg, overrides)
+        out.append(sweep_cfg)
+    log.debug(f"checked {len(sub)} of {len(batch)} jobs up front in {time.perf_counter() - t0:.2f} s")
+    return out
+
+
 class NavexpBasicSweeper(BasicSweeper):
     def validate_batch_is_legal(self, batch: Sequence[Sequence[str]]) -> None:
-        cl = self.hydra_context.config_loader
-        sub = covering_subset(batch)
-        t0 = time.perf_counter()
-        # navexp's launchers hand out their JobComposer (the same configs as load_sweep_config, tested): its
-        # templates made here are the ones the forked workers then start from (composed once, in the parent)
-        composer = getattr(self.launcher, "job_composer", None)
-        compose = composer().compose if callable(composer) else (
-            lambda o: cl.load_sweep_config(master_config=self.config, sweep_overrides=o))
-        for overrides in sub:
-            try:
-                sweep_cfg = compose(list(overrides))
-            except (HydraException, OmegaConfBaseException) as e:
-                first = next((ln.strip() for ln in str(e).splitlines() if ln.strip()), type(e).__name__)
-                raise SweepRefused(f"navexp: invalid sweep, no job started: {first} "
-                                   f"(job overrides: {' '.join(overrides)})") from None
-            self._semantic_check(sweep_cfg, overrides)
-        log.debug(f"checked {len(sub)} of {len(batch)} jobs up front in {time.perf_counter() - t0:.2f} s")
+        check_batch(self.hydra_context, self.launcher, self.config, batch)
 
     @staticmethod
     def _semantic_check(sweep_cfg, overrides: Sequence[str]) -> None:

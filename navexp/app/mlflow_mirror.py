@@ -310,6 +310,9 @@ class MlflowCallback(Callback):
             except Exception:  # noqa: BLE001 - the job raised: its summary (if any) says so
                 ret = None
         job_dir = Path(OmegaConf.select(config, "hydra.runtime.output_dir") or ".")
+        if not isinstance(ret, dict):  # an objective's number: the run's outcome is kept beside it
+            from .task import peek_result  # noqa: PLC0415
+            ret = peek_result(job_dir)
         multirun = OmegaConf.select(config, "hydra.mode")
         sweep_dir = None
         if str(multirun).endswith("MULTIRUN"):

@@ -27,9 +27,35 @@ from .overrides import check_overrides, empty_dir_override, stray_tracking, trac
 from .provenance import config_hash
 from .scene_pin import pin_scene
 
-__all__ = ["run_task", "cli", "completed_summary"]
+__all__ = ["run_task", "cli", "completed_summary", "pop_result", "peek_result", "TrialFailed", "TRIAL"]
 
 log = logging.getLogger("navexp")
+
+#: the navexp outcome of each job this process ran (status, reason, out_dir, skipped...), by its folder: what the
+#: task returns to Hydra is the contract's return value (the result dict, or the objective's number); navexp's
+#: launchers read the outcome here, beside it (pop_result), for the sweep's summary and exit code
+_RESULTS: dict = {}
+TRIAL = "trial.json"  # a trial's objective and its episodes, in the folder of a job that ran objective.over
+
+
+class TrialFailed(RuntimeError):
+    """A sweep job with an objective whose episode ended ``error`` or ``interrupted``: the job FAILS (Hydra's
+    JobStatus.FAILED), so a sweeper (Optuna) records the trial as failed, never as a value."""
+
+
+def pop_result(out_dir) -> dict | None:
+    """The navexp outcome of the job that ran in ``out_dir`` in this process (removed), else None."""
+    return _RESULTS.pop(os.path.abspath(str(out_dir)), None)
+
+
+def peek_result(out_dir) -> dict | None:
+    """:func:`pop_result` without removing it (the job-end callbacks)."""
+    return _RESULTS.get(os.path.abspath(str(out_dir)))
+
+
+def _keep(out_dir: Path, result: dict) -> dict:
+    _RESULTS[os.path.abspath(str(out_dir))] = result
+    return result
 
 
 @contextlib.contextmanager
@@ -106,8 +132,10 @@ def _checked_input(cfg: DictConfig, hc, overrides, multirun: bool):
     return resolved, None
 
 
-def run_task(cfg: DictConfig) -> dict | None:
-    """Hydra task: compose → dataclasses → :func:`navexp.app.execute.execute`."""
+def run_task(cfg: DictConfig):
+    """Hydra task: compose → dataclasses → :func:`navexp.app.execute.execute`. Returns the run's result dict, or
+    with ``objective.name`` set the objective's number over the job's episodes (:func:`_run_trial`); the
+    result dict is kept for navexp's launchers either way (:func:`pop_result`)."""
     mark_task_started()
     hc = HydraConfig.get()
     out_dir = Path(hc.runtime.output_dir)
@@ -115,9 +143,106 @@ def run_task(cfg: DictConfig) -> dict | None:
     multirun = hc.mode == RunMode.MULTIRUN
     resolved, refusal = _checked_input(cfg, hc, overrides, multirun)
     if refusal is not None:
-        return _refused(*refusal, multirun)
+        return _failed_trial(cfg, out_dir, _refused(*refusal, multirun), multirun)
+    experiment = hc.runtime.choices.get("experiment")
+    if OmegaConf.select(cfg, "objective.name") is not None:
+        return _run_trial(cfg, out_dir, overrides, resolved, experiment, multirun)
     pin_scene(resolved, cfg)  # a file scene's sha256 into the config (and so into its hash) before it is hashed
-    return _run_in_folder(cfg, out_dir, overrides, resolved, hc.runtime.choices.get("experiment"), multirun)
+    return _keep(out_dir, _run_in_folder(cfg, out_dir, overrides, resolved, experiment, multirun))
+
+
+def _failed_trial(cfg: DictConfig, out_dir: Path, result: dict, multirun: bool):
+    """A refused job: its result dict, or with an objective (in a sweep) :class:`TrialFailed`."""
+    _keep(out_dir, dict(result, out_dir=str(out_dir)))
+    if OmegaConf.select(cfg, "objective.name") is not None and multirun:
+        raise TrialFailed(f"trial failed: {result.get('reason')}")
+    return result
+
+
+def _set_key(container: dict, key: str, value) -> None:
+    *head, last = key.split(".")
+    for k in head:
+        container = container[k]
+    container[last] = value
+
+
+def _run_trial(cfg: DictConfig, out_dir: Path, overrides, resolved: dict, experiment, multirun: bool) -> float:
+    """The job's episodes (one, or one per combination of ``objective.over``, each in ``out_dir/<key=value,...>``
+    with its own summary, skip-completed as any run) and the objective over them
+    (:func:`navexp.config.objective.aggregate`), written to ``out_dir/trial.json``. An episode that ends
+    ``error`` or ``interrupted`` stops the trial: :class:`TrialFailed` in a sweep."""
+    import copy  # noqa: PLC0415
+
+    from navexp.config.objective import RESULTS, aggregate, combinations, direction_of, parse_over  # noqa: PLC0415
+    from .jobdir import job_dir_name  # noqa: PLC0415
+    from .jsonio import write_json_atomic  # noqa: PLC0415
+    from .runfolder import SummaryError, read_summary  # noqa: PLC0415
+
+    name = str(cfg.objective.name)
+    try:
+        combos = combinations(parse_over(list(cfg.objective.over)))
+    except ValueError as e:
+        return _failed_trial(cfg, out_dir, _refused(f"navexp: invalid config: {e}", {"status": "error",
+                             "reason": f"invalid config: {e}"}, multirun), multirun)
+    nested = bool(cfg.objective.over)
+    episodes, runs = [], []
+    failed = None
+    for combo in combos:
+        ovr = [f"{k}={v}" for k, v in combo.items()]
+        if nested:
+            sub_cfg, sub_res = copy.deepcopy(cfg), copy.deepcopy(resolved)
+            for k, v in combo.items():
+                OmegaConf.update(sub_cfg, k, v, merge=False)
+                _set_key(sub_res, k, v)
+            sub_dir = out_dir / job_dir_name(",".join(ovr))
+        else:
+            sub_cfg, sub_res, sub_dir = cfg, resolved, out_dir
+        pin_scene(sub_res, sub_cfg)
+        res = last = _run_in_folder(sub_cfg, sub_dir, list(overrides) + ovr, sub_res, experiment, multirun)
+        runs.append({"dir": os.path.relpath(sub_dir, out_dir), "status": res.get("status"),
+                     "skipped": bool(res.get("skipped"))})
+        if res.get("status") not in RESULTS:
+            failed = res
+            break
+        try:
+            s = read_summary(sub_dir / SUMMARY)
+        except SummaryError as e:
+            failed = {"status": "error", "reason": f"cannot read the episode's summary: {e}"}
+            break
+        episodes.append({"status": s["status"], "metrics": s.get("metrics") or {},
+                         "t_max_s": sub_res["env"]["t_max_s"]})
+    value = None
+    if failed is None:
+        try:
+            value = aggregate(name, episodes)
+        except ValueError as e:
+            failed = {"status": "error", "reason": f"objective {name}: {e}"}
+    trial = {"objective": name, "direction": direction_of(name), "value": value, "episodes": len(combos),
+             "over": list(cfg.objective.over), "runs": runs,
+             "status": "ok" if failed is None else failed.get("status", "error"),
+             "reason": None if failed is None else failed.get("reason")}
+    if nested:
+        try:
+            write_json_atomic(out_dir / TRIAL, trial)
+        except OSError as e:
+            log.warning("cannot write %s: %s", out_dir / TRIAL, e)
+    if failed is not None:
+        where = f" (episode {runs[-1]['dir']})" if nested and runs else ""
+        result = {"status": failed.get("status", "error"), "reason": f"{failed.get('reason')}{where}",
+                  "out_dir": str(out_dir), "finished": False}
+        _keep(out_dir, result)
+        if multirun:
+            raise TrialFailed(f"trial failed: {result['status']}: {result['reason']}")
+        return result  # (a single run that failed has exited already)
+    line = f"navexp: objective {name} = {value:.6g} over {len(combos)} episode(s); folder: {out_dir}"
+    log.info(line)
+    write_line(line)
+    if nested:
+        _keep(out_dir, {"status": "ok", "reason": f"objective {name} = {value:.6g} over {len(combos)} episodes",
+                        "out_dir": str(out_dir), "objective": value, "skipped": all(r["skipped"] for r in runs)})
+    else:  # one episode: its own result, the objective beside
+        _keep(out_dir, dict(last, objective=value))
+    return value
 
 
 def _run_in_folder(cfg: DictConfig, out_dir: Path, overrides, resolved: dict, experiment, multirun: bool):
@@ -176,6 +301,14 @@ def cli(hydra_main) -> None:
               "folder)", file=sys.stderr)
         sys.exit(2)
     os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra re-raises; the decision below is ours
+    # hydra/sweeper=navexp_optuna: hydra-optuna-sweeper 1.3.0 passes TPESampler arguments deprecated in optuna 4.x
+    # and builds optuna 2's distribution classes (deprecated in 3.0, kept until 6: the tune extra pins optuna<6);
+    # these known deprecations of the pinned pair are silenced so a sweep's stderr keeps its own lines (set here:
+    # Hydra scans its plugins inside warnings.catch_warnings, which drops a filter set at their import)
+    import warnings  # noqa: PLC0415
+    warnings.filterwarnings("ignore", message=r"`\w+` has been deprecated in v4\.", category=FutureWarning)
+    warnings.filterwarnings("ignore", message=r"\w*Distribution has been deprecated in v3\.0\.0",
+                            category=FutureWarning)
     try:
         hydra_main()
     except SystemExit:

@@ -14,6 +14,7 @@ from typing import List, Optional
 
 from navexp.avoider.params import AvoiderParams
 from .budget import BudgetConf
+from .objective import ObjectiveConf
 from navexp.scenario.layouts import KINDS as LAYOUT_KINDS
 from navexp.planner.params import PlannerParams
 from navexp.scenario.sources import SCENE_SOURCES
@@ -162,8 +163,8 @@ class TrackingConf:
 RESERVED_TAGS = ("experiment", "status", "reason", "git_commit", "config_hash", "sweep_dir", "job_dir", "tags")
 MAX_TAGS, MAX_TAG_LEN, MAX_NOTES_LEN = 100, 100, 8000  # 8000: MLflow's longest tag value (the notes)
 #: Top-level keys that change no result and are left out of the config hash (skip-completed compares it):
-#: reruns, the planner cache, labels and the tracker mirror.
-UNHASHED_KEYS = ("force", "cache_dir", "tags", "notes", "tracking", "budget")
+#: reruns, the planner cache, labels, the tracker mirror and the objective a sweeper reads.
+UNHASHED_KEYS = ("force", "cache_dir", "tags", "notes", "tracking", "budget", "objective")
 
 
 @dataclass
@@ -196,6 +197,9 @@ class Config:
     tags: List[str] = field(default_factory=list)
     notes: str = ""
     tracking: TrackingConf = field(default_factory=TrackingConf)
+    # what the task returns to a sweeper (a number for Optuna & co.) and the episodes of one trial; changes no
+    # episode (not in the config hash): navexp.config.objective, docs/running.md#objective
+    objective: ObjectiveConf = field(default_factory=ObjectiveConf)
 
 
 def with_scene(cfg: Config) -> Config:

@@ -170,6 +170,7 @@ def validate(cfg: Config) -> Config:
     again), or ``cfg`` itself when it sets no scene. The checks after the scene's see the generated scene."""
     _check_types(cfg, type(cfg), "")
     _all_numbers_finite(cfg, "")
+    orig = cfg
     _check_variant_names(cfg)  # first: the other checks assume them
     _check_workspace(cfg.env)
     _check_env_parts(cfg.env)
@@ -197,7 +198,36 @@ def validate(cfg: Config) -> Config:
     _check_cache_dir(cfg.cache_dir)
     _check_run_settings(cfg)
     _check_budget(cfg)  # last: the estimate relies on the checks above
+    _check_objective(orig, cfg)
     return cfg
+
+
+def _check_objective(orig: Config, cfg: Config) -> None:
+    """``objective``: a known name with its own direction (:func:`navexp.config.objective.check_objective`);
+    barn_score only on a scene with a reference path; every value of ``objective.over`` set on the trial's
+    config (one key at a time, the others at the trial's values) passes :func:`validate`."""
+    from dataclasses import replace  # noqa: PLC0415
+
+    from .objective import ObjectiveConf, assign, check_objective, parse_over  # noqa: PLC0415
+
+    obj = orig.objective
+    try:
+        check_objective(obj)
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
+    if obj.name == "barn_score" and cfg.env.reference_length_m is None and not obj.over:
+        raise ConfigError("objective.name: barn_score needs a scene with a reference path (env.scene, e.g. "
+                          "experiment=barn); this config has none")
+    plain = replace(orig, objective=ObjectiveConf())
+    for i, (key, values) in enumerate(parse_over(obj.over)):
+        for v in values:
+            try:
+                sub = validate(assign(plain, key, v))
+            except ValueError as e:  # ConfigError too
+                raise ConfigError(f"objective.over[{i}]: {key}={v}: {e}") from None
+            if obj.name == "barn_score" and sub.env.reference_length_m is None:
+                raise ConfigError(f"objective.over[{i}]: {key}={v}: barn_score needs a scene with a reference "
+                                  "path (env.scene, e.g. experiment=barn)")
 
 
 def _check_variant_names(cfg: Config) -> None:

@@ -1,0 +1,74 @@
+"""Hydra's launcher conformance suites (``hydra.test_utils.launcher_common_tests``) run against navexp's
+launchers, as Hydra's official plugins run them in their own tests (e.g. hydra_joblib_launcher's
+``tests/test_joblib_launcher.py``): ``LauncherTestSuite`` (sweeps of Hydra's test app through the Launcher API;
+``JobReturn.cfg``, ``hydra_cfg``, ``overrides``, ``working_dir``, ``status``, ``return_value`` and the job
+folders checked) and ``IntegrationTestSuite`` (Hydra apps started as subprocesses with the launcher).
+docs/running.md#launcher-contract.
+
+What CI runs (measured: docs/running.md#launcher-contract): both suites whole for navexp_local (its
+LauncherTestSuite in the fast lane); for navexp_submitit_local the LauncherTestSuite whole and two integration
+cases; for navexp_slurm (a real cluster: scripts/slurm_local.sh up; skipped without one, FAILS under CI=true)
+three LauncherTestSuite cases (one job, two jobs, a custom resolver: the JobReturn fields, the folders, a task's
+own return value), each Slurm job costing seconds of scheduling."""
+import os
+
+import pytest
+from hydra.test_utils.launcher_common_tests import IntegrationTestSuite, LauncherTestSuite
+
+LOCAL = ["hydra.launcher.n_jobs=2", "hydra.launcher.progress=none"]
+SUBMITIT_LOCAL = ["hydra.launcher.progress=none", "hydra.launcher.timeout_min=5"]
+SLURM = ["hydra.launcher.progress=none", "hydra.launcher.timeout_min=5", "hydra.launcher.mem_gb=1"]
+
+
+@pytest.mark.parametrize("launcher_name, overrides", [("navexp_local", LOCAL)])
+class TestNavexpLocal(LauncherTestSuite):
+    pass
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("launcher_name, overrides", [("navexp_submitit_local", SUBMITIT_LOCAL)])
+class TestNavexpSubmititLocal(LauncherTestSuite):
+    pass
+
+
+def _integration(name, ovr):
+    return ({"defaults": [{"override hydra/hydra_logging": "hydra_debug"},
+                          {"override hydra/job_logging": "disabled"}]}, ["-m", f"hydra/launcher={name}", *ovr])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("task_launcher_cfg, extra_flags", [_integration("navexp_local", LOCAL)])
+class TestNavexpLocalIntegration(IntegrationTestSuite):
+    pass
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("task_launcher_cfg, extra_flags", [_integration("navexp_submitit_local", SUBMITIT_LOCAL)])
+class TestNavexpSubmititLocalIntegration(IntegrationTestSuite):
+    # a subset (each case a Hydra app in a subprocess plus submitit's): the task's name, and the job folder
+    test_custom_sweeper_run_workdir = None
+    test_get_orig_dir_multirun = None
+
+
+@pytest.fixture(scope="module")
+def slurm_cluster():
+    from test_slurm import _cluster_answers  # noqa: PLC0415
+
+    why = _cluster_answers()
+    if why:
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"CI=true but no Slurm cluster: {why} (.ci/run runs scripts/slurm_local.sh up)")
+        pytest.skip(f"no Slurm cluster here ({why}); try: scripts/slurm_local.sh up")
+
+
+@pytest.mark.slow
+@pytest.mark.usefixtures("slurm_cluster")
+@pytest.mark.parametrize("launcher_name, overrides", [("navexp_slurm", SLURM)])
+class TestNavexpSlurm(LauncherTestSuite):
+    # a representative subset (module doc)
+    test_not_sweeping_hydra_overrides = None
+    test_sweep_1_job_strict = None
+    test_sweep_1_job_strict_and_bad_key = None
+    test_sweep_2_optimizers = None
+    test_sweep_over_unspecified_mandatory_default = None
+    test_sweep_and_override = None
