@@ -45,6 +45,42 @@ def outcome_of(ret) -> Dict:
     return out
 
 
+class _YamlText:
+    """A config crossing a process boundary as its YAML text (``.hydra/config.yaml`` / ``hydra.yaml``'s)."""
+
+    def __init__(self, text: str) -> None:
+        self.text = text
+
+
+class _YamlBacked:
+    """``NavexpJobReturn.cfg`` / ``hydra_cfg``: a DictConfig, or :class:`_YamlText` made one (read-only, the same
+    content as a plain DictConfig) when first read in the launching process. Pickling a navexp config costs
+    ~50 ms a job (twice: the task's config and the hydra node, whose parent is the whole config); its text,
+    written to ``.hydra/`` anyway, costs nothing to send."""
+
+    def __init__(self, name: str) -> None:
+        self.key = "_navexp_" + name
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            return None
+        v = obj.__dict__.get(self.key)
+        if isinstance(v, _YamlText):
+            from omegaconf import OmegaConf  # noqa: PLC0415
+
+            v = OmegaConf.create(v.text)
+            OmegaConf.set_readonly(v, True)
+            obj.__dict__[self.key] = v
+        return v
+
+    def __set__(self, obj, value) -> None:
+        obj.__dict__[self.key] = value
+
+
+NavexpJobReturn.cfg = _YamlBacked("cfg")  # type: ignore[assignment]
+NavexpJobReturn.hydra_cfg = _YamlBacked("hydra_cfg")  # type: ignore[assignment]
+
+
 def _picklable(v):
     try:
         pickle.dumps(v)
@@ -75,7 +111,12 @@ def navexp_job_return(ret, outcome: Dict, for_transport: bool = False) -> Navexp
     a return value (an exception) that cannot be pickled replaced by a RuntimeError with its text."""
     value, cfg, hydra_cfg = ret._return_value, ret.cfg, ret.hydra_cfg
     if for_transport:
-        value, cfg, hydra_cfg = _picklable(value), _transportable(cfg), _transportable(hydra_cfg)
+        value = _picklable(value)
+        texts = getattr(ret, "navexp_yaml", None)  # the lean path's .hydra/ texts
+        if texts is not None:
+            cfg, hydra_cfg = _YamlText(texts[0]), _YamlText(texts[1])
+        else:
+            cfg, hydra_cfg = _transportable(cfg), _transportable(hydra_cfg)
     return NavexpJobReturn(overrides=ret.overrides, cfg=cfg, hydra_cfg=hydra_cfg,
                            working_dir=ret.working_dir, task_name=ret.task_name, status=ret.status,
                            _return_value=value, navexp=outcome)
@@ -87,7 +128,7 @@ def unran_job_return(overrides, outcome: Dict, cfgs=(None, None)) -> NavexpJobRe
     task that raised); ``cfgs``: (the task's config, the hydra config) when they could be composed."""
     from hydra.core.utils import JobStatus  # noqa: PLC0415
 
-    cfg, hydra_cfg = cfgs
+    cfg, hydra_cfg = (_transportable(c) for c in cfgs)  # (rare: it may cross a process boundary)
     return NavexpJobReturn(overrides=list(overrides), cfg=cfg, hydra_cfg=hydra_cfg,
                            working_dir=outcome.get("out_dir"), task_name=None, status=JobStatus.FAILED,
                            _return_value=RuntimeError(f"{outcome.get('status')}: {outcome.get('reason')}"),

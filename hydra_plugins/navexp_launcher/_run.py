@@ -122,9 +122,11 @@ def run_job_lean(hydra_context: HydraContext, config: DictConfig, task_function:
         configure_log(config.hydra.job_logging, config.hydra.verbose)
         if config.hydra.output_subdir is not None:
             hydra_output = Path(output_dir) / Path(config.hydra.output_subdir)
-            _save(to_yaml(task_cfg), "config.yaml", hydra_output)
-            _save(to_yaml(hydra_cfg), "hydra.yaml", hydra_output)
+            texts = (to_yaml(task_cfg), to_yaml(hydra_cfg))
+            _save(texts[0], "config.yaml", hydra_output)
+            _save(texts[1], "hydra.yaml", hydra_output)
             _save(to_yaml(config.hydra.overrides.task), "overrides.yaml", hydra_output)
+            ret.navexp_yaml = texts  # type: ignore[attr-defined] - cfg and hydra_cfg as text, for the launcher
         with env_override(hydra_cfg.hydra.job.env_set):
             callbacks.on_job_start(config=config, task_function=task_function)
             try:

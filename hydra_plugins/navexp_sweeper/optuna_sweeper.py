@@ -120,10 +120,23 @@ if OptunaSweeper is not None:
             cfgs = check_batch(impl.hydra_context, impl.launcher, impl.config, probe_jobs(space, fixed))
             self._objective = check_objective_direction(cfgs[0], impl._get_directions())
 
+        def _told_trials(self) -> int:
+            """The number of trials the stored study already holds (0 for a new or in-memory one)."""
+            impl = self.sweeper
+            if impl.storage is None:
+                return 0
+            import optuna  # noqa: PLC0415
+
+            try:
+                return len(optuna.load_study(study_name=impl.study_name, storage=impl.storage).trials)
+            except KeyError:  # no such study yet
+                return 0
+
         def sweep(self, arguments: List[str]) -> None:
             t0 = time.perf_counter()
             self._check(arguments)
             Path(str(self.sweeper.config.hydra.sweep.dir)).mkdir(parents=True, exist_ok=True)  # a storage there
+            self.sweeper.job_idx = self._told_trials()  # hydra.job.num = Optuna's trial number, resumed too
             stopped = None
             try:
                 super().sweep(arguments)

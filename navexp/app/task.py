@@ -173,7 +173,7 @@ def _run_trial(cfg: DictConfig, out_dir: Path, overrides, resolved: dict, experi
     ``error`` or ``interrupted`` stops the trial: :class:`TrialFailed` in a sweep."""
     import copy  # noqa: PLC0415
 
-    from navexp.config.objective import RESULTS, aggregate, combinations, direction_of, parse_over  # noqa: PLC0415
+    from navexp.config.objective import OBJECTIVES, RESULTS, aggregate, combinations, parse_over  # noqa: PLC0415
     from .jobdir import job_dir_name  # noqa: PLC0415
     from .jsonio import write_json_atomic  # noqa: PLC0415
     from .runfolder import SummaryError, read_summary  # noqa: PLC0415
@@ -217,7 +217,7 @@ def _run_trial(cfg: DictConfig, out_dir: Path, overrides, resolved: dict, experi
             value = aggregate(name, episodes)
         except ValueError as e:
             failed = {"status": "error", "reason": f"objective {name}: {e}"}
-    trial = {"objective": name, "direction": direction_of(name), "value": value, "episodes": len(combos),
+    trial = {"objective": name, "direction": OBJECTIVES.get(name, (None,))[0], "value": value, "episodes": len(combos),
              "over": list(cfg.objective.over), "runs": runs,
              "status": "ok" if failed is None else failed.get("status", "error"),
              "reason": None if failed is None else failed.get("reason")}

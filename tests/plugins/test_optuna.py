@@ -3,10 +3,12 @@ the first trial, a trial whose episode ends ``error`` recorded by Optuna as FAIL
 interrupted study resumed from its SQLite storage."""
 import pytest
 
-from conftest import SHORT, run_cli
+from conftest import run_cli
 from testkit import need_package
 
-STUDY = ["-m", "experiment=avoider_optuna", "hydra/sweeper=navexp_optuna", *SHORT, "env.t_max_s=6",
+# a short episode inside the bundle's 2 m x 2 m workspace: 0.5 m past one small obstacle
+STUDY = ["-m", "experiment=avoider_optuna", "hydra/sweeper=navexp_optuna", "env.start=[0.2,1.0,0.0]",
+         "env.goal=[0.7,1.0]", "env.t_max_s=8",
          'objective.over=["env.layout.kind=small"]', "hydra.sweeper.params={avoider.K: 'choice(0.6,0.7)'}",
          "hydra.sweeper.n_jobs=2", "hydra.launcher.n_jobs=2", "hydra.launcher.progress=none",
          "hydra.sweep.subdir=trial_${hydra.job.num}"]
@@ -57,3 +59,8 @@ def test_an_error_trial_is_failed_in_the_study_and_a_rerun_resumes_it(tmp_path):
     t2 = _trials(sweep / "optuna.db")
     assert [x.state.name for x in t2] == ["COMPLETE", "FAIL", "COMPLETE"]
     assert (t2[0].params, t2[0].value) == (t[0].params, t[0].value)
+    # the report's section reads the study as the sweep it is: each trial a row, the failed one without a value
+    from analysis.tuning import read_study  # noqa: PLC0415
+    rows = {r["num"]: r for r in read_study(sweep)}
+    assert [rows[i]["value"] for i in (0, 2)] == [t2[0].value, t2[2].value] and rows[1]["value"] is None
+    assert rows[1]["status"] == "error" and "trial_1" not in rows[0]["dir"]
