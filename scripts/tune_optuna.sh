@@ -11,7 +11,7 @@ OUT="${1:-runs/optuna}"
 PY="${PYTHON:-python}"
 mkdir -p "$OUT"
 # shellcheck disable=SC2086
-"$PY" -m navexp.run -m experiment=avoider_optuna hydra/sweeper=navexp_optuna hydra.sweep.dir="$OUT/study" \
+"$PY" -m navexp.run -m experiment=avoider_optuna hydra/sweeper=avoider_optuna hydra.sweep.dir="$OUT/study" \
   hydra.sweeper.n_trials="${TRIALS:-30}" hydra.launcher.n_jobs="${JOBS:-2}" ${EXTRA:-} > "$OUT/study.log" 2>&1 \
   || { rc=$?; tail -3 "$OUT/study.log" >&2; [ "$rc" -eq 3 ] || exit "$rc"; }
 tail -2 "$OUT/study.log" >&2

@@ -5,8 +5,10 @@
 # layouts 0-4 (objective.over, 15 episodes, in the trial's folder) and returns their goal rate; trials run in
 # parallel through hydra.launcher (navexp_local), the study is stored in SQLite in the sweep folder, so a rerun
 # with the same hydra.sweep.dir resumes it. Needs the tune extra (docs/tuning.md#tuning-install).
-#   python -m navexp.run -m experiment=avoider_optuna hydra/sweeper=navexp_optuna hydra.sweep.dir=runs/optuna
-# (the sweeper is chosen on the command line: conf/config.yaml's own `override hydra/sweeper` outranks a bundle's)
+#   python -m navexp.run -m experiment=avoider_optuna hydra/sweeper=avoider_optuna hydra.sweep.dir=runs/optuna
+# The study's settings (TPE, the search space, SQLite storage, 30 trials) are conf/hydra/sweeper/avoider_optuna.yaml,
+# chosen on the command line: conf/config.yaml's own `override hydra/sweeper` outranks a bundle's. Without it the
+# bundle runs its 15 episodes once, at the constants' defaults, and returns their goal rate.
 #   scripts/tune_optuna.sh [OUT]      # the study, then the best trial and the defaults on held-out layouts 40-89
 env:
   name: avoider_optuna
@@ -24,18 +26,3 @@ defaults:
   - override /env: empty
   - override /planner: straight
   - override /avoider: emotional_progress
-hydra:
-  sweeper:
-    direction: maximize
-    study_name: avoider_optuna
-    storage: sqlite:///${hydra.sweep.dir}/optuna.db
-    n_trials: 30
-    n_jobs: 2          # trials per batch: TPE proposes this many at once, the launcher runs them in parallel
-    max_failure_rate: 0.5
-    sampler:
-      seed: 0
-    params:
-      avoider.K: interval(0.5, 0.9)                   # K: wheel-speed scale
-      avoider.amygdala_period_s: interval(0.02, 0.2)  # how often eq. (13) runs
-      avoider.xi3: interval(0.0, 2.0)                 # xi3: frustration per update at no progress
-      avoider.detour_leak: interval(0.03, 0.2)        # b_d: the leak at no progress

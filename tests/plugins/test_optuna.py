@@ -7,7 +7,7 @@ from conftest import run_cli
 from testkit import need_package
 
 # a short episode inside the bundle's 2 m x 2 m workspace: 0.5 m past one small obstacle
-STUDY = ["-m", "experiment=avoider_optuna", "hydra/sweeper=navexp_optuna", "env.start=[0.2,1.0,0.0]",
+STUDY = ["-m", "experiment=avoider_optuna", "hydra/sweeper=avoider_optuna", "env.start=[0.2,1.0,0.0]",
          "env.goal=[0.7,1.0]", "env.t_max_s=8",
          'objective.over=["env.layout.kind=small"]', "hydra.sweeper.params={avoider.K: 'choice(0.6,0.7)'}",
          "hydra.sweeper.n_jobs=2", "hydra.launcher.n_jobs=2", "hydra.launcher.progress=none",
