@@ -16,6 +16,21 @@ import os
 import pytest
 from hydra.test_utils.launcher_common_tests import IntegrationTestSuite, LauncherTestSuite
 
+@pytest.fixture(autouse=True)
+def _version_base_as_in_a_fresh_process():
+    """The suites expect Hydra's state of a fresh process (as in Hydra's own test runs): no version_base set yet,
+    so hydra.job.chdir defaults to true. navexp's in-process tests before them set it to 1.3 (a singleton,
+    which the suites' hydra_restore_singletons restores only after each case); restored here afterwards."""
+    from hydra.version import VersionBase  # noqa: PLC0415
+
+    before = VersionBase.instance()
+    fresh = object.__new__(VersionBase)
+    VersionBase.__init__(fresh)
+    VersionBase.set_instance(fresh)
+    yield
+    VersionBase.set_instance(before)
+
+
 LOCAL = ["hydra.launcher.n_jobs=2", "hydra.launcher.progress=none"]
 SUBMITIT_LOCAL = ["hydra.launcher.progress=none", "hydra.launcher.timeout_min=5"]
 SLURM = ["hydra.launcher.progress=none", "hydra.launcher.timeout_min=5", "hydra.launcher.mem_gb=1"]
