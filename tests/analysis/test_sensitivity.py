@@ -3,7 +3,9 @@ the runs with the other constants at their reference (default) level; checked ag
 the synthetic runs' outcomes."""
 from __future__ import annotations
 
+
 import json
+import re
 from pathlib import Path
 
 import matplotlib
@@ -83,7 +85,8 @@ def test_report_draws_the_sensitivity_figure_with_its_slice(tmp_path):
     rep = build_report([tmp_path / "avoider.K", tmp_path / "avoider.amygdala_period_s"], tmp_path / "rep",
                        progress=False, draw_logs=False).read_text()
     assert "12 more runs had the config hash of a run above" in rep
-    assert "![avoider_tuning sensitivity](avoider_tuning_sensitivity.png)" in rep
+    # the figure's link (its alt text is the section's title: what was varied) and its caption below it
+    assert re.search(r"!\[[^\]]*: sensitivity\]\(avoider_tuning_sensitivity\.png\)\n\n\*Figure \d+\.\* Sensitivity", rep)
     assert "`avoider.K = 0.7`, `avoider.amygdala_period_s = 0.1`" in rep
     assert (tmp_path / "rep" / "avoider_tuning_sensitivity.png").stat().st_size > 10_000
 
