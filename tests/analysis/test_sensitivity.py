@@ -3,7 +3,6 @@ the runs with the other constants at their reference (default) level; checked ag
 the synthetic runs' outcomes."""
 from __future__ import annotations
 
-
 import json
 import re
 from pathlib import Path
