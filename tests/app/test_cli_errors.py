@@ -23,7 +23,7 @@ ROWS = [
     ("interpolation-missing", ["env.T0=${nope}"], "env.T0"),
     ("interpolation-wrong-type", ["tracker.omega_lim=${oc.env:HOME}"], "tracker.omega_lim"),
     ("run-dir-empty", ["hydra.run.dir="], "hydra.run.dir"),
-    ("run-dir-uncreatable", ["hydra.run.dir=/proc/navexp_x"], "run folder"),
+    ("run-dir-uncreatable", ["hydra.run.dir=/proc/navexp_x"], "hydra.run.dir: /proc/navexp_x is on a system pseudo-filesystem"),
     ("semantic-value", ["tracker.k1=-1"], "tracker.k1"),
 ]
 
