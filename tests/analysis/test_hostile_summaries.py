@@ -31,7 +31,10 @@ WRAP = textwrap.dedent("""
     import atexit, resource, runpy, sys
     def _report():
         u = resource.getrusage(resource.RUSAGE_SELF)
-        print(f"MAXRSS_KB {u.ru_maxrss} {u.ru_utime + u.ru_stime:.3f}", file=sys.stderr, flush=True)
+        # VmHWM: this image's own peak since exec (ru_maxrss would keep the peak of pytest, which exec'd it)
+        with open("/proc/self/status") as fh:
+            hwm = next(int(ln.split()[1]) for ln in fh if ln.startswith("VmHWM:"))
+        print(f"MAXRSS_KB {hwm} {u.ru_utime + u.ru_stime:.3f}", file=sys.stderr, flush=True)
     atexit.register(_report)
     mod = sys.argv[1]
     sys.argv = [mod] + sys.argv[2:]
@@ -245,7 +248,7 @@ def test_report_counts_the_good_runs_and_lists_the_hostile_ones(sweep, tmp_path)
 
 
 SKIP_DRIVER = textwrap.dedent("""
-    import json, resource, signal, sys, time
+    import json, signal, sys, time
     from pathlib import Path
     from navexp.app.task import completed_summary
     chash, out = sys.argv[1], {}
@@ -254,7 +257,8 @@ SKIP_DRIVER = textwrap.dedent("""
         t = time.process_time()
         out[Path(d).name] = [completed_summary(Path(d), chash) is not None, time.process_time() - t]
         signal.alarm(0)
-    out["_rss"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    with open("/proc/self/status") as fh:  # this image's own peak since exec (not pytest's, as ru_maxrss)
+        out["_rss"] = next(int(ln.split()[1]) for ln in fh if ln.startswith("VmHWM:")) * 1024
     print(json.dumps(out))
 """)
 

@@ -11,6 +11,7 @@ with exit 2 and one line naming the limit.
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -88,30 +89,44 @@ def hostile_logs(tmp_path_factory):
     return d, out
 
 
+# The child's peak RSS is measured by a small wrapper that forks it and reads its rusage (wait4): a child forked
+# straight from pytest would inherit pytest's own high-water mark at exec (Linux keeps the old image's peak in
+# ru_maxrss), which late in the full suite is above 1 GiB by itself.
+WAIT4_WRAP = r"""
+import os, subprocess, sys
+p = subprocess.Popen(sys.argv[2:])
+_pid, status, ru = os.wait4(p.pid, 0)
+with open(sys.argv[1], "w") as fh:
+    fh.write(str(ru.ru_maxrss))
+code = os.waitstatus_to_exitcode(status)
+sys.exit(code if code >= 0 else 128 - code)
+"""
+
+
 def _measured(argv, cwd, stdout=None):
-    """(exit status, stderr, seconds, peak RSS in bytes) of a child, its own peak RSS from wait4; its stdout
+    """(exit status, stderr, seconds, peak RSS in bytes) of a child (its own peak, through WAIT4_WRAP); its stdout
     into the list ``stdout`` when given."""
     import tempfile
 
     t0 = time.perf_counter()
-    with tempfile.TemporaryFile("w+") as err, tempfile.TemporaryFile("w+") as so:
-        p = subprocess.Popen(argv, cwd=cwd, stdout=so, stderr=err)
-        deadline = time.monotonic() + 60
-        while True:
-            pid, status, ru = os.wait4(p.pid, os.WNOHANG)
-            if pid:
-                break
-            if time.monotonic() > deadline:
-                p.kill()
-                os.wait4(p.pid, 0)
-                return "timeout", "", time.perf_counter() - t0, 0
-            time.sleep(0.02)
-        p.returncode = os.waitstatus_to_exitcode(status)
+    with tempfile.TemporaryFile("w+") as err, tempfile.TemporaryFile("w+") as so, \
+            tempfile.TemporaryDirectory() as td:
+        rss_file = os.path.join(td, "maxrss")
+        p = subprocess.Popen([sys.executable, "-c", WAIT4_WRAP, rss_file, *argv], cwd=cwd, stdout=so, stderr=err,
+                             start_new_session=True)
+        try:
+            p.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, signal.SIGKILL)  # the wrapper and the tool
+            p.wait()
+            return "timeout", "", time.perf_counter() - t0, 0
         err.seek(0)
         so.seek(0)
         if stdout is not None:
             stdout.extend(so.read().splitlines())
-        return p.returncode, err.read(), time.perf_counter() - t0, ru.ru_maxrss * 1024
+        with open(rss_file) as fh:
+            rss = int(fh.read()) * 1024
+        return p.returncode, err.read(), time.perf_counter() - t0, rss
 
 
 TOOLS = {
