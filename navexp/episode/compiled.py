@@ -158,6 +158,20 @@ def _pymax(a, b):
     return b if b > a else a
 
 
+def _pd_step(vt_r, vt_l, vw_r, vw_l, fs, is_, fp):
+    """The per-wheel PD (CFC) torques (navexp.tracker.loops' PD: the derivative 0 on the first step), its state
+    (last errors) updated in ``fs``; the PD loop's whole torque and the oracle's feedback part."""
+    er_ = vt_r - vw_r
+    el_ = vt_l - vw_l
+    has = is_[I_PD_HAS] != 0
+    de_r = 0.0 if not has else er_ - fs[F_PD_R]
+    de_l = 0.0 if not has else el_ - fs[F_PD_L]
+    fs[F_PD_R] = er_
+    fs[F_PD_L] = el_
+    is_[I_PD_HAS] = 1
+    return fp[P_KP] * er_ + fp[P_KD] * de_r, fp[P_KP] * el_ + fp[P_KD] * de_l
+
+
 def _goal(x, y, th, gx, gy, gp, fp, ip, is_):
     """``World.goal_list`` (``_goal_sector``, the hysteresis, ``_goal_fill``) into ``gp`` (5)."""
     for i in range(5):
@@ -477,16 +491,7 @@ def run_block(blk, fs, is_, fp, ip, c0, vel, edges, start, items, scan, rx, ry, 
                 lr, ll = fs_r[0], fs_l[0]
             nr, nl = float(ist_r[0]), float(ist_l[0])
         elif lk == LOOP_PD:
-            er_ = vt_r - vw_r
-            el_ = vt_l - vw_l
-            has = is_[I_PD_HAS] != 0
-            de_r = 0.0 if not has else er_ - fs[F_PD_R]
-            de_l = 0.0 if not has else el_ - fs[F_PD_L]
-            fs[F_PD_R] = er_
-            fs[F_PD_L] = el_
-            is_[I_PD_HAS] = 1
-            pr = fp[P_KP] * er_ + fp[P_KD] * de_r
-            pl = fp[P_KP] * el_ + fp[P_KD] * de_l
+            pr, pl = _pd_step(vt_r, vt_l, vw_r, vw_l, fs, is_, fp)
             tau_r, tau_l = pr, pl
             nr = nl = lr = ll = er = el = tnr = tnl = nan
         else:  # oracle: computed torque with the plant's true m, I, friction
@@ -507,16 +512,7 @@ def run_block(blk, fs, is_, fp, ip, c0, vel, edges, start, items, scan, rx, ry, 
             Ired = i_o - m_o * fp[P_D] * fp[P_D]
             tnr = 0.5 * fp[P_RW] * (m_o * dv + Ired * dw / R) + fp[P_RW] * F_r
             tnl = 0.5 * fp[P_RW] * (m_o * dv - Ired * dw / R) + fp[P_RW] * F_l
-            er_ = vt_r - vw_r
-            el_ = vt_l - vw_l
-            has = is_[I_PD_HAS] != 0
-            de_r = 0.0 if not has else er_ - fs[F_PD_R]
-            de_l = 0.0 if not has else el_ - fs[F_PD_L]
-            fs[F_PD_R] = er_
-            fs[F_PD_L] = el_
-            is_[I_PD_HAS] = 1
-            pr = fp[P_KP] * er_ + fp[P_KD] * de_r
-            pl = fp[P_KP] * el_ + fp[P_KD] * de_l
+            pr, pl = _pd_step(vt_r, vt_l, vw_r, vw_l, fs, is_, fp)
             tau_r, tau_l = pr + tnr, pl + tnl
             nr = nl = lr = ll = er = el = nan
         tmax = fp[P_TAUMAX]
@@ -627,6 +623,7 @@ if AVAILABLE:
     _pymin = _inl(_pymin)
     _pymax = _inl(_pymax)
     _limit_scaled = _inl(_limit_scaled)
+    _pd_step = _inl(_pd_step)
     _amygdala = _jit(_amygdala)
     _vehicle = _jit(_vehicle)
     _clearance = _jit(_clearance)
