@@ -23,6 +23,7 @@ from navexp.replay.plots import pyplot
 
 from .aggregate import _numeric
 from .figures import _finish, metric_label, metric_unit
+from .param_units import param_label
 from .stats import mean_ci
 from .units import unit_means, unit_of
 
@@ -151,7 +152,7 @@ def sensitivity_figure(frame: pd.DataFrame, factors: List[str], levels: Dict[str
             ax.set_xticklabels(levels[f], fontsize=7)
             ax.tick_params(axis="y", labelsize=7)
             if i == len(shown) - 1:
-                ax.set_xlabel(f, fontsize=8)
+                ax.set_xlabel(param_label(f), fontsize=8)
             if j == 0:
                 ax.set_ylabel(metric_label(m), fontsize=7)
             ax.grid(alpha=0.3)
