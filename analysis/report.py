@@ -163,7 +163,10 @@ def _build(df: pd.DataFrame, folders: Sequence, out_dir: Path, progress: bool, d
                   + (f" ({nb} rows of baselines shown for comparison, not judged.)" if nb else ""), ""]
     if fam.m:
         lines += [f"Multiple comparisons: the p-values of this report are adjusted together by Holm's method over "
-                  f"the {fam.m} tests of this report (\"raw / Holm\"; docs/outputs.md#report-statistics).", ""]
+                  f"the {fam.m} tests of this report (\"raw / Holm\"; docs/outputs.md#report-statistics)."
+                  + (" The rankings against today's methods are not among them: each adjusts over the comparisons "
+                     "under its own heading, as it says there (its verdicts are a ranking's, read per heading)."
+                     if any(line.startswith("### Ranking of the ") for line in lines) else ""), ""]
     lines[:] = [fam.resolve(line) for line in lines]  # the adjusted p-values and verdicts, now that all are known
     (out_dir / "report.md").write_text("\n".join(lines))
     write_html(out_dir / "report.md")  # report.html: the same report, self-contained (analysis.html)

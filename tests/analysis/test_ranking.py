@@ -185,3 +185,35 @@ def test_the_planner_section_lists_the_scenes_a_plan_went_the_long_way_round():
     line = next(ln for ln in text.splitlines() if ln.startswith("| nn_penalty"))
     assert "2 of 6" in line and line.index("env.scene.seed=3 (1.300×)") < line.index("env.scene.seed=1 (1.200×)")
     assert "| visibility | 0 of 6 | — |" in text
+
+
+@pytest.mark.slow
+def test_the_report_says_the_rankings_adjust_apart_from_its_other_tests(tmp_path):
+    """The report's Holm line counts the report's family; a ranking adjusts under its own heading: the report says
+    so when (and only when) a ranking is in it, so the two statements do not contradict each other."""
+    from analysis.report import build_report
+    from testkit import _run
+
+    for m in ("emotional", "dwa"):
+        for lay in range(6):
+            ok = m == "emotional" or lay < 2
+            _run(tmp_path / "b" / f"{m}-{lay}", 0, [f"avoider={m}", f"env.layout.seed={lay}"],
+                 {"collisions": 0, "time_to_goal_s": 20.0 + lay if ok else None}, status="ok" if ok else "timeout",
+                 config={"avoider.name": m, "env.layout.kind": "field"}, experiment="baselines_avoiders",
+                 layout_seed=lay)
+    rep = build_report([tmp_path / "b"], tmp_path / "rep", progress=False, draw_logs=False).read_text()
+    assert "### Ranking of the avoiders against the paper's device (`emotional`)" in rep
+    assert "p adjusted by Holm over every comparison under this heading" in rep
+    holm_line = next(ln for ln in rep.splitlines() if ln.startswith("Multiple comparisons:"))
+    assert "The rankings against today's methods are not among them" in holm_line
+    for lay in range(6):  # the same runs without the ranking (another bundle): no such sentence
+        _run(tmp_path / "p" / f"plain-{lay}", 0, ["avoider=plain", f"env.layout.seed={lay}"], {"collisions": 0},
+             config={"avoider.name": "plain", "env.layout.kind": "field"}, status="ok" if lay else "timeout",
+             layout_seed=lay, experiment="my_ablation")
+        _run(tmp_path / "p" / f"emo-{lay}", 0, ["avoider=emotional", f"env.layout.seed={lay}"], {"collisions": 0},
+             config={"avoider.name": "emotional", "env.layout.kind": "field"}, layout_seed=lay,
+             experiment="my_ablation")
+    rep2 = build_report([tmp_path / "p"], tmp_path / "rep2", progress=False, draw_logs=False).read_text()
+    assert "### Ranking of the" not in rep2
+    holm_line2 = next(ln for ln in rep2.splitlines() if ln.startswith("Multiple comparisons:"))
+    assert "not among them" not in holm_line2
