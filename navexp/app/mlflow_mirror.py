@@ -53,10 +53,11 @@ from typing import Any, Dict, List, Optional, Tuple
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
-__all__ = ["MlflowCallback", "mirror_job", "KEY_PARAMS", "default_uri"]
+__all__ = ["MlflowCallback", "mirror_job", "mirror_trial", "KEY_PARAMS", "default_uri"]
 
 SUMMARY = "summary.json"
 MCAP = "run.mcap"
+TRIAL = "trial.json"  # = navexp.app.task.TRIAL (not imported: task imports the whole run layer)
 #: Config keys mirrored as params besides the job's overrides.
 KEY_PARAMS = ("env.name", "planner.name", "avoider.name", "tracker.name", "seed", "rule1", "avoider_only",
               "env.layout.kind", "env.layout.seed", "env.t_max_s", "env.T0")
@@ -250,7 +251,7 @@ def _search_tag(client, exp_id: str, key: str, value: str):
 
 
 def _mirror_once(summary: dict, job_dir: Path, sweep_dir: Optional[str], uri: str, experiment: str,
-                 log_mcap: bool, timeout_s: float, bundle: Optional[str]) -> str:
+                 log_mcap: bool, timeout_s: float, bundle: Optional[str], parent_run_id: Optional[str] = None) -> str:
     from mlflow.entities import Metric, Param  # noqa: PLC0415
 
     client = _client(uri, timeout_s)
@@ -262,6 +263,8 @@ def _mirror_once(summary: dict, job_dir: Path, sweep_dir: Optional[str], uri: st
         client.delete_run(run.info.run_id)  # a mirror that broke half-way: start it again
     start = _started_ms(summary) or int(time.time() * 1000)
     tags = _tags(summary, job_dir, sweep_dir, attempt, bundle)
+    if parent_run_id:  # an episode of a trial: nested under the trial's run in MLflow's UI
+        tags["mlflow.parentRunId"] = parent_run_id
     run = client.create_run(exp_id, start_time=start, tags=tags, run_name=tags["mlflow.runName"])
     rid = run.info.run_id
     now = int(time.time() * 1000)
@@ -359,9 +362,35 @@ def clear_down_marker(sweep_dir) -> None:
         pass
 
 
+def _with_retries(fn, sweep_dir: Optional[str], uri: str, job_dir: Path, timeout_s: float
+                  ) -> Tuple[Optional[str], Optional[str]]:
+    """``(fn(), None)``, or ``(None, why)`` after :data:`ATTEMPTS` tries (a missing module, an unreachable or
+    timed-out server are not retried, and the last two mark the server down for the sweep)."""
+    errors: List[str] = []
+    for i in range(ATTEMPTS):
+        try:
+            return fn(), None
+        except ImportError as e:
+            errors.append(_import_error(e, uri))
+            break
+        except ConnectionError as e:
+            errors.append(str(e))
+            _mark_down(sweep_dir, uri, job_dir, errors[-1])
+            break
+        except Exception as e:  # noqa: BLE001 - a mirror that fails never fails the job
+            errors.append(f"{type(e).__name__}: {str(e)[:500]}")
+            if _is_timeout(e):  # the server is up but does not answer: not retried, and down for the sweep
+                errors[-1] = f"tracking server {uri} timed out ({timeout_s:g} s): {errors[-1]}"
+                _mark_down(sweep_dir, uri, job_dir, errors[-1])
+                break
+            if i + 1 < ATTEMPTS:
+                time.sleep(0.5 * 2 ** i)
+    return None, errors[-1] if errors else "unknown error"
+
+
 def mirror_job(job_dir: Path, uri: str, experiment: str, log_mcap: bool = False, timeout_s: float = 10.0,
                sweep_dir: Optional[str] = None, skipped: bool = False,
-               bundle: Optional[str] = None) -> Optional[dict]:
+               bundle: Optional[str] = None, parent_run_id: Optional[str] = None) -> Optional[dict]:
     """Mirror the finished job in ``job_dir`` and record the outcome in its summary; returns the note written
     (None when there is no final summary, or a skipped job already mirrored to this store). A run stopped by a
     signal (``finished: false`` with its ``signal``) has a final summary and is mirrored too (status KILLED).
@@ -379,7 +408,6 @@ def mirror_job(job_dir: Path, uri: str, experiment: str, log_mcap: bool = False,
         return None
     note: Dict[str, Any] = {"backend": "mlflow", "uri": uri, "experiment": experiment}
     body = {k: v for k, v in summary.items() if k != "tracking"}
-    errors: List[str] = []
     down = _down_marker(sweep_dir, uri)
     if down is not None:
         note.update(status="skipped", run_id=None,
@@ -388,31 +416,132 @@ def mirror_job(job_dir: Path, uri: str, experiment: str, log_mcap: bool = False,
         summary["tracking"] = note
         write_json_atomic(job_dir / SUMMARY, summary)
         return note
-    for i in range(ATTEMPTS):
-        try:
-            note.update(status="mirrored", run_id=_mirror_once(body, job_dir, sweep_dir, uri, experiment,
-                                                               log_mcap, timeout_s, bundle), error=None)
-            break
-        except ImportError as e:
-            errors.append(_import_error(e, uri))
-            break
-        except ConnectionError as e:
-            errors.append(str(e))
-            _mark_down(sweep_dir, uri, job_dir, errors[-1])
-            break
-        except Exception as e:  # noqa: BLE001 - a mirror that fails never fails the job
-            errors.append(f"{type(e).__name__}: {str(e)[:500]}")
-            if _is_timeout(e):  # the server is up but does not answer: not retried, and down for the sweep
-                errors[-1] = f"tracking server {uri} timed out ({timeout_s:g} s): {errors[-1]}"
-                _mark_down(sweep_dir, uri, job_dir, errors[-1])
-                break
-            if i + 1 < ATTEMPTS:
-                time.sleep(0.5 * 2 ** i)
-    if note.get("status") != "mirrored":
-        note.update(status="failed", run_id=None, error=errors[-1] if errors else "unknown error")
+    run_id, error = _with_retries(lambda: _mirror_once(body, job_dir, sweep_dir, uri, experiment, log_mcap,
+                                                       timeout_s, bundle, parent_run_id),
+                                  sweep_dir, uri, job_dir, timeout_s)
+    if run_id is not None:
+        note.update(status="mirrored", run_id=run_id, error=None)
+    else:
+        note.update(status="failed", run_id=None, error=error)
     summary["tracking"] = note
     # the job's summary again, with the note (atomically); the summary itself is unchanged otherwise
     write_json_atomic(job_dir / SUMMARY, summary)
+    return note
+
+
+MAX_TRIAL_BYTES = 16 * 2 ** 20
+
+
+def _read_trial(job_dir: Path) -> Optional[dict]:
+    """The trial's record through the bounded readers (regular file, 16 MiB, bounded JSON); None if refused."""
+    from navexp.base.boundedjson import loads_bounded  # noqa: PLC0415
+    from navexp.base.files import read_regular  # noqa: PLC0415
+
+    try:
+        t = loads_bounded(read_regular(job_dir / TRIAL, MAX_TRIAL_BYTES).decode("utf-8"))
+    except (OSError, ValueError):
+        return None
+    return t if isinstance(t, dict) and isinstance(t.get("runs"), list) else None
+
+
+def _trial_attempt(trial: dict, job_dir: Path) -> str:
+    """The trial's identity: its folder, its objective and the attempts of its episodes (each episode's folder and
+    start time): a rerun that skips every episode is the same attempt, one that reran some of them a new one."""
+    import hashlib  # noqa: PLC0415
+
+    eps = []
+    for r in trial["runs"]:
+        s = _read_summary(job_dir / str(r.get("dir"))) or {}
+        eps.append([str(r.get("dir")), str(s.get("started_at", "")), str(s.get("status", ""))])
+    body = json.dumps({"objective": trial.get("objective"), "over": trial.get("over"), "value": trial.get("value"),
+                       "status": trial.get("status"), "episodes": eps}, sort_keys=True, default=str)
+    return f"{job_dir}@trial:{hashlib.sha256(body.encode()).hexdigest()[:16]}"
+
+
+def _mirror_trial_once(trial: dict, job_dir: Path, sweep_dir: Optional[str], uri: str, experiment: str,
+                       timeout_s: float, bundle: Optional[str]) -> str:
+    """The trial's own MLflow run (the parent of its episodes' runs): the job's overrides as params, the
+    objective's value and the number of episodes as metrics, ``trial.json`` as artifact."""
+    from mlflow.entities import Metric, Param  # noqa: PLC0415
+
+    client = _client(uri, timeout_s)
+    exp_id = _experiment_id(client, experiment, uri)
+    attempt = _trial_attempt(trial, job_dir)
+    for run in _search_tag(client, exp_id, "navexp.attempt", attempt):
+        if run.data.tags.get("navexp.mirror") == "complete":
+            return run.info.run_id
+        client.delete_run(run.info.run_id)
+    over_keys = {str(e).split("=", 1)[0] for e in trial.get("over") or []}
+    first = _read_summary(job_dir / str(trial["runs"][0]["dir"])) if trial["runs"] else None
+    params = {}
+    for o in (first or {}).get("overrides") or []:  # the job's overrides, without the episodes' own keys
+        if isinstance(o, str) and "=" in o and o.split("=", 1)[0].lstrip("+~") not in over_keys:
+            k, v = o.split("=", 1)
+            params[k.lstrip("+~")[:250]] = v[:6000]
+    params["objective.over"] = json.dumps(trial.get("over"))[:6000]
+    status = str(trial.get("status", ""))
+    tags = {"experiment": str(bundle or "none"), "status": status, "reason": str(trial.get("reason") or "")[:8000],
+            "job_dir": str(job_dir), "navexp.attempt": attempt, "navexp.kind": "trial",
+            "objective": str(trial.get("objective", "")), "direction": str(trial.get("direction", "")),
+            "mlflow.runName": job_dir.name[:250]}
+    if sweep_dir:
+        tags["sweep_dir"] = sweep_dir
+    run = client.create_run(exp_id, tags=tags, run_name=tags["mlflow.runName"])
+    rid = run.info.run_id
+    now = int(time.time() * 1000)
+    metrics = [Metric("episodes", float(trial.get("episodes") or len(trial["runs"])), now, 0)]
+    value = trial.get("value")
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
+        metrics.append(Metric(f"objective.{trial.get('objective')}"[:250], float(value), now, 0))
+    plist = [Param(k, v) for k, v in params.items()]
+    for i in range(0, max(len(metrics), len(plist), 1), 100):
+        client.log_batch(rid, metrics=metrics[i:i + 100], params=plist[i:i + 100])
+    with tempfile.TemporaryDirectory() as tmp:
+        (Path(tmp) / TRIAL).write_text(json.dumps({k: v for k, v in trial.items() if k != "tracking"}, indent=2))
+        client.log_artifact(rid, str(Path(tmp) / TRIAL))
+    client.set_terminated(rid, status="FINISHED" if status == "ok" else "FAILED")
+    client.set_tag(rid, "navexp.mirror", "complete")
+    return rid
+
+
+def mirror_trial(job_dir: Path, uri: str, experiment: str, log_mcap: bool = False, timeout_s: float = 10.0,
+                 sweep_dir: Optional[str] = None, bundle: Optional[str] = None) -> Optional[dict]:
+    """Mirror a job that ran several episodes (``trial.json``, no summary of its own): one MLflow run for the
+    trial and one nested under it per episode (each episode's run as :func:`mirror_job` makes it, its note in
+    its own summary); the trial's note (its run, how many episodes were mirrored, the first failure) goes into
+    ``trial.json`` under ``"tracking"``. None when there is no readable trial record."""
+    from .jsonio import write_json_atomic  # noqa: PLC0415
+
+    job_dir = Path(job_dir).resolve()
+    trial = _read_trial(job_dir)
+    if trial is None:
+        return None
+    note: Dict[str, Any] = {"backend": "mlflow", "uri": uri, "experiment": experiment}
+    down = _down_marker(sweep_dir, uri)
+    if down is not None:
+        note.update(status="skipped", run_id=None,
+                    error=f"not tried: the tracking server was marked down for this sweep by the job "
+                          f"{down.get('job_dir')}; rerun the sweep to mirror it")
+    else:
+        rid, error = _with_retries(lambda: _mirror_trial_once(trial, job_dir, sweep_dir, uri, experiment,
+                                                              timeout_s, bundle), sweep_dir, uri, job_dir, timeout_s)
+        note.update(status="mirrored" if rid else "failed", run_id=rid, error=error)
+        if rid:
+            counts = {"mirrored": 0, "failed": 0, "skipped": 0, "unchanged": 0}
+            for r in trial["runs"]:
+                ep = mirror_job(job_dir / str(r.get("dir")), uri, experiment, log_mcap, timeout_s, sweep_dir=sweep_dir,
+                                skipped=bool(r.get("skipped")), bundle=bundle, parent_run_id=rid)
+                if ep is None:
+                    counts["unchanged"] += 1
+                else:
+                    counts[ep["status"]] = counts.get(ep["status"], 0) + 1
+                    if ep["status"] != "mirrored" and not note.get("error"):
+                        note["error"] = f"episode {r.get('dir')}: {ep.get('error')}"
+            note["episodes"] = counts
+            if counts["failed"] or counts["skipped"]:
+                note["status"] = "partial"
+    trial["tracking"] = note
+    write_json_atomic(job_dir / TRIAL, trial)
     return note
 
 
@@ -452,7 +581,11 @@ class MlflowCallback(Callback):
             sweep_dir = str(Path(OmegaConf.select(config, "hydra.sweep.dir")).resolve())
         skipped = isinstance(ret, dict) and bool(ret.get("skipped"))
         bundle = OmegaConf.select(config, "hydra.runtime.choices.experiment")
-        note = mirror_job(job_dir, uri, experiment, log_mcap, timeout_s, sweep_dir=sweep_dir, skipped=skipped,
-                          bundle=None if bundle in (None, "none") else str(bundle))
-        if note is not None and note["status"] == "failed":  # "skipped": the breaker's one line said it
+        bundle = None if bundle in (None, "none") else str(bundle)
+        if (job_dir / TRIAL).is_file() and not (job_dir / SUMMARY).exists():  # a trial of several episodes
+            note = mirror_trial(job_dir, uri, experiment, log_mcap, timeout_s, sweep_dir=sweep_dir, bundle=bundle)
+        else:
+            note = mirror_job(job_dir, uri, experiment, log_mcap, timeout_s, sweep_dir=sweep_dir, skipped=skipped,
+                              bundle=bundle)
+        if note is not None and note["status"] in ("failed", "partial"):  # "skipped": the breaker's line said it
             print(f"navexp: tracking: mirroring {job_dir} to {uri} failed: {note['error']}")

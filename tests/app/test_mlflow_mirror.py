@@ -205,3 +205,38 @@ def test_only_the_tracking_module_imports_mlflow():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]"
+
+
+@pytest.mark.slow
+def test_a_trial_of_several_episodes_is_one_parent_run_with_its_episodes_nested(cli, server, tmp_path):
+    """objective.over: the trial's run carries the objective (as trial.json has it) and each episode is a run
+    nested under it (mlflow.parentRunId) with that episode's own metrics; a rerun mirrors nothing twice."""
+    name = f"navexp-test-{uuid.uuid4().hex[:10]}"
+    sweep = cli.cwd / "runs" / "trials"
+    args = ["-m", *SHORT, "seed=0,1", "objective.name=time_to_goal_s", "objective.over=[\"env.goal_tolerance=0.03,0.05\"]",
+            "tracking=mlflow", f"tracking.uri={MLFLOW_URI}", f"tracking.experiment={name}",
+            f"hydra.sweep.dir={sweep}"]
+    r = cli(*args, timeout=600)
+    assert r.returncode == 0, r.stderr
+    trials = {p.parent.name: json.loads(p.read_text()) for p in sweep.glob("*/trial.json")}
+    assert len(trials) == 2
+    runs = experiment_runs(server, name)
+    by_id = {run.info.run_id: run for run in runs}
+    assert len(runs) == 2 + 4  # two trials, two episodes each
+    for folder, t in trials.items():
+        tk = t["tracking"]
+        assert tk["status"] == "mirrored" and tk["episodes"]["mirrored"] == 2, tk
+        parent = by_id[tk["run_id"]]
+        assert parent.data.tags["navexp.kind"] == "trial" and parent.data.tags["objective"] == "time_to_goal_s"
+        assert parent.data.metrics["objective.time_to_goal_s"] == t["value"]
+        assert parent.data.metrics["episodes"] == 2
+        assert parent.data.params["seed"] == folder.split("seed=")[1].split(",")[0]
+        kids = [run for run in runs if run.data.tags.get("mlflow.parentRunId") == tk["run_id"]]
+        assert len(kids) == 2
+        for ep in t["runs"]:
+            s = json.loads((sweep / folder / ep["dir"] / "summary.json").read_text())
+            kid = by_id[s["tracking"]["run_id"]]
+            assert kid in kids and kid.data.metrics["time_to_goal_s"] == s["metrics"]["time_to_goal_s"]
+    r = cli(*args[:-1], f"hydra.sweep.dir={sweep}", "hydra/launcher=basic", timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert len(experiment_runs(server, name)) == 6  # the rerun found the same trials: no run added
