@@ -2,18 +2,21 @@
 
 :class:`MetricsStream` takes the trace in blocks of consecutive steps (``add``, as the episode records them)
 and gives every metric at the end (``result``), bit-identical to the whole-trace definitions whatever the
-block sizes (``tests/episode/test_metrics_stream.py``). It keeps counts, extrema, the avoider's last segment end,
-chatter runs and the hand-back exclusion as running state, and per step only what an exact result needs:
-t, the position error |C − reference point| and the step length (8 bytes each), and the lateral/along
-errors of the steps that count for them (8 bytes each). Those stay because their metrics are means or sums
-(``path_length_m``, ``rms_tracking_error_m``, ``track_rms_*``, ``rms_error_before/after_change_m``) or
-windows placed after the fact (the rolling RMS times, the jump settling times, ``lag_after_detour_m``):
-numpy's pairwise summation groups the terms by the array's final length, so a running sum would round
-differently. :func:`compute_metrics` is the whole trace as one block.
+block sizes (``tests/episode/test_metrics_stream.py``), in memory bounded independently of the run's length
+(docs/architecture.md#arch-metrics-memory). It keeps counts, extrema, the avoider's last segment end and
+the errors of the lag window after it, chatter runs, the hand-back exclusion, a running cumulative sum of
+the squared error (the rolling RMS) and the "stays below a band" indices as running state. What remains
+per step is what numpy sums: the step lengths (``path_length_m``), the squared errors (``rms_tracking_error_m``,
+``track_rms_*``, ``rms_error_before/after_change_m``) and the rolling RMS over the after window (its band is
+known only at the end). numpy's pairwise summation groups the terms by the array's final length, so a
+running sum would round differently: those go into :class:`_Column`, which holds at most ``SPILL_AT``
+values in memory and the rest in a temporary file, and sums them as numpy sums the whole array, bit for bit.
+:func:`compute_metrics` is the whole trace as one block.
 """
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 
@@ -61,20 +64,131 @@ def compute_metrics(trace, final, status, cfg, ref) -> dict:
     return s.result(final, status)
 
 
-class _Chunks:
-    """A growing float64 array kept as a list of chunks."""
+class _Column:
+    """Float64 values appended in order, with numpy's exact sum of them, in bounded memory.
 
-    __slots__ = ("parts",)
+    The first ``spill_at`` values are held in memory; from there on every ``spill_at`` values go to an unlinked
+    temporary file (``tempfile.TemporaryFile``), so a column of any length holds at most ``spill_at`` values
+    (8 bytes each) in memory. :meth:`sum` is ``np.add.reduce`` of the whole column bit for bit: numpy sums a
+    contiguous float64 array pairwise (``n <= 128``: its unrolled leaf; else the halves ``n2 = n // 2`` rounded
+    down to a multiple of 8 and ``n - n2``, summed alike and added), so a sub-range that fits in memory is
+    summed by numpy itself and the larger ones are split exactly as numpy splits them
+    (``tests/episode/test_metrics_memory.py`` checks it against ``np.add.reduce`` on lengths up to 10^6).
+    """
 
-    def __init__(self):
-        self.parts = []
+    __slots__ = ("spill_at", "mem", "k", "n_file", "fh")
 
-    def add(self, a):
-        if len(a):
-            self.parts.append(np.array(a, dtype=np.float64))
+    def __init__(self, spill_at: int):
+        self.spill_at = max(int(spill_at), _PW_LEAF)
+        self.mem, self.k, self.n_file, self.fh = None, 0, 0, None
 
-    def array(self) -> np.ndarray:
-        return np.concatenate(self.parts) if self.parts else np.zeros(0)
+    def __len__(self) -> int:
+        return self.n_file + self.k
+
+    def add(self, a) -> None:
+        a = np.asarray(a, dtype=np.float64).ravel()
+        while len(a):
+            if self.mem is None:
+                self.mem = np.empty(min(self.spill_at, max(len(a), 1024)), np.float64)
+            room = self.spill_at - self.k
+            take = min(room, len(a))
+            if self.k + take > len(self.mem):  # grow the in-memory part up to spill_at
+                grown = np.empty(min(self.spill_at, max(2 * len(self.mem), self.k + take)), np.float64)
+                grown[:self.k] = self.mem[:self.k]
+                self.mem = grown
+            self.mem[self.k:self.k + take] = a[:take]
+            self.k += take
+            a = a[take:]
+            if self.k == self.spill_at:
+                if self.fh is None:
+                    import tempfile  # noqa: PLC0415
+
+                    self.fh = tempfile.TemporaryFile(prefix="navexp-metrics-")
+                self.fh.write(memoryview(self.mem))
+                self.n_file += self.k
+                self.k = 0
+
+    def read(self, lo: int, n: int) -> np.ndarray:
+        """Values ``lo .. lo + n`` (a copy when they come from the file)."""
+        if n <= 0:
+            return np.zeros(0)
+        parts = []
+        if lo < self.n_file:
+            m = min(n, self.n_file - lo)
+            self.fh.flush()
+            raw = os.pread(self.fh.fileno(), 8 * m, 8 * lo)
+            if len(raw) != 8 * m:
+                raise OSError("metrics spill file: short read")
+            parts.append(np.frombuffer(raw, np.float64))
+            lo, n = lo + m, n - m
+        if n > 0:
+            parts.append(self.mem[lo - self.n_file:lo - self.n_file + n])
+        return parts[0] if len(parts) == 1 else np.concatenate(parts)
+
+    def sum(self) -> float:
+        """``np.add.reduce`` of every value (0.0 when empty), bit for bit."""
+        return self._pw(0, len(self))
+
+    def _pw(self, lo: int, n: int):
+        if n <= self.spill_at:  # (spill_at >= _PW_LEAF: numpy's own recursion from here on)
+            return np.add.reduce(self.read(lo, n))
+        n2 = n // 2
+        n2 -= n2 % 8
+        return self._pw(lo, n2) + self._pw(lo + n2, n - n2)
+
+    def blocks(self):
+        """The values in order, ``spill_at`` at a time."""
+        for lo in range(0, len(self), self.spill_at):
+            yield self.read(lo, min(self.spill_at, len(self) - lo))
+
+    def close(self) -> None:
+        if self.fh is not None:
+            self.fh.close()
+            self.fh = None
+
+
+_PW_LEAF = 128  # numpy's PW_BLOCKSIZE: the pairwise sum's leaves (numpy/_core/src/umath/loops_utils.h.src)
+SPILL_AT = 1 << 16  # values of one column held in memory (512 kB) before the rest goes to a temporary file
+_FOLD = 64  # per-batch extrema kept before they are folded into one
+
+
+class _Extreme:
+    """The max (or min) of values seen in batches: ``np.max`` over the per-batch results, folded every
+    :data:`_FOLD` batches (the same reduction over the same values, so the same result; NaN propagates)."""
+
+    __slots__ = ("vals", "f")
+
+    def __init__(self, f):
+        self.vals, self.f = [], f
+
+    def add(self, v) -> None:
+        self.vals.append(v)
+        if len(self.vals) > _FOLD:
+            self.vals = [self.f(np.array(self.vals))]
+
+
+class _StaysBelow:
+    """:func:`_stays_below` over a sequence fed in pieces, with the ``t`` of the index it returns: after the
+    pieces, ``t_at`` is t at the first index from which every value stays below ``band`` (None when the
+    last value is not below), ``n`` the count and ``t_last`` the last t."""
+
+    __slots__ = ("band", "n", "t_at", "pending", "t_last")
+
+    def __init__(self, band: float):
+        self.band, self.n, self.t_at, self.pending, self.t_last = band, 0, None, True, None
+
+    def add(self, x, t) -> None:
+        m = len(x)
+        if m == 0:
+            return
+        self.n += m
+        self.t_last = t[-1]
+        above = np.flatnonzero(~(x < self.band))
+        if len(above):
+            p = int(above[-1])
+            self.t_at, self.pending = (t[p + 1], False) if p + 1 < m else (None, True)
+        elif self.pending:
+            self.t_at, self.pending = t[0], False
 
 
 _NONE = -(2 ** 62)  # "no hand-back yet"
@@ -90,18 +204,20 @@ def _nanmax(a) -> float:
 class _Loop:
     """The velocity-loop metrics (:func:`loop_metrics`) over blocks."""
 
-    def __init__(self, T0, omega_max):
+    def __init__(self, T0, omega_max, spill_at: int = SPILL_AT):
         self.T0, self.omega_max = T0, omega_max
         self.n = 0
         self.w_last = None  # ω of the last step seen (its increment needs the next ω)
         self.inc_big, self.inc_sign = False, 0.0  # the last increment seen
         self.run = 0  # length of the chatter candidate run the last increment ends
         self.chatter = 0  # increments in runs of >= CHATTER_RUN
-        self.wmax = []  # nanmax |ω| per block
+        self.wmax = _Extreme(_nanmax)  # nanmax |ω| per block
         self.n_track = self.n_over = 0
         self.prev_track = None
         self.last_handback = None  # index of the latest hand-back (avoid at k-1, track at k)
-        self.lat, self.along = _Chunks(), _Chunks()
+        # the kept lateral/along errors: their squares (for the RMS: a sum) and the largest |error| per block
+        self.lat, self.along = _Column(spill_at), _Column(spill_at)
+        self.lat_max, self.along_max = _Extreme(np.max), _Extreme(np.max)
 
     def _increments(self, w_next):
         """Feed the ω values that follow the last one seen (their increments)."""
@@ -153,7 +269,7 @@ class _Loop:
         self.n += m
         w = b["omega"]
         self._increments(w)
-        self.wmax.append(_nanmax(np.abs(w)))
+        self.wmax.add(_nanmax(np.abs(w)))
         track = b["mode"] == MODE_TRACK
         self.n_track += int(np.count_nonzero(track))
         self.n_over += int(np.count_nonzero(np.abs(w[track]) > self.omega_max))
@@ -169,8 +285,10 @@ class _Loop:
         keep = track & ~(g < latest + int(round(HANDBACK_EXCLUDE_S / self.T0)))
         dx, dy = b["x_ref"][keep] - b["x"][keep], b["y_ref"][keep] - b["y"][keep]
         c, s = np.cos(b["theta_ref"][keep]), np.sin(b["theta_ref"][keep])
-        self.lat.add(-s * dx + c * dy)
-        self.along.add(c * dx + s * dy)
+        if np.any(keep):
+            for e, sq, mx in ((-s * dx + c * dy, self.lat, self.lat_max), (c * dx + s * dy, self.along, self.along_max)):
+                sq.add(e * e)
+                mx.add(np.max(np.abs(e)))
 
     def result(self, final) -> dict:
         n = self.n
@@ -182,35 +300,43 @@ class _Loop:
         chatter = self.chatter + (self.run if self.run >= CHATTER_RUN else 0)
         self.run = 0
         out = {"chatter_share": float(chatter / n),
-               "max_abs_omega_radps": float(_nanmax(self.wmax + [abs(final[4])]))}
+               "max_abs_omega_radps": float(_nanmax(self.wmax.vals + [abs(final[4])]))}
         out["track_omega_over_share"] = float(self.n_over / self.n_track) if self.n_track else None
-        for name, e in (("lateral", self.lat.array()), ("along", self.along.array())):
-            out[f"track_rms_{name}_error_m"] = float(np.sqrt(np.mean(e * e))) if len(e) else None
-            out[f"track_max_{name}_error_m"] = float(np.max(np.abs(e))) if len(e) else None
+        for name, sq, mx in (("lateral", self.lat, self.lat_max), ("along", self.along, self.along_max)):
+            m = len(sq)  # np.mean(e * e) is np.add.reduce(e * e) / m
+            out[f"track_rms_{name}_error_m"] = float(np.sqrt(sq.sum() / m)) if m else None
+            out[f"track_max_{name}_error_m"] = float(np.max(np.array(mx.vals))) if m else None
+            sq.close()
         return out
 
 
 class MetricsStream:
-    """Every metric of a run, fed its trace block by block (see the module docstring)."""
+    """Every metric of a run, fed its trace block by block (see the module docstring). ``spill_at``: values of
+    one per-step column held in memory before the rest goes to a temporary file (:class:`_Column`)."""
 
-    def __init__(self, cfg, ref, batch: int = 0):
+    def __init__(self, cfg, ref, batch: int = 0, spill_at: int = 0):
         self.cfg, self.ref = cfg, ref
         self.batch = batch or BATCH  # steps gathered before they are processed (1: each block at once)
-        self.T0 = cfg.env.T0
+        self.spill_at = spill_at or SPILL_AT
+        self.T0 = T0 = cfg.env.T0
         self.n = 0
-        self.t, self.err, self.d = _Chunks(), _Chunks(), _Chunks()
+        self.err2, self.d = _Column(self.spill_at), _Column(self.spill_at)  # |C - ref|² and step lengths
+        self.err_max = _Extreme(np.max)
         self.last_xy = None
-        self.clr_min = []
+        self.clr_min = _Extreme(np.min)
         self.collisions = 0
         self.prev_colliding = None
         self.n_avoid = 0
         self.detours = 0
         self.prev_avoid = False
         self.last_end = None  # where the last avoid segment ended (None: no segment; n: runs to the end)
-        self.fmax, self.f_finite = [], False
-        self.vwmax = []
+        self.lag_w = int(round(LAG_WINDOW_S / T0))
+        self.lag, self.lag_n = [], 0  # the errors from the last segment end on (at most lag_w)
+        self.fmax, self.f_finite = _Extreme(_nanmax), False
+        self.vwmax = _Extreme(_nanmax)
         self.last_centers = None
-        self.loop = _Loop(self.T0, cfg.env.robot.omega_max)
+        self.loop = _Loop(T0, cfg.env.robot.omega_max, self.spill_at)
+        self.adapt = _Adaptive(cfg, ref, T0, self.spill_at)
         self._buf, self._k = None, 0  # the batch being gathered
 
     def add(self, block) -> None:
@@ -250,8 +376,9 @@ class MetricsStream:
         base = self.n
         self.n += m
         x, y = b["x"], b["y"]
-        self.t.add(b["t"])
-        self.err.add(np.hypot(x - b["x_ref"], y - b["y_ref"]))
+        err = np.hypot(x - b["x_ref"], y - b["y_ref"])
+        self.err2.add(err ** 2)
+        self.err_max.add(np.max(err))
         if self.last_xy is not None:
             xs, ys = np.concatenate([[self.last_xy[0]], x]), np.concatenate([[self.last_xy[1]], y])
         else:
@@ -259,7 +386,7 @@ class MetricsStream:
         self.d.add(np.hypot(np.diff(xs), np.diff(ys)))
         self.last_xy = (x[-1], y[-1])
         clr = b["clearance"]
-        self.clr_min.append(np.min(clr))
+        self.clr_min.add(np.min(clr))
         col = clr < 0
         if self.prev_colliding is None:
             self.collisions += int(col[0])
@@ -274,13 +401,22 @@ class MetricsStream:
         ends = np.flatnonzero(~avoid & prev)
         if len(ends):
             self.last_end = base + int(ends[-1])
+            self.lag, self.lag_n = [], 0  # the window starts again at this end
+            err_from = err[int(ends[-1]):]
+        else:
+            err_from = err
+        if self.last_end is not None and self.lag_n < self.lag_w:
+            more = err_from[:self.lag_w - self.lag_n].copy()
+            self.lag.append(more)
+            self.lag_n += len(more)
         self.prev_avoid = bool(avoid[-1])
         f = b["frustration"]
         self.f_finite = self.f_finite or bool(np.any(np.isfinite(f)))
-        self.fmax.append(_nanmax(f))
-        self.vwmax.append(_nanmax(np.abs(b["v_wheel"])))
+        self.fmax.add(_nanmax(f))
+        self.vwmax.add(_nanmax(np.abs(b["v_wheel"])))
         self.last_centers = b["rbf_centers"][-1].copy()
         self.loop.add(b)
+        self.adapt.add(b["t"], err)
 
     def result(self, final, status) -> dict:
         self._flush()
@@ -289,10 +425,8 @@ class MetricsStream:
         reached = status == "ok"
         final = np.asarray(final).reshape(-1)[0]
         fs = np.array([final["x"], final["y"], final["theta"], final["v"], final["omega"]], float)
-        d = self.d.array()
         if self.last_xy is not None:
-            d = np.append(d, np.hypot(fs[0] - self.last_xy[0], fs[1] - self.last_xy[1]))
-        err = self.err.array()
+            self.d.add([np.hypot(fs[0] - self.last_xy[0], fs[1] - self.last_xy[1])])
         fc = float(final["clearance"])
         collisions = self.collisions + (int(fc < 0 and not self.prev_colliding) if self.prev_colliding is not None
                                         else int(fc < 0))
@@ -301,26 +435,26 @@ class MetricsStream:
             "reached_goal": bool(reached),
             "time_to_goal_s": t_goal,
             "reference_arrival_s": float(ref.arrival_time),
-            "path_length_m": float(d.sum()),
+            "path_length_m": float(self.d.sum()),
             "collisions": collisions,
-            "min_clearance_m": float(np.min(np.array(self.clr_min + [fc]))),
-            "rms_tracking_error_m": float(np.sqrt(np.mean(err ** 2))) if n else None,
-            "max_tracking_error_m": float(err.max()) if n else None,
+            "min_clearance_m": float(np.min(np.array(self.clr_min.vals + [fc]))),
+            # np.mean(err ** 2) is np.add.reduce(err ** 2) / n
+            "rms_tracking_error_m": float(np.sqrt(self.err2.sum() / n)) if n else None,
+            "max_tracking_error_m": float(np.max(np.array(self.err_max.vals))) if n else None,
             # Fig. 14: time lost against the time-indexed reference
             "delay_s": (t_goal - float(ref.arrival_time)) if reached else None,
         }
-        # the avoider (Section 4)
-        last_end = n if self.prev_avoid else self.last_end
+        self.d.close()
+        self.err2.close()
+        # the avoider (Section 4): the mean error over LAG_WINDOW_S after the last segment's end (none when
+        # the run ends avoiding)
         lag = None
-        if self.detours:
-            w = int(round(LAG_WINDOW_S / T0))
-            after = err[last_end:last_end + w]
-            if len(after):
-                lag = float(np.mean(after))
+        if self.detours and not self.prev_avoid and self.lag_n:
+            lag = float(np.mean(np.concatenate(self.lag)))
         out.update({"time_in_avoid_s": float(self.n_avoid * T0), "detours": self.detours,
                     "lag_after_detour_m": lag,
-                    "peak_frustration": float(_nanmax(self.fmax)) if self.f_finite else None})
-        out.update(_adaptive(self, self.t.array(), err))
+                    "peak_frustration": float(_nanmax(self.fmax.vals)) if self.f_finite else None})
+        out.update(self.adapt.result(self))
         out.update(self.loop.result(fs))
         out.update(barn_metrics(self.cfg, reached, t_goal))
         return out
@@ -385,8 +519,8 @@ def _stays_below(x, band):
     return 0 if len(above) == 0 else int(above[-1]) + 1
 
 
-def _adaptive(s: MetricsStream, t, err) -> dict:
-    """RBF and Fig. 12 / Fig. 13 metrics (position error |C − reference point|).
+class _Adaptive:
+    """RBF and Fig. 12 / Fig. 13 metrics (position error |C − reference point|), fed block by block.
 
     * ``rbf_centers_final_r/_l``: centres per net at the last step (None for non-RBF trackers).
     * Mass change at t_c (``env.mass_change.time_s``): learning period L = min(ADAPT_LEARN_S, t_c/2);
@@ -402,57 +536,101 @@ def _adaptive(s: MetricsStream, t, err) -> dict:
       settling at the end of its window (a lower bound, defined for every run with a jump) and
       ``jumps_not_settled`` counts those jumps.
     * ``peak_wheel_speed_mps``: max |wheel linear velocity|.
+
+    Streamed: the windows' squared errors (sums: :class:`_Column`), the rolling RMS from a running cumulative
+    sum (numpy's ``cumsum`` is sequential: carrying its last value on gives the whole run's), the rolling RMS
+    and t over the after window (its band is known at the end), and the "stays below" indices of the
+    constant bands (:class:`_StaysBelow`).
     """
-    cfg, ref, T0 = s.cfg, s.ref, s.T0
-    out = {}
-    n = s.n
-    for i, side in enumerate(("r", "l")):
-        c = s.last_centers[i] if n else np.nan
-        out[f"rbf_centers_final_{side}"] = int(c) if n and np.isfinite(c) else None
-    out["peak_wheel_speed_mps"] = float(_nanmax(s.vwmax)) if n else None
-    if n == 0:
+
+    def __init__(self, cfg, ref, T0, spill_at):
+        self.T0, self.n = T0, 0
+        self.tc = tc = cfg.env.mass_change.time_s
+        if tc is not None:
+            self.L = min(ADAPT_LEARN_S, 0.5 * tc)
+            self.before, self.after = _Column(spill_at), _Column(spill_at)  # err² over [L, t_c), [t_c, 2 t_c − L)
+            self.roll_after, self.t_after = _Column(spill_at), _Column(spill_at)
+            self.w = max(1, int(round(RECOVERY_WINDOW_S / T0)))
+            self.c_tail = np.zeros(1)  # the cumulative sum of err² (0 first), its last w + 1 values
+            self.learned = _StaysBelow(LEARNED_ERROR_M)
+        # heading jumps of the reference polyline (Fig. 12)
+        p = np.asarray(ref.path, float)
+        seg = np.diff(p, axis=0)
+        head = np.arctan2(seg[:, 1], seg[:, 0])
+        turn = np.abs((np.diff(head) + np.pi) % (2 * np.pi) - np.pi)
+        cum = np.concatenate([[0.0], np.cumsum(np.hypot(seg[:, 0], seg[:, 1]))])
+        tv = cum[1:-1] / ref.v_r  # when the (unshifted) reference passes each interior vertex
+        self.jumps = [(tv[i], tv[i + 1] if i + 1 < len(tv) else np.inf, _StaysBelow(SETTLE_BAND_M))
+                      for i in np.flatnonzero(turn > JUMP_MIN_RAD)]
+
+    def _roll(self, err):
+        """The rolling RMS (RECOVERY_WINDOW_S) of these steps' errors, as :func:`_rolling_rms` of the whole run."""
+        base, m, w, tail = self.n, len(err), self.w, self.c_tail
+        c = np.concatenate([tail, np.cumsum(np.concatenate([tail[-1:], err * err]))[1:]])
+        off = base + 1 - len(tail)  # the step index of c[0]
+        k = np.arange(base + 1, base + m + 1)
+        lo = np.maximum(k - w, 0)
+        self.c_tail = c[-(w + 1):].copy()
+        return np.sqrt((c[k - off] - c[lo - off]) / (k - lo))
+
+    def add(self, t, err) -> None:
+        if len(t) == 0:
+            return
+        tc = self.tc
+        if tc is not None:
+            L = self.L
+            before = (t >= L) & (t < tc)
+            after = (t >= tc) & (t < 2.0 * tc - L)
+            self.before.add(err[before] ** 2)
+            self.after.add(err[after] ** 2)
+            roll = self._roll(err)
+            self.roll_after.add(roll[after])
+            self.t_after.add(t[after])
+            pre = t < tc
+            self.learned.add(roll[pre], t[pre])
+        for t0, t1, sb in self.jumps:
+            inside = (t >= t0) & (t < t1)
+            if inside.any():
+                sb.add(err[inside], t[inside])
+        self.n += len(t)
+
+    def result(self, s) -> dict:
+        out = {}
+        n = s.n
+        for i, side in enumerate(("r", "l")):
+            c = s.last_centers[i] if n else np.nan
+            out[f"rbf_centers_final_{side}"] = int(c) if n and np.isfinite(c) else None
+        out["peak_wheel_speed_mps"] = float(_nanmax(s.vwmax.vals)) if n else None
+        if n == 0:
+            return out
+        tc = self.tc
+        if tc is not None:
+            nb, na = len(self.before), len(self.after)
+            rb = float(np.sqrt(self.before.sum() / nb)) if nb else None  # np.mean(x) = np.add.reduce(x) / len(x)
+            ra = float(np.sqrt(self.after.sum() / na)) if na else None
+            out["rms_error_before_change_m"], out["rms_error_after_change_m"] = rb, ra
+            rec = None
+            if rb is not None and na:
+                below = _StaysBelow(max(1.2 * rb, rb + 1e-4))
+                for r, tt in zip(self.roll_after.blocks(), self.t_after.blocks()):
+                    below.add(r, tt)
+                rec = float(below.t_at - tc) if below.t_at is not None else None
+            out["recovery_time_s"] = rec
+            lr = self.learned
+            out["time_to_learned_error_s"] = float(lr.t_at) if lr.n and lr.t_at is not None else None
+            for col in (self.before, self.after, self.roll_after, self.t_after):
+                col.close()
+        settle, bound = [], []
+        for tv, _, sb in self.jumps:
+            if sb.n == 0:
+                continue
+            settle.append(float(sb.t_at - tv) if sb.t_at is not None else None)
+            # never settled: it takes at least until the end of the window (a lower bound)
+            bound.append(settle[-1] if settle[-1] is not None else float(sb.t_last + self.T0 - tv))
+        out["jump_settling_times_s"] = settle
+        done = [v for v in settle if v is not None]
+        out["settling_time_s"] = (max(done) if len(done) == len(settle) else None) if settle else None
+        # defined for every run with a jump, so runs that never settle are not dropped from comparisons
+        out["settling_time_lb_s"] = max(bound) if bound else None
+        out["jumps_not_settled"] = len(settle) - len(done) if settle else None
         return out
-    tc = cfg.env.mass_change.time_s
-    if tc is not None:
-        L = min(ADAPT_LEARN_S, 0.5 * tc)
-        before = (t >= L) & (t < tc)
-        after = (t >= tc) & (t < 2.0 * tc - L)
-        rb = float(np.sqrt(np.mean(err[before] ** 2))) if before.any() else None
-        ra = float(np.sqrt(np.mean(err[after] ** 2))) if after.any() else None
-        out["rms_error_before_change_m"], out["rms_error_after_change_m"] = rb, ra
-        w = max(1, int(round(RECOVERY_WINDOW_S / T0)))
-        roll = _rolling_rms(err, w)
-        rec = None
-        if rb is not None and after.any():
-            band = max(1.2 * rb, rb + 1e-4)
-            idx = np.flatnonzero(after)
-            j = _stays_below(roll[idx], band)
-            rec = float(t[idx[j]] - tc) if j < len(idx) else None
-        out["recovery_time_s"] = rec
-        pre = np.flatnonzero(t < tc)
-        j = _stays_below(roll[pre], LEARNED_ERROR_M) if len(pre) else 0
-        out["time_to_learned_error_s"] = float(t[pre[j]]) if len(pre) and j < len(pre) else None
-    # heading jumps of the reference polyline (Fig. 12)
-    p = np.asarray(ref.path, float)
-    seg = np.diff(p, axis=0)
-    head = np.arctan2(seg[:, 1], seg[:, 0])
-    turn = np.abs((np.diff(head) + np.pi) % (2 * np.pi) - np.pi)
-    cum = np.concatenate([[0.0], np.cumsum(np.hypot(seg[:, 0], seg[:, 1]))])
-    tv = cum[1:-1] / ref.v_r  # when the (unshifted) reference passes each interior vertex
-    settle, bound = [], []
-    for i in np.flatnonzero(turn > JUMP_MIN_RAD):
-        t_end = tv[i + 1] if i + 1 < len(tv) else np.inf
-        idx = np.flatnonzero((t >= tv[i]) & (t < t_end))
-        if len(idx) == 0:
-            continue
-        j = _stays_below(err[idx], SETTLE_BAND_M)
-        settle.append(float(t[idx[j]] - tv[i]) if j < len(idx) else None)
-        # never settled: it takes at least until the end of the window (a lower bound)
-        bound.append(settle[-1] if settle[-1] is not None else float(t[idx[-1]] + T0 - tv[i]))
-    out["jump_settling_times_s"] = settle
-    done = [v for v in settle if v is not None]
-    out["settling_time_s"] = (max(done) if len(done) == len(settle) else None) if settle else None
-    # defined for every run with a jump, so runs that never settle are not dropped from comparisons
-    out["settling_time_lb_s"] = max(bound) if bound else None
-    out["jumps_not_settled"] = len(settle) - len(done) if settle else None
-    return out
