@@ -13,9 +13,11 @@ metrics and the disturbance draws between blocks; logging off):
   stopping the run;
 * episode length: Fig. 13 with the pd tracker (rbf_rls's nets turn ill-conditioned after ~85,000 steps of
   hovering at the goal) and the goal unreachable (tolerance 1e-9 m) run for 10^4 .. 10^6 steps with no trace
-  kept (as the run layer does), with the process's peak RSS after each: the step loop itself allocates
-  nothing per step; the streamed metrics keep 24-40 bytes per step (navexp.episode.metrics: the sums that
-  must round as numpy's pairwise sums over the whole run).
+  kept (as the run layer does), logging off and on, each in a fresh process that reports its peak RSS
+  (VmHWM) and its CPU steps/s; ``--before-python PY`` interleaves the same runs of PY's navexp (e.g. main's
+  venv). The step loop allocates nothing per step and the streamed metrics hold a fixed amount
+  (navexp.episode.metrics: the columns numpy sums spill to a temporary file past 65,536 values;
+  docs/architecture.md#arch-metrics-memory).
 
 The load average is printed beside every table (the machine may be shared).
 """
@@ -24,7 +26,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
-import resource
 import sys
 import time
 from pathlib import Path
@@ -143,26 +144,94 @@ def obstacles(quick):
         print(f"  {K:7d} {ks:15.0f} {ls:13.0f} {1e6 / ks:12.2f}   ({n} steps, {path})")
 
 
-def length(quick):
-    from navexp.app.compose import compose_run_config
+LENGTH_CFG = ["experiment=fig13_mass_change", "tracker=pd", "env.goal_tolerance=1e-9"]
 
-    print(f"\nepisode length (Fig. 13, pd, goal unreachable, no trace kept) [load {load()}]")
-    print("    steps  kernel steps/s  loop steps/s   peak RSS MiB")
-    for n in ((10_000, 100_000) if quick else (10_000, 100_000, 1_000_000)):
-        cfg = compose_run_config(["experiment=fig13_mass_change", "tracker=pd", "env.goal_tolerance=1e-9",
-                                  f"env.t_max_s={n * 0.005}"])
-        steps, ks, ls, path = run(cfg, repeat=1)
-        rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-        print(f"  {steps:7d} {ks:15.0f} {ls:13.0f} {rss:14.1f}   ({path})")
+
+def _status_kib(key: str) -> int:
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith(key + ":"):
+            return int(line.split()[1])
+    return -1
+
+
+def child(n: int, log: bool) -> None:
+    """One episode of ``n`` steps in this (fresh) process: one JSON line with its peak RSS (VmHWM: a child's
+    ru_maxrss would carry its parent's high-water mark across exec), CPU time and log size."""
+    import json
+    import os
+    import tempfile
+
+    import numpy as np
+
+    from navexp.app.compose import compose_run_config
+    from navexp.episode.loop import run_episode
+    from navexp.log.sink import McapSink
+
+    cfg = compose_run_config(LENGTH_CFG + [f"env.t_max_s={n * 0.005}"])
+    start = _status_kib("VmHWM")
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "run.mcap")
+        sink = McapSink(path, "x: 1\n", {}, cfg.log.viz_every, cfg.log.chunk_size) if log else None
+        c0 = time.process_time()
+        res = run_episode(cfg, np.random.default_rng(cfg.seed), sink=sink, keep_trace=False)  # as the run layer
+        if sink is not None:
+            sink.close()
+        cpu = time.process_time() - c0
+        size = os.path.getsize(path) if log else 0
+    print(json.dumps({"steps": res.steps, "path": res.period_path, "hwm_kib": _status_kib("VmHWM"),
+                      "start_hwm_kib": start, "cpu_s": cpu, "log_bytes": size,
+                      "path_length_m": res.metrics["path_length_m"]}))
+
+
+def _fresh(python: str, n: int, log: bool) -> dict:
+    import json
+    import subprocess
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as cwd:  # (never the tree's own folder: the interpreter's navexp runs)
+        out = subprocess.run([python, str(Path(__file__).resolve()), "--child", str(n), "on" if log else "off"],
+                             cwd=cwd, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def length(quick, before_python=None):
+    """Peak RSS of one episode per fresh process, logging off and on (the MCAP sink), against the length."""
+    sides = [("now", sys.executable)] + ([("before", before_python)] if before_python else [])
+    print(f"\nepisode length (Fig. 13, pd, goal unreachable, no trace kept: the run layer's way; one fresh process "
+          f"per figure, peak RSS = VmHWM) [load {load()}]")
+    print("  code     log    steps   steps/s (CPU)   peak RSS MiB   growth MiB   growth B/step   log MB   load")
+    lengths = (10_000, 100_000) if quick else (10_000, 100_000, 1_000_000)
+    prev = {}
+    for n in lengths:
+        for log in (False, True):
+            for side, py in sides:  # interleaved: now and before for each figure
+                r = _fresh(py, n, log)
+                key = (side, log)
+                p = prev.setdefault(key, r)
+                grow = (r["hwm_kib"] - p["hwm_kib"]) / 1024
+                per = (grow * 2 ** 20 / (r["steps"] - p["steps"])) if r["steps"] > p["steps"] else 0
+                prev[key] = r
+                print(f"  {side:7s} {'on' if log else 'off':4s} {r['steps']:8d} {r['steps'] / r['cpu_s']:15.0f} "
+                      f"{r['hwm_kib'] / 1024:14.1f} {grow:12.1f} {per:15.1f} {r['log_bytes'] / 1e6:8.1f}   {load()}"
+                      f"   ({r['path']}, path_length_m {r['path_length_m']!r})")
+    print("  (growth: against the previous length, same code and logging; the first 65,536 steps also fill the "
+          "metrics' fixed in-memory columns, 4 MiB)")
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--only", nargs="*", default=["centres", "obstacles", "length"])
+    ap.add_argument("--before-python", help="the length table also for this interpreter's navexp (e.g. main's venv)")
+    ap.add_argument("--child", nargs=2, metavar=("STEPS", "LOG"), help=argparse.SUPPRESS)
     a = ap.parse_args()
+    if a.child:
+        return child(int(a.child[0]), a.child[1] == "on")
     for name in a.only:
-        {"centres": centres, "obstacles": obstacles, "length": length}[name](a.quick)
+        if name == "length":
+            length(a.quick, a.before_python)
+        else:
+            {"centres": centres, "obstacles": obstacles}[name](a.quick)
 
 
 if __name__ == "__main__":

@@ -100,13 +100,25 @@ class _Column:
             self.k += take
             a = a[take:]
             if self.k == self.spill_at:
-                if self.fh is None:
-                    import tempfile  # noqa: PLC0415
-
-                    self.fh = tempfile.TemporaryFile(prefix="navexp-metrics-")
+                if self.fh is None and not self._open():
+                    continue  # no temporary file: the column stays in memory (and grows)
                 self.fh.write(memoryview(self.mem))
                 self.n_file += self.k
                 self.k = 0
+
+    def _open(self) -> bool:
+        import tempfile  # noqa: PLC0415
+
+        try:
+            self.fh = tempfile.TemporaryFile(prefix="navexp-metrics-")
+            return True
+        except OSError as e:
+            import warnings  # noqa: PLC0415
+
+            warnings.warn(f"metrics: no temporary file ({e}; TMPDIR={tempfile.gettempdir()}): the run's per-step "
+                          "columns stay in memory, 8 bytes per step each", RuntimeWarning, stacklevel=3)
+            self.spill_at = 1 << 62  # (only a column that never spilled gets here: n_file is 0)
+            return False
 
     def read(self, lo: int, n: int) -> np.ndarray:
         """Values ``lo .. lo + n`` (a copy when they come from the file)."""

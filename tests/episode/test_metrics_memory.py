@@ -45,6 +45,21 @@ def test_spilled_column_sums_as_numpy_sums_the_whole_array():
     assert order_matters
 
 
+def test_a_column_without_a_temporary_file_stays_in_memory_with_a_warning(monkeypatch):
+    import tempfile
+
+    def refuse(*a, **k):
+        raise PermissionError("read-only")
+
+    monkeypatch.setattr(tempfile, "TemporaryFile", refuse)
+    a = np.random.default_rng(2).lognormal(0.0, 4.0, size=3001)
+    col = M._Column(128)
+    with pytest.warns(RuntimeWarning, match="TMPDIR"):
+        for lo in range(0, len(a), 100):
+            col.add(a[lo:lo + 100])
+    assert col.fh is None and len(col) == len(a) and col.sum() == np.add.reduce(a)
+
+
 T0 = 0.005
 TC = 3.0  # the mass change (s)
 VERTICES = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])  # heading jumps at 10 s and 20 s (v_r 0.1)
