@@ -127,3 +127,36 @@ def test_bad_values_name_the_key(override, key):
     c = compose_config("tracker=rbf_rls", override)
     with pytest.raises(ConfigError, match=f"^{key}:"):
         validate(c)
+
+
+@pytest.mark.parametrize("tracker", ["rbf_rls", "rbf_lms", "rbf_rls_paper"])
+def test_fused_fel_step_is_bit_identical_to_the_reference_loop(tracker):
+    """The fused two-wheel kernel (``fel_torques``: φ(x) computed once for the prediction and the learning
+    step, the √λ scaling folded into the Givens sweep) against the reference loop, which calls the nets'
+    own ``predict`` and ``update`` (``rbf_predict``, then ``rbf_step`` computing φ again), on wheel
+    velocities that make both nets grow and prune: every torque, error, centre count and λ bit-equal."""
+    from navexp.tracker.loops import FELLoop
+
+    cfg = _cfg(f"tracker={tracker}")
+    fused, ref = FELLoop(cfg.tracker, cfg.env.T0), FELLoop(cfg.tracker, cfg.env.T0, fused=False)
+    assert fused.fused and not ref.fused
+    rng = np.random.default_rng(4)
+    k = np.arange(1500)
+    vt = np.stack([0.2 * np.sin(0.004 * k) + 0.1 * (k % 400 < 200), 0.2 * np.cos(0.003 * k)], 1)
+    vw = 0.9 * vt + 0.01 * rng.standard_normal(vt.shape)
+    grew = pruned = 0
+    n_prev = 0
+    for (a, b), (c, d) in zip(vt.tolist(), vw.tolist()):
+        try:
+            got = fused.torques(a, b, c, d)
+        except Exception as e:  # the paper's preset may diverge: then both at the same step, the same way
+            with pytest.raises(type(e)):
+                ref.torques(a, b, c, d)
+            break
+        want = ref.torques(a, b, c, d)
+        assert got == want
+        assert fused.record_values() == ref.record_values()
+        n = fused.record_values()[0]
+        grew, pruned = grew + (n > n_prev), pruned + (n < n_prev)
+        n_prev = n
+    assert grew >= 5 and (pruned >= 1 or not cfg.tracker.rbf.prune)

@@ -26,7 +26,7 @@ import math
 
 import numba
 
-__all__ = ["rbf_step", "rbf_predict", "rbf_remove_unit", "rbf_backsolve", "fel_torques"]
+__all__ = ["rbf_step", "rbf_phi", "rbf_learn", "rbf_predict", "rbf_remove_unit", "rbf_backsolve", "fel_torques"]
 
 # float parameter indices
 PF_DELTA_MAX = 0
@@ -162,19 +162,10 @@ def rbf_remove_unit(i, C, sig, b, Th, q, cnt, N, rls):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def rbf_step(x, y, C, sig, b, Th, q, cnt, W, fs, ist, pf, pi):
-    """One learning step (Table 1, iteration j); returns the a-priori error
-    e_RBF(j) = y(j) − ŷ(j)."""
-    w = W[0]  # regressor φ(j) = [1, φ_1, ..., φ_N]
-    r = W[1]  # its copy, consumed by the Givens sweep
+def rbf_phi(x, C, sig, b, w, N):
+    """Table 1 steps 2-4: the regressor φ = [1, φ_1, ..., φ_N] into ``w``, the output ŷ(x) of eq. (19) and the
+    squared distance to the nearest centre (inf without centres): (ŷ, d²_min)."""
     n = x.shape[0]
-    N = ist[IS_N]
-    j = ist[IS_J]
-    rls = pi[PI_WEIGHTS] == 0
-    ist[IS_EVENT] = 0
-    ist[IS_STATUS] = 0
-
-    # Table 1 step 2-4: output, error, nearest centre; w[1:m] holds φ_i(x)
     w[0] = 1.0
     yhat = b[0]
     dmin2 = math.inf
@@ -188,6 +179,29 @@ def rbf_step(x, y, C, sig, b, Th, q, cnt, W, fs, ist, pf, pi):
         p = math.exp(-d2 / (sig[i] * sig[i]))
         w[i + 1] = p
         yhat += b[i + 1] * p
+    return yhat, dmin2
+
+
+@numba.njit(cache=True, error_model="numpy")
+def rbf_step(x, y, C, sig, b, Th, q, cnt, W, fs, ist, pf, pi):
+    """One learning step (Table 1, iteration j); returns the a-priori error
+    e_RBF(j) = y(j) − ŷ(j)."""
+    yhat, dmin2 = rbf_phi(x, C, sig, b, W[0], ist[IS_N])
+    return rbf_learn(x, y, yhat, dmin2, C, sig, b, Th, q, cnt, W, fs, ist, pf, pi)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def rbf_learn(x, y, yhat, dmin2, C, sig, b, Th, q, cnt, W, fs, ist, pf, pi):
+    """The rest of :func:`rbf_step` after :func:`rbf_phi` (``W[0]`` holds φ(x), ``yhat`` and ``dmin2`` its
+    values): error, growth or weight update, pruning; returns e_RBF(j) = y(j) − ŷ(j)."""
+    w = W[0]  # regressor φ(j) = [1, φ_1, ..., φ_N]
+    r = W[1]  # its copy, consumed by the Givens sweep
+    n = x.shape[0]
+    N = ist[IS_N]
+    j = ist[IS_J]
+    rls = pi[PI_WEIGHTS] == 0
+    ist[IS_EVENT] = 0
+    ist[IS_STATUS] = 0
     e = y - yhat
     fs[2] = e
 
@@ -260,24 +274,27 @@ def rbf_step(x, y, C, sig, b, Th, q, cnt, W, fs, ist, pf, pi):
             for i in range(m):
                 r[i] = w[i]
             for i in range(m):
-                for k in range(i, m):
-                    Th[i, k] *= sl
-                q[i] *= sl
+                # row i scaled by √λ and rotated against r in one pass (the same products, in order)
+                a = Th[i, i] * sl
+                qi = q[i] * sl
                 bb = r[i]
                 if bb != 0.0:
-                    a = Th[i, i]
                     rr = math.sqrt(a * a + bb * bb)
                     c = a / rr
                     s = bb / rr
                     Th[i, i] = rr
                     for k in range(i + 1, m):
-                        t = Th[i, k]
+                        t = Th[i, k] * sl
                         u = r[k]
                         Th[i, k] = c * t + s * u
                         r[k] = -s * t + c * u
-                    t = q[i]
-                    q[i] = c * t + s * wy
-                    wy = -s * t + c * wy
+                    q[i] = c * qi + s * wy
+                    wy = -s * qi + c * wy
+                else:
+                    Th[i, i] = a
+                    for k in range(i + 1, m):
+                        Th[i, k] *= sl
+                    q[i] = qi
             # Table 2 step 5: b = Θ⁻¹ q
             rbf_backsolve(Th, q, b, m)
         else:
@@ -324,12 +341,14 @@ def _pymax(a, b):
 @numba.njit(cache=True, error_model="numpy")
 def _fel_wheel(x, tau_pd, clip, cap, C, sig, b, Th, q, cnt, W, fs, ist, pf, pi):
     # RBFNet.predict, then FELLoop's cap, then RBFNet.update on τ = τ_n + τ_PD
-    tn = rbf_predict(x, C, sig, b, ist[IS_N])
+    # φ(x) once: predict's output and the step's regressor are the same sums (rbf_predict, rbf_step)
+    yhat, dmin2 = rbf_phi(x, C, sig, b, W[0], ist[IS_N])
+    tn = yhat
     if not math.isnan(clip):
         tn = _pymin(_pymax(tn, -clip), clip)
     if not math.isnan(cap):
         tn = _pymax(-cap, _pymin(cap, tn))
-    e = rbf_step(x, tn + tau_pd, C, sig, b, Th, q, cnt, W, fs, ist, pf, pi)
+    e = rbf_learn(x, tn + tau_pd, yhat, dmin2, C, sig, b, Th, q, cnt, W, fs, ist, pf, pi)
     return tn, e
 
 
