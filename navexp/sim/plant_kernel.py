@@ -42,6 +42,11 @@ def reduced_rhs(
     return (v * c - robot.d * w * s, v * s + robot.d * w * c, w, dv, dw)
 
 
+#: From |a| >= 22 libm's tanh(a) is exactly ±1 (glibc's s_tanh.c returns ±(1 - tiny) there, which rounds to
+#: ±1; tests/sim/test_plant.py checks math.tanh and the compiled tanh on a sweep beyond it): the kernel takes
+#: ±1 without the call for a wheel far from zero (NaN still goes through tanh).
+TANH_ONE = 22.0
+
 # ---------------------------------------------------------------------------
 # RK4 kernel: one controller period, torques and disturbance held.
 # Written out in plain math on floats so the same source runs as Python and
@@ -75,6 +80,11 @@ def rk4_step_python(x, y, th, v, w, tau_r, tau_l, tdv, tdw,
         x0, y0, th0, v0, w0 = x, y, th, v, w
         reps = 1
         hs = h
+        if refine > 1 and min(1e300, abs(v0 + R * w0), abs(v0 - R * w0)) < band:
+            # a wheel starts within the band: the coarse step's first stage (this very min) would have it
+            # redone, so it is not run (its `near` can only fall from there)
+            reps = refine
+            hs = h / refine
         while True:
             x, y, th, v, w = x0, y0, th0, v0, w0
             near = 1e300  # smallest |wheel speed| seen at any stage of this sub-step
@@ -85,8 +95,10 @@ def rk4_step_python(x, y, th, v, w, tau_r, tau_l, tdv, tdw,
                 vr = v + R * w
                 vl = v - R * w
                 near = min(near, abs(vr), abs(vl))
-                fr = visc * vr + fc * math.tanh(vr * inv_e)
-                fl = visc * vl + fc * math.tanh(vl * inv_e)
+                ar = vr * inv_e
+                al = vl * inv_e
+                fr = visc * vr + fc * (1.0 if ar >= TANH_ONE else (-1.0 if ar <= -TANH_ONE else math.tanh(ar)))
+                fl = visc * vl + fc * (1.0 if al >= TANH_ONE else (-1.0 if al <= -TANH_ONE else math.tanh(al)))
                 a1 = (fu - fr - fl) * inv_m
                 b1 = (mu_ - R * (fr - fl)) * inv_i
                 c = math.cos(th)
@@ -101,8 +113,10 @@ def rk4_step_python(x, y, th, v, w, tau_r, tau_l, tdv, tdw,
                 vr = v2 + R * w2
                 vl = v2 - R * w2
                 near = min(near, abs(vr), abs(vl))
-                fr = visc * vr + fc * math.tanh(vr * inv_e)
-                fl = visc * vl + fc * math.tanh(vl * inv_e)
+                ar = vr * inv_e
+                al = vl * inv_e
+                fr = visc * vr + fc * (1.0 if ar >= TANH_ONE else (-1.0 if ar <= -TANH_ONE else math.tanh(ar)))
+                fl = visc * vl + fc * (1.0 if al >= TANH_ONE else (-1.0 if al <= -TANH_ONE else math.tanh(al)))
                 a2 = (fu - fr - fl) * inv_m
                 b2 = (mu_ - R * (fr - fl)) * inv_i
                 c = math.cos(th2)
@@ -117,8 +131,10 @@ def rk4_step_python(x, y, th, v, w, tau_r, tau_l, tdv, tdw,
                 vr = v3 + R * w3
                 vl = v3 - R * w3
                 near = min(near, abs(vr), abs(vl))
-                fr = visc * vr + fc * math.tanh(vr * inv_e)
-                fl = visc * vl + fc * math.tanh(vl * inv_e)
+                ar = vr * inv_e
+                al = vl * inv_e
+                fr = visc * vr + fc * (1.0 if ar >= TANH_ONE else (-1.0 if ar <= -TANH_ONE else math.tanh(ar)))
+                fl = visc * vl + fc * (1.0 if al >= TANH_ONE else (-1.0 if al <= -TANH_ONE else math.tanh(al)))
                 a3 = (fu - fr - fl) * inv_m
                 b3 = (mu_ - R * (fr - fl)) * inv_i
                 c = math.cos(th3)
@@ -133,8 +149,10 @@ def rk4_step_python(x, y, th, v, w, tau_r, tau_l, tdv, tdw,
                 vr = v4 + R * w4
                 vl = v4 - R * w4
                 near = min(near, abs(vr), abs(vl))
-                fr = visc * vr + fc * math.tanh(vr * inv_e)
-                fl = visc * vl + fc * math.tanh(vl * inv_e)
+                ar = vr * inv_e
+                al = vl * inv_e
+                fr = visc * vr + fc * (1.0 if ar >= TANH_ONE else (-1.0 if ar <= -TANH_ONE else math.tanh(ar)))
+                fl = visc * vl + fc * (1.0 if al >= TANH_ONE else (-1.0 if al <= -TANH_ONE else math.tanh(al)))
                 a4 = (fu - fr - fl) * inv_m
                 b4 = (mu_ - R * (fr - fl)) * inv_i
                 c = math.cos(th4)

@@ -477,3 +477,30 @@ def test_refined_substeps_converge_where_wheels_cross_zero():
     assert pos[1] > 20 * pos[64] and err[1][4] > 20 * err[64][4]
     # ...and halving the refined step moves the result by less than the 1 mm / 1e-3 rad budget by far
     assert pos[32] < 1e-5 and err[32][2] < 1e-4
+
+
+def test_tanh_is_exactly_one_where_the_kernel_skips_it():
+    """The kernel takes tanh(a) = ±1 without the call from |a| >= TANH_ONE: libm's tanh (what Python's
+    math.tanh and the compiled kernel call) must give exactly ±1 there, checked on a dense sweep from the
+    threshold, a geometric one to the largest floats, and inf; below it tanh is not ±1 yet (the shortcut
+    is not an approximation)."""
+    from navexp.sim.plant_kernel import TANH_ONE
+
+    a = np.concatenate([np.linspace(TANH_ONE, TANH_ONE + 10.0, 200_001), np.geomspace(TANH_ONE, 1e308, 20_001),
+                        [np.nextafter(TANH_ONE, np.inf), np.inf]])
+    py = np.array([math.tanh(x) for x in a])
+    pyn = np.array([math.tanh(-x) for x in a])
+    assert np.all(py == 1.0) and np.all(pyn == -1.0)
+    assert math.tanh(18.0) < 1.0  # the saturation is ~19.06 (2 e^(-2a) under half an ulp of 1)
+    if NUMBA_AVAILABLE:
+        import numba
+
+        @numba.njit
+        def tanh_all(x):
+            out = np.empty_like(x)
+            for i in range(x.shape[0]):
+                out[i] = math.tanh(x[i])
+            return out
+
+        assert np.all(tanh_all(a) == 1.0) and np.all(tanh_all(-a) == -1.0)
+        assert np.isnan(tanh_all(np.array([np.nan]))[0])
