@@ -23,6 +23,8 @@ from __future__ import annotations
 import math
 from typing import Tuple
 
+from navexp.base.compiled_form import CompiledForm, declared_form
+
 from .params import AMYGDALA_W, AVOIDERS, AvoiderParams
 
 __all__ = ["Avoider", "Vehicle", "NEEDS", "make_avoider", "gamma_of", "amygdala_update", "wheels_to_unicycle"]
@@ -129,18 +131,12 @@ class Avoider:
         raise NotImplementedError
 
     def compiled_form(self):
-        """The avoider's compiled form, or None (the default): the loop calls the Python ``step``.
-
-        Room for a later issue that compiles the whole control period with numba. A class that supports it
-        will return a compiled form made of (1) its state as float64 arrays (the attributes ``reset`` sets,
-        the motor-neuron outputs and wheel commands included, in a documented order) with its constants
-        (weights, K, the amygdala's parameters) as a read-only array, and (2) a numba ``@njit`` step function
-        ``step(state, consts, S, G, dt, ...) -> (v_right, v_left)`` updating the state in place, doing the
-        same floating-point operations in the same order as the Python ``step`` so that results stay
-        bit-identical (``benchmarks/check_identical.py``), and a way to write the state back into the
-        attributes the log reads. Not implemented yet: every class returns None.
-        """
-        return None
+        """The avoider's compiled form (a :class:`navexp.base.compiled_form.CompiledForm`), or None: the loop
+        then calls the Python ``step``. A class declares its form with a ``_compiled_form(self)`` method of
+        its own (never inherited: a subclass without one runs the general path, docs/architecture.md#arch-compiled-period);
+        a class with a form also has ``restore_compiled_state(state)``, which takes the kernel's final state
+        back into the attributes ``reset`` sets."""
+        return declared_form(self)
 
 
 class Vehicle(Avoider):
@@ -215,3 +211,33 @@ class Vehicle(Avoider):
             self.gamma = -math.tanh(self.frustration + self._sign * p.b_gamma)  # eq. (14)
             self.amygdala_updates += 1
         return self.frustration
+
+    # -- the compiled form (navexp.base.compiled_form; the kernel's kind "vehicle") -----------------------------
+    def _vehicle_form(self, nn1: bool, nn2: bool, gamma_scales: bool, kind: str = "vehicle", floats=(), ints=(),
+                      state=()) -> CompiledForm:
+        """The form of a vehicle of Fig. 6 (kind ``"vehicle"``): floats K, NN1's right and left weights
+        (Table 3, 5 each), NN2's right and left weights (Table 4, 5 each), the biases b1r, b1l, b2r, b2l, the
+        amygdala's W (5) and ξ1, ξ2, b, f_min, f_max (eq. 13), b_γ and the sign of eq. (14),
+        ``amygdala_period_s``; ints: NN1 used, NN2 used, γ scales NN2's weights (Fig. 6b); state: f, γ, the
+        time since the amygdala's last update, NN1's and NN2's outputs (right, left), v_right, v_left, the
+        amygdala's update count. A subclass with more appends its own after these (``floats``, ``ints``,
+        ``state``, under its own ``kind``)."""
+        p = self.params
+        fl = ((self._K,) + tuple(self._w1r) + tuple(self._w1l) + tuple(self._w2r) + tuple(self._w2l)
+              + (self._b1r, self._b1l, self._b2r, self._b2l) + tuple(self._W)
+              + tuple(float(x) for x in (p.xi1, p.xi2, p.b, p.f_min, p.f_max, p.b_gamma))
+              + (self._sign, self._period))
+        st = (float(self.frustration), float(self.gamma), float(self._since)) + tuple(map(float, self.nn1)) \
+            + tuple(map(float, self.nn2)) + (float(self.v_right), float(self.v_left), float(self.amygdala_updates))
+        return CompiledForm(kind, fl + tuple(map(float, floats)), (int(nn1), int(nn2), int(gamma_scales))
+                            + tuple(map(int, ints)), st + tuple(map(float, state)))
+
+    def restore_compiled_state(self, state) -> tuple:
+        """The kernel's final state (the order of :meth:`_vehicle_form`'s ``state``) into the attributes;
+        returns what follows the vehicle's part (a subclass's own state)."""
+        s = [float(x) for x in state]
+        self.frustration, self.gamma, self._since = s[0], s[1], s[2]
+        self.nn1, self.nn2 = (s[3], s[4]), (s[5], s[6])
+        self.v_right, self.v_left = s[7], s[8]
+        self.amygdala_updates = int(s[9])
+        return tuple(s[10:])

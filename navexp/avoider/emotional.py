@@ -27,6 +27,9 @@ class Emotional(Vehicle):
         n2r, n2l = self._nn2_scaled(G, gain)  # Table 4, Fig. 6b: γ scales NN2's connection weights
         return self._wheels(n1r, n1l, n2r, n2l)  # Fig. 6a: sum of the motor neurons' outputs
 
+    def _compiled_form(self):
+        return self._vehicle_form(nn1=True, nn2=True, gamma_scales=True)  # Fig. 6b (this step, compiled)
+
 
 AVOIDERS.add("emotional", Emotional, summary="No. 3c with the artificial amygdala, eqs. (13)-(14) with the corrected "
                                              "sign of gamma (Fig. 6b)")

@@ -27,6 +27,9 @@ class NN1(Vehicle):
         n1r, n1l = self._nn1(S)  # Table 3
         return self._wheels(n1r, n1l, 0.0, 0.0)  # Fig. 6a with NN2 silent (+ 0.0, as the shared form had)
 
+    def _compiled_form(self):
+        return self._vehicle_form(nn1=True, nn2=False, gamma_scales=False)  # Fig. 5a (this step, compiled)
+
 
 class NN2(Vehicle):
     """NN2 alone: goal following, attractive (Table 4, Fig. 5b); the obstacle readings drive only eq. (13)."""
@@ -36,6 +39,9 @@ class NN2(Vehicle):
         self.update_amygdala(S, dt)  # f and γ for the log only
         n2r, n2l = self._nn2_scaled(G, 1.0)  # Table 4 (x · 1.0 is x: unscaled)
         return self._wheels(0.0, 0.0, n2r, n2l)  # Fig. 6a with NN1 silent
+
+    def _compiled_form(self):
+        return self._vehicle_form(nn1=False, nn2=True, gamma_scales=False)  # Fig. 5b (this step, compiled)
 
 
 class Braitenberg3c(Vehicle):
@@ -47,6 +53,9 @@ class Braitenberg3c(Vehicle):
         n1r, n1l = self._nn1(S)  # Table 3
         n2r, n2l = self._nn2_scaled(G, 1.0)  # Table 4, unscaled
         return self._wheels(n1r, n1l, n2r, n2l)  # Fig. 6a: sum of the motor neurons' outputs
+
+    def _compiled_form(self):
+        return self._vehicle_form(nn1=True, nn2=True, gamma_scales=False)  # Fig. 6a (this step, compiled)
 
 
 AVOIDERS.add("nn1", NN1, summary="NN1 alone (Table 3, Fig. 5a): obstacle avoidance, repulsive")

@@ -201,6 +201,29 @@ class EmotionalProgress(Emotional):
         n2r, n2l = self._nn2_scaled(G, gain)  # Table 4, Fig. 6b: the gain scales NN2's connection weights
         return self._wheels(n1r, n1l, n2r, n2l)  # Fig. 6a: sum of the motor neurons' outputs
 
+    def _compiled_form(self):
+        """Kind ``"emotional_progress"``: the vehicle's form (:meth:`Vehicle._vehicle_form`, Fig. 6b) followed
+        by floats τ = ``progress_window_s``, v_p = ``progress_speed_mps``, b_d = ``detour_leak``,
+        b_p = ``progress_leak``, ξ3 = ``xi3`` (item 1), ``stall_speed_mps``, ``stall_time_s``,
+        ``escape_time_s`` (item 4); ints ``goal_turn`` is ``mirror``, is ``turn`` (item 2), ``contact_yield``
+        (item 3), ``seek_gate``; state u, v̄, the time since the last contact, σ, (cos φ, sin φ), the stall
+        timer, the escape's time left, the escapes started."""
+        p = self.params
+        return self._vehicle_form(
+            nn1=True, nn2=True, gamma_scales=True, kind="emotional_progress",
+            floats=(p.progress_window_s, p.progress_speed_mps, p.detour_leak, p.progress_leak, p.xi3,
+                    p.stall_speed_mps, self._stall_time, p.escape_time_s),
+            ints=(self._mirror, self._turn, self._yield, self._seek_gate),
+            state=(self.stagnation, self.vmg_mean, self._since_contact, self.turn_side) + tuple(self._turn_cs)
+            + (self._stalled, self._escape, self.escapes))
+
+    def restore_compiled_state(self, state) -> tuple:
+        rest = super().restore_compiled_state(state)
+        self.stagnation, self.vmg_mean, self._since_contact, self.turn_side = rest[0], rest[1], rest[2], rest[3]
+        self._turn_cs = (rest[4], rest[5])
+        self._stalled, self._escape, self.escapes = rest[6], rest[7], int(rest[8])
+        return rest[9:]
+
 
 AVOIDERS.add("emotional_progress", EmotionalProgress,
              summary="navexp's variant: frustration also from lack of progress toward the goal, leaking when "

@@ -42,13 +42,6 @@ except ImportError:  # pragma: no cover
 
 
 
-def _vehicle_kinds():
-    """The avoider classes with a compiled form and their kind in the kernel (emotional_paper is Emotional
-    with the printed sign of eq. 14, a constant)."""
-    from navexp.avoider.emotional import Emotional  # noqa: PLC0415
-    from navexp.avoider.nets import NN1, NN2, Braitenberg3c  # noqa: PLC0415
-
-    return {Emotional: 0, Braitenberg3c: 1, NN1: 2, NN2: 3}
 LOOP_PD, LOOP_FEL, LOOP_ORACLE = 0, 1, 2
 LIMIT_CODES = {"both": 0, "scale": 1, "v": 2, "none": 3}
 
@@ -76,16 +69,38 @@ N_I = 15
 # float parameters
 (P_T0, P_R, P_RW, P_D, P_VISC, P_VEPS, P_H, P_BAND, P_XMIN, P_XMAX, P_YMIN, P_YMAX, P_REACH, P_RADIUS,
  P_RANGE, P_GRANGE, P_GHYST, P_GEDGE, P_GX, P_GY, P_GTOL, P_K1, P_K2, P_K3, P_VLIM, P_WLIM, P_LAG, P_HOMEV,
- P_TAUMAX, P_VR, P_K, P_B1R, P_B1L, P_B2R, P_B2L, P_XI1, P_XI2, P_B, P_FMIN, P_FMAX, P_BGAMMA, P_SIGN,
- P_PERIOD, P_M1, P_I1, P_IRED1, P_FC1, P_MCTIME, P_KP, P_KD, P_BX0, P_BX1, P_BY0, P_BY1, P_GX0, P_GY0,
- P_GH, P_GEPS, P_MU, P_G) = range(60)
-P_W1R, P_W1L, P_W2R, P_W2L, P_WA = 60, 65, 70, 75, 80  # 5 weights each
-N_P = 85
+ P_TAUMAX, P_VR, P_M1, P_I1, P_IRED1, P_FC1, P_MCTIME, P_KP, P_KD, P_BX0, P_BX1, P_BY0, P_BY1, P_GX0, P_GY0,
+ P_GH, P_GEPS, P_MU, P_G) = range(47)
+N_P = 47
 # int parameters
 (Q_NMAX, Q_SUB, Q_REFINE, Q_HASAV, Q_AVONLY, Q_HOLD, Q_RULE1, Q_LOOK, Q_REFN, Q_LIMAV, Q_LIMITER, Q_NOREV,
- Q_TUNING, Q_WALLS, Q_FROMSURF, Q_NCIRC, Q_MOVING, Q_GRID, Q_GNX, Q_GNY, Q_STOPCOL, Q_LOOP, Q_LMS, Q_VEH,
+ Q_TUNING, Q_WALLS, Q_FROMSURF, Q_NCIRC, Q_MOVING, Q_GRID, Q_GNX, Q_GNY, Q_STOPCOL, Q_LOOP, Q_LMS, Q_AVKIND,
  Q_B) = range(25)
 N_Q = 25
+
+# The avoider's compiled form (navexp.base.compiled_form.CompiledForm, packed by the avoider): its floats
+# follow the N_P parameters in fp, its ints the N_Q in ip; its state's vehicle part is fs[F_FRUS:F_VLEFT + 1]
+# and is_[I_AMY], the rest follows the N_F floats of fs. The kernel dispatches on the form's kind:
+AV_VEHICLE, AV_PROGRESS = 0, 1
+AVOIDER_KINDS = {"vehicle": AV_VEHICLE, "emotional_progress": AV_PROGRESS}
+LOOP_KINDS = {"pd": LOOP_PD, "fel": LOOP_FEL, "oracle": LOOP_ORACLE}
+# kind "vehicle" (navexp.avoider.base.Vehicle._vehicle_form): floats
+P_K = N_P  # K (Fig. 6a)
+P_W1R, P_W1L, P_W2R, P_W2L = N_P + 1, N_P + 6, N_P + 11, N_P + 16  # Tables 3-4, 5 weights each
+P_B1R, P_B1L, P_B2R, P_B2L = N_P + 21, N_P + 22, N_P + 23, N_P + 24
+P_WA = N_P + 25  # the amygdala's W, 5 (eq. 13)
+P_XI1, P_XI2, P_B, P_FMIN, P_FMAX, P_BGAMMA, P_SIGN, P_PERIOD = range(N_P + 30, N_P + 38)  # eqs. (13)-(14)
+N_VEH_F = 38
+# ints: NN1 used, NN2 used, gamma scales NN2 (Fig. 6b)
+Q_NN1, Q_NN2, Q_GSCALE = N_Q, N_Q + 1, N_Q + 2
+N_VEH_Q = 3
+# kind "emotional_progress" (navexp.avoider.progress.EmotionalProgress._compiled_form): the vehicle's, then
+(P_WIN, P_VPROG, P_BDET, P_BPROG, P_XI3, P_VSTALL, P_TSTALL, P_TESC) = range(N_P + N_VEH_F, N_P + N_VEH_F + 8)
+(Q_MIRROR, Q_TURN, Q_YIELD, Q_SEEKGATE) = range(N_Q + N_VEH_Q, N_Q + N_VEH_Q + 4)
+# its state beyond the vehicle's (u, vmg mean, time since a contact, sigma, cos phi, sin phi, stall timer,
+# escape time left, escapes started)
+(F_STAG, F_VMG, F_SCONT, F_SIDE, F_TURNC, F_TURNS, F_STALLED, F_ESCAPE, F_ESCAPES) = range(N_F, N_F + 9)
+N_VEH_STATE = 10  # f, gamma, since, nn1 (2), nn2 (2), v_right, v_left (fs[F_FRUS:F_VLEFT + 1]), updates
 
 _RUNAWAY_SPEED = 10.0  # navexp.episode.steps.RUNAWAY_SPEED (checked equal below)
 
@@ -258,16 +273,14 @@ def _amygdala(S, fs, is_, fp):
         is_[I_AMY] += 1
 
 
-def _vehicle(S, G, fs, is_, fp, ip):
-    """The vehicle's ``step`` (Fig. 6): its wheel commands (v_right, v_left)."""
-    _amygdala(S, fs, is_, fp)
-    kind = ip[Q_VEH]
+def _nets(S, G, gain, fs, fp, ip):
+    """The vehicle's motor neurons with NN2's weights scaled by ``gain`` and the wheel commands K (NN1 + NN2)
+    (``Vehicle._nn1``, ``_nn2_scaled``, ``_wheels``; Fig. 6)."""
     K = fp[P_K]
-    if kind == 2:  # nn1
+    if ip[Q_NN2] == 0:  # nn1
         n2r = 0.0
         n2l = 0.0
     else:
-        gain = fs[F_GAMMA] if kind == 0 else 1.0
         w = P_W2R
         v = P_W2L
         ar = fp[w] * G[0] + fp[w + 1] * G[1] + fp[w + 2] * G[2] + fp[w + 3] * G[3] + fp[w + 4] * G[4]
@@ -276,7 +289,7 @@ def _vehicle(S, G, fs, is_, fp, ip):
         al *= gain
         n2r = math.tanh(ar + fp[P_B2R])
         n2l = math.tanh(al + fp[P_B2L])
-    if kind == 3:  # nn2
+    if ip[Q_NN1] == 0:  # nn2
         n1r = 0.0
         n1l = 0.0
     else:
@@ -293,6 +306,150 @@ def _vehicle(S, G, fs, is_, fp, ip):
     fs[F_VRIGHT] = K * (n1r + n2r)
     fs[F_VLEFT] = K * (n1l + n2l)
     return fs[F_VRIGHT], fs[F_VLEFT]
+
+
+def _vehicle(S, G, fs, is_, fp, ip):
+    """Kind "vehicle": the vehicle's ``step`` (Fig. 6, eqs. 13-14): its wheel commands (v_right, v_left)."""
+    _amygdala(S, fs, is_, fp)
+    gain = fs[F_GAMMA] if ip[Q_GSCALE] != 0 else 1.0
+    return _nets(S, G, gain, fs, fp, ip)
+
+
+def _max5(S):
+    """Python's ``max(S)`` of five floats (the first of the largest)."""
+    m = S[0]
+    for i in range(1, 5):
+        if S[i] > m:
+            m = S[i]
+    return m
+
+
+def _set_turn(fs):
+    """``EmotionalProgress._set_turn``: (cos phi, sin phi) of phi = sigma arccos gamma."""
+    phi = fs[F_SIDE] * math.acos(_pymax(-1.0, _pymin(1.0, fs[F_GAMMA])))
+    fs[F_TURNC] = math.cos(phi)
+    fs[F_TURNS] = math.sin(phi)
+
+
+def _progress_amygdala(S, vmg, fs, is_, fp, ip):
+    """Kind "emotional_progress": ``EmotionalProgress.update_amygdala`` (eq. 13 with the progress terms,
+    eq. 14, the held side) by one period."""
+    dt = fp[P_T0]
+    period = fp[P_PERIOD]
+    since = fs[F_SINCE] + dt
+    fs[F_SINCE] = since
+    a = _pymin(1.0, dt / fp[P_WIN])
+    fs[F_VMG] = fs[F_VMG] + a * (vmg - fs[F_VMG])
+    fs[F_SCONT] = 0.0 if _max5(S) > 0.0 else fs[F_SCONT] + dt
+    if since >= period * (1.0 - 1e-9):
+        fs[F_SINCE] = 0.0 if (period == 0.0 or math.isinf(since)) else since - period
+        wa = P_WA
+        s = fp[wa] * S[0] + fp[wa + 1] * S[1] + fp[wa + 2] * S[2] + fp[wa + 3] * S[3] + fp[wa + 4] * S[4]
+        u = 1.0 - fs[F_VMG] / fp[P_VPROG]
+        u = 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)  # lack of progress
+        fs[F_STAG] = u
+        leak = fp[P_B] * (1.0 - u) + fp[P_BDET] * u + fp[P_BPROG] * (1.0 - u)
+        f = fp[P_XI1] * s + (1.0 + fp[P_XI2] * s - leak) * fs[F_FRUS]  # eq. (13) with the progress leak
+        if fs[F_SCONT] <= fp[P_WIN] and (fs[F_GAMMA] > 0.0 or ip[Q_SEEKGATE] == 0):
+            f += fp[P_XI3] * u
+        fmax = fp[P_FMAX]
+        fmin = fp[P_FMIN]
+        fs[F_FRUS] = fmax if f > fmax else (fmin if f < fmin else f)
+        g = -math.tanh(fs[F_FRUS] + fp[P_SIGN] * fp[P_BGAMMA])  # eq. (14)
+        fs[F_GAMMA] = g
+        if ip[Q_TURN] != 0:
+            if g > 0.99:
+                left = S[0] + S[1]
+                right = S[3] + S[4]
+                if left != right:
+                    fs[F_SIDE] = 1.0 if right > left else -1.0
+            _set_turn(fs)
+        is_[I_AMY] += 1
+
+
+def _away_point(x, y, th, gx, gy, fs, ip):
+    """``EmotionalProgress.away_point``: the point NN2 follows instead of the goal while frustrated."""
+    if ip[Q_TURN] != 0:
+        dx = gx - x
+        dy = gy - y
+        c = fs[F_TURNC]
+        s = fs[F_TURNS]
+        vx = c * dx - s * dy
+        vy = s * dx + c * dy
+        ch = math.cos(th)
+        sh = math.sin(th)
+        if vx * ch + vy * sh < 0.0:
+            d = py_hypot(dx, dy)
+            q = fs[F_SIDE]
+            vx = (1e-3 * ch - q * sh) * d
+            vy = (1e-3 * sh + q * ch) * d
+        return x + vx, y + vy
+    return 2.0 * x - gx, 2.0 * y - gy
+
+
+def _progress(S, G, Gm, vmg, fs, is_, fp, ip):
+    """Kind "emotional_progress": ``EmotionalProgress.step`` (items 1-4 of its module), ``Gm`` the goal
+    detector's readings of the away point."""
+    dt = fp[P_T0]
+    if ip[Q_TURN] != 0 and fp[P_TSTALL] > 0.0:
+        if fs[F_ESCAPE] > 0.0:  # the stall escape: turn in place toward sigma
+            fs[F_ESCAPE] = fs[F_ESCAPE] - dt
+            if S[1] == 0.0 and S[2] == 0.0 and S[3] == 0.0:
+                fs[F_ESCAPE] = 0.0
+            elif fs[F_ESCAPE] <= 1e-12:
+                fs[F_ESCAPE] = 0.0
+                fs[F_SIDE] = -fs[F_SIDE]  # _flip_side
+                _set_turn(fs)
+            else:
+                _progress_amygdala(S, vmg, fs, is_, fp, ip)
+                q = fs[F_SIDE] * math.tanh(_pymax(fp[P_B1R], fp[P_B1L]))
+                fs[F_N1R] = q
+                fs[F_N1L] = -q
+                fs[F_N2R] = 0.0
+                fs[F_N2L] = 0.0
+                K = fp[P_K]
+                fs[F_VRIGHT] = K * q
+                fs[F_VLEFT] = -K * q
+                return fs[F_VRIGHT], fs[F_VLEFT]
+        vs = fp[P_VSTALL]
+        if abs(fs[F_VRIGHT]) < vs and abs(fs[F_VLEFT]) < vs and _max5(S) > 0.0 and fs[F_GAMMA] < 0.99:
+            fs[F_STALLED] = fs[F_STALLED] + dt
+            if fs[F_STALLED] >= fp[P_TSTALL] * (1.0 - 1e-9):  # a stall: start an escape
+                fs[F_STALLED] = 0.0
+                fs[F_ESCAPE] = fp[P_TESC]
+                fs[F_ESCAPES] = fs[F_ESCAPES] + 1.0
+        else:
+            fs[F_STALLED] = 0.0
+    _progress_amygdala(S, vmg, fs, is_, fp, ip)
+    gain = fs[F_GAMMA]
+    use_m = False
+    if ip[Q_TURN] != 0:
+        use_m = True
+        gain = 1.0
+    elif ip[Q_MIRROR] != 0 and gain < 0.0 and not (G[0] != 0.0 or G[1] != 0.0 or G[2] != 0.0 or G[3] != 0.0
+                                                  or G[4] != 0.0):
+        use_m = True
+        gain = -gain
+    if ip[Q_YIELD] != 0:  # item 3: near contact the goal's pull yields
+        gain *= 1.0 - _max5(S)
+    if use_m:
+        return _nets(S, Gm, gain, fs, fp, ip)
+    return _nets(S, G, gain, fs, fp, ip)
+
+
+def _avoider_step(S, G, Gm, vmg, fs, is_, fp, ip):
+    """The avoider's step, by its form's kind."""
+    if ip[Q_AVKIND] == AV_PROGRESS:
+        return _progress(S, G, Gm, vmg, fs, is_, fp, ip)
+    return _vehicle(S, G, fs, is_, fp, ip)
+
+
+def _avoider_amygdala(S, vmg, fs, is_, fp, ip):
+    """The avoider's ``update_amygdala`` in tracking mode, by its form's kind."""
+    if ip[Q_AVKIND] == AV_PROGRESS:
+        _progress_amygdala(S, vmg, fs, is_, fp, ip)
+    else:
+        _amygdala(S, fs, is_, fp)
 
 
 def _clearance(x, y, t, fp, ip, c0, vel, start, items, scan):
@@ -365,6 +522,8 @@ def run_block(blk, fs, is_, fp, ip, c0, vel, edges, start, items, scan, rx, ry, 
     nan = math.nan
     S = np.empty(5)
     G = np.empty(5)
+    Gm = np.zeros(5)
+    progress = ip[Q_HASAV] != 0 and ip[Q_AVKIND] == AV_PROGRESS
     B = ip[Q_B]
     n_max = ip[Q_NMAX]
     refn = ip[Q_REFN]
@@ -424,13 +583,20 @@ def run_block(blk, fs, is_, fp, ip, c0, vel, edges, start, items, scan, rx, ry, 
         e2 = -s * ddx + c * ddy
         # GoalSense
         if ip[Q_AVONLY] != 0:
-            _goal(x, y, th, fp[P_GX], fp[P_GY], G, fp, ip, is_)
+            vg_x, vg_y = fp[P_GX], fp[P_GY]
         else:
-            _goal(x, y, th, x_r, y_r, G, fp, ip, is_)
+            vg_x, vg_y = x_r, y_r
+        _goal(x, y, th, vg_x, vg_y, G, fp, ip, is_)
+        vmg = 0.0
+        if progress:  # the speed made good toward it, and in avoid mode the readings of the away point
+            vmg = v * math.cos(math.atan2(vg_y - y, vg_x - x) - th)
+            if mode == 1:
+                ax, ay = _away_point(x, y, th, vg_x, vg_y, fs, ip)
+                _goal(x, y, th, ax, ay, Gm, fp, ip, is_)
         # Targets
         lag = fp[P_LAG]
         if mode == 1:
-            vt_r, vt_l = _vehicle(S, G, fs, is_, fp, ip)  # Fig. 6
+            vt_r, vt_l = _avoider_step(S, G, Gm, vmg, fs, is_, fp, ip)  # Fig. 6
             if not math.isnan(lag):
                 y_r_, y_l_ = fs[F_CMD_R], fs[F_CMD_L]
                 vt_r, vt_l = y_r_ + lag * (vt_r - y_r_), y_l_ + lag * (vt_l - y_l_)
@@ -447,7 +613,7 @@ def run_block(blk, fs, is_, fp, ip, c0, vel, edges, start, items, scan, rx, ry, 
                 v_t = _pymax(-fp[P_VLIM], _pymin(fp[P_VLIM], v_t))
         else:
             if has_av:
-                _amygdala(S, fs, is_, fp)
+                _avoider_amygdala(S, vmg, fs, is_, fp, ip)
             home_v = fp[P_HOMEV]
             if not math.isnan(home_v) and v_ref == 0.0 and (e1 != 0.0 or e2 != 0.0):
                 rho = py_hypot(e1, e2)  # Targets._home
@@ -625,7 +791,15 @@ if AVAILABLE:
     _limit_scaled = _inl(_limit_scaled)
     _pd_step = _inl(_pd_step)
     _amygdala = _jit(_amygdala)
+    _nets = _inl(_nets)
     _vehicle = _jit(_vehicle)
+    _max5 = _inl(_max5)
+    _set_turn = _inl(_set_turn)
+    _progress_amygdala = _jit(_progress_amygdala)
+    _away_point = _jit(_away_point)
+    _progress = _jit(_progress)
+    _avoider_step = _inl(_avoider_step)
+    _avoider_amygdala = _inl(_avoider_amygdala)
     _clearance = _jit(_clearance)
     _sense = _jit(_sense)
     _end_code = _jit(_end_code)
@@ -633,24 +807,38 @@ if AVAILABLE:
     run_block = _jit(run_block)
 
 
+#: what each kind's form holds (floats, ints, state), checked before a run uses it
+_FORM_SIZES = {("avoider", "vehicle"): (N_VEH_F, N_VEH_Q, N_VEH_STATE),
+               ("avoider", "emotional_progress"): (N_VEH_F + 8, N_VEH_Q + 4, N_VEH_STATE + 9),
+               ("tracker", "pd"): (2, 0, 0), ("tracker", "oracle"): (2, 0, 0), ("tracker", "fel"): (0, 1, 0)}
+
+
+def _form_problem(family, name, form) -> str:
+    """Why a device's compiled form cannot run in the kernel ("" when it can)."""
+    if form is None:
+        return f"{family}: {name} has no compiled form"
+    sizes = _FORM_SIZES.get((family, form.kind))
+    if sizes is None:
+        return f"{family}: {name}'s compiled form {form.kind!r} is not a kind the kernel knows"
+    got = (len(form.floats), len(form.ints), len(form.state))
+    if got != sizes:
+        return (f"{family}: {name}'s compiled form {form.kind!r} has (floats, ints, state) sizes {got}, "
+                f"the kernel's step reads {sizes}")
+    return ""
+
+
 def unsupported(cfg, loop, avoider, has_avoider, world) -> str:
-    """Why this run has no compiled period ("" when it has one)."""
+    """Why this run has no compiled period ("" when it has one): the devices' compiled forms
+    (``compiled_form()``, docs/architecture.md#arch-compiled-period) decide, never their classes."""
     if os.environ.get(ENV_VAR, "").strip().lower() == "general":
         return f"{ENV_VAR}=general"
     if not AVAILABLE:
         return "numba missing or disabled (NUMBA_DISABLE_JIT=1)"
-    from navexp.tracker.loops import FELLoop, OracleLoop, PDLoop  # noqa: PLC0415
-
-    if type(loop) is FELLoop:
-        if not loop.fused:
-            return "tracker: the RBF nets are not the fused numba ones"
-    elif type(loop) not in (PDLoop, OracleLoop):
-        return f"tracker: {cfg.tracker.name} has no compiled form"
-    if has_avoider:
-        if type(avoider) not in _vehicle_kinds():
-            return f"avoider: {cfg.avoider.name} has no compiled form"
-        if avoider.needs or avoider.self_engaging or avoider.uses_progress:
-            return f"avoider: {cfg.avoider.name} needs more than S and G"
+    why = _form_problem("tracker", cfg.tracker.name, loop.compiled_form())
+    if not why and has_avoider:  # an inactive avoider (none) is never stepped: it needs no form
+        why = _form_problem("avoider", cfg.avoider.name, avoider.compiled_form())
+    if why:
+        return why
     if not (np.all(np.isfinite(world.circles0)) and np.all(np.isfinite(world.velocities))):
         return "world: a circle or velocity is not finite"
     return ""
@@ -665,7 +853,6 @@ class CompiledPeriod:
         from navexp.episode import steps  # noqa: PLC0415
         from navexp.sim.geometry import SECTOR_EDGES  # noqa: PLC0415
         from navexp.tracker.kinematics import HOME_SLOW_M  # noqa: PLC0415
-        from navexp.tracker.loops import FELLoop, OracleLoop  # noqa: PLC0415
 
         if steps.RUNAWAY_SPEED != _RUNAWAY_SPEED or HOME_SLOW_M != 0.1:  # pragma: no cover - a guard
             raise RuntimeError("compiled period: a constant of navexp.episode.steps changed")
@@ -692,7 +879,6 @@ class CompiledPeriod:
         fp[P_HOMEV] = math.nan if targets.home_v is None else targets.home_v
         fp[P_TAUMAX] = math.nan if tc.tau_max is None else tc.tau_max
         fp[P_VR] = ref.v_r
-        fp[P_KP], fp[P_KD] = float(tc.kP), float(tc.kD)
         # the mass set after the change (Plant._set_mass of Plant._changed_mass), and when
         mc = plant.mass_change
         if mc.time_s is not None:
@@ -727,27 +913,26 @@ class CompiledPeriod:
         else:
             z = np.zeros(1, np.int64)
             self.grid = (z, z, np.zeros(0, np.int64))
-        if has_avoider:
-            p = avoider.params
-            ip[Q_VEH] = _vehicle_kinds()[type(avoider)]
-            fp[P_K] = avoider._K
-            fp[P_W1R:P_W1R + 5], fp[P_W1L:P_W1L + 5] = avoider._w1r, avoider._w1l
-            fp[P_W2R:P_W2R + 5], fp[P_W2L:P_W2L + 5] = avoider._w2r, avoider._w2l
-            fp[P_B1R], fp[P_B1L], fp[P_B2R], fp[P_B2L] = avoider._b1r, avoider._b1l, avoider._b2r, avoider._b2l
-            fp[P_WA:P_WA + 5] = avoider._W
-            fp[P_XI1], fp[P_XI2], fp[P_B] = p.xi1, p.xi2, p.b
-            fp[P_FMIN], fp[P_FMAX], fp[P_BGAMMA] = p.f_min, p.f_max, p.b_gamma
-            fp[P_SIGN], fp[P_PERIOD] = avoider._sign, avoider._period
+        lform = loop.compiled_form()  # the devices pack their own forms (unsupported checked their kinds)
+        if lform.kind == "pd" or lform.kind == "oracle":
+            fp[P_KP], fp[P_KD] = lform.floats
+        self.aform = avoider.compiled_form() if has_avoider else None
+        if self.aform is not None:
+            ip[Q_AVKIND] = AVOIDER_KINDS[self.aform.kind]
+            fp = np.concatenate((fp, np.asarray(self.aform.floats, dtype=np.float64)))
+            ip = np.concatenate((ip, np.asarray(self.aform.ints, dtype=np.int64)))
         self.fp, self.ip = fp, ip
         # the state, from the parts as they are before the first period
-        fs = np.zeros(N_F)
+        av_state = self.aform.state if self.aform is not None else ()
+        fs = np.zeros(N_F + max(0, len(av_state) - N_VEH_STATE))
         is_ = np.zeros(N_I, np.int64)
         fs[F_X], fs[F_Y], fs[F_TH], fs[F_V], fs[F_W] = plant.state
         fs[F_CLR] = clr0
         fs[F_CMD_R], fs[F_CMD_L] = targets.cmd
-        if has_avoider:
-            fs[F_FRUS], fs[F_GAMMA], fs[F_SINCE] = avoider.frustration, avoider.gamma, avoider._since
-            is_[I_AMY] = avoider.amygdala_updates
+        if av_state:  # the vehicle's part, its update count, the rest (the kind's own state)
+            fs[F_FRUS:F_VLEFT + 1] = av_state[:N_VEH_STATE - 1]
+            is_[I_AMY] = int(av_state[N_VEH_STATE - 1])
+            fs[N_F:] = av_state[N_VEH_STATE:]
         fs[F_M], fs[F_I], fs[F_IRED], fs[F_FC] = plant._m, plant._I, plant._I_red, plant._fc
         is_[I_K] = plant.k
         is_[I_PREV], is_[I_SEEN], is_[I_DETOUR], is_[I_SHIFT] = (switch.prev, switch.last_seen, switch.detour_from,
@@ -757,12 +942,11 @@ class CompiledPeriod:
         self.world = world
         self.fs, self.is_ = fs, is_
         self.edges = np.ascontiguousarray(SECTOR_EDGES, dtype=np.float64)
-        if type(loop) is FELLoop:
-            ip[Q_LOOP] = LOOP_FEL
-            ip[Q_LMS] = int(loop._lms)
-            self.fel = loop._args
+        ip[Q_LOOP] = LOOP_KINDS[lform.kind]
+        if lform.kind == "fel":
+            ip[Q_LMS] = lform.ints[0]
+            self.fel = lform.arrays
         else:
-            ip[Q_LOOP] = LOOP_ORACLE if type(loop) is OracleLoop else LOOP_PD
             self.fel = _dummy_fel()
         self._dblk = np.zeros((0, 2))
 
@@ -819,12 +1003,9 @@ class CompiledPeriod:
         sw.prev, sw.last_seen, sw.detour_from = int(is_[I_PREV]), int(is_[I_SEEN]), int(is_[I_DETOUR])
         self.world._goal_prev = None if is_[I_GPREV] < 0 else int(is_[I_GPREV])
         self.targets.cmd = (float(fs[F_CMD_R]), float(fs[F_CMD_L]))
-        if self.has_avoider:
-            a = self.avoider
-            a.frustration, a.gamma, a._since = float(fs[F_FRUS]), float(fs[F_GAMMA]), float(fs[F_SINCE])
-            a.amygdala_updates = int(is_[I_AMY])
-            a.nn1, a.nn2 = (float(fs[F_N1R]), float(fs[F_N1L])), (float(fs[F_N2R]), float(fs[F_N2L]))
-            a.v_right, a.v_left = float(fs[F_VRIGHT]), float(fs[F_VLEFT])
+        if self.aform is not None:  # the avoider takes its state back (the order of its form's state)
+            self.avoider.restore_compiled_state(tuple(fs[F_FRUS:F_VLEFT + 1].tolist()) + (float(is_[I_AMY]),)
+                                                + tuple(fs[N_F:].tolist()))
 
     def rbf_error(self):
         """The :class:`~navexp.tracker.rbf.net.RBFDiverged` the general path raises for the net that failed."""

@@ -50,6 +50,7 @@ import numpy as np
 from .rbf import _kernels as K
 from navexp.sim.friction import wheel_friction
 from .rbf.net import _STATUS, RBFDiverged, RBFNet
+from navexp.base.compiled_form import CompiledForm, declared_form
 from navexp.base.registry import Registry
 from .kinematics import TrackerConf
 
@@ -110,9 +111,12 @@ class VelocityLoop:
         raise NotImplementedError
 
     def compiled_form(self):
-        """The loop as arrays plus a compiled step function, for a control period run wholly in compiled code;
-        ``None`` (the default): the loop runs through the general path, :meth:`torques` from Python."""
-        return None
+        """The loop's compiled form (a :class:`navexp.base.compiled_form.CompiledForm`: the kernel's kind and
+        the constants it needs), or None: the loop then runs through the general path, :meth:`torques` from
+        Python. A class declares its form with a ``_compiled_form(self)`` method of its own, never inherited
+        (a subclass without one runs the general path; docs/architecture.md#arch-compiled-period). The
+        kernel starts from the loop as :meth:`build` made it."""
+        return declared_form(self)
 
 
 @VELOCITY_LOOPS.register("pd", summary="the CFC alone: per-wheel discrete PD (Fig. 7 without the NNC)")
@@ -140,6 +144,9 @@ class PDLoop(VelocityLoop):
     def record_values(self) -> tuple:
         """rbf_centers, rbf_lambda, e_rbf, tau_n (NaN: no net), tau_pd, in ``STATE_FIELDS`` order."""
         return _NO_NET + self.tau_pd
+
+    def _compiled_form(self):
+        return CompiledForm("pd", (self.pd_r.kP, self.pd_r.kD))  # kind "pd": floats kP, kD (the CFC, Fig. 7)
 
 
 _NO_NET = (math.nan,) * 8  # rbf_centers, rbf_lambda, e_rbf, tau_n of a loop without an RBF net
@@ -260,6 +267,12 @@ class FELLoop(VelocityLoop):
         lam = (math.nan, math.nan) if self._lms else (self.net_r.lam, self.net_l.lam)
         return (self.net_r.n_centers, self.net_l.n_centers) + lam + self.e_rbf + self.tau_n + self.tau_pd
 
+    def _compiled_form(self):
+        """Kind ``"fel"`` (the fused nets only, else None): ints LMS weights (no λ logged); arrays the
+        arguments of :func:`navexp.tracker.rbf._kernels.fel_torques` after the wheel velocities (its state,
+        parameters, inputs and both nets' buffers, updated in place)."""
+        return CompiledForm("fel", ints=(int(self._lms),), arrays=self._args) if self.fused else None
+
 
 class OracleLoop(VelocityLoop):
     """Computed torque with the plant's true parameters, plus the PD (the best one can do).
@@ -313,6 +326,11 @@ class OracleLoop(VelocityLoop):
         """rbf_centers, rbf_lambda, e_rbf (NaN: no net), tau_n, tau_pd in ``STATE_FIELDS`` order."""
         nan = math.nan
         return (nan, nan, nan, nan, nan, nan) + self.tau_n + self.tau_pd
+
+    def _compiled_form(self):
+        """Kind ``"oracle"``: floats kP, kD (the PD part); the kernel reads the true m, I and friction from the
+        plant's own state, as :meth:`torques` does."""
+        return CompiledForm("oracle", (self.pd_r.kP, self.pd_r.kD))
 
 
 VELOCITY_LOOPS.add("rbf_rls", FELLoop, group="rbf_rls",

@@ -56,7 +56,58 @@ def test_every_variant_runs_its_own_avoider_class_and_presets_share_one():
             continue  # its solver's extra is absent here (CI installs it: there every class is built)
         av = make_avoider(AvoiderParams(name=name))
         assert isinstance(av, Avoider) and type(av) is impls[name]
-        assert av.compiled_form() is None  # the general path until a compiled form exists
+        form = av.compiled_form()
+        assert (form and form.kind) == FORM_KINDS.get(name), name  # the general path without a form
+
+
+#: the compiled form's kind of each variant (navexp.base.compiled_form; None: the general path)
+FORM_KINDS = {"nn1": "vehicle", "nn2": "vehicle", "plain": "vehicle", "emotional": "vehicle",
+              "emotional_paper": "vehicle", "emotional_progress": "emotional_progress"}
+
+
+@pytest.mark.parametrize("name, flags", [("nn1", (1, 0, 0)), ("nn2", (0, 1, 0)), ("plain", (1, 1, 0)),
+                                         ("emotional", (1, 1, 1)), ("emotional_paper", (1, 1, 1)),
+                                         ("emotional_progress", (1, 1, 1, 0, 1, 1, 1))])
+def test_a_vehicle_packs_the_papers_tables_into_its_compiled_form(name, flags):
+    """The form's floats are Tables 3-4 and eq. (13)'s constants as printed (written out above, not read from
+    the code); its ints say which networks run and whether gamma scales NN2 (Fig. 5-6)."""
+    printed = {"gamma_form": "printed"} if name == "emotional_paper" else {}  # its YAML's preset
+    form = make_avoider(AvoiderParams(name=name, **printed)).compiled_form()
+    f = form.floats
+    assert f[0] == 0.7  # K
+    assert (f[1:6], f[6:11], f[11:16], f[16:21]) == (T3_RIGHT, T3_LEFT, T4_RIGHT, T4_LEFT)
+    assert f[21:25] == (T3_RIGHT_B, T3_LEFT_B, T4_RIGHT_B, T4_LEFT_B)
+    assert f[25:30] == W_AMY and f[30:33] == (0.003, 0.3, 0.12)  # eq. (13): W, xi1, xi2, b
+    assert f[36] == (1.0 if name == "emotional_paper" else -1.0)  # eq. (14) as printed: gamma(0) = -1
+    assert form.ints == flags
+    assert form.state[:3] == (0.0, math.tanh(5.0) * (-1.0 if name == "emotional_paper" else 1.0), math.inf)
+
+
+class _Louder(Emotional):
+    """A user's subclass that changes ``step`` and declares no form of its own."""
+
+    def step(self, S, G, dt, vmg=None, G_mirror=None):
+        v_r, v_l = super().step(S, G, dt, vmg, G_mirror)
+        return 2.0 * v_r, 2.0 * v_l
+
+
+class _Same(Emotional):
+    """A subclass that keeps its parent's step and says so."""
+
+    _compiled_form = Emotional._compiled_form
+
+
+def _built(cls, name="emotional"):
+    av = cls.__new__(cls)  # (Avoider.__init__ refuses a class the registry does not name)
+    av.params = AvoiderParams(name=name).validate()
+    av._configure(av.params)
+    av.reset()
+    return av
+
+
+def test_a_compiled_form_is_not_inherited():
+    assert _built(_Louder).compiled_form() is None  # its step is not the parent's: the general path
+    assert _built(_Same).compiled_form() == make_avoider(AvoiderParams(name="emotional")).compiled_form()
 
 
 def test_a_class_refuses_parameters_naming_another_variant():

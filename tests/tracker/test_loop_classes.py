@@ -8,6 +8,8 @@ import pytest
 from testkit import name_dispatches
 from navexp.config.budget import estimate
 from navexp.config.schema import Config
+from navexp.base.compiled_form import CompiledForm
+from navexp.tracker.kinematics import TrackerConf
 from navexp.tracker.loops import VELOCITY_LOOPS, FELLoop, OracleLoop, PDLoop, VelocityLoop
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -37,6 +39,21 @@ def test_every_tracker_yaml_runs_a_velocity_loop_class():
     assert (impls["pd"], impls["oracle"]) == (PDLoop, OracleLoop)
     assert {impls[n] for n in ("rbf_rls", "rbf_rls_paper", "rbf_lms")} == {FELLoop}  # presets of one class
     assert all(c().compiled_form() is None for c in (VelocityLoop,))  # the general path by default
+
+
+def test_a_loops_compiled_form_is_its_own_class_s():
+    conf = TrackerConf(kP=3.0, kD=0.25)
+    assert PDLoop(conf).compiled_form() == CompiledForm("pd", (3.0, 0.25))
+    fel = FELLoop(conf, 0.005)
+    form = fel.compiled_form()
+    assert (form and form.kind) == ("fel" if fel.fused else None)  # the fused numba nets only
+    assert FELLoop(conf, 0.005, fused=False).compiled_form() is None  # the per-net reference path: general
+
+    class Mine(PDLoop):  # a user's subclass: no form of its own, so never the parent's kernel
+        def torques(self, vt_r, vt_l, vw_r, vw_l):
+            return 0.0, 0.0
+
+    assert Mine(conf).compiled_form() is None
 
 
 @pytest.mark.parametrize("name, nets", [("pd", 0), ("oracle", 0), ("rbf_rls", 2), ("rbf_lms", 2)])
