@@ -21,6 +21,8 @@ from __future__ import annotations
 import math
 from typing import Tuple
 
+from navexp.base.compiled_form import CompiledForm
+
 from .local import SECTOR_HI, SECTOR_LO, LocalAvoider
 from .params import AVOIDERS
 
@@ -66,6 +68,27 @@ class APF(LocalAvoider):
         v = min(q.v_max, max(0.0, p.apf_k_v * fx))
         w = max(-q.omega_max, min(q.omega_max, p.apf_k_w * math.atan2(fy, fx)))
         return v, w
+
+    def _compiled_form(self):
+        """Kind ``"apf"`` (None until :meth:`bind`: the robot's constants come with the percept): floats the
+        period of :class:`LocalAvoider` (0), η, ρ0, ζ, d*, k_v, k_w, then the robot's R, radius, sensor range,
+        v_max, ω_max, then the five sectors' centre bearings ½ (lo_i + hi_i); ints ``from_surface``; state
+        :meth:`LocalAvoider._local_state` and the last force F (F_x, F_y; NaN before the first solve)."""
+        q = self.percept
+        if q is None:
+            return None
+        p = self.params
+        fl = tuple(float(x) for x in (self._period, p.apf_eta, p.apf_rho0_m, p.apf_zeta, p.apf_dstar_m,
+                                      p.apf_k_v, p.apf_k_w, q.R, q.radius, q.range_m, q.v_max, q.omega_max))
+        fl += tuple(0.5 * (SECTOR_LO[i] + SECTOR_HI[i]) for i in range(5))
+        force = getattr(self, "force", (math.nan, math.nan))
+        return CompiledForm("apf", fl, (int(bool(q.from_surface)),), self._local_state() + tuple(map(float, force)))
+
+    def restore_compiled_state(self, state) -> tuple:
+        rest = super().restore_compiled_state(state)
+        if self.solves:
+            self.force = (rest[0], rest[1])
+        return rest[2:]
 
 
 AVOIDERS.add("apf", APF, summary="artificial potential field from the sector readings plus goal attraction "

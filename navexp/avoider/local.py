@@ -97,3 +97,22 @@ class LocalAvoider(Avoider):
         """No amygdala; in tracking mode this only makes the next avoid call solve at once."""
         self._since = math.inf
         return self.frustration
+
+    # -- the compiled form's state (navexp.base.compiled_form), for a subclass that declares one ----------------
+    def _local_state(self) -> tuple:
+        """The state of a compiled local avoider, in the kernel's layout for every avoider: f, γ (NaN: no
+        amygdala), the time since the last solve, NN1's and NN2's outputs (NaN), v_right, v_left, the solves;
+        then the command (v, ω) in force."""
+        return ((float(self.frustration), float(self.gamma), float(self._since)) + tuple(map(float, self.nn1))
+                + tuple(map(float, self.nn2)) + (float(self.v_right), float(self.v_left), float(self.solves))
+                + tuple(map(float, self.command)))
+
+    def restore_compiled_state(self, state) -> tuple:
+        """The kernel's final state (the order of :meth:`_local_state`) into the attributes; returns the rest."""
+        s = [float(x) for x in state]
+        self.frustration, self.gamma, self._since = s[0], s[1], s[2]
+        self.nn1, self.nn2 = (s[3], s[4]), (s[5], s[6])
+        self.v_right, self.v_left = s[7], s[8]
+        self.solves = int(s[9])
+        self.command = (s[10], s[11])
+        return tuple(s[12:])

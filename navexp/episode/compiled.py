@@ -1,8 +1,11 @@
 """The whole control period in compiled code (docs/architecture.md#arch-compiled-period).
 
-When every device of a run has a compiled form — the paper's vehicles (``emotional``, ``emotional_paper``,
-``plain``, ``nn1``, ``nn2``) or ``none``; the trackers ``pd``, ``rbf_rls``, ``rbf_rls_paper``, ``rbf_lms``
-(the fused numba nets) and ``oracle`` — :func:`run_block` runs many control periods in one numba call:
+When every device of a run has a compiled form (its class's ``compiled_form()``, a
+:class:`navexp.base.compiled_form.CompiledForm` whose ``kind`` names a step of this kernel: the dispatch is
+on the kind, never on the class) — the paper's vehicles (``emotional``, ``emotional_paper``, ``plain``,
+``nn1``, ``nn2``: kind ``vehicle``), ``emotional_progress``, ``apf``, or ``none``; the trackers ``pd``,
+``rbf_rls``, ``rbf_rls_paper``, ``rbf_lms`` (the fused numba nets) and ``oracle`` — :func:`run_block` runs
+many control periods in one numba call:
 sensing, the mode switch with Rule 1, the goal detector, the avoider, the reference and Kanayama's law (or
 ``terminal=home``) with the limiter and the avoider's lag, the velocity loop with the RBF learners (their
 centre growth and pruning included), the torque bound, the plant's RK4 with its refined sub-steps and the
@@ -18,8 +21,10 @@ the same order on the same floats, and numba compiles without fastmath, so the t
 ``math.hypot``: CPython (3.8+) computes it with its own correctly-rounded algorithm, libm's ``hypot`` (what
 numba calls) differs in the last bit for ~0.6 % of inputs; :func:`py_hypot` is CPython's algorithm.
 
-Anything else (the baselines, ``emotional_progress``, the model-based trackers, numba missing or
-``NUMBA_DISABLE_JIT=1``, or ``NAVEXP_PERIOD=general``) runs the general path; :func:`unsupported` says why.
+Anything else (a device without a form or of a kind unknown here: the baselines VFH, DWA, ORCA, the
+model-based trackers, a user's subclass that declares no form of its own; numba missing or
+``NUMBA_DISABLE_JIT=1``; ``NAVEXP_PERIOD=general``) runs the general path; :func:`unsupported` says why.
+The form contract: docs/architecture.md#arch-compiled-form.
 """
 from __future__ import annotations
 
@@ -51,6 +56,7 @@ R_DIST = 1  # the disturbance block is used up
 R_DONE = 2  # n_max periods ran (timeout)
 R_END = 3  # an end check fired on the state after the last recorded row (Python's EndCheck raises it)
 R_RBF = 4  # an RBF net diverged in the velocity loop (before the row of that period)
+R_AVOIDER = 5  # the avoider's command is not finite (Python raises the general path's RuntimeError)
 
 # float state
 F_X, F_Y, F_TH, F_V, F_W, F_CLR = 0, 1, 2, 3, 4, 5
@@ -81,8 +87,8 @@ N_Q = 25
 # The avoider's compiled form (navexp.base.compiled_form.CompiledForm, packed by the avoider): its floats
 # follow the N_P parameters in fp, its ints the N_Q in ip; its state's vehicle part is fs[F_FRUS:F_VLEFT + 1]
 # and is_[I_AMY], the rest follows the N_F floats of fs. The kernel dispatches on the form's kind:
-AV_VEHICLE, AV_PROGRESS = 0, 1
-AVOIDER_KINDS = {"vehicle": AV_VEHICLE, "emotional_progress": AV_PROGRESS}
+AV_VEHICLE, AV_PROGRESS, AV_APF = 0, 1, 2
+AVOIDER_KINDS = {"vehicle": AV_VEHICLE, "emotional_progress": AV_PROGRESS, "apf": AV_APF}
 LOOP_KINDS = {"pd": LOOP_PD, "fel": LOOP_FEL, "oracle": LOOP_ORACLE}
 # kind "vehicle" (navexp.avoider.base.Vehicle._vehicle_form): floats
 P_K = N_P  # K (Fig. 6a)
@@ -101,6 +107,13 @@ N_VEH_Q = 3
 # escape time left, escapes started)
 (F_STAG, F_VMG, F_SCONT, F_SIDE, F_TURNC, F_TURNS, F_STALLED, F_ESCAPE, F_ESCAPES) = range(N_F, N_F + 9)
 N_VEH_STATE = 10  # f, gamma, since, nn1 (2), nn2 (2), v_right, v_left (fs[F_FRUS:F_VLEFT + 1]), updates
+# kind "apf" (navexp.avoider.apf.APF._compiled_form): floats
+(P_APERIOD, P_AETA, P_ARHO0, P_AZETA, P_ADSTAR, P_AKV, P_AKW, P_AR, P_ARADIUS, P_ARANGE, P_AVMAX,
+ P_AWMAX) = range(N_P, N_P + 12)
+P_AANG = N_P + 12  # the five sectors' centre bearings
+Q_AFSURF = N_Q  # from_surface
+# its state: the vehicle part's slots (f, gamma, nn1, nn2 NaN; since; v_right, v_left; the solves), then
+F_ACMDV, F_ACMDW, F_AFX, F_AFY = range(N_F, N_F + 4)  # the command (v, omega) in force, the last force F
 
 _RUNAWAY_SPEED = 10.0  # navexp.episode.steps.RUNAWAY_SPEED (checked equal below)
 
@@ -437,17 +450,80 @@ def _progress(S, G, Gm, vmg, fs, is_, fp, ip):
     return _nets(S, G, gain, fs, fp, ip)
 
 
-def _avoider_step(S, G, Gm, vmg, fs, is_, fp, ip):
+def _apf(S, x, y, th, vg_x, vg_y, fs, is_, fp, ip):
+    """Kind "apf": ``LocalAvoider.step`` with ``APF._solve`` (``apf_force``: Khatib's attraction and FIRAS
+    repulsion from the lit sectors, then v, omega). A command that is not finite is left in the command's
+    slots, and the wheel commands NaN (run_block returns ``R_AVOIDER``)."""
+    period = fp[P_APERIOD]
+    since = fs[F_SINCE] + fp[P_T0]
+    fs[F_SINCE] = since
+    if since >= period * (1.0 - 1e-9):
+        fs[F_SINCE] = 0.0 if (period == 0.0 or math.isinf(since)) else since - period
+        dx = vg_x - x  # goal_local
+        dy = vg_y - y
+        c = math.cos(th)
+        s = math.sin(th)
+        gx = c * dx + s * dy
+        gy = -s * dx + c * dy
+        zeta = fp[P_AZETA]
+        dstar = fp[P_ADSTAR]
+        rho_g = py_hypot(gx, gy)
+        if rho_g <= dstar:
+            fx = zeta * gx / dstar
+            fy = zeta * gy / dstar
+        else:
+            fx = zeta * gx / rho_g
+            fy = zeta * gy / rho_g
+        eta = fp[P_AETA]
+        rho0 = fp[P_ARHO0]
+        for i in range(5):
+            si = S[i]
+            if si <= 0.0:
+                continue
+            d = (1.0 - _pymin(1.0, si)) * fp[P_ARANGE]
+            rho = d if ip[Q_AFSURF] != 0 else d - fp[P_ARADIUS]
+            rho = _pymax(rho, 1e-3)  # RHO_MIN
+            if rho > rho0:
+                continue
+            a = fp[P_AANG + i]
+            mag = eta * (1.0 / rho - 1.0 / rho0) / (rho * rho)
+            fx -= mag * math.cos(a)
+            fy -= mag * math.sin(a)
+        fs[F_AFX] = fx
+        fs[F_AFY] = fy
+        v = _pymin(fp[P_AVMAX], _pymax(0.0, fp[P_AKV] * fx))
+        wmax = fp[P_AWMAX]
+        w = _pymax(-wmax, _pymin(wmax, fp[P_AKW] * math.atan2(fy, fx)))
+        fs[F_ACMDV] = v
+        fs[F_ACMDW] = w
+        if not (math.isfinite(v) and math.isfinite(w)):
+            return math.nan, math.nan
+        is_[I_AMY] += 1
+    v = fs[F_ACMDV]
+    w = fs[F_ACMDW]
+    R = fp[P_AR]
+    fs[F_VRIGHT] = v + R * w
+    fs[F_VLEFT] = v - R * w
+    return fs[F_VRIGHT], fs[F_VLEFT]
+
+
+def _avoider_step(S, G, Gm, vmg, x, y, th, vg_x, vg_y, fs, is_, fp, ip):
     """The avoider's step, by its form's kind."""
-    if ip[Q_AVKIND] == AV_PROGRESS:
+    kind = ip[Q_AVKIND]
+    if kind == AV_PROGRESS:
         return _progress(S, G, Gm, vmg, fs, is_, fp, ip)
+    if kind == AV_APF:
+        return _apf(S, x, y, th, vg_x, vg_y, fs, is_, fp, ip)
     return _vehicle(S, G, fs, is_, fp, ip)
 
 
 def _avoider_amygdala(S, vmg, fs, is_, fp, ip):
     """The avoider's ``update_amygdala`` in tracking mode, by its form's kind."""
-    if ip[Q_AVKIND] == AV_PROGRESS:
+    kind = ip[Q_AVKIND]
+    if kind == AV_PROGRESS:
         _progress_amygdala(S, vmg, fs, is_, fp, ip)
+    elif kind == AV_APF:
+        fs[F_SINCE] = math.inf  # LocalAvoider: the next avoid call solves at once
     else:
         _amygdala(S, fs, is_, fp)
 
@@ -596,7 +672,10 @@ def run_block(blk, fs, is_, fp, ip, c0, vel, edges, start, items, scan, rx, ry, 
         # Targets
         lag = fp[P_LAG]
         if mode == 1:
-            vt_r, vt_l = _avoider_step(S, G, Gm, vmg, fs, is_, fp, ip)  # Fig. 6
+            vt_r, vt_l = _avoider_step(S, G, Gm, vmg, x, y, th, vg_x, vg_y, fs, is_, fp, ip)  # Fig. 6
+            if ip[Q_AVKIND] == AV_APF and not (math.isfinite(fs[F_ACMDV]) and math.isfinite(fs[F_ACMDW])):
+                fs[F_X], fs[F_Y], fs[F_TH], fs[F_V], fs[F_W] = x, y, th, v, w
+                return R_AVOIDER
             if not math.isnan(lag):
                 y_r_, y_l_ = fs[F_CMD_R], fs[F_CMD_L]
                 vt_r, vt_l = y_r_ + lag * (vt_r - y_r_), y_l_ + lag * (vt_l - y_l_)
@@ -798,6 +877,7 @@ if AVAILABLE:
     _progress_amygdala = _jit(_progress_amygdala)
     _away_point = _jit(_away_point)
     _progress = _jit(_progress)
+    _apf = _jit(_apf)
     _avoider_step = _inl(_avoider_step)
     _avoider_amygdala = _inl(_avoider_amygdala)
     _clearance = _jit(_clearance)
@@ -810,6 +890,7 @@ if AVAILABLE:
 #: what each kind's form holds (floats, ints, state), checked before a run uses it
 _FORM_SIZES = {("avoider", "vehicle"): (N_VEH_F, N_VEH_Q, N_VEH_STATE),
                ("avoider", "emotional_progress"): (N_VEH_F + 8, N_VEH_Q + 4, N_VEH_STATE + 9),
+               ("avoider", "apf"): (17, 1, N_VEH_STATE + 4),
                ("tracker", "pd"): (2, 0, 0), ("tracker", "oracle"): (2, 0, 0), ("tracker", "fel"): (0, 1, 0)}
 
 
@@ -966,6 +1047,9 @@ class CompiledPeriod:
             code = run_block(blk_flat, self.fs, self.is_, self.fp, self.ip, self.world.circles0,
                              self.world.velocities, self.edges, *self.grid, self.ref.x, self.ref.y,
                              self.ref.theta, self._dblk, *self.fel)
+            if code == R_AVOIDER:  # LocalAvoider.step's error, as the general path raises it
+                v, w = float(self.fs[F_ACMDV]), float(self.fs[F_ACMDW])
+                raise RuntimeError(f"avoider {self.avoider.params.name}: non-finite command v = {v}, omega = {w}")
             if code != R_DIST:
                 return code
             self._disturbance()

@@ -105,6 +105,20 @@ def _built(cls, name="emotional"):
     return av
 
 
+def test_apf_has_its_form_once_bound_to_a_percept():
+    av = make_avoider(AvoiderParams(name="apf"))
+    assert av.compiled_form() is None  # the robot's constants come with the percept
+
+    class Q:
+        R, radius, range_m, v_max, omega_max, from_surface = 0.035, 0.04, 0.08, 0.4, 1.57, True
+
+    av.percept = Q()
+    form = av.compiled_form()
+    assert form.kind == "apf" and form.floats[7:12] == (0.035, 0.04, 0.08, 0.4, 1.57) and form.ints == (1,)
+    bearings = [math.radians(72.0 - 36.0 * i) for i in range(5)]  # the sectors' centres, S1 leftmost (+72°)
+    assert np.allclose(form.floats[12:17], bearings, rtol=0, atol=1e-15)
+
+
 def test_a_compiled_form_is_not_inherited():
     assert _built(_Louder).compiled_form() is None  # its step is not the parent's: the general path
     assert _built(_Same).compiled_form() == make_avoider(AvoiderParams(name="emotional")).compiled_form()

@@ -100,8 +100,12 @@ def test_experiment_bundle(name, cache):
     _assert_same(gen, com, expect_compiled=False)
     if com.period_path == "general":
         assert com.period_note  # why not compiled is said
-        assert cfg.avoider.name not in ("emotional", "emotional_paper", "plain", "nn1", "nn2", "none") or cfg.tracker.name not in ("pd", "rbf_rls", "rbf_rls_paper",
-                                                                              "rbf_lms", "oracle")
+        assert cfg.avoider.name not in COMPILED_AVOIDERS or cfg.tracker.name not in COMPILED_TRACKERS
+
+
+#: the variants whose classes declare a compiled form (navexp.base.compiled_form), and none (never stepped)
+COMPILED_AVOIDERS = ("emotional", "emotional_paper", "plain", "nn1", "nn2", "none", "emotional_progress", "apf")
+COMPILED_TRACKERS = ("pd", "rbf_rls", "rbf_rls_paper", "rbf_lms", "oracle")
 
 
 SCENES = [(i, ("random", "blocked")[i % 2], ("emotional", "plain", "nn1", "nn2", "none")[i % 5],
@@ -147,3 +151,184 @@ def test_stop_request_and_general_switches(cache, monkeypatch):
     monkeypatch.setenv(C.ENV_VAR, "general")
     forced = run_episode(cfg, np.random.default_rng(cfg.seed), planner_cache=cache)
     assert forced.period_path == "general" and C.ENV_VAR in forced.period_note
+
+
+# -- emotional_progress (its own kernel step) and a form that is not inherited ------------------------------
+@pytest.mark.parametrize("overrides", [
+    ("experiment=barn", "env.scene.seed=7", "avoider=emotional_progress"),  # a BARN world (its sweep's avoider)
+    ("experiment=fig11_dead_end", "avoider=emotional_progress"),  # the dead end its stall escape answers
+    ("experiment=fig11_dead_end", "avoider=emotional_progress", "avoider.goal_turn=mirror",
+     "avoider.contact_yield=false"),
+    ("experiment=baselines_avoiders", "planner=straight", "avoider=emotional_progress", "avoider.goal_turn=none",
+     "avoider.seek_gate=false", "avoider.amygdala_period_s=0"),
+])
+def test_emotional_progress(overrides, cache):
+    cfg = compose_config(*overrides, "yardstick=false", "env.t_max_s=12.0", validate=True)
+    _assert_same(*_both(cfg, cache))
+
+
+@pytest.mark.parametrize("i", [3, 8, 13, 18])
+def test_generated_scene_emotional_progress(i, cache):
+    cfg = compose_config("experiment=planner_scenes", f"env.scene.kind={('random', 'blocked')[i % 2]}",
+                         f"env.scene.seed={i}", "planner=astar", "avoider=emotional_progress",
+                         f"tracker={('rbf_rls', 'pd')[i % 2]}", "yardstick=false", f"env.layout.kind=large",
+                         f"env.layout.seed={i}", "env.t_max_s=6.0", f"seed={i}", validate=True)
+    _assert_same(*_both(cfg, cache))
+
+
+def _progress_kernel(av):
+    """The kernel's arrays for ``av``'s form, as CompiledPeriod packs them (T0 the only other parameter read)."""
+    form = av.compiled_form()
+    fp = np.concatenate((np.zeros(C.N_P), form.floats))
+    ip = np.concatenate((np.zeros(C.N_Q, np.int64), np.array(form.ints, np.int64)))
+    ip[C.Q_AVKIND], ip[C.Q_HASAV] = C.AVOIDER_KINDS[form.kind], 1
+    fs = np.zeros(C.N_F + len(form.state) - C.N_VEH_STATE)
+    is_ = np.zeros(C.N_I, np.int64)
+    fs[C.F_FRUS:C.F_VLEFT + 1] = form.state[:9]
+    is_[C.I_AMY] = int(form.state[9])
+    fs[C.N_F:] = form.state[C.N_VEH_STATE:]
+    return fp, ip, fs, is_
+
+
+def _kernel_state(fs, is_):
+    return tuple(fs[C.F_FRUS:C.F_VLEFT + 1].tolist()) + (float(is_[C.I_AMY]),) + tuple(fs[C.N_F:].tolist())
+
+
+@pytest.mark.parametrize("over", [
+    {},  # the defaults
+    {"stall_speed_mps": 0.5, "stall_time_s": 0.05, "escape_time_s": 0.1},  # every slow command a stall: escapes
+    {"goal_turn": "mirror", "contact_yield": False, "amygdala_period_s": 0.0},
+    {"goal_turn": "none", "seek_gate": False, "gamma_form": "printed"},
+])
+def test_emotional_progress_kernel_step_is_the_class_step(over):
+    """The kernel's step and amygdala against ``EmotionalProgress.step``/``update_amygdala`` on 3,000 random
+    periods (readings often dark, modes mixed), state and commands compared bit for bit after every period."""
+    from navexp.avoider import AvoiderParams, make_avoider
+
+    av = make_avoider(AvoiderParams(name="emotional_progress", **over))
+    fp, ip, fs, is_ = _progress_kernel(av)
+    dt = 0.005
+    fp[C.P_T0] = dt
+    rng = np.random.default_rng(11)
+    escapes = turned = 0
+    for k in range(3000):
+        S = np.where(rng.random(5) < 0.4, 0.0, rng.random(5) * (k % 700 > 300)).tolist()
+        G = np.where(rng.random(5) < 0.5, 0.0, rng.random(5)).tolist()
+        Gm = np.where(rng.random(5) < 0.5, 0.0, rng.random(5)).tolist()
+        vmg = float(rng.normal(0.05, 0.1))
+        x, y, th, gx, gy = rng.normal(size=5).tolist()
+        assert repr(av.away_point(x, y, th, gx, gy)) == repr(C._away_point(x, y, th, gx, gy, fs, ip))
+        if rng.random() < 0.8:
+            want = av.step(S, G, dt, vmg, Gm)
+            got = C._progress(np.array(S), np.array(G), np.array(Gm), vmg, fs, is_, fp, ip)
+            assert repr(want) == repr(got), k
+        else:
+            av.update_amygdala(S, dt, vmg)
+            C._progress_amygdala(np.array(S), vmg, fs, is_, fp, ip)
+        assert repr(av.compiled_form().state) == repr(_kernel_state(fs, is_)), k
+        escapes, turned = av.escapes, turned + (av.turn_side < 0)
+    assert av.amygdala_updates > 100
+    if "stall_time_s" in over:
+        assert escapes > 5 and turned > 0  # the escape and the side flip ran
+
+
+def test_a_subclass_that_changes_step_runs_the_general_path(cache, monkeypatch):
+    """A user's subclass of a compiled class that changes ``step`` but inherits everything else: its own step
+    runs (the general path, with the reason), not the parent's kernel; one that declares its parent's form
+    runs compiled with the parent's results."""
+    from navexp.avoider import AvoiderParams, Emotional
+    from navexp.episode import loop as episode_loop
+
+    class Louder(Emotional):
+        def step(self, S, G, dt, vmg=None, G_mirror=None):
+            v_r, v_l = super().step(S, G, dt, vmg, G_mirror)
+            return 2.0 * v_r, 2.0 * v_l
+
+    class Same(Emotional):
+        _compiled_form = Emotional._compiled_form
+
+    def maker(cls):
+        def make(cfg):
+            av = cls.__new__(cls)  # (Avoider.__init__ refuses a class the registry does not name)
+            av.params = cfg.avoider.validate()
+            av._configure(av.params)
+            av.reset()
+            return av
+        return make
+
+    cfg = compose_config("experiment=fig11_avoider", "avoider=emotional", "env.t_max_s=3.0", validate=True)
+    base = run_episode(cfg, np.random.default_rng(cfg.seed), planner_cache=cache)
+    assert base.period_path == "compiled"
+    monkeypatch.setattr(episode_loop, "_make_avoider", maker(Louder))
+    loud = run_episode(cfg, np.random.default_rng(cfg.seed), planner_cache=cache)
+    assert loud.period_path == "general" and "no compiled form" in loud.period_note
+    assert not np.array_equal(_bits(loud.trace), _bits(base.trace))  # its own step ran
+    monkeypatch.setattr(episode_loop, "_make_avoider", maker(Same))
+    same = run_episode(cfg, np.random.default_rng(cfg.seed), planner_cache=cache)
+    assert same.period_path == "compiled"
+    assert np.array_equal(_bits(same.trace), _bits(base.trace))
+
+
+# -- apf (its own kernel step) --------------------------------------------------------------------------
+@pytest.mark.parametrize("overrides", [
+    ("experiment=baselines_avoiders", "planner=straight", "avoider=apf"),
+    ("experiment=barn", "env.scene.seed=7", "avoider=apf"),
+    ("experiment=fig11_avoider", "avoider=apf", "env.sensors.from_surface=false"),
+    ("experiment=planner_scenes", "env.scene.kind=blocked", "env.scene.seed=5", "planner=astar", "avoider=apf",
+     "tracker=rbf_rls", "env.layout.kind=large", "env.layout.seed=5", "seed=5"),
+])
+def test_apf(overrides, cache):
+    cfg = compose_config(*overrides, "yardstick=false", "env.t_max_s=8.0", validate=True)
+    gen, com = _both(cfg, cache)
+    _assert_same(gen, com)
+    assert np.nansum(com.trace["mode"]) > 50  # the avoider drove: its kernel step ran
+
+
+class _Percept:
+    R, radius, range_m, v_max, omega_max = 0.035, 0.04, 0.08, 0.4, 1.57
+
+    def __init__(self, from_surface):
+        self.from_surface = from_surface
+
+
+@pytest.mark.parametrize("from_surface", [True, False])
+def test_apf_kernel_step_is_the_class_step(from_surface):
+    """The kernel's APF step against ``APF.step`` on 2,000 random periods (poses, goals near and far, readings
+    often dark, tracking periods between), bit for bit; a NaN pose: the class raises, the kernel signals."""
+    from navexp.avoider import AvoiderParams, make_avoider
+
+    av = make_avoider(AvoiderParams(name="apf"))
+    av.percept = q = _Percept(from_surface)
+    form = av.compiled_form()
+    fp = np.concatenate((np.zeros(C.N_P), form.floats))
+    ip = np.concatenate((np.zeros(C.N_Q, np.int64), np.array(form.ints, np.int64)))
+    fs = np.zeros(C.N_F + len(form.state) - C.N_VEH_STATE)
+    is_ = np.zeros(C.N_I, np.int64)
+    fs[C.F_FRUS:C.F_VLEFT + 1] = form.state[:9]
+    fs[C.N_F:] = form.state[C.N_VEH_STATE:]
+    dt = fp[C.P_T0] = 0.005
+    rng = np.random.default_rng(3)
+    for k in range(2000):
+        S = np.where(rng.random(5) < 0.5, 0.0, rng.random(5) * 1.2).tolist()
+        q.x, q.y, q.th = rng.normal(size=3).tolist()
+        q.gx, q.gy = (np.array([q.x, q.y]) + rng.normal(size=2) * rng.choice([0.03, 1.0])).tolist()
+        if rng.random() < 0.9:
+            want = av.step(S, [0.0] * 5, dt)
+            got = C._apf(np.array(S), q.x, q.y, q.th, q.gx, q.gy, fs, is_, fp, ip)
+            assert repr(want) == repr(got), k
+        else:
+            av.update_amygdala(S, dt)
+            fs[C.F_SINCE] = math.inf  # (run_block's tracking branch for this kind)
+        got = tuple(fs[C.F_FRUS:C.F_VLEFT + 1].tolist()) + (float(is_[C.I_AMY]),) + tuple(fs[C.N_F:].tolist())
+        assert repr(av.compiled_form().state) == repr(got), k
+    assert av.solves > 1000
+    # an infinite gain and speed limit (beyond what the config check allows): the command is not finite
+    object.__setattr__(av.params, "apf_k_v", math.inf)
+    q.v_max, q.gx, q.gy, q.x, q.y, q.th = math.inf, 1.0, 0.0, 0.0, 0.0, 0.0
+    fp = np.concatenate((np.zeros(C.N_P), av.compiled_form().floats))
+    fp[C.P_T0] = dt
+    av._since = fs[C.F_SINCE] = math.inf
+    with pytest.raises(RuntimeError, match="non-finite command v = inf"):
+        av.step([0.0] * 5, [0.0] * 5, dt)
+    got = C._apf(np.zeros(5), 0.0, 0.0, 0.0, 1.0, 0.0, fs, is_, fp, ip)
+    assert math.isnan(got[0]) and fs[C.F_ACMDV] == math.inf  # run_block returns R_AVOIDER on it
