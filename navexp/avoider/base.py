@@ -133,9 +133,10 @@ class Avoider:
     def compiled_form(self):
         """The avoider's compiled form (a :class:`navexp.base.compiled_form.CompiledForm`), or None: the loop
         then calls the Python ``step``. A class declares its form with a ``_compiled_form(self)`` method of
-        its own (never inherited: a subclass without one runs the general path, docs/architecture.md#arch-compiled-period);
-        a class with a form also has ``restore_compiled_state(state)``, which takes the kernel's final state
-        back into the attributes ``reset`` sets."""
+        its own (never inherited: a subclass without one runs the general path;
+        docs/architecture.md#arch-compiled-form); a class with a form also has
+        ``restore_compiled_state(state)``, which takes the kernel's final state back into the attributes
+        ``reset`` sets."""
         return declared_form(self)
 
 

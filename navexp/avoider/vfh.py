@@ -25,6 +25,8 @@ from typing import Tuple
 
 import numpy as np
 
+from navexp.base.compiled_form import CompiledForm
+
 from .local import SECTOR_HI, SECTOR_LO, LocalAvoider
 from .params import AVOIDERS
 
@@ -53,10 +55,18 @@ def vfh_histogram(S, radius: float, range_m: float, from_surface: bool, bins: in
 
 
 def _smooth(h: np.ndarray, l: int) -> np.ndarray:
+    """h'_k = Σ_{j=-l..l} h_{k+j} (l + 1 − |j|) / (2l + 1), wrapped, summed from 0 in the order j = −l..l
+    (each bin's sum in a fixed order: what the compiled VFH repeats bit for bit; ``np.convolve`` sums in its
+    BLAS dot product's order, the same as this one only for windows shorter than its unrolled block)."""
     if l == 0:
         return h.copy()
     kernel = (l + 1 - np.abs(np.arange(-l, l + 1))) / (2 * l + 1)  # symmetric: convolution = correlation
-    return np.convolve(np.concatenate((h[-l:], h, h[:l])), kernel, mode="valid")  # h_{k+j}, wrapped
+    hp = np.concatenate((h[-l:], h, h[:l]))  # h_{k+j}, wrapped
+    n = h.shape[0]
+    out = np.zeros(n)
+    for jj in range(2 * l + 1):
+        out = out + hp[jj:jj + n] * kernel[jj]
+    return out
 
 
 def vfh_steer(S, goal_bearing: float, radius: float, range_m: float, from_surface: bool, bins: int,
@@ -124,6 +134,30 @@ class VFH(LocalAvoider):
         v = min(q.v_max, p.vfh_v_max_mps) * (1.0 - min(max(float(hs[0]), float(hs[-1])), 1.0)) * \
             max(0.0, 1.0 - abs(w) / q.omega_max)
         return v, w
+
+    def _compiled_form(self):
+        """Kind ``"vfh"`` (None until :meth:`bind`: the robot's constants come with the percept): floats the
+        period of :class:`LocalAvoider` (0), k_w, the cruise speed, the threshold, the safety margin, then the
+        robot's R, radius, sensor range, v_max, ω_max, then the sectors' right and left edges (5 each); ints
+        ``from_surface``, bins, l (smoothing), s_max; state :meth:`LocalAvoider._local_state` and the last
+        steering angle and valley (start, length; −1 for none, −2 before the first solve)."""
+        q = self.percept
+        if q is None:
+            return None
+        p = self.params
+        fl = tuple(float(x) for x in (self._period, p.vfh_k_w, p.vfh_v_max_mps, p.vfh_threshold, p.vfh_safety_m,
+                                      q.R, q.radius, q.range_m, q.v_max, q.omega_max) + SECTOR_LO + SECTOR_HI)
+        valley = getattr(self, "valley", (-2, 0))
+        last = (float(getattr(self, "steer", math.nan)),) + ((-1.0, 0.0) if valley is None else tuple(map(float, valley)))
+        return CompiledForm("vfh", fl, (int(bool(q.from_surface)), int(p.vfh_bins), int(p.vfh_smooth),
+                                        int(p.vfh_smax)), self._local_state() + last)
+
+    def restore_compiled_state(self, state) -> tuple:
+        rest = super().restore_compiled_state(state)
+        if self.solves:
+            self.steer = rest[0]
+            self.valley = None if rest[1] < 0 else (int(rest[1]), int(rest[2]))
+        return rest[3:]
 
 
 AVOIDERS.add("vfh", VFH, summary="vector field histogram from the sector readings, free valley nearest the goal "

@@ -3,7 +3,7 @@
 When every device of a run has a compiled form (its class's ``compiled_form()``, a
 :class:`navexp.base.compiled_form.CompiledForm` whose ``kind`` names a step of this kernel: the dispatch is
 on the kind, never on the class) — the paper's vehicles (``emotional``, ``emotional_paper``, ``plain``,
-``nn1``, ``nn2``: kind ``vehicle``), ``emotional_progress``, ``apf``, or ``none``; the trackers ``pd``,
+``nn1``, ``nn2``: kind ``vehicle``), ``emotional_progress``, ``apf``, ``vfh``, or ``none``; the trackers ``pd``,
 ``rbf_rls``, ``rbf_rls_paper``, ``rbf_lms`` (the fused numba nets) and ``oracle`` — :func:`run_block` runs
 many control periods in one numba call:
 sensing, the mode switch with Rule 1, the goal detector, the avoider, the reference and Kanayama's law (or
@@ -21,7 +21,7 @@ the same order on the same floats, and numba compiles without fastmath, so the t
 ``math.hypot``: CPython (3.8+) computes it with its own correctly-rounded algorithm, libm's ``hypot`` (what
 numba calls) differs in the last bit for ~0.6 % of inputs; :func:`py_hypot` is CPython's algorithm.
 
-Anything else (a device without a form or of a kind unknown here: the baselines VFH, DWA, ORCA, the
+Anything else (a device without a form or of a kind unknown here: the baselines DWA and ORCA, the
 model-based trackers, a user's subclass that declares no form of its own; numba missing or
 ``NUMBA_DISABLE_JIT=1``; ``NAVEXP_PERIOD=general``) runs the general path; :func:`unsupported` says why.
 The form contract: docs/architecture.md#arch-compiled-form.
@@ -87,8 +87,8 @@ N_Q = 25
 # The avoider's compiled form (navexp.base.compiled_form.CompiledForm, packed by the avoider): its floats
 # follow the N_P parameters in fp, its ints the N_Q in ip; its state's vehicle part is fs[F_FRUS:F_VLEFT + 1]
 # and is_[I_AMY], the rest follows the N_F floats of fs. The kernel dispatches on the form's kind:
-AV_VEHICLE, AV_PROGRESS, AV_APF = 0, 1, 2
-AVOIDER_KINDS = {"vehicle": AV_VEHICLE, "emotional_progress": AV_PROGRESS, "apf": AV_APF}
+AV_VEHICLE, AV_PROGRESS, AV_APF, AV_VFH = 0, 1, 2, 3
+AVOIDER_KINDS = {"vehicle": AV_VEHICLE, "emotional_progress": AV_PROGRESS, "apf": AV_APF, "vfh": AV_VFH}
 LOOP_KINDS = {"pd": LOOP_PD, "fel": LOOP_FEL, "oracle": LOOP_ORACLE}
 # kind "vehicle" (navexp.avoider.base.Vehicle._vehicle_form): floats
 P_K = N_P  # K (Fig. 6a)
@@ -113,7 +113,15 @@ N_VEH_STATE = 10  # f, gamma, since, nn1 (2), nn2 (2), v_right, v_left (fs[F_FRU
 P_AANG = N_P + 12  # the five sectors' centre bearings
 Q_AFSURF = N_Q  # from_surface
 # its state: the vehicle part's slots (f, gamma, nn1, nn2 NaN; since; v_right, v_left; the solves), then
-F_ACMDV, F_ACMDW, F_AFX, F_AFY = range(N_F, N_F + 4)  # the command (v, omega) in force, the last force F
+F_ACMDV, F_ACMDW, F_AFX, F_AFY = range(N_F, N_F + 4)  # the command (v, omega) in force (apf, vfh), the force
+# kind "vfh" (navexp.avoider.vfh.VFH._compiled_form): floats
+(P_VPERIOD, P_VKW, P_VCRUISE, P_VTHR, P_VSAFE, P_VR_, P_VRADIUS, P_VRANGE, P_VVMAX,
+ P_VWMAX) = range(N_P, N_P + 10)
+P_VLO, P_VHI = N_P + 10, N_P + 15  # the sectors' right and left edges, 5 each
+Q_VFSURF, Q_VBINS, Q_VSMOOTH, Q_VSMAX = range(N_Q, N_Q + 4)
+# its state: the vehicle part's slots as apf's, the command (F_ACMDV, F_ACMDW), then
+F_VSTEER, F_VSTART, F_VLEN = range(N_F + 2, N_F + 5)  # the last steering angle, valley (start, length)
+_TAU = 2.0 * math.pi
 
 _RUNAWAY_SPEED = 10.0  # navexp.episode.steps.RUNAWAY_SPEED (checked equal below)
 
@@ -507,6 +515,124 @@ def _apf(S, x, y, th, vg_x, vg_y, fs, is_, fp, ip):
     return fs[F_VRIGHT], fs[F_VLEFT]
 
 
+def _wrap(a):
+    """``navexp.avoider.vfh._wrap``: the angle in [-pi, pi)."""
+    return (a + math.pi) % _TAU - math.pi
+
+
+def _vfh_steer(S, goal_bearing, fp, ip):
+    """``vfh_steer``: (steering angle, valley start (-1: nothing free), valley length, h'_0, h'_last)."""
+    bins = ip[Q_VBINS]
+    width = _TAU / bins
+    radius = fp[P_VRADIUS]
+    h = np.zeros(bins)
+    for i in range(5):  # vfh_histogram
+        si = S[i]
+        if si <= 0.0:
+            continue
+        si = _pymin(1.0, si)
+        r_i = (1.0 - si) * fp[P_VRANGE] + (radius if ip[Q_VFSURF] != 0 else 0.0)
+        gam = math.asin(_pymin(1.0, (radius + fp[P_VSAFE]) / _pymax(r_i, 1e-9)))
+        lo = fp[P_VLO + i] - gam
+        hi = fp[P_VHI + i] + gam
+        k0 = int(math.ceil(lo / width - 0.5))
+        k1 = int(math.floor(hi / width - 0.5))
+        for k in range(k0, min(k1, k0 + bins - 1) + 1):
+            h[k % bins] += si
+    sm = ip[Q_VSMOOTH]  # _smooth: each bin's sum from 0 in the order j = -l..l
+    if sm == 0:
+        hs = h
+    else:
+        hs = np.zeros(bins)
+        den = 2 * sm + 1
+        for jj in range(2 * sm + 1):
+            wj = (sm + 1 - abs(jj - sm)) / den
+            for k in range(bins):
+                hs[k] = hs[k] + h[(k + jj - sm) % bins] * wj
+    thr = fp[P_VTHR]
+    n_free = 0
+    for k in range(bins):
+        if hs[k] < thr:
+            n_free += 1
+    if n_free == 0:  # turn toward the least dense bin (np.argmin: the first)
+        kmin = 0
+        for k in range(1, bins):
+            if hs[k] < hs[kmin]:
+                kmin = k
+        return _wrap((kmin + 0.5) * width), -1, 0, hs[0], hs[bins - 1]
+    if n_free == bins:
+        return _wrap(goal_bearing), 0, bins, hs[0], hs[bins - 1]
+    kt = int(math.floor((goal_bearing % _TAU) / width)) % bins
+    kn = -1
+    for off in range(bins // 2 + 1):
+        k = (kt + off) % bins
+        if hs[k] < thr:
+            kn = k
+            break
+        k = (kt - off) % bins
+        if hs[k] < thr:
+            kn = k
+            break
+    start = kn
+    while hs[(start - 1) % bins] < thr:
+        start = (start - 1) % bins
+    length = 1
+    while hs[(start + length) % bins] < thr:
+        length += 1
+    smax = ip[Q_VSMAX]
+    if length >= smax:
+        lo_a = start * width + 0.5 * smax * width
+        hi_a = (start + length) * width - 0.5 * smax * width
+        g = goal_bearing % _TAU
+        if g < start * width:
+            g += _TAU
+        if lo_a <= g <= hi_a:
+            steer = g
+        else:
+            steer = lo_a if abs(_wrap(g - lo_a)) <= abs(_wrap(g - hi_a)) else hi_a
+    else:
+        steer = (start + 0.5 * length) * width
+    return _wrap(steer), start, length, hs[0], hs[bins - 1]
+
+
+def _vfh(S, x, y, th, vg_x, vg_y, fs, is_, fp, ip):
+    """Kind "vfh": ``LocalAvoider.step`` with ``VFH._solve`` (the histogram, its smoothing, the valley nearest
+    the goal, v and omega); a command that is not finite as in :func:`_apf`."""
+    period = fp[P_VPERIOD]
+    since = fs[F_SINCE] + fp[P_T0]
+    fs[F_SINCE] = since
+    if since >= period * (1.0 - 1e-9):
+        fs[F_SINCE] = 0.0 if (period == 0.0 or math.isinf(since)) else since - period
+        dx = vg_x - x  # goal_local
+        dy = vg_y - y
+        c = math.cos(th)
+        s = math.sin(th)
+        gx = c * dx + s * dy
+        gy = -s * dx + c * dy
+        steer, start, length, h0, hl = _vfh_steer(S, math.atan2(gy, gx), fp, ip)
+        fs[F_VSTEER] = steer
+        fs[F_VSTART] = float(start)
+        fs[F_VLEN] = float(length)
+        wmax = fp[P_VWMAX]
+        w = _pymax(-wmax, _pymin(wmax, fp[P_VKW] * steer))
+        if start < 0 or abs(steer) > 0.5 * math.pi:
+            v = 0.0
+        else:
+            v = _pymin(fp[P_VVMAX], fp[P_VCRUISE]) * (1.0 - _pymin(_pymax(h0, hl), 1.0)) * \
+                _pymax(0.0, 1.0 - abs(w) / wmax)
+        fs[F_ACMDV] = v
+        fs[F_ACMDW] = w
+        if not (math.isfinite(v) and math.isfinite(w)):
+            return math.nan, math.nan
+        is_[I_AMY] += 1
+    v = fs[F_ACMDV]
+    w = fs[F_ACMDW]
+    R = fp[P_VR_]
+    fs[F_VRIGHT] = v + R * w
+    fs[F_VLEFT] = v - R * w
+    return fs[F_VRIGHT], fs[F_VLEFT]
+
+
 def _avoider_step(S, G, Gm, vmg, x, y, th, vg_x, vg_y, fs, is_, fp, ip):
     """The avoider's step, by its form's kind."""
     kind = ip[Q_AVKIND]
@@ -514,6 +640,8 @@ def _avoider_step(S, G, Gm, vmg, x, y, th, vg_x, vg_y, fs, is_, fp, ip):
         return _progress(S, G, Gm, vmg, fs, is_, fp, ip)
     if kind == AV_APF:
         return _apf(S, x, y, th, vg_x, vg_y, fs, is_, fp, ip)
+    if kind == AV_VFH:
+        return _vfh(S, x, y, th, vg_x, vg_y, fs, is_, fp, ip)
     return _vehicle(S, G, fs, is_, fp, ip)
 
 
@@ -522,7 +650,7 @@ def _avoider_amygdala(S, vmg, fs, is_, fp, ip):
     kind = ip[Q_AVKIND]
     if kind == AV_PROGRESS:
         _progress_amygdala(S, vmg, fs, is_, fp, ip)
-    elif kind == AV_APF:
+    elif kind == AV_APF or kind == AV_VFH:
         fs[F_SINCE] = math.inf  # LocalAvoider: the next avoid call solves at once
     else:
         _amygdala(S, fs, is_, fp)
@@ -673,7 +801,7 @@ def run_block(blk, fs, is_, fp, ip, c0, vel, edges, start, items, scan, rx, ry, 
         lag = fp[P_LAG]
         if mode == 1:
             vt_r, vt_l = _avoider_step(S, G, Gm, vmg, x, y, th, vg_x, vg_y, fs, is_, fp, ip)  # Fig. 6
-            if ip[Q_AVKIND] == AV_APF and not (math.isfinite(fs[F_ACMDV]) and math.isfinite(fs[F_ACMDW])):
+            if ip[Q_AVKIND] >= AV_APF and not (math.isfinite(fs[F_ACMDV]) and math.isfinite(fs[F_ACMDW])):
                 fs[F_X], fs[F_Y], fs[F_TH], fs[F_V], fs[F_W] = x, y, th, v, w
                 return R_AVOIDER
             if not math.isnan(lag):
@@ -878,6 +1006,9 @@ if AVAILABLE:
     _away_point = _jit(_away_point)
     _progress = _jit(_progress)
     _apf = _jit(_apf)
+    _wrap = _inl(_wrap)
+    _vfh_steer = _jit(_vfh_steer)
+    _vfh = _jit(_vfh)
     _avoider_step = _inl(_avoider_step)
     _avoider_amygdala = _inl(_avoider_amygdala)
     _clearance = _jit(_clearance)
@@ -890,7 +1021,7 @@ if AVAILABLE:
 #: what each kind's form holds (floats, ints, state), checked before a run uses it
 _FORM_SIZES = {("avoider", "vehicle"): (N_VEH_F, N_VEH_Q, N_VEH_STATE),
                ("avoider", "emotional_progress"): (N_VEH_F + 8, N_VEH_Q + 4, N_VEH_STATE + 9),
-               ("avoider", "apf"): (17, 1, N_VEH_STATE + 4),
+               ("avoider", "apf"): (17, 1, N_VEH_STATE + 4), ("avoider", "vfh"): (20, 4, N_VEH_STATE + 5),
                ("tracker", "pd"): (2, 0, 0), ("tracker", "oracle"): (2, 0, 0), ("tracker", "fel"): (0, 1, 0)}
 
 

@@ -114,7 +114,7 @@ class VelocityLoop:
         """The loop's compiled form (a :class:`navexp.base.compiled_form.CompiledForm`: the kernel's kind and
         the constants it needs), or None: the loop then runs through the general path, :meth:`torques` from
         Python. A class declares its form with a ``_compiled_form(self)`` method of its own, never inherited
-        (a subclass without one runs the general path; docs/architecture.md#arch-compiled-period). The
+        (a subclass without one runs the general path; docs/architecture.md#arch-compiled-form). The
         kernel starts from the loop as :meth:`build` made it."""
         return declared_form(self)
 

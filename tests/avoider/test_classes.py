@@ -105,8 +105,9 @@ def _built(cls, name="emotional"):
     return av
 
 
-def test_apf_has_its_form_once_bound_to_a_percept():
-    av = make_avoider(AvoiderParams(name="apf"))
+@pytest.mark.parametrize("name", ["apf", "vfh"])
+def test_a_local_avoider_has_its_form_once_bound_to_a_percept(name):
+    av = make_avoider(AvoiderParams(name=name))
     assert av.compiled_form() is None  # the robot's constants come with the percept
 
     class Q:
@@ -114,9 +115,15 @@ def test_apf_has_its_form_once_bound_to_a_percept():
 
     av.percept = Q()
     form = av.compiled_form()
-    assert form.kind == "apf" and form.floats[7:12] == (0.035, 0.04, 0.08, 0.4, 1.57) and form.ints == (1,)
-    bearings = [math.radians(72.0 - 36.0 * i) for i in range(5)]  # the sectors' centres, S1 leftmost (+72°)
-    assert np.allclose(form.floats[12:17], bearings, rtol=0, atol=1e-15)
+    robot = form.floats[7:12] if name == "apf" else form.floats[5:10]
+    assert form.kind == name and robot == (0.035, 0.04, 0.08, 0.4, 1.57) and form.ints[0] == 1
+    edges = [math.radians(90.0 - 36.0 * i) for i in range(6)]  # the sectors' edges, S1 leftmost
+    if name == "apf":  # the sectors' centre bearings
+        want = [0.5 * (a + b) for a, b in zip(edges[:5], edges[1:])]
+        assert np.allclose(form.floats[12:17], want, rtol=0, atol=1e-15)
+    else:  # right edges, left edges; bins, l, s_max as configured
+        assert np.allclose(form.floats[10:20], edges[1:] + edges[:5], rtol=0, atol=1e-15)
+        assert form.ints[1:] == (72, 2, 18)
 
 
 def test_a_compiled_form_is_not_inherited():

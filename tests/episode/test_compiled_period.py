@@ -104,7 +104,8 @@ def test_experiment_bundle(name, cache):
 
 
 #: the variants whose classes declare a compiled form (navexp.base.compiled_form), and none (never stepped)
-COMPILED_AVOIDERS = ("emotional", "emotional_paper", "plain", "nn1", "nn2", "none", "emotional_progress", "apf")
+COMPILED_AVOIDERS = ("emotional", "emotional_paper", "plain", "nn1", "nn2", "none", "emotional_progress", "apf",
+                     "vfh")
 COMPILED_TRACKERS = ("pd", "rbf_rls", "rbf_rls_paper", "rbf_lms", "oracle")
 
 
@@ -176,7 +177,7 @@ def test_generated_scene_emotional_progress(i, cache):
     _assert_same(*_both(cfg, cache))
 
 
-def _progress_kernel(av):
+def _kernel_arrays(av):
     """The kernel's arrays for ``av``'s form, as CompiledPeriod packs them (T0 the only other parameter read)."""
     form = av.compiled_form()
     fp = np.concatenate((np.zeros(C.N_P), form.floats))
@@ -206,7 +207,7 @@ def test_emotional_progress_kernel_step_is_the_class_step(over):
     from navexp.avoider import AvoiderParams, make_avoider
 
     av = make_avoider(AvoiderParams(name="emotional_progress", **over))
-    fp, ip, fs, is_ = _progress_kernel(av)
+    fp, ip, fs, is_ = _kernel_arrays(av)
     dt = 0.005
     fp[C.P_T0] = dt
     rng = np.random.default_rng(11)
@@ -269,15 +270,20 @@ def test_a_subclass_that_changes_step_runs_the_general_path(cache, monkeypatch):
     assert np.array_equal(_bits(same.trace), _bits(base.trace))
 
 
-# -- apf (its own kernel step) --------------------------------------------------------------------------
+# -- apf and vfh (their own kernel steps) ------------------------------------------------------------------
 @pytest.mark.parametrize("overrides", [
     ("experiment=baselines_avoiders", "planner=straight", "avoider=apf"),
     ("experiment=barn", "env.scene.seed=7", "avoider=apf"),
     ("experiment=fig11_avoider", "avoider=apf", "env.sensors.from_surface=false"),
     ("experiment=planner_scenes", "env.scene.kind=blocked", "env.scene.seed=5", "planner=astar", "avoider=apf",
      "tracker=rbf_rls", "env.layout.kind=large", "env.layout.seed=5", "seed=5"),
+    ("experiment=baselines_avoiders", "planner=straight", "avoider=vfh"),
+    ("experiment=barn", "env.scene.seed=7", "avoider=vfh"),
+    ("experiment=fig11_dead_end", "avoider=vfh"),
+    ("experiment=planner_scenes", "env.scene.kind=random", "env.scene.seed=6", "planner=astar", "avoider=vfh",
+     "tracker=pd", "env.layout.kind=large", "env.layout.seed=6", "seed=6"),
 ])
-def test_apf(overrides, cache):
+def test_local_avoiders(overrides, cache):
     cfg = compose_config(*overrides, "yardstick=false", "env.t_max_s=8.0", validate=True)
     gen, com = _both(cfg, cache)
     _assert_same(gen, com)
@@ -291,37 +297,49 @@ class _Percept:
         self.from_surface = from_surface
 
 
-@pytest.mark.parametrize("from_surface", [True, False])
-def test_apf_kernel_step_is_the_class_step(from_surface):
-    """The kernel's APF step against ``APF.step`` on 2,000 random periods (poses, goals near and far, readings
-    often dark, tracking periods between), bit for bit; a NaN pose: the class raises, the kernel signals."""
+@pytest.mark.parametrize("name,over,from_surface", [
+    ("apf", {}, True), ("apf", {}, False),
+    ("vfh", {}, True), ("vfh", {}, False),
+    ("vfh", {"vfh_safety_m": 1.0, "vfh_threshold": 0.05, "vfh_smooth": 0}, True),  # often no free bin
+    ("vfh", {"vfh_smooth": 7, "vfh_bins": 36, "vfh_smax": 4}, True),
+])
+def test_local_avoider_kernel_step_is_the_class_step(name, over, from_surface):
+    """The kernel's APF / VFH step against the class's ``step`` on 2,000 random periods (poses, goals near and
+    far, readings often dark, tracking periods between), bit for bit, the state too."""
     from navexp.avoider import AvoiderParams, make_avoider
 
-    av = make_avoider(AvoiderParams(name="apf"))
+    av = make_avoider(AvoiderParams(name=name, **over))
     av.percept = q = _Percept(from_surface)
-    form = av.compiled_form()
-    fp = np.concatenate((np.zeros(C.N_P), form.floats))
-    ip = np.concatenate((np.zeros(C.N_Q, np.int64), np.array(form.ints, np.int64)))
-    fs = np.zeros(C.N_F + len(form.state) - C.N_VEH_STATE)
-    is_ = np.zeros(C.N_I, np.int64)
-    fs[C.F_FRUS:C.F_VLEFT + 1] = form.state[:9]
-    fs[C.N_F:] = form.state[C.N_VEH_STATE:]
+    fp, ip, fs, is_ = _kernel_arrays(av)
     dt = fp[C.P_T0] = 0.005
+    step = C._apf if name == "apf" else C._vfh
     rng = np.random.default_rng(3)
+    stuck = 0
     for k in range(2000):
         S = np.where(rng.random(5) < 0.5, 0.0, rng.random(5) * 1.2).tolist()
         q.x, q.y, q.th = rng.normal(size=3).tolist()
         q.gx, q.gy = (np.array([q.x, q.y]) + rng.normal(size=2) * rng.choice([0.03, 1.0])).tolist()
         if rng.random() < 0.9:
             want = av.step(S, [0.0] * 5, dt)
-            got = C._apf(np.array(S), q.x, q.y, q.th, q.gx, q.gy, fs, is_, fp, ip)
+            got = step(np.array(S), q.x, q.y, q.th, q.gx, q.gy, fs, is_, fp, ip)
             assert repr(want) == repr(got), k
+            stuck += getattr(av, "valley", 0) is None
         else:
             av.update_amygdala(S, dt)
-            fs[C.F_SINCE] = math.inf  # (run_block's tracking branch for this kind)
-        got = tuple(fs[C.F_FRUS:C.F_VLEFT + 1].tolist()) + (float(is_[C.I_AMY]),) + tuple(fs[C.N_F:].tolist())
-        assert repr(av.compiled_form().state) == repr(got), k
+            fs[C.F_SINCE] = math.inf  # (run_block's tracking branch for these kinds)
+        assert repr(av.compiled_form().state) == repr(_kernel_state(fs, is_)), k
     assert av.solves > 1000
+    if "vfh_safety_m" in over:
+        assert stuck > 50  # VFH's no-free-bin branch ran
+
+
+def test_apf_kernel_signals_a_command_that_is_not_finite():
+    from navexp.avoider import AvoiderParams, make_avoider
+
+    av = make_avoider(AvoiderParams(name="apf"))
+    av.percept = q = _Percept(True)
+    fp, ip, fs, is_ = _kernel_arrays(av)
+    dt = 0.005
     # an infinite gain and speed limit (beyond what the config check allows): the command is not finite
     object.__setattr__(av.params, "apf_k_v", math.inf)
     q.v_max, q.gx, q.gy, q.x, q.y, q.th = math.inf, 1.0, 0.0, 0.0, 0.0, 0.0
