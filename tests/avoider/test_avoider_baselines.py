@@ -365,3 +365,20 @@ def test_baseline_parameters_enter_the_config_hash_only_off_their_defaults():
     assert config_hash(base) == config_hash(bare)
     changed = {"avoider": {**base["avoider"], "dwa_nv": 21}, "seed": 0}
     assert config_hash(changed) != config_hash(base)
+
+
+def test_vfh_smoothing_is_the_papers_window_summed_in_order():
+    """h'_k = sum over j = -l..l of h_{k+j} (l + 1 - |j|) / (2l + 1), wrapped (Borenstein & Koren's smoothing),
+    written out per bin and summed from 0 in the order j = -l..l: the bits the compiled VFH repeats."""
+    from navexp.avoider.vfh import _smooth
+
+    rng = np.random.default_rng(2)
+    for l in (0, 1, 2, 5, 8, 17):
+        h = np.where(rng.random(36) < 0.5, 0.0, rng.random(36) * 3.0)
+        want = []
+        for k in range(36):
+            acc = 0.0
+            for j in range(-l, l + 1):
+                acc += h[(k + j) % 36] * ((l + 1 - abs(j)) / (2 * l + 1))
+            want.append(acc if l else h[k])
+        assert np.array_equal(np.array(want).view(np.uint64), _smooth(h, l).view(np.uint64)), l
