@@ -30,6 +30,8 @@ from __future__ import annotations
 import json
 import math
 import os
+import struct
+import time
 from typing import Optional
 
 import numpy as np
@@ -41,8 +43,11 @@ from foxglove_schemas_protobuf.PosesInFrame_pb2 import PosesInFrame
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from mcap_protobuf.schema import build_file_descriptor_set
 
-from navexp.episode.record import STATE_FIELDS
+from navexp.episode.record import STATE_DTYPE, STATE_FIELDS
 from navexp.sim.geometry import SECTOR_EDGES
+from . import encode_kernel
+from .mcap_encode import MESSAGE_FIXED_BYTES, MESSAGE_HEAD
+from .mcap_format import OP_MESSAGE
 from .writer import McapBlockWriter
 
 __all__ = ["McapSink", "STATE_MESSAGE", "state_file_descriptor_set", "encode_state_block", "encode_state_wire"]
@@ -127,16 +132,49 @@ def _ns(t: float) -> int:
     return int(round(t * 1e9))
 
 
+def _state_record_layout():
+    """The /state Message record for :func:`encode_kernel.encode_block`: its size, the offsets and values of
+    its payload's constant bytes (field tags and lengths), the record offset of each double of a
+    ``STATE_DTYPE`` row, and the columns of x, y, theta, x_ref, y_ref, theta_ref."""
+    head = 9 + MESSAGE_FIXED_BYTES
+    tmpl = _WIRE_TEMPLATE.view(np.uint8)
+    tag_off, dbl_off = [], []
+    for name, _shape, _doc in STATE_FIELDS:
+        key = _WIRE_DTYPE.fields["_k%d" % (1 + [f[0] for f in STATE_FIELDS].index(name))]
+        tag_off += range(key[1], key[1] + key[0].itemsize)
+        off, k = _WIRE_DTYPE.fields[name][1], STATE_DTYPE.fields[name][0].itemsize // 8
+        dbl_off += [head + off + 8 * j for j in range(k)]
+    tag_off = np.array(tag_off, dtype=np.int64)
+    cols = np.array([STATE_DTYPE.fields[c][1] // 8 for c in ("x", "y", "theta", "x_ref", "y_ref", "theta_ref", "S")],
+                    dtype=np.int64)
+    assert len(dbl_off) == STATE_DTYPE.itemsize // 8
+    return head + _WIRE_DTYPE.itemsize, head + tag_off, tmpl[tag_off].copy(), np.array(dbl_off, dtype=np.int64), cols
+
+
+_STATE_LAYOUT = _state_record_layout()
+
+
 def _quat_z(theta: float):
     return {"x": 0.0, "y": 0.0, "z": math.sin(theta / 2), "w": math.cos(theta / 2)}
+
+
+#: the fast path's chunk: written once its records reach this many bytes (~500 steps) ...
+BATCH_BYTES = 256 * 1024
+#: ... or once its first block is this old in wall time (what a killed run can lose at most)
+BATCH_SECONDS = 0.25
+_NO_INT = np.zeros(0, dtype=np.int64)
+_NO_BYTES = np.zeros(0, dtype=np.uint8)
 
 
 class McapSink:
     """Episode sink writing ``run.mcap``; see the module docstring for channels."""
 
     def __init__(self, path: str, config_yaml: str, metadata: dict, viz_every: int = 10,
-                 chunk_size: int = 16384, extra_metadata: Optional[dict] = None):
+                 chunk_size: int = 16384, extra_metadata: Optional[dict] = None, fast: Optional[bool] = None,
+                 batch_bytes: int = BATCH_BYTES, batch_seconds: float = BATCH_SECONDS):
         self.path = path
+        # the compiled encoder of a block's records (navexp.log.encode_kernel) when numba is there; the same bytes
+        self.fast = encode_kernel.AVAILABLE if fast is None else bool(fast)
         self._fh = open(path, "wb")
         self._w = McapBlockWriter(self._fh, profile="", library="navexp", compression="zstd",
                                   chunk_size=chunk_size)
@@ -157,6 +195,17 @@ class McapSink:
         self._step = 0
         self._sector_pts = None
         self._last_shade = None
+        self._sensors_tail = None  # /sensors: the entity's bytes after its timestamp, and where the alphas are
+        self.batch_bytes, self.batch_seconds = int(batch_bytes), float(batch_seconds)
+        # the fast path's pending chunk: its records, their index entries, counts (bytes, /state, viz, /sensors
+        # records), the wall time of its first block; the scene channels; the /sensors shading last written
+        self._pend = self._pend_words = self._st_idx = self._viz_idx = None
+        self._pend_ex = []
+        self._cnt = np.zeros(4, dtype=np.int64)
+        self._sen_counted = 0
+        self._pend_since = 0.0
+        self._chans = None
+        self._shade = np.full(5, np.nan)
 
     # -- helpers ---------------------------------------------------------------
     def _channel(self, topic, msg):
@@ -269,6 +318,123 @@ class McapSink:
         self._write("/obstacles", self._obstacles_msg(0.0), 0.0)
 
     def write(self, block):
+        """One block of steps (see :meth:`_write_general`); with :attr:`fast` its records are encoded by
+        :func:`navexp.log.encode_kernel.encode_block` into one buffer, the same bytes."""
+        if self.fast:
+            self._write_fast(block)
+        else:
+            self._write_general(block)
+
+    def _sensors_template(self):
+        """The /sensors entity's bytes after its timestamp (as upb serialises :meth:`_sensors_msg`) and the offsets
+        of its five alphas, for :func:`encode_kernel.encode_block`."""
+        probe = [0.123456789012345 + i for i in range(len(SECTOR_EDGES))]
+        ent = self._sensors_msg(0.0, [(a - 0.1) / 0.7 for a in probe]).entities[0]
+        alphas = [tri.color.a for tri in ent.triangles]
+        ent.ClearField("timestamp")
+        tail = ent.SerializeToString()
+        offs = []
+        for a in alphas:
+            key = struct.pack("<d", a)
+            if tail.count(key) != 1:  # pragma: no cover - the probe values are chosen to be unique
+                raise RuntimeError("McapSink: the /sensors template's alphas are not unique")
+            offs.append(tail.index(key))
+        if not (128 <= len(tail) + 2 and len(tail) + 19 < 16384):  # pragma: no cover - a 2-byte length varint
+            raise RuntimeError(f"McapSink: /sensors entity of {len(tail)} bytes")
+        return np.frombuffer(tail, dtype=np.uint8).copy(), np.array(offs, dtype=np.int64)
+
+    def _write_fast(self, block):
+        """:meth:`_write_general`'s records, from :func:`navexp.log.encode_kernel.encode_block`, appended to the
+        pending chunk; the chunk is written once it holds :attr:`batch_bytes` or its first block is
+        :attr:`batch_seconds` old (wall time), so a killed run loses at most that much (docs/outputs.md#out-log-encoding)."""
+        n = len(block)
+        if n == 0:
+            return
+        block = np.ascontiguousarray(block)
+        if self._chans is None:  # the first block (its first row is a viz step): the scene channels, in the
+            self._chans = np.array([self._state_ch, self._topic_channel("/tf", FrameTransform),  # general order
+                                    self._topic_channel("/reference/pose", PoseInFrame),
+                                    self._topic_channel("/sensors", SceneUpdate)], dtype=np.int64)
+            self._sen_tail, self._alpha_off = self._sensors_template()
+        if self.world.moving:  # /obstacles at every viz step, built in Python (rare: moving obstacles)
+            t = block["t"]
+            extras, ex_rows = [], []
+            for i in np.flatnonzero(np.rint(t / self.T0).astype(np.int64) % self.viz_every == 0).tolist():
+                tt = float(t[i])
+                ch, ns, data = self._message("/obstacles", self._obstacles_msg(tt), tt)
+                extras.append(self._record(ch, ns, data))
+                ex_rows.append(i)
+            ex_len = np.array([len(e) for e in extras], dtype=np.int64)
+            ex_start = np.zeros(len(extras), dtype=np.int64)
+            np.cumsum(ex_len[:-1], out=ex_start[1:])
+            ex_blob = np.frombuffer(b"".join(extras), dtype=np.uint8) if extras else _NO_BYTES
+            ex_rows = np.array(ex_rows, dtype=np.int64)
+            n_ex = int(ex_len.sum())
+        else:
+            ex_len = ex_start = ex_rows = _NO_INT
+            ex_blob, n_ex = _NO_BYTES, 0
+        size, tag_off, tag_val, dbl_off, cols = _STATE_LAYOUT
+        need = n * (size + encode_kernel.TF_MAX + encode_kernel.POSE_MAX + 34 + len(self._sen_tail)) + n_ex + 16
+        cnt = self._cnt
+        if cnt[0] and (cnt[0] + need > len(self._pend) or cnt[1] + n > len(self._st_idx)):
+            self._flush_pending()
+        if self._pend is None or len(self._pend) < need or len(self._st_idx) < n:
+            self._pend = np.empty(self.batch_bytes + 2 * need, dtype=np.uint8)
+            self._pend_words = encode_kernel.word_view(self._pend)
+            rows = self.batch_bytes // size + 2 * n
+            self._st_idx = np.empty((rows, 2), dtype=np.uint64)
+            self._viz_idx = np.empty((3, rows, 2), dtype=np.uint64)  # /tf, /reference/pose, /sensors
+        if not cnt[0]:
+            self._pend_since = time.monotonic()
+        ex_off = np.empty(len(ex_rows), dtype=np.uint64)
+        m0 = int(cnt[2])
+        vz = self._viz_idx
+        encode_kernel.encode_block(
+            self._pend, self._pend_words, cnt, block.view(np.uint64).reshape(n, -1),
+            block.view(np.float64).reshape(n, -1), self._step, self.T0, self.viz_every, size, tag_off, tag_val,
+            dbl_off, cols, self._chans, self._shade, self._sen_tail, self._alpha_off, ex_blob, ex_rows, ex_start,
+            ex_len, self._st_idx, vz[0], vz[1], vz[2], ex_off)
+        if len(ex_rows):
+            self._pend_ex.append(np.stack([np.rint(block["t"][ex_rows] * 1e9).astype(np.uint64), ex_off], axis=1))
+        self._step += n
+        msgs = self.messages
+        m = int(cnt[2]) - m0
+        msgs["/tf"] = msgs.get("/tf", 0) + m
+        msgs["/reference/pose"] = msgs.get("/reference/pose", 0) + m
+        n_sen = int(cnt[3]) - self._sen_counted
+        if n_sen:
+            msgs["/sensors"] = msgs.get("/sensors", 0) + n_sen
+            self._sen_counted = int(cnt[3])
+        msgs["/state"] = msgs.get("/state", 0) + n
+        if cnt[0] >= self.batch_bytes or time.monotonic() - self._pend_since >= self.batch_seconds:
+            self._flush_pending()
+
+    def _flush_pending(self):
+        """Write the pending records (:meth:`_write_fast`) as one chunk, handed to the OS."""
+        cnt = self._cnt
+        if not cnt[0]:
+            return
+        m, ms = int(cnt[2]), int(cnt[3])
+        chans = self._chans.tolist()
+        index = {chans[1]: self._viz_idx[0, :m], chans[2]: self._viz_idx[1, :m], chans[3]: self._viz_idx[2, :ms]}
+        if self._pend_ex:
+            index[self._channels["/obstacles"]] = np.concatenate(self._pend_ex)
+        index[chans[0]] = self._st_idx[:int(cnt[1])]
+        self._w.add_records(self._pend[:int(cnt[0])], index)
+        self._w.flush_chunk()  # the writer holds no reference to the buffers after this: they are reused
+        cnt[:] = 0
+        self._sen_counted = 0
+        self._pend_ex = []
+
+    @staticmethod
+    def _record(ch: int, ns: int, data: bytes) -> bytes:
+        return MESSAGE_HEAD.pack(OP_MESSAGE, MESSAGE_FIXED_BYTES + len(data), ch, 0, ns, ns) + data
+
+    def _topic_channel(self, topic, cls):
+        ch = self._channels.get(topic)
+        return ch if ch is not None else self._channel(topic, cls())
+
+    def _write_general(self, block):
         """One block of steps: its ``/state`` messages with the scene topics of each viz step
         interleaved by log time (each just before the ``/state`` message of its step, so the file is
         in non-decreasing log time over all channels), then one chunk handed to the OS (a killed run
@@ -312,6 +478,7 @@ class McapSink:
         self._w.flush_chunk()
 
     def end(self, result):
+        self._flush_pending()
         final = getattr(result, "final", None)
         if final is not None:  # the state after the last step, same schema (navexp issue 11)
             if self._final_ch is None:
@@ -328,6 +495,7 @@ class McapSink:
             return
         self._closed = True
         try:
+            self._flush_pending()
             self._w.finish()
         finally:
             self._fh.flush()

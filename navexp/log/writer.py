@@ -284,6 +284,46 @@ class McapBlockWriter:
         else:
             self._add_rows_with_inserts(channel_id, rec, t, t_min, t_max, inserts, insert_times)
 
+    def add_records(self, records, index: Dict[int, np.ndarray]) -> None:
+        """Buffer complete Message records encoded elsewhere (``navexp.log.encode_kernel``): ``records`` a
+        C-contiguous uint8 array of whole records, in non-decreasing log time, kept (not copied) until the
+        chunk is written; ``index`` channel id -> (k, 2) uint64 array of the (log_time, offset from the start of
+        ``records``) of its k messages, in file order, each channel registered. The caller vouches for the
+        records (this writer checks only the index against the buffer's size)."""
+        self._check_open()
+        nbytes = records.nbytes
+        base = self._buf_len
+        t_min = t_max = None
+        total = 0
+        for cid, pairs in index.items():
+            if cid not in self._channels:
+                raise ValueError(f"index: channel_id {cid} is not a registered channel")
+            k = len(pairs)
+            if not k:
+                continue
+            if int(pairs[-1, 1]) >= nbytes:
+                raise ValueError(f"index: offset {int(pairs[-1, 1])} of channel {cid} is past the {nbytes} bytes")
+            lo, hi = int(pairs[0, 0]), int(pairs[-1, 0])
+            if base:
+                pairs[:, 1] += np.uint64(base)
+            self._index_entry(cid, lo, hi, True)[0].append(pairs)
+            self._channel_counts[cid] = self._channel_counts.get(cid, 0) + k
+            total += k
+            t_min = lo if t_min is None else min(t_min, lo)
+            t_max = hi if t_max is None else max(t_max, hi)
+        if not total:
+            return
+        if t_min < self._last_time:
+            self._time_ordered = False
+        self._last_time = max(self._last_time, t_max)
+        self._parts.append(records)
+        self._buf_len += nbytes
+        self._chunk_msgs += total
+        self._message_count += total
+        self._note_times(t_min, t_max)
+        if self._buf_len >= self.chunk_size:
+            self._write_chunk()
+
     def _checked_insert_times(self, inserts, ordered: bool) -> List[int]:
         """The log times of ``inserts``, which must be non-decreasing, on registered channels, interleaved
         with block rows in non-decreasing log time (``ordered``)."""
