@@ -346,7 +346,8 @@ class McapSink:
     def _write_fast(self, block):
         """:meth:`_write_general`'s records, from :func:`navexp.log.encode_kernel.encode_block`, appended to the
         pending chunk; the chunk is written once it holds :attr:`batch_bytes` or its first block is
-        :attr:`batch_seconds` old (wall time), so a killed run loses at most that much (docs/outputs.md#out-log-encoding)."""
+        :attr:`batch_seconds` old (wall time), so a killed run loses at most that much (docs/outputs.md#out-log-encoding);
+        the run's first block is a chunk of its own, written at once."""
         n = len(block)
         if n == 0:
             return
@@ -406,7 +407,8 @@ class McapSink:
             msgs["/sensors"] = msgs.get("/sensors", 0) + n_sen
             self._sen_counted = int(cnt[3])
         msgs["/state"] = msgs.get("/state", 0) + n
-        if cnt[0] >= self.batch_bytes or time.monotonic() - self._pend_since >= self.batch_seconds:
+        if (cnt[0] >= self.batch_bytes or time.monotonic() - self._pend_since >= self.batch_seconds
+                or self._step == n):  # the first block at once: a run killed early leaves its start
             self._flush_pending()
 
     def _flush_pending(self):
