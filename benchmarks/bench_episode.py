@@ -68,17 +68,21 @@ def main():
         c = fresh(one_step)
         with tempfile.TemporaryDirectory() as tmp:
             sink = McapSink(os.path.join(tmp, "run.mcap"), "x: 1\n", {}, c.log.viz_every, c.log.chunk_size) if log else None
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             res = run_episode(c, np.random.default_rng(c.seed), sink=sink, planner_cache=PlannerCache(cache))
             if sink is not None:
                 sink.close()
+            cpu[0] = time.process_time() - c0  # this process's CPU time (user + system), beside the wall time
             return time.perf_counter() - t0, res
 
+    cpu = [0.0]
     episode(False)  # warm-up: numba load, planner cache
-    best = {}
-    for key, log, one in (("off", False, False), ("on", True, False), ("setup_off", False, True),
-                          ("setup_on", True, True)):
-        best[key] = min(episode(log, one)[0] for _ in range(a.repeat))
+    best, best_cpu = {}, {}
+    for _ in range(a.repeat):  # interleaved, so that a change of the machine's load hits all four alike
+        for key, log, one in (("off", False, False), ("on", True, False), ("setup_off", False, True),
+                              ("setup_on", True, True)):
+            best[key] = min(best.get(key, math.inf), episode(log, one)[0])
+            best_cpu[key] = min(best_cpu.get(key, math.inf), cpu[0])
     _, res = episode(False)
     steps = res.steps
     loop_off = best["off"] - best["setup_off"]
@@ -95,6 +99,10 @@ def main():
     print(f"step loop, logging off : {steps / loop_off:10.0f} steps/s  ({1e6 * loop_off / steps:6.1f} µs/step)")
     print(f"step loop, logging on  : {steps / loop_on:10.0f} steps/s  ({1e6 * loop_on / steps:6.1f} µs/step)")
     print(f"logging overhead       : {loop_on / loop_off - 1:10.1%}  (loop time on / off - 1)")
+    cpu_off = best_cpu["off"] - best_cpu["setup_off"]
+    cpu_on = best_cpu["on"] - best_cpu["setup_on"]
+    print(f"step loop CPU, log off : {1e6 * cpu_off / steps:10.1f} µs/step;  on {1e6 * cpu_on / steps:6.1f} µs/step;  "
+          f"CPU overhead {cpu_on / cpu_off - 1:6.1%}   (load {open('/proc/loadavg').read().split()[0]})")
     print(f"set-up before the loop : {1e3 * best['setup_off']:10.1f} ms  (planning with warm cache, layout, plant)")
     print(f"whole run via execute  : {1e3 * min(t_exec):10.1f} ms  (fixed cost beyond the loop: "
           f"{1e3 * (min(t_exec) - loop_on):.1f} ms)")

@@ -158,6 +158,9 @@ def _quat_z(theta: float):
     return {"x": 0.0, "y": 0.0, "z": math.sin(theta / 2), "w": math.cos(theta / 2)}
 
 
+#: zstd's level for the chunks: -3 (a fast level) compresses navexp's blocks to ~52 % at ~0.3 µs per step,
+#: level 1 to ~48 % at ~0.7 µs (docs/outputs.md#out-log-encoding)
+ZSTD_LEVEL = -3
 #: the fast path's chunk: written once its records reach this many bytes (~500 steps) ...
 BATCH_BYTES = 256 * 1024
 #: ... or once its first block is this old in wall time (what a killed run can lose at most)
@@ -171,13 +174,14 @@ class McapSink:
 
     def __init__(self, path: str, config_yaml: str, metadata: dict, viz_every: int = 10,
                  chunk_size: int = 16384, extra_metadata: Optional[dict] = None, fast: Optional[bool] = None,
-                 batch_bytes: int = BATCH_BYTES, batch_seconds: float = BATCH_SECONDS):
+                 batch_bytes: int = BATCH_BYTES, batch_seconds: float = BATCH_SECONDS, zstd_level: int = ZSTD_LEVEL,
+                 compression: str = "zstd"):
         self.path = path
         # the compiled encoder of a block's records (navexp.log.encode_kernel) when numba is there; the same bytes
         self.fast = encode_kernel.AVAILABLE if fast is None else bool(fast)
         self._fh = open(path, "wb")
-        self._w = McapBlockWriter(self._fh, profile="", library="navexp", compression="zstd",
-                                  chunk_size=chunk_size)
+        self._w = McapBlockWriter(self._fh, profile="", library="navexp", compression=compression,
+                                  chunk_size=chunk_size, zstd_level=zstd_level)
         self._w.add_metadata("navexp.config", {"config_yaml": config_yaml})
         self._w.add_metadata("navexp.run", {k: (v if isinstance(v, str) else json.dumps(v)) for k, v in metadata.items()})
         for name, record in (extra_metadata or {}).items():  # e.g. navexp.scene: a file scene as it was read
