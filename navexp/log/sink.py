@@ -23,7 +23,10 @@ The ``/state`` messages are encoded with a fixed-layout numpy record per
 message that is byte-for-byte valid protobuf wire format (every field is a
 ``double`` or a packed ``repeated double`` of fixed length), so a block of
 steps is encoded in one vectorised operation; any protobuf reader decodes
-them with the schema embedded in the file.
+them with the schema embedded in the file. With numba, :func:`navexp.log.encode_kernel.encode_block` writes a
+block's records (``/state``, ``/tf``, ``/reference/pose``, ``/sensors``) in one compiled call, the same bytes
+as the general encoder, into chunks of :data:`BATCH_BYTES` or :data:`BATCH_SECONDS` of wall time
+(docs/outputs.md#out-log-encoding).
 """
 from __future__ import annotations
 

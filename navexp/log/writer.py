@@ -4,7 +4,8 @@ The reference ``mcap.writer.Writer`` costs ~40 µs per ``add_message`` call in
 Python. navexp's ``/state`` messages are fixed-size byte strings produced a
 block at a time (``navexp.log.sink.encode_state_block``), so :class:`McapBlockWriter`
 builds all Message records of a block in one numpy structured-array operation
-(:meth:`McapBlockWriter.add_fixed_messages`) and writes one Chunk per
+(:meth:`McapBlockWriter.add_fixed_messages`), or takes complete records encoded elsewhere
+(:meth:`McapBlockWriter.add_records`, from ``navexp.log.encode_kernel``), and writes one Chunk per
 :meth:`McapBlockWriter.flush_chunk` call.
 
 File layout (MCAP format version 0, https://mcap.dev/spec, little-endian)::
@@ -75,8 +76,8 @@ class McapBlockWriter:
 
     ``compression`` is ``"zstd"``, ``"lz4"`` (LZ4 frame) or ``""`` (none); ``chunk_size`` is the
     buffered size (bytes of uncompressed records) at which a chunk is written without waiting for
-    :meth:`flush_chunk`; ``zstd_level`` is the zstd compression level (default 1: on navexp /state
-    blocks of 40 it compresses to 39 % vs 38 % at level 3 for ~30 % less CPU); ``data_crc`` asks
+    :meth:`flush_chunk`; ``zstd_level`` is the zstd compression level (default 1; negative levels are zstd's fast
+    levels: navexp's sink uses -3, docs/outputs.md#out-log-encoding); ``data_crc`` asks
     for the data-section CRC in Data End (the spec allows 0 = not computed; it costs a second
     CRC pass over every written byte, ~4-10 µs per 20 kB block). Chunk CRCs are always written.
     The Header is written immediately. Offsets in the file are counted from the writer's first byte, so ``fileobj``
