@@ -44,6 +44,8 @@ else:  # the functions stay plain Python (not called by the sink then; tests may
 #: upper bounds of one /tf and one /reference/pose Message record (31-byte header + payload)
 TF_MAX = 31 + 2 + 17 + 7 + 7 + 2 + 18 + 2 + 18
 POSE_MAX = 31 + 2 + 17 + 7 + 2 + 2 + 18 + 2 + 18
+#: a /sensors record's bytes beyond its entity's template: header 31, SceneUpdate tag and 2-byte length 3, Timestamp 19
+SENSORS_HEAD = 31 + 3 + 19
 _HEAD = 31  # opcode 1, length 8, channel 2, sequence 4, log_time 8, publish_time 8
 
 

@@ -375,14 +375,15 @@ class McapSink:
             ex_len = np.array([len(e) for e in extras], dtype=np.int64)
             ex_start = np.zeros(len(extras), dtype=np.int64)
             np.cumsum(ex_len[:-1], out=ex_start[1:])
-            ex_blob = np.frombuffer(b"".join(extras), dtype=np.uint8) if extras else _NO_BYTES
+            ex_blob = np.frombuffer(bytearray(b"".join(extras)), dtype=np.uint8)  # writable: one kernel type
             ex_rows = np.array(ex_rows, dtype=np.int64)
             n_ex = int(ex_len.sum())
         else:
             ex_len = ex_start = ex_rows = _NO_INT
             ex_blob, n_ex = _NO_BYTES, 0
         size, tag_off, tag_val, dbl_off, cols = _STATE_LAYOUT
-        need = n * (size + encode_kernel.TF_MAX + encode_kernel.POSE_MAX + 34 + len(self._sen_tail)) + n_ex + 16
+        need = (n * (size + encode_kernel.TF_MAX + encode_kernel.POSE_MAX + encode_kernel.SENSORS_HEAD + len(self._sen_tail))
+                + n_ex + 16)  # every row a viz step with /sensors at most; 16: the last 8-byte store's slack
         cnt = self._cnt
         if cnt[0] and (cnt[0] + need > len(self._pend) or cnt[1] + n > len(self._st_idx)):
             self._flush_pending()
@@ -402,6 +403,8 @@ class McapSink:
             block.view(np.float64).reshape(n, -1), self._step, self.T0, self.viz_every, size, tag_off, tag_val,
             dbl_off, cols, self._chans, self._shade, self._sen_tail, self._alpha_off, ex_blob, ex_rows, ex_start,
             ex_len, self._st_idx, vz[0], vz[1], vz[2], ex_off)
+        if cnt[0] > len(self._pend) - 16:  # pragma: no cover - `need` bounds every record the kernel writes
+            raise RuntimeError(f"McapSink: encoded {int(cnt[0])} bytes into a buffer of {len(self._pend)}")
         if len(ex_rows):
             self._pend_ex.append(np.stack([np.rint(block["t"][ex_rows] * 1e9).astype(np.uint64), ex_off], axis=1))
         self._step += n
