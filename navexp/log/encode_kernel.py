@@ -1,15 +1,17 @@
 """The compiled encoder of a block's MCAP records (docs/outputs.md#out-log-encoding).
 
-:func:`encode_block` writes, for one block of ``STATE_DTYPE`` rows, every Message record of the block into a
-chunk buffer in file order: for each row, when it is a viz step, its ``/tf`` (``foxglove.FrameTransform``) and
-``/reference/pose`` (``foxglove.PoseInFrame``) messages, then the complete records built in Python for that
-row (``/sensors``, ``/obstacles``: rare), then the row's ``/state`` record (header + the fixed-layout protobuf
-wire bytes of :func:`navexp.log.sink.encode_state_wire`). It notes the offset of every record (the chunk's
-Message Index) and returns the end position. No per-row Python, no second copy of the rows.
+:func:`encode_block` writes, for one block of ``STATE_DTYPE`` rows, every Message record of the block into the
+pending chunk's buffer in file order: at each viz step its ``/tf`` (``foxglove.FrameTransform``),
+``/reference/pose`` (``foxglove.PoseInFrame``) and, when the sector shading changed, ``/sensors``
+(``foxglove.SceneUpdate``, from a template of its constant bytes) records, then any complete records built in
+Python for that step (``/obstacles`` of moving obstacles, rare); then every row's ``/state`` record (header +
+the fixed-layout protobuf wire bytes of :func:`navexp.log.sink.encode_state_wire`). It notes every record's
+Message Index entry. No per-row Python, no second copy of the rows.
 
-The ``/tf`` and ``/reference/pose`` payloads are byte for byte what ``google.protobuf`` (upb) serialises for
+The ``/tf``, ``/reference/pose`` and ``/sensors`` payloads are byte for byte what ``google.protobuf`` (upb) serialises for
 the message the general sink builds (fields in number order, a double left out when its bits are zero — so
-``-0.0`` is kept —, the Timestamp's seconds/nanos as varints, left out when 0): the file's message bytes do
+``-0.0`` is kept —, the Timestamp's seconds/nanos as varints, left out when 0; the /sensors alphas 0.1 + 0.7 S are always written,
+as upb does for readings S >= 0): the file's message bytes do
 not depend on which encoder ran (``tests/log/test_encode_kernel.py`` checks both against ``google.protobuf``
 and the independent ``mcap`` reader).
 
