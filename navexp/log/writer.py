@@ -4,7 +4,8 @@ The reference ``mcap.writer.Writer`` costs ~40 µs per ``add_message`` call in
 Python. navexp's ``/state`` messages are fixed-size byte strings produced a
 block at a time (``navexp.log.sink.encode_state_block``), so :class:`McapBlockWriter`
 builds all Message records of a block in one numpy structured-array operation
-(:meth:`McapBlockWriter.add_fixed_messages`) and writes one Chunk per
+(:meth:`McapBlockWriter.add_fixed_messages`), or takes complete records encoded elsewhere
+(:meth:`McapBlockWriter.add_records`, from ``navexp.log.encode_kernel``), and writes one Chunk per
 :meth:`McapBlockWriter.flush_chunk` call.
 
 File layout (MCAP format version 0, https://mcap.dev/spec, little-endian)::
@@ -75,8 +76,8 @@ class McapBlockWriter:
 
     ``compression`` is ``"zstd"``, ``"lz4"`` (LZ4 frame) or ``""`` (none); ``chunk_size`` is the
     buffered size (bytes of uncompressed records) at which a chunk is written without waiting for
-    :meth:`flush_chunk`; ``zstd_level`` is the zstd compression level (default 1: on navexp /state
-    blocks of 40 it compresses to 39 % vs 38 % at level 3 for ~30 % less CPU); ``data_crc`` asks
+    :meth:`flush_chunk`; ``zstd_level`` is the zstd compression level (default 1; negative levels are zstd's fast
+    levels: navexp's sink uses -3, docs/outputs.md#out-log-encoding); ``data_crc`` asks
     for the data-section CRC in Data End (the spec allows 0 = not computed; it costs a second
     CRC pass over every written byte, ~4-10 µs per 20 kB block). Chunk CRCs are always written.
     The Header is written immediately. Offsets in the file are counted from the writer's first byte, so ``fileobj``
@@ -283,6 +284,46 @@ class McapBlockWriter:
             self._add_rows(channel_id, rec, t, t_min, t_max, ordered)
         else:
             self._add_rows_with_inserts(channel_id, rec, t, t_min, t_max, inserts, insert_times)
+
+    def add_records(self, records, index: Dict[int, np.ndarray]) -> None:
+        """Buffer complete Message records encoded elsewhere (``navexp.log.encode_kernel``): ``records`` a
+        C-contiguous uint8 array of whole records, in non-decreasing log time, kept (not copied) until the
+        chunk is written; ``index`` channel id -> (k, 2) uint64 array of the (log_time, offset from the start of
+        ``records``) of its k messages, in file order, each channel registered. The caller vouches for the
+        records (this writer checks only the index against the buffer's size)."""
+        self._check_open()
+        nbytes = records.nbytes
+        base = self._buf_len
+        t_min = t_max = None
+        total = 0
+        for cid, pairs in index.items():
+            if cid not in self._channels:
+                raise ValueError(f"index: channel_id {cid} is not a registered channel")
+            k = len(pairs)
+            if not k:
+                continue
+            if int(pairs[-1, 1]) >= nbytes:
+                raise ValueError(f"index: offset {int(pairs[-1, 1])} of channel {cid} is past the {nbytes} bytes")
+            lo, hi = int(pairs[0, 0]), int(pairs[-1, 0])
+            if base:
+                pairs[:, 1] += np.uint64(base)
+            self._index_entry(cid, lo, hi, True)[0].append(pairs)
+            self._channel_counts[cid] = self._channel_counts.get(cid, 0) + k
+            total += k
+            t_min = lo if t_min is None else min(t_min, lo)
+            t_max = hi if t_max is None else max(t_max, hi)
+        if not total:
+            return
+        if t_min < self._last_time:
+            self._time_ordered = False
+        self._last_time = max(self._last_time, t_max)
+        self._parts.append(records)
+        self._buf_len += nbytes
+        self._chunk_msgs += total
+        self._message_count += total
+        self._note_times(t_min, t_max)
+        if self._buf_len >= self.chunk_size:
+            self._write_chunk()
 
     def _checked_insert_times(self, inserts, ordered: bool) -> List[int]:
         """The log times of ``inserts``, which must be non-decreasing, on registered channels, interleaved
