@@ -482,8 +482,8 @@ def test_refined_substeps_converge_where_wheels_cross_zero():
 def test_tanh_is_exactly_one_where_the_kernel_skips_it():
     """The kernel takes tanh(a) = ±1 without the call from |a| >= TANH_ONE: libm's tanh (what Python's
     math.tanh and the compiled kernel call) must give exactly ±1 there, checked on a dense sweep from the
-    threshold, a geometric one to the largest floats, and inf; below it tanh is not ±1 yet (the shortcut
-    is not an approximation)."""
+    threshold, a geometric one to the largest floats, and inf (NaN stays NaN). The threshold sits above
+    where tanh first rounds to 1 (~19.06, 2 e^(-2a) under half an ulp of 1), so no value changes."""
     from navexp.sim.plant_kernel import TANH_ONE
 
     a = np.concatenate([np.linspace(TANH_ONE, TANH_ONE + 10.0, 200_001), np.geomspace(TANH_ONE, 1e308, 20_001),
@@ -491,7 +491,7 @@ def test_tanh_is_exactly_one_where_the_kernel_skips_it():
     py = np.array([math.tanh(x) for x in a])
     pyn = np.array([math.tanh(-x) for x in a])
     assert np.all(py == 1.0) and np.all(pyn == -1.0)
-    assert math.tanh(18.0) < 1.0  # the saturation is ~19.06 (2 e^(-2a) under half an ulp of 1)
+    assert math.tanh(18.0) < 1.0 and math.tanh(19.5) == 1.0  # the rounding to 1 starts below TANH_ONE
     if NUMBA_AVAILABLE:
         import numba
 
