@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numba
 
+import navexp
 import navexp.app.execute as execute_mod
 import navexp.app.net_cache as net_cache
 
@@ -28,11 +29,59 @@ def _show(env, first="sys"):
 
 
 def test_numba_cache_in_the_user_cache_folder_unless_set(tmp_path):
-    want = str(tmp_path / "xdg" / "navexp" / "numba")
+    from navexp.base.cachedir import kernel_sources_digest
+
+    want = str(tmp_path / "xdg" / "navexp" / "numba" / kernel_sources_digest())
     assert _show({"XDG_CACHE_HOME": str(tmp_path / "xdg")}) == [want, want]
     assert _show({"XDG_CACHE_HOME": str(tmp_path / "xdg")}, first="numba") == [want, want]  # numba imported first
     mine = str(tmp_path / "mine")
     assert _show({"XDG_CACHE_HOME": str(tmp_path / "xdg"), "NUMBA_CACHE_DIR": mine}) == [mine, mine]
+
+
+def _copy_kernel_sources(dst: Path) -> Path:
+    import shutil
+
+    from navexp.base.cachedir import KERNEL_PACKAGES
+
+    src = Path(navexp.__file__).resolve().parent
+    for pkg in KERNEL_PACKAGES + ("app",):
+        shutil.copytree(src / pkg, dst / pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    return dst
+
+
+def test_the_cache_folder_changes_with_any_kernel_source_not_with_the_run_layer(tmp_path):
+    """numba keys a cached function by its own file only: the compiled period calls the plant's kernel from
+    another file, so an update of plant_kernel.py alone must land in another cache folder (else the period
+    would keep the old plant's machine code)."""
+    from navexp.base.cachedir import kernel_sources_digest
+
+    root = _copy_kernel_sources(tmp_path / "navexp")
+    d0 = kernel_sources_digest(root)
+    assert d0 == kernel_sources_digest(Path(navexp.__file__).resolve().parent)  # contents, not where they are
+    plant = root / "sim" / "plant_kernel.py"
+    plant.write_text(plant.read_text() + "\n# an edit\n")
+    d1 = kernel_sources_digest(root)
+    assert d1 != d0
+    app = root / "app" / "execute.py"  # the run layer holds no kernel
+    app.write_text(app.read_text() + "\n# an edit\n")
+    assert kernel_sources_digest(root) == d1
+    (root / "tracker" / "rbf" / "new_kernel.py").write_text("x = 1\n")  # a new module counts too
+    assert kernel_sources_digest(root) not in (d0, d1)
+
+
+def test_unused_cache_versions_are_pruned_the_current_and_recent_kept(tmp_path):
+    from navexp.base.cachedir import PRUNE_AFTER_DAYS, _prune
+
+    parent = tmp_path / "numba"
+    old, recent, keep, other = (parent / n for n in ("0" * 16, "1" * 16, "2" * 16, "not-a-digest"))
+    for d in (old, recent, keep, other):
+        d.mkdir(parents=True)
+        (d / "x.nbi").write_text("")
+    long_ago = os.path.getmtime(recent) - (PRUNE_AFTER_DAYS + 1) * 86400
+    for d in (old, keep, other):
+        os.utime(d, (long_ago, long_ago))
+    _prune(parent, keep)
+    assert not old.exists() and recent.exists() and keep.exists() and other.exists()
 
 
 WORKER = r"""
