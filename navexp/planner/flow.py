@@ -11,6 +11,7 @@ from numba import objmode
 
 from navexp.base.interrupt import POLL_WORK, poll
 
+from .libm_exp import clone_matches, exp_into
 from .params import PlannerParams
 from .penalty import PenaltyNet
 
@@ -20,11 +21,12 @@ __all__ = ["relax_path"]
 # error_model="numpy": a float division is IEEE (no zero-divisor check and branch per division); no divisor
 # here can be zero (1 + exp(.) >= 1, sn > max_step > 0), so the results are the same, bit for bit
 @numba.njit(cache=True, error_model="numpy")
-def _grad_points(X, Y, n, W1w, b1w, W2, b2, gx, gy, I2):
+def _grad_points(X, Y, n, W1w, b1w, W2, b2, gx, gy, I2, A, E, use_clone):
     """(dC/dx, dC/dy) of eq. (11) at the world points (X[p], Y[p]), p < n, into gx, gy:
-    f'(I2) sum_j W2_j f'(I1_j) W1_j. The hidden unit j is the outer loop and the points the inner one (the
-    points' sums are independent, so the exp calls of one unit overlap), every point's sums still run over
-    j = 0 .. S-1 in order with the same operations as a point-by-point loop: the same bits."""
+    f'(I2) sum_j W2_j f'(I1_j) W1_j. The hidden unit j is the outer loop and the points the inner one: one batch
+    of :func:`navexp.planner.libm_exp.exp_into` (``A``, ``E`` its scratch, ``use_clone`` its switch) per unit
+    serves all points, and every point's sums still run over j = 0 .. S-1 in order with the same operations as a
+    point-by-point loop calling ``math.exp``: the same bits."""
     for p in range(n):
         I2[p] = b2
         gx[p] = 0.0
@@ -35,26 +37,34 @@ def _grad_points(X, Y, n, W1w, b1w, W2, b2, gx, gy, I2):
         bj = b1w[j]
         w2 = W2[j]
         for p in range(n):
-            hj = 1.0 / (1.0 + math.exp(-(w0 * X[p] + w1 * Y[p] + bj)))  # f(I1_j)
+            A[p] = -(w0 * X[p] + w1 * Y[p] + bj)  # -I1_j
+        exp_into(A, E, n, use_clone)
+        for p in range(n):
+            hj = 1.0 / (1.0 + E[p])  # f(I1_j)
             I2[p] += w2 * hj
             t = w2 * hj * (1.0 - hj)
             gx[p] += t * w0
             gy[p] += t * w1
     for p in range(n):
-        C = 1.0 / (1.0 + math.exp(-I2[p]))  # f(I2)
+        A[p] = -I2[p]
+    exp_into(A, E, n, use_clone)
+    for p in range(n):
+        C = 1.0 / (1.0 + E[p])  # f(I2)
         fp = C * (1.0 - C)
         gx[p] = fp * gx[p]
         gy[p] = fp * gy[p]
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _flow(P, start, goal, W1w, b1w, W2, b2, kL, kC, dt, max_step, tol, max_iter, lo, hi, seg_samples):
+def _flow(P, start, goal, W1w, b1w, W2, b2, kL, kC, dt, max_step, tol, max_iter, lo, hi, seg_samples,
+          use_clone):
     """Euler steps of eq. (12) for the via points P (N, 2), in place.
     W1w, b1w take world coordinates (input mapping folded in, so the gradient
     of eq. (11) is the world-coordinate one). With ``seg_samples`` = M > 0 the
     collision energy also counts M points inside every segment (their gradient
     shared by the segment's two ends by the linear weights); 0 is the paper's
-    E_C of eq. (4). Returns (iterations, last max move).
+    E_C of eq. (4). ``use_clone``: :func:`navexp.planner.libm_exp.exp_into`'s. Returns (iterations, last max
+    move).
 
     Per iteration the gradient of every point (the N via points, then the M points of each of the N + 1
     segments) is computed in one batch (:func:`_grad_points`), then summed into the via points in the order
@@ -67,6 +77,8 @@ def _flow(P, start, goal, W1w, b1w, W2, b2, kL, kC, dt, max_step, tol, max_iter,
     gx = np.empty(n)
     gy = np.empty(n)
     I2 = np.empty(n)
+    A = np.empty(n)
+    E = np.empty(n)
     old = P.copy()
     egx = np.zeros(N)
     egy = np.zeros(N)
@@ -94,7 +106,7 @@ def _flow(P, start, goal, W1w, b1w, W2, b2, kL, kC, dt, max_step, tol, max_iter,
                 X[q] = ax + t * (bx - ax)
                 Y[q] = ay + t * (by - ay)
                 q += 1
-        _grad_points(X, Y, n, W1w, b1w, W2, b2, gx, gy, I2)  # eq. (11)
+        _grad_points(X, Y, n, W1w, b1w, W2, b2, gx, gy, I2, A, E, use_clone)  # eq. (11)
         if M > 0:
             for i in range(N):
                 egx[i] = 0.0
@@ -158,5 +170,5 @@ def relax_path(params: PlannerParams, net: PenaltyNet, start, goal, via, bounds,
     it, move = _flow(P, np.asarray(start, float), np.asarray(goal, float), np.ascontiguousarray(W1w),
                      np.ascontiguousarray(b1w), np.ascontiguousarray(net.W2), float(net.b2), params.k_L,
                      params.k_C, params.flow_dt, params.max_step_m, params.stop_tol_m, params.max_iterations, lo, hi,
-                     int(seg_samples))
+                     int(seg_samples), clone_matches())
     return P, int(it), float(move)

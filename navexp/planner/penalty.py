@@ -18,6 +18,7 @@ from numba import objmode
 from navexp.base.interrupt import POLL_WORK, poll
 
 from navexp.sim.grid import occupancy_grid
+from .libm_exp import clone_matches, exp_into, fma
 from .params import PlannerParams
 
 __all__ = ["PenaltyNet", "TrainInfo", "train_penalty_net"]
@@ -109,61 +110,125 @@ def _nguyen_widrow(rng: np.random.Generator, S: int):
     return 4.0 * w, 4.0 * b  # scale from [-1, 1] to logsig's active input range [-4, 4]
 
 
-@numba.njit(cache=True, fastmath=True)  # ~25 % faster per epoch, deterministic
-def _forward_backward(U, T, W1, b1, W2, b2, gW1, gb1, gW2):
-    """MSE of the net on (U, T) and its gradient (written into gW1, gb1, gW2;
-    the b2 gradient is returned). Also returns the misclassified count."""
-    P = U.shape[0]
+#: points per block of the forward pass (its scratch arrays stay in the L1 cache)
+_BLOCK = 64
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _forward(U0, U1, T, W1, b1, W2, b2, H, D2, A, E, I2, Hb, use_clone):
+    """The net's MSE on the pairs (U0[p], U1[p]) -> T[p], their output delta D2[p] and hidden outputs H[p, j]
+    (for :func:`_backward`); returns (mse, the b2 gradient, the misclassified count).
+
+    The points are taken in blocks of ``A.shape[0]``, the hidden unit j the outer loop inside a block, so one
+    batch of :func:`navexp.planner.libm_exp.exp_into` serves a block's points (vectorised). Every number is the
+    one the earlier point-by-point kernel (``fastmath``, whose compiled code fused these multiply-adds) gave:
+    the same fused multiply-adds, written out (:func:`navexp.planner.libm_exp.fma`), each sum in its order
+    (over j for a point's I2, over p for the MSE and the b2 gradient), the same ``exp`` bits."""
+    P = U0.shape[0]
     S = W1.shape[0]
-    h = np.empty(S)
-    for j in range(S):
-        gW1[j, 0] = 0.0
-        gW1[j, 1] = 0.0
-        gb1[j] = 0.0
-        gW2[j] = 0.0
-    gb2 = 0.0
+    B = A.shape[0]
+    inv_P = 1.0 / P
     sse = 0.0
+    gb2 = 0.0
     wrong = 0
-    for p in range(P):
-        u0 = U[p, 0]
-        u1 = U[p, 1]
-        I2 = b2
+    for p0 in range(0, P, B):
+        nb = min(B, P - p0)
+        for q in range(nb):
+            I2[q] = b2
         for j in range(S):
-            hj = 1.0 / (1.0 + math.exp(-(W1[j, 0] * u0 + W1[j, 1] * u1 + b1[j])))
-            h[j] = hj
-            I2 += W2[j] * hj
-        y = 1.0 / (1.0 + math.exp(-I2))
-        e = y - T[p]
-        sse += e * e
-        if (y > 0.5) != (T[p] > 0.5):
-            wrong += 1
-        d2 = 2.0 * e * y * (1.0 - y) / P
-        gb2 += d2
-        for j in range(S):
-            gW2[j] += d2 * h[j]
-            d1 = d2 * W2[j] * h[j] * (1.0 - h[j])
-            gb1[j] += d1
-            gW1[j, 0] += d1 * u0
-            gW1[j, 1] += d1 * u1
+            w0 = W1[j, 0]
+            w1 = W1[j, 1]
+            bj = b1[j]
+            w2 = W2[j]
+            for q in range(nb):
+                A[q] = -fma(w1, U1[p0 + q], fma(U0[p0 + q], w0, bj))  # -I1_j
+            exp_into(A, E, nb, use_clone)
+            for q in range(nb):
+                hj = 1.0 / (1.0 + E[q])  # f(I1_j)
+                Hb[j, q] = hj
+                I2[q] = fma(hj, w2, I2[q])
+        for q in range(nb):  # the block's H, point by point (for _backward's loop over j)
+            for j in range(S):
+                H[p0 + q, j] = Hb[j, q]
+        for q in range(nb):
+            A[q] = -I2[q]
+        exp_into(A, E, nb, use_clone)
+        for q in range(nb):
+            p = p0 + q
+            y = 1.0 / (1.0 + E[q])  # f(I2)
+            e = y - T[p]
+            sse = fma(e, e, sse)
+            if (y > 0.5) != (T[p] > 0.5):
+                wrong += 1
+            y2 = y + y
+            d2 = fma(-y, y2, y2) * (e * inv_P)  # 2 e f'(I2) / P, f' = f (1 - f)
+            D2[p] = d2
+            gb2 = gb2 + d2
     return sse / P, gb2, wrong
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _backward(U0, U1, H, D2, W2, g, acc):
+    """The MSE's gradient in W1, b1, W2 from :func:`_forward`'s H (S, P) and D2, into ``g`` (the flat layout of
+    :func:`_traingdx`: W1 row by row, b1, W2; b2's entry is left alone); ``acc`` (4, S) scratch. Each entry
+    summed over p in order, with the earlier kernel's operations (see :func:`_forward`); j is the inner loop
+    (vectorised)."""
+    P = U0.shape[0]
+    S = W2.shape[0]
+    gv = acc[0]
+    gb = acc[1]
+    gx = acc[2]
+    gy = acc[3]
+    for j in range(S):
+        gv[j] = 0.0
+        gb[j] = 0.0
+        gx[j] = 0.0
+        gy[j] = 0.0
+    for p in range(P):
+        d2 = D2[p]
+        u0 = U0[p]
+        u1 = U1[p]
+        for j in range(S):
+            h = H[p, j]
+            gv[j] = fma(d2, h, gv[j])  # W2_j
+            q = (d2 * W2[j]) * h
+            d1 = fma(-h, q, q)  # d2 W2_j f'(I1_j)
+            gb[j] = d1 + gb[j]  # b1_j
+            gx[j] = fma(d1, u0, gx[j])  # W1_j
+            gy[j] = fma(d1, u1, gy[j])
+    for j in range(S):
+        g[2 * j] = gx[j]
+        g[2 * j + 1] = gy[j]
+        g[2 * S + j] = gb[j]
+        g[3 * S + j] = gv[j]
 
 
 @numba.njit(cache=True)
 def _traingdx(U, T, W1, b1, W2, b2, lr, lr_inc, lr_dec, max_perf_inc, mc, mse_goal, max_epochs,
-              snap_epoch, snap):
+              snap_epoch, snap, use_clone):
     """MATLAB traingdx (gradient descent, momentum, adaptive learning rate) on the
     flat parameter vector [W1, b1, W2, b2]; weights updated in place.
-    ``snap`` receives the parameters at ``snap_epoch``. Returns (epochs, mse, wrong)."""
+    ``snap`` receives the parameters at ``snap_epoch``. Returns (epochs, mse, wrong).
+
+    A step whose error grows by more than ``max_perf_inc`` is rejected and its gradient never used, so it is
+    not computed (:func:`_forward` only); ``use_clone``: :func:`navexp.planner.libm_exp.exp_into`'s."""
     S = W1.shape[0]
     n = 4 * S + 1
+    P = U.shape[0]
+    U0 = np.ascontiguousarray(U[:, 0])
+    U1 = np.ascontiguousarray(U[:, 1])
+    H = np.empty((P, S))
+    Hb = np.empty((S, _BLOCK))
+    D2 = np.empty(P)
+    acc = np.empty((4, S))
+    A = np.empty(_BLOCK)
+    E = np.empty(_BLOCK)
+    I2 = np.empty(_BLOCK)
     X = np.empty(n)
     X[0:2 * S] = W1.ravel()
     X[2 * S:3 * S] = b1
     X[3 * S:4 * S] = W2
     X[4 * S] = b2
-    gW1 = np.empty((S, 2))
-    gb1 = np.empty(S)
-    gW2 = np.empty(S)
     g = np.empty(n)
     dX = np.zeros(n)
 
@@ -176,10 +241,8 @@ def _traingdx(U, T, W1, b1, W2, b2, lr, lr_inc, lr_dec, max_perf_inc, mc, mse_go
         return X[4 * S]
 
     b2 = unpack(X, W1, b1, W2)
-    perf, gb2, wrong = _forward_backward(U, T, W1, b1, W2, b2, gW1, gb1, gW2)
-    g[0:2 * S] = gW1.ravel()
-    g[2 * S:3 * S] = gb1
-    g[3 * S:4 * S] = gW2
+    perf, gb2, wrong = _forward(U0, U1, T, W1, b1, W2, b2, H, D2, A, E, I2, Hb, use_clone)
+    _backward(U0, U1, H, D2, W2, g, acc)
     g[4 * S] = gb2
     snap[:] = X
     epoch = 0
@@ -187,9 +250,6 @@ def _traingdx(U, T, W1, b1, W2, b2, lr, lr_inc, lr_dec, max_perf_inc, mc, mse_go
     W1b = np.empty((S, 2))
     b1b = np.empty(S)
     W2b = np.empty(S)
-    gW1b = np.empty((S, 2))
-    gb1b = np.empty(S)
-    gW2b = np.empty(S)
     poll_every = max(1, POLL_WORK // max(1, U.shape[0] * S))  # epochs between two polls of a stop request
     while epoch < max_epochs:
         if wrong == 0 and perf <= mse_goal:
@@ -206,7 +266,7 @@ def _traingdx(U, T, W1, b1, W2, b2, lr, lr_inc, lr_dec, max_perf_inc, mc, mse_go
             dX[i] = mc * dX[i] - (1.0 - mc) * lr * g[i]
             X2[i] = X[i] + dX[i]
         b2b = unpack(X2, W1b, b1b, W2b)
-        perf2, gb2b, wrong2 = _forward_backward(U, T, W1b, b1b, W2b, b2b, gW1b, gb1b, gW2b)
+        perf2, gb2b, wrong2 = _forward(U0, U1, T, W1b, b1b, W2b, b2b, H, D2, A, E, I2, Hb, use_clone)
         if perf2 / perf > max_perf_inc:
             lr *= lr_dec
             for i in range(n):
@@ -217,9 +277,7 @@ def _traingdx(U, T, W1, b1, W2, b2, lr, lr_inc, lr_dec, max_perf_inc, mc, mse_go
             X[:] = X2
             perf = perf2
             wrong = wrong2
-            g[0:2 * S] = gW1b.ravel()
-            g[2 * S:3 * S] = gb1b
-            g[3 * S:4 * S] = gW2b
+            _backward(U0, U1, H, D2, W2b, g, acc)  # the accepted step's gradient
             g[4 * S] = gb2b
     if snap_epoch > epoch:
         snap[:] = X
@@ -250,7 +308,7 @@ def train_penalty_net(params: PlannerParams, bounds, circles, robot_radius: floa
     snap = np.empty(4 * params.hidden + 1)
     epochs, mse, wrong, b2 = _traingdx(U, lab, W1, b1, W2, b2, params.lr, params.lr_inc, params.lr_dec,
                                        params.max_perf_inc, params.momentum, params.mse_goal,
-                                       params.max_epochs, params.snapshot_epoch, snap)
+                                       params.max_epochs, params.snapshot_epoch, snap, clone_matches())
     S = params.hidden
     net = PenaltyNet(W1, b1, W2, float(b2), in_min, in_max)
     snet = PenaltyNet(snap[:2 * S].reshape(S, 2).copy(), snap[2 * S:3 * S].copy(), snap[3 * S:4 * S].copy(),
