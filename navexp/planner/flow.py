@@ -23,24 +23,31 @@ __all__ = ["relax_path"]
 @numba.njit(cache=True, error_model="numpy")
 def _grad_points(X, Y, n, W1w, b1w, W2, b2, gx, gy, I2, A, E, use_clone):
     """(dC/dx, dC/dy) of eq. (11) at the world points (X[p], Y[p]), p < n, into gx, gy:
-    f'(I2) sum_j W2_j f'(I1_j) W1_j. The hidden unit j is the outer loop and the points the inner one: one batch
-    of :func:`navexp.planner.libm_exp.exp_into` (``A``, ``E`` its scratch, ``use_clone`` its switch) per unit
-    serves all points, and every point's sums still run over j = 0 .. S-1 in order with the same operations as a
-    point-by-point loop calling ``math.exp``: the same bits."""
+    f'(I2) sum_j W2_j f'(I1_j) W1_j. The S n first-layer arguments go into one batch of
+    :func:`navexp.planner.libm_exp.exp_into` (``A``, ``E``: its scratch of at least S n, ``use_clone`` its
+    switch); then the hidden unit j is the outer loop and the points the inner one, and every point's sums still
+    run over j = 0 .. S-1 in order with the same operations as a point-by-point loop calling ``math.exp``: the
+    same bits."""
+    S = W1w.shape[0]
+    for j in range(S):
+        w0 = W1w[j, 0]
+        w1 = W1w[j, 1]
+        bj = b1w[j]
+        o = j * n
+        for p in range(n):
+            A[o + p] = -(w0 * X[p] + w1 * Y[p] + bj)  # -I1_j
+    exp_into(A, E, S * n, use_clone)
     for p in range(n):
         I2[p] = b2
         gx[p] = 0.0
         gy[p] = 0.0
-    for j in range(W1w.shape[0]):
+    for j in range(S):
         w0 = W1w[j, 0]
         w1 = W1w[j, 1]
-        bj = b1w[j]
         w2 = W2[j]
+        o = j * n
         for p in range(n):
-            A[p] = -(w0 * X[p] + w1 * Y[p] + bj)  # -I1_j
-        exp_into(A, E, n, use_clone)
-        for p in range(n):
-            hj = 1.0 / (1.0 + E[p])  # f(I1_j)
+            hj = 1.0 / (1.0 + E[o + p])  # f(I1_j)
             I2[p] += w2 * hj
             t = w2 * hj * (1.0 - hj)
             gx[p] += t * w0
@@ -77,8 +84,8 @@ def _flow(P, start, goal, W1w, b1w, W2, b2, kL, kC, dt, max_step, tol, max_iter,
     gx = np.empty(n)
     gy = np.empty(n)
     I2 = np.empty(n)
-    A = np.empty(n)
-    E = np.empty(n)
+    A = np.empty(n * W2.shape[0])
+    E = np.empty(n * W2.shape[0])
     old = P.copy()
     egx = np.zeros(N)
     egy = np.zeros(N)

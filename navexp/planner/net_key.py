@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import asdict
+from dataclasses import fields
 from typing import Dict, Optional, Tuple
 
 import numpy as np
@@ -54,12 +54,17 @@ def net_from_arrays(d, key: str, S: int) -> Optional[Tuple[PenaltyNet, PenaltyNe
     return net, snet, info
 
 
+def _fields(params: PlannerParams) -> Dict[str, object]:
+    """``dataclasses.asdict(params)`` without its deep copy (every field is a scalar or None)."""
+    return {f.name: getattr(params, f.name) for f in fields(params)}
+
+
 def _path_params(params: PlannerParams) -> Dict[str, object]:
     """Every planner parameter (the path may depend on any of them), by the config hash's rules
     (navexp.app.provenance.config_hash): a key of ``LATER_KEYS`` at its default, ``module`` and the refused
     ``T0`` at None are left out, so a key added later does not change the key of an earlier config."""
-    d = asdict(params)
-    defaults = asdict(type(params)())
+    d = _fields(params)
+    defaults = _fields(type(params)())
     for k in type(params).LATER_KEYS:
         if k in d and d[k] == defaults[k]:
             del d[k]

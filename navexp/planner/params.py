@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import ClassVar, Dict, Optional, Tuple
 
 __all__ = ["PlannerParams"]
@@ -110,5 +110,4 @@ class PlannerParams:
         """The parameters the trained net depends on (the cache key's part)."""
         keys = ("grid_cells", "grow_tolerance_m", "occupancy", "hidden", "train_seed", "lr", "lr_inc",
                 "lr_dec", "max_perf_inc", "momentum", "mse_goal", "max_epochs", "snapshot_epoch")
-        d = asdict(self)
-        return {k: d[k] for k in keys}
+        return {k: getattr(self, k) for k in keys}  # scalars: what asdict(self) would hold, without its deep copy
