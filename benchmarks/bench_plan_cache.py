@@ -68,7 +68,8 @@ print(json.dumps(out))
 def run_side(root: Path, python: str, numba_dir: str, overrides=()) -> dict:
     env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1", NUMBA_CACHE_DIR=numba_dir, OPENBLAS_NUM_THREADS="1",
                OMP_NUM_THREADS="1")
-    r = subprocess.run([python, "-c", WORKER, json.dumps(list(overrides))], cwd=root, env=env, capture_output=True, text=True, timeout=3600)
+    r = subprocess.run([python, "-c", WORKER, json.dumps(list(overrides))], cwd=root, env=env, capture_output=True,
+                       text=True, timeout=3600)
     if r.returncode != 0:
         raise SystemExit(f"{root}: worker failed:\n{r.stderr[-3000:]}")
     return json.loads(r.stdout.strip().splitlines()[-1])
@@ -111,7 +112,8 @@ def main(argv=None) -> int:
             summary.append(f"  {label[:44]:44s} {name:6s} best cpu this {cpu['this']:8.4f} other {cpu['other']:8.4f} "
                            f"({cpu['other'] / cpu['this']:5.1f}x)   median wall this {wall['this']:8.4f} other "
                            f"{wall['other']:8.4f} ({wall['other'] / wall['this']:5.1f}x)")
-        same &= all(r[n][5] == rows["other"][0]["loaded"][5] for k in sides for r in rows[k] for n in ("train", "loaded", "warm"))
+        same &= all(r[n][5] == rows["other"][0]["loaded"][5] for k in sides for r in rows[k]
+                    for n in ("train", "loaded", "warm"))
     print(f"\nover {a.reps} repetitions (s), other = {a.other}, and other / this:")
     print("\n".join(summary))
     print(f"the same path on both sides and in every way, every scene: {same}")

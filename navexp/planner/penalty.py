@@ -115,15 +115,20 @@ _BLOCK = 64
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _forward(U0, U1, T, W1, b1, W2, b2, H, D2, A, E, I2, Hb, use_clone):
+def _forward(U0, U1, T, W1, b1, W2, b2, H, D2, A, E, I2, Hb, use_clone, perf, max_perf_inc):
     """The net's MSE on the pairs (U0[p], U1[p]) -> T[p], their output delta D2[p] and hidden outputs H[p, j]
-    (for :func:`_backward`); returns (mse, the b2 gradient, the misclassified count).
+    (for :func:`_backward`; ``A``, ``E``, ``I2``, ``Hb``: one block's scratch); returns (mse, the b2 gradient,
+    the misclassified count).
 
     The points are taken in blocks of ``A.shape[0]``, the hidden unit j the outer loop inside a block, so one
     batch of :func:`navexp.planner.libm_exp.exp_into` serves a block's points (vectorised). Every number is the
     one the earlier point-by-point kernel (``fastmath``, whose compiled code fused these multiply-adds) gave:
     the same fused multiply-adds, written out (:func:`navexp.planner.libm_exp.fma`), each sum in its order
-    (over j for a point's I2, over p for the MSE and the b2 gradient), the same ``exp`` bits."""
+    (over j for a point's I2, over p for the MSE and the b2 gradient), the same ``exp`` bits.
+
+    A step :func:`_traingdx` will reject is known before the last point: the sum of squares only grows (each
+    ``fma(e, e, sse)`` rounds a sum >= sse), so once ``(sse / P) / perf > max_perf_inc`` after a block the pass
+    stops, and the figures it returns serve only that (same) decision. ``perf = inf``: never."""
     P = U0.shape[0]
     S = W1.shape[0]
     B = A.shape[0]
@@ -164,6 +169,8 @@ def _forward(U0, U1, T, W1, b1, W2, b2, H, D2, A, E, I2, Hb, use_clone):
             d2 = fma(-y, y2, y2) * (e * inv_P)  # 2 e f'(I2) / P, f' = f (1 - f)
             D2[p] = d2
             gb2 = gb2 + d2
+        if (sse / P) / perf > max_perf_inc:  # rejected whatever the other points add (the sum only grows)
+            break
     return sse / P, gb2, wrong
 
 
@@ -241,7 +248,7 @@ def _traingdx(U, T, W1, b1, W2, b2, lr, lr_inc, lr_dec, max_perf_inc, mc, mse_go
         return X[4 * S]
 
     b2 = unpack(X, W1, b1, W2)
-    perf, gb2, wrong = _forward(U0, U1, T, W1, b1, W2, b2, H, D2, A, E, I2, Hb, use_clone)
+    perf, gb2, wrong = _forward(U0, U1, T, W1, b1, W2, b2, H, D2, A, E, I2, Hb, use_clone, math.inf, 1.0)
     _backward(U0, U1, H, D2, W2, g, acc)
     g[4 * S] = gb2
     snap[:] = X
@@ -266,7 +273,8 @@ def _traingdx(U, T, W1, b1, W2, b2, lr, lr_inc, lr_dec, max_perf_inc, mc, mse_go
             dX[i] = mc * dX[i] - (1.0 - mc) * lr * g[i]
             X2[i] = X[i] + dX[i]
         b2b = unpack(X2, W1b, b1b, W2b)
-        perf2, gb2b, wrong2 = _forward(U0, U1, T, W1b, b1b, W2b, b2b, H, D2, A, E, I2, Hb, use_clone)
+        perf2, gb2b, wrong2 = _forward(U0, U1, T, W1b, b1b, W2b, b2b, H, D2, A, E, I2, Hb, use_clone, perf,
+                                       max_perf_inc)
         if perf2 / perf > max_perf_inc:
             lr *= lr_dec
             for i in range(n):

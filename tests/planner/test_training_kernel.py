@@ -52,8 +52,9 @@ def test_exp_clone_gives_the_c_library_bits():
         pytest.skip("not glibc's FMA build of exp: the kernels call math.exp (clone_matches is False)")
     assert libm_exp.clone_matches()
     rng = np.random.default_rng(99)
-    x = np.concatenate([rng.uniform(-60, 60, 1_500_000), rng.normal(0, 2, 500_000), rng.uniform(-760, 760, 100_000),
-                        rng.uniform(-1e-15, 1e-15, 50_000), np.ldexp(rng.uniform(1, 2, 50_000), rng.integers(-80, 10, 50_000)),
+    x = np.concatenate([rng.uniform(-60, 60, 1_500_000), rng.normal(0, 2, 500_000),
+                        rng.uniform(-760, 760, 100_000), rng.uniform(-1e-15, 1e-15, 50_000),
+                        np.ldexp(rng.uniform(1, 2, 50_000), rng.integers(-80, 10, 50_000)),
                         np.array([0.0, -0.0, np.inf, -np.inf, np.nan, 709.782712893384, -745.1332191019411, 512.0,
                                   -512.0, np.nextafter(512.0, 0), 2.0 ** -54, np.nextafter(2.0 ** -54, 0)])])
     a, b = np.empty_like(x), np.empty_like(x)
