@@ -13,7 +13,8 @@ beyond what the library does: on such a machine every result has the library's b
 Whether it does is checked, not assumed: :func:`clone_matches` compares the two on a fixed set of arguments once
 per process (a few ms); where any differs (another C library, a CPU without FMA, ``NUMBA_DISABLE_JIT=1``) the
 kernels are told to call ``math.exp`` (``use_clone=False``): the same results as before, only slower
-(docs/benchmarks.md#bench-cold-plan).
+(docs/benchmarks.md#bench-cold-plan). With the JIT off the kernels' fused multiply-adds (:func:`fma`) are computed
+exactly in Python (``math.fma`` from Python 3.13, else rational arithmetic): the same numbers, much slower.
 """
 from __future__ import annotations
 
@@ -21,6 +22,7 @@ import functools
 import math
 import struct
 from decimal import Decimal, localcontext
+from fractions import Fraction
 
 import numba
 import numpy as np
@@ -66,6 +68,21 @@ def fma(typingctx, a, b, c):
         return builder.fma(*args)
 
     return sig, codegen
+
+
+def _exact_fma(a: float, b: float, c: float) -> float:
+    """a * b + c rounded once, in Python (numba's JIT off): ``math.fma`` (Python >= 3.13), else exact rational
+    arithmetic (``float`` of a ``Fraction`` is correctly rounded); IEEE's result for infinities and NaN."""
+    if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
+        return a * b + c
+    try:
+        return float(Fraction(a) * Fraction(b) + Fraction(c))
+    except OverflowError:
+        return a * b + c  # +-inf, as the fused operation
+
+
+if numba.config.DISABLE_JIT:  # an intrinsic has no pure-Python form: the kernels run as Python and call this
+    fma = getattr(math, "fma", _exact_fma)  # noqa: F811
 
 
 @intrinsic

@@ -176,7 +176,7 @@ def _forward(U0, U1, T, W1, b1, W2, b2, H, D2, A, E, I2, Hb, use_clone, perf, ma
 
 @numba.njit(cache=True, error_model="numpy")
 def _backward(U0, U1, H, D2, W2, g, acc):
-    """The MSE's gradient in W1, b1, W2 from :func:`_forward`'s H (S, P) and D2, into ``g`` (the flat layout of
+    """The MSE's gradient in W1, b1, W2 from :func:`_forward`'s H (P, S) and D2, into ``g`` (the flat layout of
     :func:`_traingdx`: W1 row by row, b1, W2; b2's entry is left alone); ``acc`` (4, S) scratch. Each entry
     summed over p in order, with the earlier kernel's operations (see :func:`_forward`); j is the inner loop
     (vectorised)."""

@@ -223,3 +223,54 @@ def test_training_gives_the_earlier_kernels_nets_bit_for_bit(case):
         out, w = _train(penalty._traingdx, inputs, params, use_clone)
         assert out[:3] == ref[:3] and out[3] == ref[3]
         assert np.array_equal(w.view(np.uint64), ref_w.view(np.uint64)), f"{case}, use_clone={use_clone}"
+
+
+@numba.njit
+def _compiled_fma(a, b, c, out):
+    for i in range(a.shape[0]):
+        out[i] = libm_exp.fma(a[i], b[i], c[i])
+
+
+def test_python_fma_is_the_compiled_fma():
+    """The JIT-off fused multiply-add (exact rational arithmetic) against the compiled ``llvm.fma`` on 20,000
+    triples whose a b + c cancels (where a * b + c, rounded twice, differs in every case)."""
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(size=20_000), rng.normal(size=20_000)
+    c = -a * b + rng.normal(size=20_000) * 1e-17
+    out = np.empty_like(a)
+    _compiled_fma(a, b, c, out)
+    py = np.array([libm_exp._exact_fma(x, y, z) for x, y, z in zip(a, b, c)])
+    assert np.array_equal(py.view(np.uint64), out.view(np.uint64))
+    assert np.all(out != a * b + c)
+    assert libm_exp._exact_fma(math.inf, 0.0, 1.0) != libm_exp._exact_fma(math.inf, 0.0, 1.0)  # nan
+    assert libm_exp._exact_fma(1e300, 1e300, -1.0) == math.inf
+
+
+_JIT_OFF = """
+import hashlib, sys
+import numpy as np
+from navexp.planner.params import PlannerParams
+from navexp.planner.penalty import train_penalty_net
+from navexp.scenario.scenes import DEFAULT_BOUNDS, fig10_scene
+net, snet, info, _, _ = train_penalty_net(PlannerParams(grid_cells=10, hidden=5, max_epochs=40, snapshot_epoch=20),
+                                          DEFAULT_BOUNDS, fig10_scene()[3], 0.04)
+print(info.epochs, hashlib.sha256(b"".join(a.tobytes() for a in (*net.to_arrays().values(),
+                                                                  *snet.to_arrays().values()))).hexdigest())
+"""
+
+
+def test_training_with_the_jit_off_gives_the_same_net():
+    """NUMBA_DISABLE_JIT=1 (every kernel as Python: math.exp, the exact fused multiply-add) trains the same net,
+    bit for bit, as the compiled kernels (a small net: 10 x 10 cells, S = 5, 40 epochs)."""
+    import os  # noqa: PLC0415
+    import subprocess  # noqa: PLC0415
+    import sys  # noqa: PLC0415
+
+    if numba.config.DISABLE_JIT:
+        pytest.skip("numba's JIT is off here already")
+    runs = [subprocess.run([sys.executable, "-c", _JIT_OFF], capture_output=True, text=True, timeout=600,
+                           env=dict(os.environ, NUMBA_DISABLE_JIT=flag)) for flag in ("1", "0")]
+    for r in runs:
+        assert r.returncode == 0, r.stderr[-2000:]
+    off, on = (r.stdout.split() for r in runs)
+    assert off == on and int(off[0]) == 40
