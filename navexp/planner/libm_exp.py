@@ -30,7 +30,8 @@ from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
 
-__all__ = ["exp_into", "exp_main", "exp_outside", "clone_matches", "fma", "EXP_TAIL", "EXP_SBITS"]
+__all__ = ["exp_into", "exp_into_inrange", "exp_main", "exp_outside", "clone_matches", "fma", "EXP_TAIL",
+           "EXP_SBITS", "EXP_INRANGE_BOUND"]
 
 
 def _table():
@@ -139,6 +140,21 @@ def exp_into(x, out, n, use_clone):
         for p in range(n):
             if exp_outside(x[p]):
                 out[p] = math.exp(x[p])
+
+
+@numba.njit(cache=True, error_model="numpy")
+def exp_into_inrange(x, out, n):
+    """out[p] = exp(x[p]) for p < n by the clone's main path alone: for arguments known to be below 512 in
+    magnitude (and not NaN), where it is the library's exp (below 2^-54 too: glibc returns 1 + x there, which
+    the main path's arithmetic gives exactly). The caller bounds the arguments; :func:`exp_into` otherwise."""
+    tail = EXP_TAIL
+    sbits = EXP_SBITS
+    for p in range(n):
+        out[p] = exp_main(x[p], tail, sbits)
+
+
+#: an argument bound below this keeps a bound computed with a few roundings safely under 512
+EXP_INRANGE_BOUND = 511.0
 
 
 @numba.njit(cache=True)

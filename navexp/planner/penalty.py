@@ -18,7 +18,7 @@ from numba import objmode
 from navexp.base.interrupt import POLL_WORK, poll
 
 from navexp.sim.grid import occupancy_grid
-from .libm_exp import clone_matches, exp_into, fma
+from .libm_exp import EXP_INRANGE_BOUND, clone_matches, exp_into, exp_into_inrange, fma
 from .params import PlannerParams
 
 __all__ = ["PenaltyNet", "TrainInfo", "train_penalty_net"]
@@ -136,6 +136,11 @@ def _forward(U0, U1, T, W1, b1, W2, b2, H, D2, A, E, I2, Hb, use_clone, perf, ma
     sse = 0.0
     gb2 = 0.0
     wrong = 0
+    m0 = 0.0
+    m1 = 0.0
+    for p in range(P):  # the inputs' largest magnitudes (1 on the mapped grid)
+        m0 = max(m0, abs(U0[p]))
+        m1 = max(m1, abs(U1[p]))
     for p0 in range(0, P, B):
         nb = min(B, P - p0)
         for q in range(nb):
@@ -147,7 +152,11 @@ def _forward(U0, U1, T, W1, b1, W2, b2, H, D2, A, E, I2, Hb, use_clone, perf, ma
             w2 = W2[j]
             for q in range(nb):
                 A[q] = -fma(w1, U1[p0 + q], fma(U0[p0 + q], w0, bj))  # -I1_j
-            exp_into(A, E, nb, use_clone)
+            # |I1_j| <= |w0| max|u0| + |w1| max|u1| + |bj| (+ a few roundings): under 511, no range check
+            if use_clone and abs(w0) * m0 + abs(w1) * m1 + abs(bj) < EXP_INRANGE_BOUND:
+                exp_into_inrange(A, E, nb)
+            else:
+                exp_into(A, E, nb, use_clone)
             for q in range(nb):
                 hj = 1.0 / (1.0 + E[q])  # f(I1_j)
                 Hb[j, q] = hj

@@ -55,6 +55,7 @@ def test_exp_clone_gives_the_c_library_bits():
     x = np.concatenate([rng.uniform(-60, 60, 1_500_000), rng.normal(0, 2, 500_000),
                         rng.uniform(-760, 760, 100_000), rng.uniform(-1e-15, 1e-15, 50_000),
                         np.ldexp(rng.uniform(1, 2, 50_000), rng.integers(-80, 10, 50_000)),
+                        np.ldexp(rng.uniform(-2, 2, 50_000), rng.integers(-1074, -50, 50_000)),
                         np.array([0.0, -0.0, np.inf, -np.inf, np.nan, 709.782712893384, -745.1332191019411, 512.0,
                                   -512.0, np.nextafter(512.0, 0), 2.0 ** -54, np.nextafter(2.0 ** -54, 0)])])
     a, b = np.empty_like(x), np.empty_like(x)
@@ -62,6 +63,10 @@ def test_exp_clone_gives_the_c_library_bits():
     _libm_loop(x, b)
     same = (a.view(np.uint64) == b.view(np.uint64)) | (np.isnan(a) & np.isnan(b))
     assert same.all(), f"{(~same).sum()} results differ, e.g. exp({x[~same][0]!r})"
+    inside = x[np.abs(x) < libm_exp.EXP_INRANGE_BOUND]  # the unchecked main path: tiny values and zeros included
+    c = np.empty_like(inside)
+    libm_exp.exp_into_inrange(inside, c, inside.shape[0])
+    assert inside.size > 2_000_000 and np.array_equal(c.view(np.uint64), b[np.abs(x) < 511.0].view(np.uint64))
     libm_exp.exp_into(x, a, x.shape[0], False)  # the fallback is math.exp itself
     assert ((a.view(np.uint64) == b.view(np.uint64)) | (np.isnan(a) & np.isnan(b))).all()
 
