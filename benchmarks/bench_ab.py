@@ -1,6 +1,6 @@
 """A/B benchmark: this tree's step loop against another checkout's (e.g. the main it started from), interleaved.
 
-    python benchmarks/bench_ab.py --before /work/main --before-python /work/venv/bin/python [--rounds 3]
+    python benchmarks/bench_ab.py --before /work/main --before-python /work/venv/bin/python [--rounds 3] [--repeat 3]
                                   [--sweep] [--sweep-seeds 10]
 
 For every scene of ``SCENES`` and every round, runs ``benchmarks/bench_episode.py --repeat 1 --no-components``
@@ -36,10 +36,10 @@ def load() -> float:
     return float(Path("/proc/loadavg").read_text().split()[0])
 
 
-def episode(tree: Path, python: str, overrides):
+def episode(tree: Path, python: str, overrides, repeat: int = 1):
     """(steps/s off, steps/s on, load before, load after) of one bench_episode run of ``tree``."""
     l0 = load()
-    r = subprocess.run([python, "benchmarks/bench_episode.py", "--repeat", "1", "--no-components", *overrides],
+    r = subprocess.run([python, "benchmarks/bench_episode.py", "--repeat", str(repeat), "--no-components", *overrides],
                        cwd=tree, capture_output=True, text=True)
     if r.returncode != 0:
         sys.stderr.write(r.stderr[-2000:])
@@ -52,6 +52,7 @@ def main():
     ap.add_argument("--before", required=True, help="the other checkout (read only: nothing is written there)")
     ap.add_argument("--before-python", required=True)
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=1, help="bench_episode's --repeat (best of that many per call)")
     ap.add_argument("--scenes", nargs="*", default=list(SCENES))
     ap.add_argument("--sweep", action="store_true")
     ap.add_argument("--sweep-seeds", type=int, default=10)
@@ -63,7 +64,7 @@ def main():
             order = ("before", "after") if rnd % 2 == 0 else ("after", "before")
             for side in order:
                 tree, py = sides[side]
-                off, on, l0, l1 = episode(tree, py, SCENES[name])
+                off, on, l0, l1 = episode(tree, py, SCENES[name], a.repeat)
                 print(f"round {rnd} {name:24s} {side:6s} off {off:9.0f}  on {on:9.0f} steps/s  [load {l0:.2f} -> "
                       f"{l1:.2f}]", flush=True)
                 b = best.setdefault((name, side), [0.0, 0.0, "", ""])
