@@ -88,8 +88,10 @@ def code_digest() -> str:
 
 
 #: a first run's compilation of navexp's kernels into numba's cache, CPU s (the default run: planner training and
-#: flow, sensors, plant, tracker, avoider; ~15-17 s measured on a 2-core EPYC VM, docs/benchmarks.md#bench-numba-cache)
-FIRST_COMPILE_S = 15
+#: flow, sensors, plant, tracker, avoider, the compiled period and the log encoder; 41 CPU s for the whole first
+#: run measured on 2026-12-24 on a 2-core EPYC VM at load ~2, of which ~0.7 s is the net's training and ~1 s the
+#: run itself; docs/benchmarks.md#bench-numba-cache)
+FIRST_COMPILE_S = 40
 
 
 def kernels_stamp() -> Optional[Path]:
