@@ -45,6 +45,7 @@ class JobComposer:
         # deepcopy (2 ms against 13 ms for a fig14 job here). Hydra's plugin scan executes plugin modules, so a
         # structured-config class may not pickle by reference: such a template is deep copied instead.
         self._blobs: Dict[Tuple[str, ...], Optional[bytes]] = {}
+        self._task_blobs: Dict[Tuple[str, ...], Optional[bytes]] = {}  # the same without the hydra node
         self._parsed: Dict[str, Override] = {}  # override string -> Hydra's parse of it (parsing is ANTLR, ~3 ms)
         self._is_group: Dict[str, bool] = {}
         self.full_compositions = 0
@@ -64,20 +65,57 @@ class JobComposer:
                 and not self._group(o))
 
     def compose(self, job_overrides: Sequence[str]) -> DictConfig:
-        job_overrides = list(job_overrides)
-        if not self.enabled:
-            return self._full(job_overrides)
+        return self.compose_pair(job_overrides)[0]
+
+    def _split(self, job_overrides: List[str]):
+        """(Hydra's parse of hydra + job overrides, the template key, the value overrides), or None for a job
+        that takes Hydra's full path."""
         parsed = self.parse(self.hydra_overrides + job_overrides)
         job_parsed = parsed[len(self.hydra_overrides):]
         if any(o.type != OverrideType.CHANGE or o.package is not None for o in job_parsed):
-            return self._full(job_overrides)
+            return None
         groups = [o for o in job_parsed if not self._plain_value(o)]
         values = [o for o in job_parsed if self._plain_value(o)]
-        key = tuple(o.input_line for o in groups)
+        return parsed, tuple(o.input_line for o in groups), values
+
+    def _template(self, key: Tuple[str, ...]) -> DictConfig:
         tmpl = self._templates.get(key)
         if tmpl is None:
             tmpl = self._templates[key] = self._full(list(key))
-            self._blobs[key] = _pickled(tmpl)
+            self._blobs[key] = blob = _pickled(tmpl)
+            self._task_blobs[key] = None if blob is None else _task_blob(tmpl)
+        return tmpl
+
+    def prepare(self, batch: Sequence[Sequence[str]]) -> None:
+        """The template of every group choice of ``batch`` composed now (navexp_local: in the launching process,
+        before its workers fork, so that no worker composes one, each its own copy, nor deep copies a template
+        whose pickle did not round-trip there). A job whose composition fails is left to fail in its worker, with
+        Hydra's error, as before."""
+        if not self.enabled:
+            return
+        for ovr in batch:
+            try:
+                split = self._split(list(ovr))
+                if split is not None:
+                    self._template(split[1])
+            except Exception:  # noqa: BLE001 - reported by the job itself
+                pass
+
+    def compose_pair(self, job_overrides: Sequence[str]) -> Tuple[DictConfig, Optional[DictConfig]]:
+        """(``compose(job_overrides)``, the task's config of that job or None). The task's config is what Hydra's
+        ``run_job`` hands the task (a deep copy of the job's config without its ``hydra`` node), made here by
+        unpickling the template without its hydra node and applying the same value overrides (~5x cheaper
+        than the deep copy); None when the job takes Hydra's full path or its template does not pickle (then
+        :func:`~hydra_plugins.navexp_launcher._run.task_config` copies it). The caller copies the resolver
+        cache of the job's config into it when the task starts (``run_job_lean``: what the deep copy carries)."""
+        job_overrides = list(job_overrides)
+        if not self.enabled:
+            return self._full(job_overrides), None
+        split = self._split(job_overrides)
+        if split is None:
+            return self._full(job_overrides), None
+        parsed, key, values = split
+        tmpl = self._template(key)
         blob = self._blobs.get(key)
         cfg = pickle.loads(blob) if blob is not None else copy.deepcopy(tmpl)
         # as Hydra's _load_configuration_impl after composing the defaults list (the template has struct
@@ -91,7 +129,14 @@ class JobComposer:
             cfg.hydra.job.override_dirname = get_overrides_dirname(
                 overrides=app_overrides, kv_sep=od.kv_sep, item_sep=od.item_sep, exclude_keys=od.exclude_keys)
         OmegaConf.copy_cache(from_config=self.master, to_config=cfg)
-        return cfg
+        task = None
+        task_blob = self._task_blobs.get(key)
+        if task_blob is not None:
+            task = pickle.loads(task_blob)
+            # the same value overrides but those of the hydra node (hydra.job.chdir=true...), which the task's
+            # config does not have; none of them reads or writes the hydra node
+            ConfigLoaderImpl._apply_overrides_to_config([o for o in values if not o.is_hydra_override()], task)
+        return cfg, task
 
     def parse(self, lines: List[str]) -> List[Override]:
         """``OverridesParser.parse_overrides(lines)``, each distinct string parsed once (an Override is not
@@ -136,3 +181,16 @@ def _pickled(tmpl: DictConfig) -> Optional[bytes]:
     except Exception:  # noqa: BLE001 - e.g. a class that no longer pickles by reference: deep copy instead
         return None
     return blob if same else None
+
+
+def _task_blob(tmpl: DictConfig) -> Optional[bytes]:
+    """The template without its ``hydra`` node, pickled (the task's config of its jobs, as ``run_job``'s deep
+    copy with the node deleted); None if that does not pickle."""
+    content = tmpl.__dict__["_content"]
+    node = content.pop("hydra")
+    try:
+        return pickle.dumps(tmpl, protocol=pickle.HIGHEST_PROTOCOL)
+    except Exception:  # noqa: BLE001 - the deep copy then
+        return None
+    finally:
+        content["hydra"] = node

@@ -32,6 +32,7 @@ from __future__ import annotations
 import copy
 import os
 from pathlib import Path
+from typing import Optional
 
 from hydra import version
 from hydra.core.hydra_config import HydraConfig
@@ -86,10 +87,13 @@ def _save(text: str, filename: str, folder: Path) -> None:
 
 
 def run_job_lean(hydra_context: HydraContext, config: DictConfig, task_function: TaskFunction,
-                 on_start=None) -> JobReturn:
+                 on_start=None, task_cfg: Optional[DictConfig] = None) -> JobReturn:
     """``run_job(hydra_context=..., config=config, task_function=..., job_dir_key="hydra.sweep.dir",
     job_subdir_key="hydra.sweep.subdir")`` for a ``config`` the caller owns (see the module doc).
-    ``on_start(output_dir)`` is called once the folder is known, before anything is written into it."""
+    ``on_start(output_dir)`` is called once the folder is known, before anything is written into it.
+    ``task_cfg``: the task's config composed beside ``config`` (``JobComposer.compose_pair``: the same content
+    as ``config`` without its hydra node), used instead of :func:`task_config`'s deep copy; it gets the
+    resolver cache ``config`` holds at that point, as the deep copy would."""
     callbacks = hydra_context.callbacks
     old_cwd = os.getcwd()
     hc = HydraConfig.instance()
@@ -103,7 +107,10 @@ def run_job_lean(hydra_context: HydraContext, config: DictConfig, task_function:
         if on_start is not None:
             on_start(output_dir)
         ret = JobReturn()
-        task_cfg = task_config(config)
+        if task_cfg is None:
+            task_cfg = task_config(config)
+        else:
+            OmegaConf.copy_cache(from_config=config, to_config=task_cfg)
         ret.cfg = task_cfg
         hydra_cfg = hc.cfg
         ret.hydra_cfg = hydra_cfg

@@ -80,12 +80,12 @@ def run_one_job(composer: JobComposer, hydra_context: HydraContext, task_functio
     pickled to the launching process. Never raises: a job that cannot even start is a FAILED JobReturn."""
     sweep_config = None
     try:
-        sweep_config = composer.compose(overrides)
+        sweep_config, task_cfg = composer.compose_pair(overrides)
         with open_dict(sweep_config):
             sweep_config.hydra.job.id = f"{sweep_config.hydra.job.name}_{idx}"
             sweep_config.hydra.job.num = idx
         if lean and _run.usable():
-            ret = _run.run_job_lean(hydra_context, sweep_config, task_function, on_start=on_start)
+            ret = _run.run_job_lean(hydra_context, sweep_config, task_function, on_start=on_start, task_cfg=task_cfg)
         else:
             HydraConfig.instance().set_config(sweep_config)  # ${hydra:...} in the subdir resolves against this job
             if on_start is not None:
@@ -372,6 +372,7 @@ class NavexpLauncher(Launcher):
         sweep_dir = Path(str(self.config.hydra.sweep.dir))
         sweep_dir.mkdir(parents=True, exist_ok=True)
         record_jobs(self.config, self.hydra_context, job_overrides, initial_job_idx, self.job_composer())  # jobs.json
+        self.job_composer().prepare(job_overrides)  # every group choice's template, before the workers fork
         n = len(job_overrides)
         k = self._workers_for(n)
         log.info(f"navexp_local: launching {n} jobs on {k} worker processes, sweep output dir: {sweep_dir}")

@@ -101,17 +101,18 @@ def check_batch(hydra_context, launcher, config, batch: Sequence[Sequence[str]])
     # navexp's launchers hand out their JobComposer (the same configs as load_sweep_config, tested): its
     # templates made here are the ones the forked workers then start from (composed once, in the parent)
     composer = getattr(launcher, "job_composer", None)
-    compose = composer().compose if callable(composer) else (
-        lambda o: cl.load_sweep_config(master_config=config, sweep_overrides=o))
+    # (the job's config, its task's config made beside it or None: JobComposer.compose_pair)
+    compose = composer().compose_pair if callable(composer) else (
+        lambda o: (cl.load_sweep_config(master_config=config, sweep_overrides=o), None))
     out = []
     for overrides in sub:
         try:
-            sweep_cfg = compose(list(overrides))
+            sweep_cfg, task = compose(list(overrides))
         except (HydraException, OmegaConfBaseException) as e:
             first = _one_line(e)
             raise SweepRefused(f"navexp: invalid sweep, no job started: {first} "
                                f"(job overrides: {' '.join(overrides)})") from None
-        NavexpBasicSweeper._semantic_check(sweep_cfg, overrides)
+        NavexpBasicSweeper._semantic_check(sweep_cfg, overrides, task)
         out.append(sweep_cfg)
     log.debug(f"checked {len(sub)} of {len(batch)} jobs up front in {time.perf_counter() - t0:.2f} s")
     return out
@@ -122,16 +123,20 @@ class NavexpBasicSweeper(BasicSweeper):
         check_batch(self.hydra_context, self.launcher, self.config, batch)
 
     @staticmethod
-    def _semantic_check(sweep_cfg, overrides: Sequence[str]) -> None:
+    def _semantic_check(sweep_cfg, overrides: Sequence[str], task=None) -> None:
+        """``task``: the job's task config when the composer made it beside ``sweep_cfg`` (the same content)."""
         try:
             from navexp.config.schema import Config, ConfigError  # noqa: PLC0415
             from navexp.config.validate import validate  # noqa: PLC0415
         except ImportError:  # the sweeper used by another application
             return
         HydraConfig.instance().set_config(sweep_cfg)
-        task = copy.deepcopy(sweep_cfg)  # as Hydra's run_job builds the task's config (keeps the schema type)
-        with open_dict(task):
-            del task["hydra"]
+        if task is None:
+            task = copy.deepcopy(sweep_cfg)  # as Hydra's run_job builds the task's config (keeps the schema type)
+            with open_dict(task):
+                del task["hydra"]
+        else:
+            OmegaConf.copy_cache(from_config=sweep_cfg, to_config=task)
         try:
             obj = OmegaConf.to_object(task)
         except OmegaConfBaseException as e:

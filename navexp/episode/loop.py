@@ -8,6 +8,8 @@ I/O layer, ``navexp.log``); this module does no file I/O of its own.
 """
 from __future__ import annotations
 
+import copy
+
 import math
 import time
 from dataclasses import dataclass, field
@@ -133,7 +135,24 @@ def layout_obstacles(env, path) -> list:
         return []
     from navexp.scenario.layouts import random_layout  # noqa: PLC0415
 
-    return random_layout(np.random.default_rng(env.layout.seed), env.layout.kind, path, env.bounds, env.robot.radius)
+    if env.layout.seed is None:  # a fresh draw each time: nothing to reuse
+        return random_layout(np.random.default_rng(None), env.layout.kind, path, env.bounds, env.robot.radius)
+    p = np.ascontiguousarray(path, dtype=float)
+    key = (int(env.layout.seed), str(env.layout.kind), p.shape, p.tobytes(), tuple(float(b) for b in env.bounds),
+           float(env.robot.radius))
+    hit = _LAYOUTS.get(key)
+    if hit is None:  # a sweep's runs share a few layouts: each drawn once per process (~10 ms a field)
+        hit = random_layout(np.random.default_rng(env.layout.seed), env.layout.kind, path, env.bounds,
+                            env.robot.radius)
+        if len(_LAYOUTS) >= 64:
+            _LAYOUTS.pop(next(iter(_LAYOUTS)))
+        _LAYOUTS[key] = hit
+    return copy.deepcopy(hit)  # the caller's own ObstacleSpecs
+
+
+#: layouts drawn in this process, by everything random_layout reads (its generator's seed, kind, path, bounds,
+#: robot radius): the same inputs, the same draw
+_LAYOUTS: dict = {}
 
 
 def _world_and_path(cfg: Config, planner_cache):

@@ -266,11 +266,13 @@ def test_lean_job_runs_the_job_as_hydras_run_job(job, tmp_path):
         composer = JobComposer(cl, master)
         files, rets = {}, {}
         for mode in ("run_job", "lean"):
-            cfg = composer.compose(job)
+            cfg, task_cfg = composer.compose_pair(job)  # (the launchers' call: the task's config made beside)
             with open_dict(cfg):
                 cfg.hydra.job.id, cfg.hydra.job.num = "navexp_run_3", 3
             if mode == "lean":
-                ret = run_job_lean(ctx, cfg, task)
+                # the task's config unpickled beside the job's, unless the job takes Hydra's full path (+key)
+                assert (task_cfg is None) == any(o.startswith("+") for o in job)
+                ret = run_job_lean(ctx, cfg, task, task_cfg=task_cfg)
             else:
                 HydraConfig.instance().set_config(cfg)
                 ret = run_job(hydra_context=ctx, config=cfg, task_function=task, job_dir_key="hydra.sweep.dir",
@@ -317,3 +319,45 @@ def test_templates_are_copied_by_unpickling_when_that_round_trips():
 
     cfg = OmegaConf.create({"a": OmegaConf.structured(Local), "hydra": {"k": 1}})
     assert _pickled(cfg) is None
+
+
+def test_every_job_of_a_sweep_composed_as_hydra_composes_it():
+    """navexp_local's path for a whole sweep (group and value overrides crossed): the templates made up front
+    (``prepare``, as the launcher does before its workers fork; none composed afterwards), then for every job the
+    job's config and the task's config made beside it (``compose_pair``) give the text of Hydra's own
+    composition (``load_sweep_config``) in ``.hydra/config.yaml`` (resolved or not) and ``.hydra/hydra.yaml``."""
+    import copy
+    import itertools
+
+    from hydra import initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.types import RunMode
+    from omegaconf import OmegaConf, open_dict
+
+    import navexp.app.task  # noqa: F401 - the schemas
+    from hydra_plugins.navexp_launcher._compose import JobComposer
+    from navexp.app.yamldump import to_yaml
+
+    grid = [["experiment=fig14_rule1"], ["env.layout.kind=field"], ["avoider=plain", "avoider=emotional"],
+            ["tracker=pd", "tracker=rbf_rls", "tracker=oracle"], ["rule1=true", "rule1=false"], ["seed=3"]]
+    batch = [list(job) for job in itertools.product(*grid)]
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        cl = GlobalHydra.instance().config_loader()
+        master = cl.load_configuration("config", ["hydra.sweep.dir=/tmp/x"], RunMode.MULTIRUN)
+        composer = JobComposer(cl, master)
+        composer.prepare(batch)
+        assert composer.full_compositions == 6  # one per (avoider, tracker) choice
+        for job in batch:
+            hydras = cl.load_sweep_config(master, list(job))
+            theirs_task = copy.deepcopy(hydras)  # as run_job makes the task's config
+            with open_dict(theirs_task):
+                del theirs_task["hydra"]
+            cfg, task = composer.compose_pair(job)
+            assert task is not None
+            for resolve in (False, True):
+                assert to_yaml(task, resolve=resolve) == to_yaml(theirs_task, resolve=resolve), job
+            # (hydra.yaml is written unresolved: the node resolves only once the job's output folder is set)
+            assert to_yaml(OmegaConf.masked_copy(cfg, ["hydra"])) == to_yaml(OmegaConf.masked_copy(hydras, ["hydra"]))
+            assert type(OmegaConf.to_object(task)) is type(OmegaConf.to_object(theirs_task))
+            assert OmegaConf.is_struct(task) == OmegaConf.is_struct(theirs_task)
+        assert composer.full_compositions == 6  # no job composed from scratch
