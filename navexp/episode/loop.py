@@ -9,7 +9,6 @@ I/O layer, ``navexp.log``); this module does no file I/O of its own.
 from __future__ import annotations
 
 import copy
-
 import math
 import time
 from dataclasses import dataclass, field
@@ -135,10 +134,11 @@ def layout_obstacles(env, path) -> list:
         return []
     from navexp.scenario.layouts import random_layout  # noqa: PLC0415
 
-    if env.layout.seed is None:  # a fresh draw each time: nothing to reuse
-        return random_layout(np.random.default_rng(None), env.layout.kind, path, env.bounds, env.robot.radius)
+    seed = env.layout.seed
+    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool):  # None (a fresh draw each time) or other
+        return random_layout(np.random.default_rng(seed), env.layout.kind, path, env.bounds, env.robot.radius)
     p = np.ascontiguousarray(path, dtype=float)
-    key = (int(env.layout.seed), str(env.layout.kind), p.shape, p.tobytes(), tuple(float(b) for b in env.bounds),
+    key = (int(seed), str(env.layout.kind), p.shape, p.tobytes(), tuple(float(b) for b in env.bounds),
            float(env.robot.radius))
     hit = _LAYOUTS.get(key)
     if hit is None:  # a sweep's runs share a few layouts: each drawn once per process (~10 ms a field)
