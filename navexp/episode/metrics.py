@@ -102,22 +102,48 @@ class _Column:
             if self.k == self.spill_at:
                 if self.fh is None and not self._open():
                     continue  # no temporary file: the column stays in memory (and grows)
-                self.fh.write(memoryview(self.mem))
+                if not self._spill():
+                    continue  # the file refused a write (a full TMPDIR): the column is in memory again
                 self.n_file += self.k
                 self.k = 0
+
+    def _spill(self) -> bool:
+        """Append the in-memory block to the file (unbuffered: a value is either in the file or in memory, never
+        in a buffer that failed to flush). On an OSError the file's values are read back into memory and the
+        column stays there (a warning says so): the run goes on as it would have without a spill."""
+        view = memoryview(self.mem)[:self.k].cast("B")
+        try:
+            done = 0
+            while done < len(view):
+                n = self.fh.write(view[done:])
+                if not n:
+                    raise OSError("metrics spill file: write returned 0")
+                done += n
+            return True
+        except OSError as e:
+            back = self.read(0, self.n_file) if self.n_file else np.zeros(0)  # (the complete earlier blocks)
+            self.mem = np.concatenate([back, self.mem[:self.k]])
+            self.k, self.n_file = len(self.mem), 0
+            self.close()
+            self._no_file(e)
+            return False
+
+    def _no_file(self, e: OSError) -> None:
+        import tempfile  # noqa: PLC0415
+        import warnings  # noqa: PLC0415
+
+        warnings.warn(f"metrics: no temporary file ({e}; TMPDIR={tempfile.gettempdir()}): the run's per-step "
+                      "columns stay in memory, 8 bytes per step each", RuntimeWarning, stacklevel=4)
+        self.spill_at = 1 << 62  # every value in memory from here on (n_file is 0)
 
     def _open(self) -> bool:
         import tempfile  # noqa: PLC0415
 
         try:
-            self.fh = tempfile.TemporaryFile(prefix="navexp-metrics-")
+            self.fh = tempfile.TemporaryFile(prefix="navexp-metrics-", buffering=0)
             return True
         except OSError as e:
-            import warnings  # noqa: PLC0415
-
-            warnings.warn(f"metrics: no temporary file ({e}; TMPDIR={tempfile.gettempdir()}): the run's per-step "
-                          "columns stay in memory, 8 bytes per step each", RuntimeWarning, stacklevel=3)
-            self.spill_at = 1 << 62  # (only a column that never spilled gets here: n_file is 0)
+            self._no_file(e)
             return False
 
     def read(self, lo: int, n: int) -> np.ndarray:
@@ -126,8 +152,9 @@ class _Column:
             return np.zeros(0)
         parts = []
         if lo < self.n_file:
+            if self.fh is None:
+                raise RuntimeError("metrics: a spilled column read after close()")
             m = min(n, self.n_file - lo)
-            self.fh.flush()
             raw = os.pread(self.fh.fileno(), 8 * m, 8 * lo)
             if len(raw) != 8 * m:
                 raise OSError("metrics spill file: short read")

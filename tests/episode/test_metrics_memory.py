@@ -60,6 +60,53 @@ def test_a_column_without_a_temporary_file_stays_in_memory_with_a_warning(monkey
     assert col.fh is None and len(col) == len(a) and col.sum() == np.add.reduce(a)
 
 
+
+@pytest.mark.parametrize("fail_after", [0, 3])
+def test_a_full_temporary_folder_mid_run_keeps_the_column_exact_in_memory(monkeypatch, fail_after):
+    """A spill write that fails (ENOSPC after ``fail_after`` good blocks, and a short write before it) is not the
+    run's end: the file's values come back into memory, a warning says so, the sum is still numpy's."""
+    import errno
+    import tempfile
+
+    real = tempfile.TemporaryFile
+
+    class Full:
+        def __init__(self, *a, **k):
+            self.f, self.calls = real(*a, **k), 0
+
+        def write(self, b):
+            self.calls += 1
+            if self.calls > 2 * fail_after:
+                raise OSError(errno.ENOSPC, "No space left on device")
+            b = bytes(b)  # short writes: every block takes two calls (half, then the rest)
+            return self.f.write(b[: len(b) // 2] if self.calls % 2 else b)
+
+        def fileno(self):
+            return self.f.fileno()
+
+        def close(self):
+            self.f.close()
+
+    made = []
+    monkeypatch.setattr(tempfile, "TemporaryFile", lambda *a, **k: made.append(Full(*a, **k)) or made[-1])
+    a = np.random.default_rng(4).lognormal(0.0, 4.0, size=5001)
+    col = M._Column(128)
+    with pytest.warns(RuntimeWarning, match="No space left"):
+        for lo in range(0, len(a), 77):
+            col.add(a[lo:lo + 77])
+    assert made[0].calls == 2 * fail_after + 1  # fail_after whole blocks were in the file when it filled up
+    assert col.fh is None and col.n_file == 0 and len(col) == len(a)
+    assert np.array_equal(col.read(0, len(a)), a) and col.sum() == np.add.reduce(a)
+
+
+def test_a_spilled_column_read_after_close_says_so():
+    col = M._Column(128)
+    col.add(np.arange(1000.0))
+    col.close()
+    with pytest.raises(RuntimeError, match="after close"):
+        col.sum()
+
+
 T0 = 0.005
 TC = 3.0  # the mass change (s)
 VERTICES = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])  # heading jumps at 10 s and 20 s (v_r 0.1)

@@ -6,6 +6,7 @@ from pathlib import Path
 import pytest
 
 from testkit import name_dispatches
+import navexp.config.variants  # noqa: F401 - registers every in-tree variant (the test alone must see them all)
 from navexp.config.budget import estimate
 from navexp.config.schema import Config
 from navexp.base.compiled_form import CompiledForm
@@ -46,6 +47,9 @@ def test_a_loops_compiled_form_is_its_own_class_s():
     assert PDLoop(conf).compiled_form() == CompiledForm("pd", (3.0, 0.25))
     fel = FELLoop(conf, 0.005)
     form = fel.compiled_form()
+    from navexp.episode.compiled import AVAILABLE
+
+    assert fel.fused == AVAILABLE  # numba on: the fused nets (the CI's case), so the next line checks a form
     assert (form and form.kind) == ("fel" if fel.fused else None)  # the fused numba nets only
     assert FELLoop(conf, 0.005, fused=False).compiled_form() is None  # the per-net reference path: general
 
