@@ -504,6 +504,24 @@ def _mirror_trial_once(trial: dict, job_dir: Path, sweep_dir: Optional[str], uri
     return rid
 
 
+def _reparent(trial: dict, job_dir: Path, rid: str, uri: str, experiment: str, timeout_s: float) -> str:
+    """After a rerun of a trial (a new attempt, some episodes skipped as finished): the runs of its episodes
+    mirrored earlier are put under the new trial run, and the trial's earlier runs are tagged
+    ``navexp.superseded_by``, so the trial's episodes are never split between two parents."""
+    client = _client(uri, timeout_s)
+    exp_id = _experiment_id(client, experiment, uri)
+    for r in trial["runs"]:
+        s = _read_summary(job_dir / str(r.get("dir"))) or {}
+        ep = (s.get("tracking") or {}).get("run_id")
+        if ep:
+            client.set_tag(ep, "mlflow.parentRunId", rid)
+    for old in _search_tag(client, exp_id, "job_dir", str(job_dir)):
+        if (old.info.run_id != rid and old.data.tags.get("navexp.kind") == "trial"
+                and "navexp.superseded_by" not in old.data.tags):
+            client.set_tag(old.info.run_id, "navexp.superseded_by", rid)
+    return rid
+
+
 def mirror_trial(job_dir: Path, uri: str, experiment: str, log_mcap: bool = False, timeout_s: float = 10.0,
                  sweep_dir: Optional[str] = None, bundle: Optional[str] = None) -> Optional[dict]:
     """Mirror a job that ran several episodes (``trial.json``, no summary of its own): one MLflow run for the
@@ -538,6 +556,11 @@ def mirror_trial(job_dir: Path, uri: str, experiment: str, log_mcap: bool = Fals
                     if ep["status"] != "mirrored" and not note.get("error"):
                         note["error"] = f"episode {r.get('dir')}: {ep.get('error')}"
             note["episodes"] = counts
+            if counts["unchanged"]:  # episodes mirrored by an earlier attempt of this trial: under this one now
+                _, err = _with_retries(lambda: _reparent(trial, job_dir, rid, uri, experiment, timeout_s),
+                                       sweep_dir, uri, job_dir, timeout_s)
+                if err and not note.get("error"):
+                    note["error"] = f"re-parenting the episodes mirrored earlier: {err}"
             if counts["failed"] or counts["skipped"]:
                 note["status"] = "partial"
     trial["tracking"] = note

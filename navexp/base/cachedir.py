@@ -54,14 +54,29 @@ def kernel_sources_digest(root: Path | None = None) -> str:
 
 def _prune(parent: Path, keep: Path) -> None:
     """Remove the digest folders beside ``keep`` whose last use (modification time) is older than
-    :data:`PRUNE_AFTER_DAYS`; best effort (another process may be using or removing one)."""
+    :data:`PRUNE_AFTER_DAYS`; best effort. A folder is first renamed away (atomic: a process starting with that
+    digest then makes a fresh one instead of loading from a folder being deleted), its time checked again, and
+    only then removed (put back if it was used in between)."""
     cutoff = time.time() - PRUNE_AFTER_DAYS * 86400
     try:
-        for d in parent.iterdir():
-            if d != keep and d.is_dir() and not d.is_symlink() and len(d.name) == 16 and d.stat().st_mtime < cutoff:
-                shutil.rmtree(d, ignore_errors=True)
+        entries = list(parent.iterdir())
     except OSError:
-        pass
+        return
+    for d in entries:
+        name = d.name
+        if d == keep or len(name) != 16 or any(c not in "0123456789abcdef" for c in name):
+            continue
+        try:
+            if d.is_symlink() or not d.is_dir() or d.stat().st_mtime >= cutoff:
+                continue
+            trash = parent / f".{name}.{os.getpid()}.old"
+            os.rename(d, trash)
+            if trash.stat().st_mtime >= cutoff:  # used between the check and the rename: put back
+                os.rename(trash, d)
+                continue
+            shutil.rmtree(trash, ignore_errors=True)
+        except OSError:
+            continue
 
 
 def setup_numba_cache() -> str:

@@ -240,3 +240,19 @@ def test_a_trial_of_several_episodes_is_one_parent_run_with_its_episodes_nested(
     r = cli(*args[:-1], f"hydra.sweep.dir={sweep}", "hydra/launcher=basic", timeout=600)
     assert r.returncode == 0, r.stderr
     assert len(experiment_runs(server, name)) == 6  # the rerun found the same trials: no run added
+    # one episode rerun (its summary gone): a new trial run, and both episodes under it, never split
+    folder, t = sorted(trials.items())[0]
+    gone, kept = (sweep / folder / ep["dir"] for ep in t["runs"])
+    (gone / "summary.json").unlink()
+    r = cli(*args[:-1], f"hydra.sweep.dir={sweep}", "hydra/launcher=basic", timeout=600)
+    assert r.returncode == 0, r.stderr
+    t2 = json.loads((sweep / folder / "trial.json").read_text())
+    new_parent = t2["tracking"]["run_id"]
+    assert new_parent != t["tracking"]["run_id"] and t2["tracking"]["episodes"] == {
+        "mirrored": 1, "failed": 0, "skipped": 0, "unchanged": 1}, t2["tracking"]
+    runs = {run.info.run_id: run for run in experiment_runs(server, name)}
+    assert len(runs) == 6 + 2  # the new trial run and the rerun episode's run
+    for ep in (gone, kept):
+        ep_run = json.loads((ep / "summary.json").read_text())["tracking"]["run_id"]
+        assert runs[ep_run].data.tags["mlflow.parentRunId"] == new_parent
+    assert runs[t["tracking"]["run_id"]].data.tags["navexp.superseded_by"] == new_parent
