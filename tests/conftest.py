@@ -9,11 +9,19 @@ import pytest
 
 REPO = Path(__file__).resolve().parent.parent
 
-# numba's cache of compiled kernels stays the user's (<user cache>/numba, navexp.base.cachedir), fixed here before
-# XDG_CACHE_HOME moves: the kernels compile once, not once per test session
-os.environ.setdefault("NUMBA_CACHE_DIR", os.path.join(os.environ.get("XDG_CACHE_HOME", "")
-                                                      if os.path.isabs(os.environ.get("XDG_CACHE_HOME", ""))
-                                                      else os.path.expanduser("~/.cache"), "navexp", "numba"))
+# The stop signals as a terminal delivers them: a session started in the background of a non-interactive shell
+# (`cmd &` ignores SIGINT) or under nohup (SIGHUP ignored) would pass those ignored dispositions to every run
+# the tests start, and navexp, by design, leaves an ignored signal ignored (docs/running.md#run-signal-table).
+import signal as _signal  # noqa: E402
+
+if _signal.getsignal(_signal.SIGINT) == _signal.SIG_IGN:
+    _signal.signal(_signal.SIGINT, _signal.default_int_handler)
+if _signal.getsignal(_signal.SIGHUP) == _signal.SIG_IGN:
+    _signal.signal(_signal.SIGHUP, _signal.SIG_DFL)
+# numba's cache of compiled kernels stays the user's (<user cache>/numba/<digest of the kernels' sources>, set by
+# `import navexp`, navexp.base.cachedir), fixed here before XDG_CACHE_HOME moves: the kernels compile once per
+# version, not once per test session, and never load another version's callees
+import navexp  # noqa: F401,E402
 # The planner cache defaults to $XDG_CACHE_HOME/navexp: the tests (and the runs they start) share one of
 # their own, never the user's.
 os.environ["XDG_CACHE_HOME"] = tempfile.mkdtemp(prefix="navexp-test-xdg-cache-")

@@ -28,9 +28,21 @@ def _wait_gone(p: subprocess.Popen, t_sig: float):
     return time.monotonic() - t_sig, out, err
 
 
+@pytest.fixture(scope="module")
+def training_kernels_compiled(tmp_path_factory):
+    """A short training run first, so that numba's cache (shared with the subprocess through NUMBA_CACHE_DIR)
+    holds the training kernels: the signal below must land in the training, not in their first compilation
+    (tens of seconds on a fresh cache), which no poll interrupts."""
+    d = tmp_path_factory.mktemp("warm")
+    r = subprocess.run([sys.executable, "-m", "navexp.run", "planner.max_epochs=3", "cache_dir=null",
+                        "env.t_max_s=0.01", "log.enabled=false", f"hydra.run.dir={d / 'run'}"], cwd=d,
+                       capture_output=True, text=True, timeout=600, env=dict(os.environ, HYDRA_FULL_ERROR="0"))
+    assert r.returncode == 0, r.stderr[-2000:]
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
-def test_signal_during_planner_training_ends_the_run_interrupted(tmp_path, sig):
+def test_signal_during_planner_training_ends_the_run_interrupted(tmp_path, sig, training_kernels_compiled):
     run = tmp_path / "run"
     # hours of training on purpose: the budget (which refuses runs estimated above 1 h) is raised to let it start
     cmd = [sys.executable, "-m", "navexp.run", "planner.max_epochs=10000000", "planner.mse_goal=1e-300",

@@ -126,7 +126,9 @@ def test_collision_and_timeout_are_results_exit_0(cli):
 
 
 # -- issue 18 item 1: Ctrl-C / SIGTERM stop a sweep ----------------------------------------------------------
-SLOW_RUN = ["tracker.v_r=0.0002", "env.t_max_s=120"]  # 24,000 steps: still running when signalled
+# 240,000 steps: still running when signalled (24,000 ran in under a second on the compiled period, so a job
+# could finish between "two jobs running" and the signal)
+SLOW_RUN = ["tracker.v_r=0.0002", "env.t_max_s=1200"]
 
 
 def _running_jobs(sweep: Path):
