@@ -16,9 +16,11 @@ from dataclasses import dataclass
 __all__ = ["BudgetConf", "estimate", "check"]
 
 #: upper estimate of the streamed metrics' memory per step (navexp.episode.metrics.MetricsStream; the run layer
-#: keeps no trace): it holds t, error, step length and the kept lateral/along errors (<= 40 B; 25 B/step measured
-#: on a mixed synthetic trace), and ``result`` adds whole-array temporaries (error², cumulative sums, rolling RMS,
-#: masks): 90 B/step peak measured (tracemalloc, 1 M steps)
+#: keeps no trace): measured at 90 B/step peak (tracemalloc, 1 M steps) before the metrics' columns spilled to a
+#: temporary file. Since then a column holds at most 65,536 values in memory (navexp.episode.metrics._Column; peak
+#: RSS flat from 10^4 to 10^6 steps, docs/benchmarks.md) and the rest, ~32 B/step, goes to disk, so this figure
+#: overestimates a long run's memory. Kept as the conservative bound: with the defaults the time budget refuses a
+#: run (S_PER_STEP x steps > budget.time_s at 6e7 steps) before this one would (8 GiB at 8.9e7 steps).
 BYTES_PER_STEP = 96
 BYTES_PER_REF_SAMPLE = 2 * 6 * 8  # x, y, theta, v, cumulative arc... per reference sample, and a copy
 BYTES_PER_GRID_CELL = 30  # boolean map, float64 distance temporaries, int32 labels (reachability, seed grids)
