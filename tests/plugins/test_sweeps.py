@@ -126,9 +126,11 @@ def test_collision_and_timeout_are_results_exit_0(cli):
 
 
 # -- issue 18 item 1: Ctrl-C / SIGTERM stop a sweep ----------------------------------------------------------
-# 240,000 steps: still running when signalled (24,000 ran in under a second on the compiled period, so a job
-# could finish between "two jobs running" and the signal)
-SLOW_RUN = ["tracker.v_r=0.0002", "env.t_max_s=1200"]
+# 60,000 steps, ~4 s of CPU with the log (24,000 ran in under a second on the compiled period, so a job could
+# finish between "two jobs running" and the signal; the 0.1 s poll sees both jobs running within ~0.3 s of their
+# start). Three jobs: two running and one not started when signalled, so the rerun has both kinds to complete
+# and costs 3 runs, not 5 of 240,000 steps (that made these two tests 230 s each under load).
+SLOW_RUN = ["tracker.v_r=0.0002", "env.t_max_s=300"]
 
 
 def _running_jobs(sweep: Path):
@@ -148,7 +150,7 @@ def _running_jobs(sweep: Path):
                          ids=["ctrl-c-to-group", "sigterm-to-parent"])
 def test_signal_stops_the_sweep_and_a_rerun_completes_it(tmp_path, sig, to_group):
     sweep = tmp_path / "sweep"
-    args = ["-m", *SHORT, *SLOW_RUN, "seed=range(5)", "hydra.launcher.n_jobs=2", f"hydra.sweep.dir={sweep}"]
+    args = ["-m", *SHORT, *SLOW_RUN, "seed=range(3)", "hydra.launcher.n_jobs=2", f"hydra.sweep.dir={sweep}"]
     p = subprocess.Popen([sys.executable, "-m", "navexp.run", *args], cwd=tmp_path, stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
@@ -177,12 +179,12 @@ def test_signal_stops_the_sweep_and_a_rerun_completes_it(tmp_path, sig, to_group
         assert counts["/state"] == s["steps"] > 0
     assert len(started) == 2  # no new job started after the signal
     assert f"navexp sweep stopped by {signal.Signals(sig).name}" in out
-    assert "2 interrupted, 3 not started" in out, out
-    # the rerun completes the rest (the interrupted two and the three never started)
+    assert "2 interrupted, 1 not started" in out, out
+    # the rerun completes the rest (the interrupted two and the one never started)
     r = run_cli([a for a in args], tmp_path, timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
     final = {p.parent.name: json.loads(p.read_text()) for p in sweep.glob("*/summary.json")}
-    assert len(final) == 5 and all(s["finished"] and s["status"] == "timeout" for s in final.values())
+    assert len(final) == 3 and all(s["finished"] and s["status"] == "timeout" for s in final.values())
 
 
 @pytest.mark.slow
