@@ -41,6 +41,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--no-components", action="store_true", help="skip the breakdown and the scaling tables")
+    ap.add_argument("--unthreaded", action="store_true",
+                    help="the sink without its writer thread (chunks written between blocks, as before)")
     ap.add_argument("overrides", nargs="*")
     a = ap.parse_args()
     import numpy as np
@@ -67,7 +69,8 @@ def main():
     def episode(log, one_step=False):
         c = fresh(one_step)
         with tempfile.TemporaryDirectory() as tmp:
-            sink = McapSink(os.path.join(tmp, "run.mcap"), "x: 1\n", {}, c.log.viz_every, c.log.chunk_size) if log else None
+            sink = (McapSink(os.path.join(tmp, "run.mcap"), "x: 1\n", {}, c.log.viz_every, c.log.chunk_size,
+                             **({"threaded": False} if a.unthreaded else {})) if log else None)
             t0, c0 = time.perf_counter(), time.process_time()
             res = run_episode(c, np.random.default_rng(c.seed), sink=sink, planner_cache=PlannerCache(cache))
             if sink is not None:

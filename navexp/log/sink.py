@@ -26,7 +26,9 @@ steps is encoded in one vectorised operation; any protobuf reader decodes
 them with the schema embedded in the file. With numba, :func:`navexp.log.encode_kernel.encode_block` writes a
 block's records (``/state``, ``/tf``, ``/reference/pose``, ``/sensors``) in one compiled call, the same bytes
 as the general encoder, into chunks of :data:`BATCH_BYTES` or :data:`BATCH_SECONDS` of wall time
-(docs/outputs.md#out-log-encoding).
+(docs/outputs.md#out-log-encoding). A chunk of the fast path is checksummed, compressed and written by the sink's
+writer thread while the episode computes the next blocks (one chunk in flight at most, drained at ``end`` and
+``close``, its errors raised in the caller's thread; docs/outputs.md#out-log-thread).
 """
 from __future__ import annotations
 
@@ -35,6 +37,7 @@ import math
 import os
 import struct
 import time
+from concurrent.futures import ThreadPoolExecutor
 from typing import Optional
 
 import numpy as np
@@ -178,7 +181,7 @@ class McapSink:
     def __init__(self, path: str, config_yaml: str, metadata: dict, viz_every: int = 10,
                  chunk_size: int = 16384, extra_metadata: Optional[dict] = None, fast: Optional[bool] = None,
                  batch_bytes: int = BATCH_BYTES, batch_seconds: float = BATCH_SECONDS, zstd_level: int = ZSTD_LEVEL,
-                 compression: str = "zstd"):
+                 compression: str = "zstd", threaded: Optional[bool] = None):
         self.path = path
         # the compiled encoder of a block's records (navexp.log.encode_kernel) when numba is there; the same bytes
         self.fast = encode_kernel.AVAILABLE if fast is None else bool(fast)
@@ -213,12 +216,21 @@ class McapSink:
         self._pend_since = 0.0
         self._chans = None
         self._shade = np.full(5, np.nan)
+        # the fast path's writer thread (``threaded``; by default when this process may run on two CPUs): the chunk
+        # it is writing (a Future), the other buffer set (the pending chunk's records and index arrays are
+        # double-buffered), the first error it raised
+        if threaded is None:
+            threaded = len(os.sched_getaffinity(0)) > 1 if hasattr(os, "sched_getaffinity") else True
+        self._pool = (ThreadPoolExecutor(max_workers=1, thread_name_prefix="navexp-log")
+                      if self.fast and threaded else None)
+        self._inflight = self._spare = self._failed = None
 
     # -- helpers ---------------------------------------------------------------
     def _channel(self, topic, msg):
         ch = self._channels.get(topic)
         if ch is None:
             name = type(msg).DESCRIPTOR.full_name
+            self.drain()  # the writer thread is done with the writer: register in this thread
             sid = self._schemas.get(name)
             if sid is None:  # one Schema record per message type (/robot, /obstacles, /sensors share one)
                 fds = build_file_descriptor_set(type(msg))
@@ -422,21 +434,49 @@ class McapSink:
             self._flush_pending()
 
     def _flush_pending(self):
-        """Write the pending records (:meth:`_write_fast`) as one chunk, handed to the OS."""
+        """Write the pending records (:meth:`_write_fast`) as one chunk, handed to the OS; with the writer thread,
+        hand them to it (after the chunk before is written) and go on in the other buffer set."""
         cnt = self._cnt
         if not cnt[0]:
             return
+        if self._pool is not None:
+            self.drain()  # the chunk before is written, its buffers free again (or its error raised here)
         m, ms = int(cnt[2]), int(cnt[3])
         chans = self._chans.tolist()
         index = {chans[1]: self._viz_idx[0, :m], chans[2]: self._viz_idx[1, :m], chans[3]: self._viz_idx[2, :ms]}
         if self._pend_ex:
             index[self._channels["/obstacles"]] = np.concatenate(self._pend_ex)
         index[chans[0]] = self._st_idx[:int(cnt[1])]
-        self._w.add_records(self._pend[:int(cnt[0])], index)
-        self._w.flush_chunk()  # the writer holds no reference to the buffers after this: they are reused
+        if self._pool is None:
+            self._write_chunk(self._pend[:int(cnt[0])], index)
+        else:
+            self._inflight = self._pool.submit(self._write_chunk, self._pend[:int(cnt[0])], index)
+            cur = (self._pend, self._pend_words, self._st_idx, self._viz_idx)
+            self._pend, self._pend_words, self._st_idx, self._viz_idx = self._spare or (None,) * 4
+            self._spare = cur  # reused once this chunk is written (the next flush waits for it)
         cnt[:] = 0
         self._sen_counted = 0
         self._pend_ex = []
+
+    def _write_chunk(self, records, index):
+        """One chunk of the fast path (in the writer thread when there is one): the writer holds no reference to
+        the buffers after this, so they are reused."""
+        self._w.add_records(records, index)
+        self._w.flush_chunk()
+
+    def drain(self):
+        """Wait until the writer thread has written the chunk it holds; raise its error in this thread (again at
+        every later call: after a failed write the file gets no more chunks, salvage reads what it has)."""
+        if self._failed is not None:
+            raise self._failed
+        f = self._inflight
+        if f is None:
+            return
+        exc = f.exception()  # waits (interrupted here, the chunk stays in flight: close waits for it)
+        self._inflight = None
+        if exc is not None:
+            self._failed = exc
+            raise exc
 
     @staticmethod
     def _record(ch: int, ns: int, data: bytes) -> bytes:
@@ -491,6 +531,7 @@ class McapSink:
 
     def end(self, result):
         self._flush_pending()
+        self.drain()
         final = getattr(result, "final", None)
         if final is not None:  # the state after the last step, same schema (navexp issue 11)
             if self._final_ch is None:
@@ -508,8 +549,13 @@ class McapSink:
         self._closed = True
         try:
             self._flush_pending()
+            self.drain()
             self._w.finish()
         finally:
-            self._fh.flush()
-            os.fsync(self._fh.fileno())
-            self._fh.close()
+            try:
+                if self._pool is not None:  # joined on every path: no chunk is written after the file is closed
+                    self._pool.shutdown(wait=True)
+            finally:
+                self._fh.flush()
+                os.fsync(self._fh.fileno())
+                self._fh.close()

@@ -174,15 +174,20 @@ def _state_messages_so_far(data):
     return n
 
 
-def test_a_block_is_on_disk_within_the_bound(tmp_path):
+@pytest.mark.parametrize("threaded", [False, True])
+def test_a_block_is_on_disk_within_the_bound(tmp_path, threaded):
     """What a killed run loses: the first block is a chunk at once; with batch_seconds=0 every block is; a
-    stream reader (no summary, as salvage sees a killed run's file) reads them before close."""
+    stream reader (no summary, as salvage sees a killed run's file) reads them before close (with the writer
+    thread once it has written the chunk it was handed: ``drain``)."""
     blocks, _ = _blocks(np.random.default_rng(5), 400, 80, 0.005)
     path = tmp_path / "k.mcap"
     for batch_seconds, after in ((10.0, [80, 80, 80]), (0.0, [80, 160, 240])):
-        sink = McapSink(str(path), "x: 1\n", {}, 20, 16384, fast=True, batch_seconds=batch_seconds)
+        sink = McapSink(str(path), "x: 1\n", {}, 20, 16384, fast=True, batch_seconds=batch_seconds,
+                        threaded=threaded)
         sink.begin({"world": _world(False), "reference": None, "path": np.zeros((2, 2)), "plan": {}, "T0": 0.005})
         for b, n_state in zip(blocks, after):
             sink.write(b)
+            if threaded:
+                sink.drain()
             assert _state_messages_so_far(path.read_bytes()) == n_state
         sink.close()
