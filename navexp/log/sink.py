@@ -172,6 +172,18 @@ BATCH_BYTES = 256 * 1024
 #: ... or once its first block is this old in wall time (what a killed run can lose at most)
 BATCH_SECONDS = 0.25
 _NO_INT = np.zeros(0, dtype=np.int64)
+
+
+def free_cpu() -> bool:
+    """Whether the sink's writer thread would have a CPU of its own: this process may run on two CPUs or more and
+    the 1-minute load average leaves one idle (in a sweep whose workers fill the cores it does not; there the
+    thread would only add its hand-offs: docs/outputs.md#out-log-thread)."""
+    try:
+        n = len(os.sched_getaffinity(0))
+        return n > 1 and os.getloadavg()[0] <= n - 1
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        return False
+
 _NO_BYTES = np.zeros(0, dtype=np.uint8)
 
 
@@ -216,11 +228,11 @@ class McapSink:
         self._pend_since = 0.0
         self._chans = None
         self._shade = np.full(5, np.nan)
-        # the fast path's writer thread (``threaded``; by default when this process may run on two CPUs): the chunk
-        # it is writing (a Future), the other buffer set (the pending chunk's records and index arrays are
+        # the fast path's writer thread (``threaded``; by default when a CPU is free for it): the chunk it is
+        # writing (a Future), the other buffer set (the pending chunk's records and index arrays are
         # double-buffered), the first error it raised
         if threaded is None:
-            threaded = len(os.sched_getaffinity(0)) > 1 if hasattr(os, "sched_getaffinity") else True
+            threaded = free_cpu()
         self._pool = (ThreadPoolExecutor(max_workers=1, thread_name_prefix="navexp-log")
                       if self.fast and threaded else None)
         self._inflight = self._spare = self._failed = None

@@ -30,15 +30,16 @@ def _log_threads():
     return [t for t in threading.enumerate() if t.name.startswith("navexp-log")]
 
 
-@pytest.mark.parametrize("batch_bytes", [40_000, 256 * 1024])
-def test_the_threaded_file_is_the_unthreaded_file_byte_for_byte(tmp_path, batch_bytes):
+@pytest.mark.parametrize("batch_bytes, moving", [(40_000, False), (256 * 1024, True)])
+def test_the_threaded_file_is_the_unthreaded_file_byte_for_byte(tmp_path, batch_bytes, moving):
     """Chunks cut by size only (batch_seconds infinite): several chunks of several blocks each, so both buffer
-    sets are filled, handed over and reused."""
+    sets are filled, handed over and reused; with moving obstacles (their records built in Python in the caller's
+    thread between the kernel's)."""
     blocks, _ = _blocks(np.random.default_rng(11), 3000, 80, 0.005)
     files = {}
     for threaded in (False, True):
         path = tmp_path / f"t{int(threaded)}.mcap"
-        sink = _open(path, threaded=threaded, batch_bytes=batch_bytes, batch_seconds=math.inf)
+        sink = _open(path, moving, threaded=threaded, batch_bytes=batch_bytes, batch_seconds=math.inf)
         for b in blocks:
             sink.write(b)
         sink.end(type("R", (), {"status": "ok", "reason": "", "steps": 3000, "final": blocks[-1][-1:]})())
@@ -69,7 +70,7 @@ class _FailingFile:
 def test_a_failed_write_in_the_thread_is_raised_in_the_caller(tmp_path):
     blocks, _ = _blocks(np.random.default_rng(12), 2000, 80, 0.005)
     path = tmp_path / "f.mcap"
-    sink = _open(path, batch_bytes=40_000, batch_seconds=math.inf)
+    sink = _open(path, threaded=True, batch_bytes=40_000, batch_seconds=math.inf)
     start = sink._w._pos  # the header, schema, channel and metadata records
     sink._w._fh = _FailingFile(sink._fh, 200_000)  # room for a few chunks
     with pytest.raises(OSError, match="No space left"):
@@ -85,3 +86,15 @@ def test_a_failed_write_in_the_thread_is_raised_in_the_caller(tmp_path):
     assert len(data) == written  # nothing written after the failure (no chunk, no summary)
     n = _state_messages_so_far(data)  # the chunks before it are whole: the first block and 40 kB chunks
     assert 80 < n < 2000 and (n - 80) % 80 == 0
+
+
+@pytest.mark.parametrize("cpus, load, expected", [(2, 0.3, True), (2, 1.0, True), (2, 1.5, False), (1, 0.0, False),
+                                                  (8, 6.9, True), (8, 7.2, False)])
+def test_the_thread_by_default_only_with_a_free_cpu(monkeypatch, tmp_path, cpus, load, expected):
+    import navexp.log.sink as sink_mod
+
+    monkeypatch.setattr(sink_mod.os, "sched_getaffinity", lambda pid: set(range(cpus)))
+    monkeypatch.setattr(sink_mod.os, "getloadavg", lambda: (load, 0.0, 0.0))
+    sink = McapSink(str(tmp_path / "d.mcap"), "x: 1\n", {}, 20, 16384, fast=True)
+    assert (sink._pool is not None) == expected
+    sink.close()
