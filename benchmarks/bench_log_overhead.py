@@ -3,14 +3,14 @@
     python benchmarks/bench_log_overhead.py [--rounds N] [overrides ...]
 
 Runs the episode of ``overrides`` (as ``python -m navexp.run``) in-process ``--rounds`` times in each of three
-modes, interleaved in a shuffled order per round: logging off, logging on with the writer thread (the default),
+modes, interleaved in a shuffled order per round: logging off, logging on with the writer thread (``threaded=True``),
 logging on without it (``McapSink(threaded=False)``: every chunk checksummed, compressed and written between two
 blocks). The loop's time is ``run_episode``'s (the sink's ``end`` included, so every chunk is written) minus that
 of the same episode cut to one step (planning with a warm cache, set-up), wall (``perf_counter``) and CPU of
 the whole process (``process_time``: the writer thread included) and of the main thread alone (``thread_time``:
-what the loop's wall time is when the writer thread has a core of its own and nothing else runs). The sink's ``close`` (summary, ``fsync``) is
-timed apart: it is waiting on the disk, once per run. Prints median and best per mode, the ratios on / off and
-the load (docs/benchmarks.md#bench-log-thread).
+what the loop's wall time is when the writer thread has a core of its own and nothing else runs). The sink's
+``close`` (summary, ``fsync``) is timed apart: it is waiting on the disk, once per run. Prints median and best
+per mode, the ratios on / off and the load (docs/benchmarks.md#bench-log-thread).
 """
 import argparse
 import os
@@ -83,7 +83,8 @@ def main():
     print("µs per step of the loop (median, best); close: ms per run (median)")
     print(f"{'mode':10s} {'wall':>16s} {'CPU, process':>16s} {'CPU, main thread':>18s} {'close':>7s}")
     for m in modes:
-        print(f"{m:10s} {loop(wall, m, med):8.2f}{loop(wall, m, min):8.2f} {loop(cpu, m, med):8.2f}{loop(cpu, m, min):8.2f} "
+        print(f"{m:10s} {loop(wall, m, med):8.2f}{loop(wall, m, min):8.2f} "
+              f"{loop(cpu, m, med):8.2f}{loop(cpu, m, min):8.2f} "
               f"{loop(main_cpu, m, med):9.2f}{loop(main_cpu, m, min):9.2f} {1e3 * med(close[m]):7.2f}")
     for m in ("thread", "nothread"):
         r = [loop(d, m, f) / loop(d, "off", f) for d in (wall, cpu, main_cpu) for f in (med, min)]

@@ -1015,7 +1015,7 @@ if AVAILABLE:
     _sense = _jit(_sense)
     _end_code = _jit(_end_code)
     _goal = _jit(_goal)
-    run_block = _numba.njit(cache=True, error_model="numpy", nogil=True)(run_block)  # the log's writer thread runs beside it
+    run_block = _numba.njit(cache=True, error_model="numpy", nogil=True)(run_block)  # the log's thread runs beside
 
 
 #: what each kind's form holds (floats, ints, state), checked before a run uses it

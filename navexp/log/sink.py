@@ -172,6 +172,7 @@ BATCH_BYTES = 256 * 1024
 #: ... or once its first block is this old in wall time (what a killed run can lose at most)
 BATCH_SECONDS = 0.25
 _NO_INT = np.zeros(0, dtype=np.int64)
+_NO_BYTES = np.zeros(0, dtype=np.uint8)
 
 
 def free_cpu() -> bool:
@@ -183,8 +184,6 @@ def free_cpu() -> bool:
         return n > 1 and os.getloadavg()[0] <= n - 1
     except (AttributeError, OSError):  # pragma: no cover - not Linux
         return False
-
-_NO_BYTES = np.zeros(0, dtype=np.uint8)
 
 
 class McapSink:
