@@ -1,6 +1,6 @@
 """Benchmark: steps/s of the general and the compiled control period per avoider with a compiled form.
 
-    python benchmarks/bench_forms.py [--repeat N] [avoider ...]     # default: emotional_progress apf vfh emotional
+    python benchmarks/bench_forms.py [--repeat N] [avoider ...]     # default: emotional_progress apf vfh dwa emotional
 
 Each avoider drives the baselines bundle's scene (``experiment=baselines_avoiders``, the straight planner so
 that the period, not the plan, is timed; 30 s simulated, logging off). After one warm run (the kernels
@@ -25,7 +25,7 @@ from navexp.episode.loop import run_episode  # noqa: E402
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("avoiders", nargs="*", default=["emotional_progress", "apf", "vfh", "emotional"])
+    ap.add_argument("avoiders", nargs="*", default=["emotional_progress", "apf", "vfh", "dwa", "emotional"])
     a = ap.parse_args()
     cache = PlannerCache(default_cache_dir())
     for av in a.avoiders:

@@ -31,7 +31,9 @@ from typing import Tuple
 import numpy as np
 from numba import njit
 
-from .local import LocalAvoider
+from navexp.base.compiled_form import CompiledForm
+
+from .local import SECTOR_HI, SECTOR_LO, LocalAvoider
 from .params import AVOIDERS
 
 __all__ = ["DWA", "dwa_window", "dwa_choose", "arc_pose"]
@@ -152,6 +154,27 @@ class DWA(LocalAvoider):
         pts = self.points(S, self.params.dwa_arc_points)
         v, w, self.objective, self.admissible = dwa_choose(q.v, q.w, gx, gy, pts, self.consts)
         return v, w
+
+    def _compiled_form(self):
+        """Kind ``"dwa"`` (None until :meth:`bind`: the robot's constants come with the percept): floats the
+        period of :class:`LocalAvoider`, :attr:`consts` (the 18 constants of :func:`dwa_choose`, the same
+        search runs in the kernel), the robot's radius and sensor range, then the sectors' right and left
+        edges (5 each); ints ``from_surface``, ``dwa_arc_points``; state :meth:`LocalAvoider._local_state`
+        and the last solve's objective and number of admissible arcs (NaN, 0 before the first)."""
+        q = self.percept
+        if q is None or getattr(self, "consts", None) is None:
+            return None
+        fl = ((float(self._period),) + tuple(float(x) for x in self.consts) + (float(q.radius), float(q.range_m))
+              + SECTOR_LO + SECTOR_HI)
+        last = (float(getattr(self, "objective", math.nan)), float(getattr(self, "admissible", 0)))
+        return CompiledForm("dwa", fl, (int(bool(q.from_surface)), int(self.params.dwa_arc_points)),
+                            self._local_state() + last)
+
+    def restore_compiled_state(self, state) -> tuple:
+        rest = super().restore_compiled_state(state)
+        if self.solves:
+            self.objective, self.admissible = rest[0], int(rest[1])
+        return rest[2:]
 
 
 AVOIDERS.add("dwa", DWA, summary="dynamic window approach over (v, omega) on the sector readings "

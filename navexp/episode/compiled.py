@@ -3,9 +3,9 @@
 When every device of a run has a compiled form (its class's ``compiled_form()``, a
 :class:`navexp.base.compiled_form.CompiledForm` whose ``kind`` names a step of this kernel: the dispatch is
 on the kind, never on the class) — the paper's vehicles (``emotional``, ``emotional_paper``, ``plain``,
-``nn1``, ``nn2``: kind ``vehicle``), ``emotional_progress``, ``apf``, ``vfh``, or ``none``; the trackers ``pd``,
-``rbf_rls``, ``rbf_rls_paper``, ``rbf_lms`` (the fused numba nets) and ``oracle`` — :func:`run_block` runs
-many control periods in one numba call:
+``nn1``, ``nn2``: kind ``vehicle``), ``emotional_progress``, ``apf``, ``vfh``, ``dwa``, or ``none``; the
+trackers ``pd``, ``rbf_rls``, ``rbf_rls_paper``, ``rbf_lms`` (the fused numba nets) and ``oracle`` —
+:func:`run_block` runs many control periods in one numba call:
 sensing, the mode switch with Rule 1, the goal detector, the avoider, the reference and Kanayama's law (or
 ``terminal=home``) with the limiter and the avoider's lag, the velocity loop with the RBF learners (their
 centre growth and pruning included), the torque bound, the plant's RK4 with its refined sub-steps and the
@@ -17,11 +17,12 @@ next one from the plant's generator, as :class:`navexp.sim.plant.Plant` does), o
 Every operation is the general path's (:mod:`navexp.episode.steps`, :mod:`navexp.tracker.kinematics`,
 :mod:`navexp.avoider.base`, :class:`navexp.sim.world.World`, :class:`navexp.tracker.reference.Reference`) in
 the same order on the same floats, and numba compiles without fastmath, so the trace is bit-identical
-(``tests/episode/test_compiled_period.py``). The one function whose compiled form differs from Python's is
-``math.hypot``: CPython (3.8+) computes it with its own correctly-rounded algorithm, libm's ``hypot`` (what
-numba calls) differs in the last bit for ~0.6 % of inputs; :func:`py_hypot` is CPython's algorithm.
+(``tests/episode/test_compiled_period.py``, ``test_compiled_dwa.py``). The one function whose compiled form
+differs from Python's is ``math.hypot``: CPython (3.8+) computes it with its own correctly-rounded algorithm,
+libm's ``hypot`` (what numba calls) differs in the last bit for ~0.6 % of inputs; :func:`py_hypot` is
+CPython's algorithm.
 
-Anything else (a device without a form or of a kind unknown here: the baselines DWA and ORCA, the
+Anything else (a device without a form or of a kind unknown here: the baseline ORCA, the
 model-based trackers, a user's subclass that declares no form of its own; numba missing or
 ``NUMBA_DISABLE_JIT=1``; ``NAVEXP_PERIOD=general``) runs the general path; :func:`unsupported` says why.
 The form contract: docs/architecture.md#arch-compiled-form.
@@ -87,8 +88,9 @@ N_Q = 25
 # The avoider's compiled form (navexp.base.compiled_form.CompiledForm, packed by the avoider): its floats
 # follow the N_P parameters in fp, its ints the N_Q in ip; its state's vehicle part is fs[F_FRUS:F_VLEFT + 1]
 # and is_[I_AMY], the rest follows the N_F floats of fs. The kernel dispatches on the form's kind:
-AV_VEHICLE, AV_PROGRESS, AV_APF, AV_VFH = 0, 1, 2, 3
-AVOIDER_KINDS = {"vehicle": AV_VEHICLE, "emotional_progress": AV_PROGRESS, "apf": AV_APF, "vfh": AV_VFH}
+AV_VEHICLE, AV_PROGRESS, AV_APF, AV_VFH, AV_DWA = 0, 1, 2, 3, 4  # apf, vfh, dwa (>= AV_APF): LocalAvoider's
+AVOIDER_KINDS = {"vehicle": AV_VEHICLE, "emotional_progress": AV_PROGRESS, "apf": AV_APF, "vfh": AV_VFH,
+                 "dwa": AV_DWA}
 LOOP_KINDS = {"pd": LOOP_PD, "fel": LOOP_FEL, "oracle": LOOP_ORACLE}
 # kind "vehicle" (navexp.avoider.base.Vehicle._vehicle_form): floats
 P_K = N_P  # K (Fig. 6a)
@@ -121,6 +123,17 @@ P_VLO, P_VHI = N_P + 10, N_P + 15  # the sectors' right and left edges, 5 each
 Q_VFSURF, Q_VBINS, Q_VSMOOTH, Q_VSMAX = range(N_Q, N_Q + 4)
 # its state: the vehicle part's slots as apf's, the command (F_ACMDV, F_ACMDW), then
 F_VSTEER, F_VSTART, F_VLEN = range(N_F + 2, N_F + 5)  # the last steering angle, valley (start, length)
+# kind "dwa" (navexp.avoider.dwa.DWA._compiled_form): floats the period, then DWA.consts (the 18 constants of
+# dwa_choose, from P_DC: the window, the robot, the horizon, the objective's weights, the grid), the robot's
+# radius and sensor range, the sectors' right and left edges (5 each)
+P_DPERIOD, P_DC = N_P, N_P + 1
+N_DWA_C = 18
+P_DR = P_DC + 6  # R (DWA.consts[6])
+P_DRADIUS, P_DRANGE = P_DC + N_DWA_C, P_DC + N_DWA_C + 1
+P_DLO, P_DHI = P_DC + N_DWA_C + 2, P_DC + N_DWA_C + 7
+Q_DFSURF, Q_DPOINTS = N_Q, N_Q + 1  # from_surface, dwa_arc_points
+# its state: the vehicle part's slots as apf's, the command (F_ACMDV, F_ACMDW), then
+F_DOBJ, F_DADM = N_F + 2, N_F + 3  # the last solve's objective and number of admissible arcs
 _TAU = 2.0 * math.pi
 
 _RUNAWAY_SPEED = 10.0  # navexp.episode.steps.RUNAWAY_SPEED (checked equal below)
@@ -277,13 +290,51 @@ def _limit_scaled(v_t, w_t, v_lim, w_lim):
     return _pymax(-v_lim, _pymin(v_lim, s * v_t)), _pymax(-w_lim, _pymin(w_lim, s * w_t))
 
 
-def _amygdala(S, fs, is_, fp):
-    """``Vehicle.update_amygdala`` (eqs. 13-14) by one period."""
-    period = fp[P_PERIOD]
-    since = fs[F_SINCE] + fp[P_T0]
+def _due(fs, period, dt):
+    """The rate gate of ``Vehicle.update_amygdala`` and ``LocalAvoider.step``: the time since the last update
+    (``fs[F_SINCE]``) advanced by ``dt``; True when an update is due, the time then restarted with the
+    remainder past the period kept (0 for a period of 0 or after tracking mode's inf)."""
+    since = fs[F_SINCE] + dt
     fs[F_SINCE] = since
     if since >= period * (1.0 - 1e-9):
         fs[F_SINCE] = 0.0 if (period == 0.0 or math.isinf(since)) else since - period
+        return True
+    return False
+
+
+def _goal_local(x, y, th, gx, gy):
+    """``LocalAvoider.goal_local``: the point (gx, gy) in the robot's frame (x ahead, y to the left)."""
+    dx = gx - x
+    dy = gy - y
+    c = math.cos(th)
+    s = math.sin(th)
+    return c * dx + s * dy, -s * dx + c * dy
+
+
+def _hold(v, w, fs, is_):
+    """A local avoider's solve done (``LocalAvoider.step``): the command (v, omega) into its slots; False when
+    it is not finite (the wheel commands are then NaN and run_block returns ``R_AVOIDER``), else the solve
+    counted."""
+    fs[F_ACMDV] = v
+    fs[F_ACMDW] = w
+    if not (math.isfinite(v) and math.isfinite(w)):
+        return False
+    is_[I_AMY] += 1
+    return True
+
+
+def _held_wheels(R, fs):
+    """A local avoider's wheel commands v +- R omega from the command in force."""
+    v = fs[F_ACMDV]
+    w = fs[F_ACMDW]
+    fs[F_VRIGHT] = v + R * w
+    fs[F_VLEFT] = v - R * w
+    return fs[F_VRIGHT], fs[F_VLEFT]
+
+
+def _amygdala(S, fs, is_, fp):
+    """``Vehicle.update_amygdala`` (eqs. 13-14) by one period."""
+    if _due(fs, fp[P_PERIOD], fp[P_T0]):
         wa = P_WA
         s = fp[wa] * S[0] + fp[wa + 1] * S[1] + fp[wa + 2] * S[2] + fp[wa + 3] * S[3] + fp[wa + 4] * S[4]
         f = fp[P_XI1] * s + (1.0 + fp[P_XI2] * s - fp[P_B]) * fs[F_FRUS]  # eq. (13)
@@ -356,14 +407,10 @@ def _progress_amygdala(S, vmg, fs, is_, fp, ip):
     """Kind "emotional_progress": ``EmotionalProgress.update_amygdala`` (eq. 13 with the progress terms,
     eq. 14, the held side) by one period."""
     dt = fp[P_T0]
-    period = fp[P_PERIOD]
-    since = fs[F_SINCE] + dt
-    fs[F_SINCE] = since
     a = _pymin(1.0, dt / fp[P_WIN])
     fs[F_VMG] = fs[F_VMG] + a * (vmg - fs[F_VMG])
     fs[F_SCONT] = 0.0 if _max5(S) > 0.0 else fs[F_SCONT] + dt
-    if since >= period * (1.0 - 1e-9):
-        fs[F_SINCE] = 0.0 if (period == 0.0 or math.isinf(since)) else since - period
+    if _due(fs, fp[P_PERIOD], dt):  # (the gate reads and writes fs[F_SINCE] only: the order above is free)
         wa = P_WA
         s = fp[wa] * S[0] + fp[wa + 1] * S[1] + fp[wa + 2] * S[2] + fp[wa + 3] * S[3] + fp[wa + 4] * S[4]
         u = 1.0 - fs[F_VMG] / fp[P_VPROG]
@@ -462,17 +509,8 @@ def _apf(S, x, y, th, vg_x, vg_y, fs, is_, fp, ip):
     """Kind "apf": ``LocalAvoider.step`` with ``APF._solve`` (``apf_force``: Khatib's attraction and FIRAS
     repulsion from the lit sectors, then v, omega). A command that is not finite is left in the command's
     slots, and the wheel commands NaN (run_block returns ``R_AVOIDER``)."""
-    period = fp[P_APERIOD]
-    since = fs[F_SINCE] + fp[P_T0]
-    fs[F_SINCE] = since
-    if since >= period * (1.0 - 1e-9):
-        fs[F_SINCE] = 0.0 if (period == 0.0 or math.isinf(since)) else since - period
-        dx = vg_x - x  # goal_local
-        dy = vg_y - y
-        c = math.cos(th)
-        s = math.sin(th)
-        gx = c * dx + s * dy
-        gy = -s * dx + c * dy
+    if _due(fs, fp[P_APERIOD], fp[P_T0]):
+        gx, gy = _goal_local(x, y, th, vg_x, vg_y)
         zeta = fp[P_AZETA]
         dstar = fp[P_ADSTAR]
         rho_g = py_hypot(gx, gy)
@@ -502,17 +540,9 @@ def _apf(S, x, y, th, vg_x, vg_y, fs, is_, fp, ip):
         v = _pymin(fp[P_AVMAX], _pymax(0.0, fp[P_AKV] * fx))
         wmax = fp[P_AWMAX]
         w = _pymax(-wmax, _pymin(wmax, fp[P_AKW] * math.atan2(fy, fx)))
-        fs[F_ACMDV] = v
-        fs[F_ACMDW] = w
-        if not (math.isfinite(v) and math.isfinite(w)):
+        if not _hold(v, w, fs, is_):
             return math.nan, math.nan
-        is_[I_AMY] += 1
-    v = fs[F_ACMDV]
-    w = fs[F_ACMDW]
-    R = fp[P_AR]
-    fs[F_VRIGHT] = v + R * w
-    fs[F_VLEFT] = v - R * w
-    return fs[F_VRIGHT], fs[F_VLEFT]
+    return _held_wheels(fp[P_AR], fs)
 
 
 def _wrap(a):
@@ -598,17 +628,8 @@ def _vfh_steer(S, goal_bearing, fp, ip):
 def _vfh(S, x, y, th, vg_x, vg_y, fs, is_, fp, ip):
     """Kind "vfh": ``LocalAvoider.step`` with ``VFH._solve`` (the histogram, its smoothing, the valley nearest
     the goal, v and omega); a command that is not finite as in :func:`_apf`."""
-    period = fp[P_VPERIOD]
-    since = fs[F_SINCE] + fp[P_T0]
-    fs[F_SINCE] = since
-    if since >= period * (1.0 - 1e-9):
-        fs[F_SINCE] = 0.0 if (period == 0.0 or math.isinf(since)) else since - period
-        dx = vg_x - x  # goal_local
-        dy = vg_y - y
-        c = math.cos(th)
-        s = math.sin(th)
-        gx = c * dx + s * dy
-        gy = -s * dx + c * dy
+    if _due(fs, fp[P_VPERIOD], fp[P_T0]):
+        gx, gy = _goal_local(x, y, th, vg_x, vg_y)
         steer, start, length, h0, hl = _vfh_steer(S, math.atan2(gy, gx), fp, ip)
         fs[F_VSTEER] = steer
         fs[F_VSTART] = float(start)
@@ -620,21 +641,54 @@ def _vfh(S, x, y, th, vg_x, vg_y, fs, is_, fp, ip):
         else:
             v = _pymin(fp[P_VVMAX], fp[P_VCRUISE]) * (1.0 - _pymin(_pymax(h0, hl), 1.0)) * \
                 _pymax(0.0, 1.0 - abs(w) / wmax)
-        fs[F_ACMDV] = v
-        fs[F_ACMDW] = w
-        if not (math.isfinite(v) and math.isfinite(w)):
+        if not _hold(v, w, fs, is_):
             return math.nan, math.nan
-        is_[I_AMY] += 1
-    v = fs[F_ACMDV]
-    w = fs[F_ACMDW]
-    R = fp[P_VR_]
-    fs[F_VRIGHT] = v + R * w
-    fs[F_VLEFT] = v - R * w
-    return fs[F_VRIGHT], fs[F_VLEFT]
+    return _held_wheels(fp[P_VR_], fs)
 
 
-def _avoider_step(S, G, Gm, vmg, x, y, th, vg_x, vg_y, fs, is_, fp, ip):
-    """The avoider's step, by its form's kind."""
+def _dwa_points(S, fp, ip):
+    """``navexp.avoider.local.sector_points``: the obstacle points (K, 2) in the robot's frame that the readings
+    imply, ``dwa_arc_points`` evenly on each lit sector's arc."""
+    n = ip[Q_DPOINTS]
+    lit = 0
+    for i in range(5):
+        if not S[i] <= 0.0:
+            lit += 1
+    pts = np.empty((lit * n, 2))
+    add = fp[P_DRADIUS] if ip[Q_DFSURF] != 0 else 0.0
+    k = 0
+    for i in range(5):
+        si = S[i]
+        if si <= 0.0:
+            continue
+        r = (1.0 - _pymin(1.0, si)) * fp[P_DRANGE] + add
+        lo = fp[P_DLO + i]
+        hi = fp[P_DHI + i]
+        for j in range(n):
+            a = lo + (hi - lo) * (j / (n - 1) if n > 1 else 0.5)
+            pts[k, 0] = r * math.cos(a)
+            pts[k, 1] = r * math.sin(a)
+            k += 1
+    return pts
+
+
+def _dwa(S, x, y, th, v, w, vg_x, vg_y, fs, is_, fp, ip):
+    """Kind "dwa": ``LocalAvoider.step`` with ``DWA._solve`` (the obstacle points of the readings, then
+    ``dwa_choose``'s arc search itself over the dynamic window from the measured (v, omega)); a command that
+    is not finite as in :func:`_apf`."""
+    if _due(fs, fp[P_DPERIOD], fp[P_T0]):
+        gx, gy = _goal_local(x, y, th, vg_x, vg_y)
+        pts = _dwa_points(S, fp, ip)
+        bv, bw, best, n_ok = _dwa_choose(v, w, gx, gy, pts, fp[P_DC:P_DC + N_DWA_C])
+        fs[F_DOBJ] = best
+        fs[F_DADM] = float(n_ok)
+        if not _hold(bv, bw, fs, is_):
+            return math.nan, math.nan
+    return _held_wheels(fp[P_DR], fs)
+
+
+def _avoider_step(S, G, Gm, vmg, x, y, th, v, w, vg_x, vg_y, fs, is_, fp, ip):
+    """The avoider's step, by its form's kind (``v``, ``w`` the measured velocities: DWA's window)."""
     kind = ip[Q_AVKIND]
     if kind == AV_PROGRESS:
         return _progress(S, G, Gm, vmg, fs, is_, fp, ip)
@@ -642,6 +696,8 @@ def _avoider_step(S, G, Gm, vmg, x, y, th, vg_x, vg_y, fs, is_, fp, ip):
         return _apf(S, x, y, th, vg_x, vg_y, fs, is_, fp, ip)
     if kind == AV_VFH:
         return _vfh(S, x, y, th, vg_x, vg_y, fs, is_, fp, ip)
+    if kind == AV_DWA:
+        return _dwa(S, x, y, th, v, w, vg_x, vg_y, fs, is_, fp, ip)
     return _vehicle(S, G, fs, is_, fp, ip)
 
 
@@ -650,7 +706,7 @@ def _avoider_amygdala(S, vmg, fs, is_, fp, ip):
     kind = ip[Q_AVKIND]
     if kind == AV_PROGRESS:
         _progress_amygdala(S, vmg, fs, is_, fp, ip)
-    elif kind == AV_APF or kind == AV_VFH:
+    elif kind >= AV_APF:  # apf, vfh, dwa
         fs[F_SINCE] = math.inf  # LocalAvoider: the next avoid call solves at once
     else:
         _amygdala(S, fs, is_, fp)
@@ -800,7 +856,7 @@ def run_block(blk, fs, is_, fp, ip, c0, vel, edges, start, items, scan, rx, ry, 
         # Targets
         lag = fp[P_LAG]
         if mode == 1:
-            vt_r, vt_l = _avoider_step(S, G, Gm, vmg, x, y, th, vg_x, vg_y, fs, is_, fp, ip)  # Fig. 6
+            vt_r, vt_l = _avoider_step(S, G, Gm, vmg, x, y, th, v, w, vg_x, vg_y, fs, is_, fp, ip)  # Fig. 6
             if ip[Q_AVKIND] >= AV_APF and not (math.isfinite(fs[F_ACMDV]) and math.isfinite(fs[F_ACMDW])):
                 fs[F_X], fs[F_Y], fs[F_TH], fs[F_V], fs[F_W] = x, y, th, v, w
                 return R_AVOIDER
@@ -979,6 +1035,7 @@ def run_block(blk, fs, is_, fp, ip, c0, vel, edges, start, items, scan, rx, ry, 
 ROW_WIDTH = 54
 
 if AVAILABLE:
+    from navexp.avoider.dwa import dwa_choose as _dwa_choose  # noqa: E402
     from navexp.sim.geometry import grid_sector_readings as _grid_sector_readings  # noqa: E402
     from navexp.sim.geometry import min_surface_distance as _min_surface_distance  # noqa: E402
     from navexp.sim.geometry import near_count as _near_count  # noqa: E402
@@ -997,6 +1054,10 @@ if AVAILABLE:
     _pymax = _inl(_pymax)
     _limit_scaled = _inl(_limit_scaled)
     _pd_step = _inl(_pd_step)
+    _due = _inl(_due)
+    _goal_local = _inl(_goal_local)
+    _hold = _inl(_hold)
+    _held_wheels = _inl(_held_wheels)
     _amygdala = _jit(_amygdala)
     _nets = _inl(_nets)
     _vehicle = _jit(_vehicle)
@@ -1009,6 +1070,8 @@ if AVAILABLE:
     _wrap = _inl(_wrap)
     _vfh_steer = _jit(_vfh_steer)
     _vfh = _jit(_vfh)
+    _dwa_points = _inl(_dwa_points)
+    _dwa = _jit(_dwa)
     _avoider_step = _inl(_avoider_step)
     _avoider_amygdala = _inl(_avoider_amygdala)
     _clearance = _jit(_clearance)
@@ -1022,6 +1085,7 @@ if AVAILABLE:
 _FORM_SIZES = {("avoider", "vehicle"): (N_VEH_F, N_VEH_Q, N_VEH_STATE),
                ("avoider", "emotional_progress"): (N_VEH_F + 8, N_VEH_Q + 4, N_VEH_STATE + 9),
                ("avoider", "apf"): (17, 1, N_VEH_STATE + 4), ("avoider", "vfh"): (20, 4, N_VEH_STATE + 5),
+               ("avoider", "dwa"): (N_DWA_C + 13, 2, N_VEH_STATE + 4),
                ("tracker", "pd"): (2, 0, 0), ("tracker", "oracle"): (2, 0, 0), ("tracker", "fel"): (0, 1, 0)}
 
 

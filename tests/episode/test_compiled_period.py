@@ -105,7 +105,7 @@ def test_experiment_bundle(name, cache):
 
 #: the variants whose classes declare a compiled form (navexp.base.compiled_form), and none (never stepped)
 COMPILED_AVOIDERS = ("emotional", "emotional_paper", "plain", "nn1", "nn2", "none", "emotional_progress", "apf",
-                     "vfh")
+                     "vfh", "dwa")
 COMPILED_TRACKERS = ("pd", "rbf_rls", "rbf_rls_paper", "rbf_lms", "oracle")
 
 
