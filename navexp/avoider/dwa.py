@@ -69,6 +69,8 @@ def dwa_window(v0, w0, c):
 def arc_clearance(v, w, pts, c):
     """(dist, t_hit) of the arc (v, ω): path length of C and time before its disk (radius + margin) meets a
     point of ``pts`` (both inf when it never does within the horizon)."""
+    if pts.shape[0] == 0:  # nothing to meet: what the loop below would return, without its arc (most of a solve)
+        return math.inf, math.inf
     R, d, horizon, nsim, reach = c[6], c[7], c[8], int(c[9]), c[10]
     reach2 = reach * reach
     h = horizon / nsim
