@@ -15,7 +15,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import compose_config
+from conftest import compose_config, slow_except
 from test_compiled_period import _assert_same, _both, _kernel_arrays, _kernel_state
 
 from navexp.episode import compiled as C
@@ -39,11 +39,11 @@ class _Percept:
         self.from_surface = from_surface
 
 
-@pytest.mark.parametrize("over,from_surface", [
+@pytest.mark.parametrize("over,from_surface", slow_except("over,from_surface", [
     ({}, True),
     ({}, False),
     ({"dwa_arc_points": 1, "dwa_v_min_mps": -0.1, "dwa_nv": 5, "dwa_nw": 6, "dwa_period_s": 0.02}, True),
-])
+], keep=lambda c: c[0] == {} and c[1]))
 def test_dwa_kernel_step_is_the_class_step(over, from_surface):
     """2,000 random periods; about two in three solve (the others hold the command, or are tracking periods),
     with some braking (no admissible arc) and some of the measured velocities outside the window's bounds."""
@@ -81,7 +81,7 @@ def test_dwa_kernel_step_is_the_class_step(over, from_surface):
     assert (back.objective, back.admissible, back.command) == (av.objective, av.admissible, av.command)
 
 
-@pytest.mark.parametrize("overrides", [
+@pytest.mark.parametrize("overrides", slow_except("overrides", [
     ("experiment=baselines_avoiders", "planner=straight"),
     ("experiment=barn", "env.scene.seed=7"),
     ("experiment=barn", "env.scene.seed=120", "tracker=pd"),
@@ -94,7 +94,7 @@ def test_dwa_kernel_step_is_the_class_step(over, from_surface):
      "env.layout.kind=large", "env.layout.seed=6", "seed=6"),
     ("experiment=planner_scenes", "env.scene.kind=random", "env.scene.seed=3", "planner=astar", "tracker=rbf_lms",
      "env.layout.kind=small", "env.layout.seed=3", "seed=3"),
-])
+], keep=lambda c: c[0] == "experiment=baselines_avoiders" or "seed=3" in c))  # the fast lane: two of them
 def test_dwa_episodes(overrides, cache):
     """Whole episodes with ``avoider=dwa``: the compiled period runs (the result says so) and gives the general
     path's trace, final state, status and metrics bit for bit."""
