@@ -110,28 +110,29 @@ def _nguyen_widrow(rng: np.random.Generator, S: int):
     return 4.0 * w, 4.0 * b  # scale from [-1, 1] to logsig's active input range [-4, 4]
 
 
-#: points per block of the forward pass (its scratch arrays stay in the L1 cache)
+#: points per block of the forward pass (its scratch arrays, BLOCK x S, stay in the L1 cache)
 _BLOCK = 64
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _forward(U0, U1, T, W1, b1, W2, b2, H, D2, A, E, I2, Hb, use_clone, perf, max_perf_inc):
-    """The net's MSE on the pairs (U0[p], U1[p]) -> T[p], their output delta D2[p] and hidden outputs H[p, j]
-    (for :func:`_backward`; ``A``, ``E``, ``I2``, ``Hb``: one block's scratch); returns (mse, the b2 gradient,
-    the misclassified count).
+def _forward(U0, U1, T, W1, b1, W2, b2, H, D2, A, E, I2, w0, w1, use_clone, perf, max_perf_inc):
+    """The net's MSE on the pairs (U0[p], U1[p]) -> T[p], their output delta D2[p] and hidden outputs
+    H[p S + j] (H flat, point by point: :func:`_backward`'s (P, S) layout); ``A``, ``E`` (at least BLOCK S),
+    ``I2`` (BLOCK), ``w0``, ``w1`` (S): scratch; returns (mse, the b2 gradient, the misclassified count).
 
-    The points are taken in blocks of ``A.shape[0]``, the hidden unit j the outer loop inside a block, so one
-    batch of :func:`navexp.planner.libm_exp.exp_into` serves a block's points (vectorised). Every number is the
-    one the earlier point-by-point kernel (``fastmath``, whose compiled code fused these multiply-adds) gave:
-    the same fused multiply-adds, written out (:func:`navexp.planner.libm_exp.fma`), each sum in its order
-    (over j for a point's I2, over p for the MSE and the b2 gradient), the same ``exp`` bits.
+    The points are taken in blocks of ``I2.shape[0]``: a block's S arguments per point, point by point, then one
+    batch of :func:`navexp.planner.libm_exp.exp_into` over the block, whose log-sigmoids go straight into H
+    (vectorised; no transposition). Every number is the one the earlier point-by-point kernel (``fastmath``,
+    whose compiled code fused these multiply-adds) gave: the same fused multiply-adds, written out
+    (:func:`navexp.planner.libm_exp.fma`), each sum in its order (over j for a point's I2, over p for the MSE
+    and the b2 gradient), the same ``exp`` bits.
 
     A step :func:`_traingdx` will reject is known before the last point: the sum of squares only grows (each
     ``fma(e, e, sse)`` rounds a sum >= sse), so once ``(sse / P) / perf > max_perf_inc`` after a block the pass
     stops, and the figures it returns serve only that (same) decision. ``perf = inf``: never."""
     P = U0.shape[0]
     S = W1.shape[0]
-    B = A.shape[0]
+    B = I2.shape[0]
     inv_P = 1.0 / P
     sse = 0.0
     gb2 = 0.0
@@ -141,31 +142,53 @@ def _forward(U0, U1, T, W1, b1, W2, b2, H, D2, A, E, I2, Hb, use_clone, perf, ma
     for p in range(P):  # the inputs' largest magnitudes (1 on the mapped grid)
         m0 = max(m0, abs(U0[p]))
         m1 = max(m1, abs(U1[p]))
+    # |I1_j| <= |w0| max|u0| + |w1| max|u1| + |bj| (+ a few roundings): every unit under 511, no range check
+    inrange = use_clone
+    for j in range(S):
+        w0[j] = W1[j, 0]
+        w1[j] = W1[j, 1]
+        if not abs(w0[j]) * m0 + abs(w1[j]) * m1 + abs(b1[j]) < EXP_INRANGE_BOUND:
+            inrange = False
     for p0 in range(0, P, B):
         nb = min(B, P - p0)
         for q in range(nb):
-            I2[q] = b2
-        for j in range(S):
-            w0 = W1[j, 0]
-            w1 = W1[j, 1]
-            bj = b1[j]
-            w2 = W2[j]
-            for q in range(nb):
-                A[q] = -fma(w1, U1[p0 + q], fma(U0[p0 + q], w0, bj))  # -I1_j
-            # |I1_j| <= |w0| max|u0| + |w1| max|u1| + |bj| (+ a few roundings): under 511, no range check
-            if use_clone and abs(w0) * m0 + abs(w1) * m1 + abs(bj) < EXP_INRANGE_BOUND:
-                exp_into_inrange(A, E, nb)
-            else:
-                exp_into(A, E, nb, use_clone)
-            for q in range(nb):
-                hj = 1.0 / (1.0 + E[q])  # f(I1_j)
-                Hb[j, q] = hj
-                I2[q] = fma(hj, w2, I2[q])
-        for q in range(nb):  # the block's H, point by point (for _backward's loop over j)
+            u0 = U0[p0 + q]
+            u1 = U1[p0 + q]
+            o = q * S
             for j in range(S):
-                H[p0 + q, j] = Hb[j, q]
-        for q in range(nb):
-            A[q] = -I2[q]
+                A[o + j] = -fma(w1[j], u1, fma(u0, w0[j], b1[j]))  # -I1_j
+        if inrange:
+            exp_into_inrange(A, E, nb * S)
+        else:
+            exp_into(A, E, nb * S, use_clone)
+        o = p0 * S
+        for i in range(nb * S):
+            H[o + i] = 1.0 / (1.0 + E[i])  # f(I1_j)
+        q = 0
+        while q + 4 <= nb:  # four points' I2 at a time (four independent sums), each over j in order
+            s0 = b2
+            s1 = b2
+            s2 = b2
+            s3 = b2
+            for j in range(S):
+                w2 = W2[j]
+                s0 = fma(H[o + j], w2, s0)
+                s1 = fma(H[o + S + j], w2, s1)
+                s2 = fma(H[o + 2 * S + j], w2, s2)
+                s3 = fma(H[o + 3 * S + j], w2, s3)
+            A[q] = -s0
+            A[q + 1] = -s1
+            A[q + 2] = -s2
+            A[q + 3] = -s3
+            o += 4 * S
+            q += 4
+        while q < nb:
+            s0 = b2
+            for j in range(S):
+                s0 = fma(H[o + j], W2[j], s0)  # I2, summed over j in order
+            A[q] = -s0
+            o += S
+            q += 1
         exp_into(A, E, nb, use_clone)
         for q in range(nb):
             p = p0 + q
@@ -188,7 +211,8 @@ def _backward(U0, U1, H, D2, W2, g, acc):
     """The MSE's gradient in W1, b1, W2 from :func:`_forward`'s H (P, S) and D2, into ``g`` (the flat layout of
     :func:`_traingdx`: W1 row by row, b1, W2; b2's entry is left alone); ``acc`` (4, S) scratch. Each entry
     summed over p in order, with the earlier kernel's operations (see :func:`_forward`); j is the inner loop
-    (vectorised)."""
+    (vectorised), two points at a time (each sum adds point p, then p + 1: the same order, half the loads and
+    stores of the sums)."""
     P = U0.shape[0]
     S = W2.shape[0]
     gv = acc[0]
@@ -200,17 +224,38 @@ def _backward(U0, U1, H, D2, W2, g, acc):
         gb[j] = 0.0
         gx[j] = 0.0
         gy[j] = 0.0
-    for p in range(P):
+    p = 0
+    while p + 2 <= P:
+        da = D2[p]
+        ua0 = U0[p]
+        ua1 = U1[p]
+        db = D2[p + 1]
+        ub0 = U0[p + 1]
+        ub1 = U1[p + 1]
+        for j in range(S):
+            w2 = W2[j]
+            ha = H[p, j]
+            hb = H[p + 1, j]
+            qa = (da * w2) * ha
+            ea = fma(-ha, qa, qa)  # point p's d2 W2_j f'(I1_j)
+            qb = (db * w2) * hb
+            eb = fma(-hb, qb, qb)  # point p + 1's
+            gv[j] = fma(db, hb, fma(da, ha, gv[j]))  # W2_j
+            gb[j] = eb + (ea + gb[j])  # b1_j
+            gx[j] = fma(eb, ub0, fma(ea, ua0, gx[j]))  # W1_j
+            gy[j] = fma(eb, ub1, fma(ea, ua1, gy[j]))
+        p += 2
+    if p < P:  # an odd P's last point
         d2 = D2[p]
         u0 = U0[p]
         u1 = U1[p]
         for j in range(S):
             h = H[p, j]
-            gv[j] = fma(d2, h, gv[j])  # W2_j
+            gv[j] = fma(d2, h, gv[j])
             q = (d2 * W2[j]) * h
-            d1 = fma(-h, q, q)  # d2 W2_j f'(I1_j)
-            gb[j] = d1 + gb[j]  # b1_j
-            gx[j] = fma(d1, u0, gx[j])  # W1_j
+            d1 = fma(-h, q, q)
+            gb[j] = d1 + gb[j]
+            gx[j] = fma(d1, u0, gx[j])
             gy[j] = fma(d1, u1, gy[j])
     for j in range(S):
         g[2 * j] = gx[j]
@@ -233,13 +278,15 @@ def _traingdx(U, T, W1, b1, W2, b2, lr, lr_inc, lr_dec, max_perf_inc, mc, mse_go
     P = U.shape[0]
     U0 = np.ascontiguousarray(U[:, 0])
     U1 = np.ascontiguousarray(U[:, 1])
-    H = np.empty((P, S))
-    Hb = np.empty((S, _BLOCK))
+    Hf = np.empty(P * S)  # the hidden outputs, point by point: _forward's flat H
+    H = Hf.reshape((P, S))  # the same memory, _backward's (P, S)
     D2 = np.empty(P)
     acc = np.empty((4, S))
-    A = np.empty(_BLOCK)
-    E = np.empty(_BLOCK)
+    A = np.empty(_BLOCK * S)
+    E = np.empty(_BLOCK * S)
     I2 = np.empty(_BLOCK)
+    w0 = np.empty(S)
+    w1 = np.empty(S)
     X = np.empty(n)
     X[0:2 * S] = W1.ravel()
     X[2 * S:3 * S] = b1
@@ -257,7 +304,7 @@ def _traingdx(U, T, W1, b1, W2, b2, lr, lr_inc, lr_dec, max_perf_inc, mc, mse_go
         return X[4 * S]
 
     b2 = unpack(X, W1, b1, W2)
-    perf, gb2, wrong = _forward(U0, U1, T, W1, b1, W2, b2, H, D2, A, E, I2, Hb, use_clone, math.inf, 1.0)
+    perf, gb2, wrong = _forward(U0, U1, T, W1, b1, W2, b2, Hf, D2, A, E, I2, w0, w1, use_clone, math.inf, 1.0)
     _backward(U0, U1, H, D2, W2, g, acc)
     g[4 * S] = gb2
     snap[:] = X
@@ -282,8 +329,8 @@ def _traingdx(U, T, W1, b1, W2, b2, lr, lr_inc, lr_dec, max_perf_inc, mc, mse_go
             dX[i] = mc * dX[i] - (1.0 - mc) * lr * g[i]
             X2[i] = X[i] + dX[i]
         b2b = unpack(X2, W1b, b1b, W2b)
-        perf2, gb2b, wrong2 = _forward(U0, U1, T, W1b, b1b, W2b, b2b, H, D2, A, E, I2, Hb, use_clone, perf,
-                                       max_perf_inc)
+        perf2, gb2b, wrong2 = _forward(U0, U1, T, W1b, b1b, W2b, b2b, Hf, D2, A, E, I2, w0, w1, use_clone,
+                                       perf, max_perf_inc)
         if perf2 / perf > max_perf_inc:
             lr *= lr_dec
             for i in range(n):
