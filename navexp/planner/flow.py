@@ -11,7 +11,7 @@ from numba import objmode
 
 from navexp.base.interrupt import POLL_WORK, poll
 
-from .libm_exp import clone_matches, exp_into
+from .libm_exp import EXP_INRANGE_BOUND, clone_matches, exp_into, exp_into_inrange
 from .params import PlannerParams
 from .penalty import PenaltyNet
 
@@ -25,23 +25,55 @@ def _grad_points(X, Y, n, W1w, b1w, W2, b2, gx, gy, I2, A, E, use_clone):
     """(dC/dx, dC/dy) of eq. (11) at the world points (X[p], Y[p]), p < n, into gx, gy:
     f'(I2) sum_j W2_j f'(I1_j) W1_j. The S n first-layer arguments go into one batch of
     :func:`navexp.planner.libm_exp.exp_into` (``A``, ``E``: its scratch of at least S n, ``use_clone`` its
-    switch); then the hidden unit j is the outer loop and the points the inner one, and every point's sums still
-    run over j = 0 .. S-1 in order with the same operations as a point-by-point loop calling ``math.exp``: the
-    same bits."""
+    switch; without the range check when the weights bound every argument under 511); then the hidden unit j is
+    the outer loop (two units at a time) and the points the inner one, and every point's sums still run over
+    j = 0 .. S-1 in order with the same operations as a point-by-point loop calling ``math.exp``: the same
+    bits."""
     S = W1w.shape[0]
+    mx = 0.0
+    my = 0.0
+    for p in range(n):  # the points' largest coordinates
+        mx = max(mx, abs(X[p]))
+        my = max(my, abs(Y[p]))
+    inrange = use_clone
     for j in range(S):
         w0 = W1w[j, 0]
         w1 = W1w[j, 1]
         bj = b1w[j]
+        # |I1_j| <= |w0| max|x| + |w1| max|y| + |bj| (+ a few roundings)
+        if not abs(w0) * mx + abs(w1) * my + abs(bj) < EXP_INRANGE_BOUND:
+            inrange = False
         o = j * n
         for p in range(n):
             A[o + p] = -(w0 * X[p] + w1 * Y[p] + bj)  # -I1_j
-    exp_into(A, E, S * n, use_clone)
+    if inrange:
+        exp_into_inrange(A, E, S * n)
+    else:
+        exp_into(A, E, S * n, use_clone)
     for p in range(n):
         I2[p] = b2
         gx[p] = 0.0
         gy[p] = 0.0
-    for j in range(S):
+    j = 0
+    while j + 2 <= S:  # units j and j + 1 in one pass over the points: each sum adds j's term, then j + 1's
+        w0a = W1w[j, 0]
+        w1a = W1w[j, 1]
+        w2a = W2[j]
+        w0b = W1w[j + 1, 0]
+        w1b = W1w[j + 1, 1]
+        w2b = W2[j + 1]
+        oa = j * n
+        ob = oa + n
+        for p in range(n):
+            ha = 1.0 / (1.0 + E[oa + p])  # f(I1_j)
+            hb = 1.0 / (1.0 + E[ob + p])  # f(I1_j+1)
+            I2[p] = (I2[p] + w2a * ha) + w2b * hb
+            ta = w2a * ha * (1.0 - ha)
+            tb = w2b * hb * (1.0 - hb)
+            gx[p] = (gx[p] + ta * w0a) + tb * w0b
+            gy[p] = (gy[p] + ta * w1a) + tb * w1b
+        j += 2
+    if j < S:  # an odd S's last unit
         w0 = W1w[j, 0]
         w1 = W1w[j, 1]
         w2 = W2[j]
