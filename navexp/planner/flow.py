@@ -43,9 +43,9 @@ def _grad_points(X, Y, n, W1w, b1w, W2, b2, gx, gy, I2, A, E, use_clone):
         # |I1_j| <= |w0| max|x| + |w1| max|y| + |bj| (+ a few roundings)
         if not abs(w0) * mx + abs(w1) * my + abs(bj) < EXP_INRANGE_BOUND:
             inrange = False
-        o = j * n
+        Aj = A[j * n:(j + 1) * n]  # (views indexed by the loop counter: no negative-index wraparound code)
         for p in range(n):
-            A[o + p] = -(w0 * X[p] + w1 * Y[p] + bj)  # -I1_j
+            Aj[p] = -(w0 * X[p] + w1 * Y[p] + bj)  # -I1_j
     if inrange:
         exp_into_inrange(A, E, S * n)
     else:
@@ -62,11 +62,11 @@ def _grad_points(X, Y, n, W1w, b1w, W2, b2, gx, gy, I2, A, E, use_clone):
         w0b = W1w[j + 1, 0]
         w1b = W1w[j + 1, 1]
         w2b = W2[j + 1]
-        oa = j * n
-        ob = oa + n
+        Ea = E[j * n:(j + 1) * n]
+        Eb = E[(j + 1) * n:(j + 2) * n]
         for p in range(n):
-            ha = 1.0 / (1.0 + E[oa + p])  # f(I1_j)
-            hb = 1.0 / (1.0 + E[ob + p])  # f(I1_j+1)
+            ha = 1.0 / (1.0 + Ea[p])  # f(I1_j)
+            hb = 1.0 / (1.0 + Eb[p])  # f(I1_j+1)
             I2[p] = (I2[p] + w2a * ha) + w2b * hb
             ta = w2a * ha * (1.0 - ha)
             tb = w2b * hb * (1.0 - hb)
@@ -77,9 +77,9 @@ def _grad_points(X, Y, n, W1w, b1w, W2, b2, gx, gy, I2, A, E, use_clone):
         w0 = W1w[j, 0]
         w1 = W1w[j, 1]
         w2 = W2[j]
-        o = j * n
+        Ej = E[j * n:(j + 1) * n]
         for p in range(n):
-            hj = 1.0 / (1.0 + E[o + p])  # f(I1_j)
+            hj = 1.0 / (1.0 + Ej[p])  # f(I1_j)
             I2[p] += w2 * hj
             t = w2 * hj * (1.0 - hj)
             gx[p] += t * w0

@@ -149,45 +149,50 @@ def _forward(U0, U1, T, W1, b1, W2, b2, H, D2, A, E, I2, w0, w1, use_clone, perf
         w1[j] = W1[j, 1]
         if not abs(w0[j]) * m0 + abs(w1[j]) * m1 + abs(b1[j]) < EXP_INRANGE_BOUND:
             inrange = False
+    # (a block's rows of H and A taken as views indexed by loop counters: no negative-index wraparound code
+    # in the loops, so they vectorise)
     for p0 in range(0, P, B):
         nb = min(B, P - p0)
         for q in range(nb):
             u0 = U0[p0 + q]
             u1 = U1[p0 + q]
-            o = q * S
+            Aq = A[q * S:(q + 1) * S]
             for j in range(S):
-                A[o + j] = -fma(w1[j], u1, fma(u0, w0[j], b1[j]))  # -I1_j
+                Aq[j] = -fma(w1[j], u1, fma(u0, w0[j], b1[j]))  # -I1_j
         if inrange:
             exp_into_inrange(A, E, nb * S)
         else:
             exp_into(A, E, nb * S, use_clone)
-        o = p0 * S
+        Hk = H[p0 * S:(p0 + nb) * S]
         for i in range(nb * S):
-            H[o + i] = 1.0 / (1.0 + E[i])  # f(I1_j)
+            Hk[i] = 1.0 / (1.0 + E[i])  # f(I1_j)
         q = 0
         while q + 4 <= nb:  # four points' I2 at a time (four independent sums), each over j in order
+            h0 = Hk[q * S:(q + 1) * S]
+            h1 = Hk[(q + 1) * S:(q + 2) * S]
+            h2 = Hk[(q + 2) * S:(q + 3) * S]
+            h3 = Hk[(q + 3) * S:(q + 4) * S]
             s0 = b2
             s1 = b2
             s2 = b2
             s3 = b2
             for j in range(S):
                 w2 = W2[j]
-                s0 = fma(H[o + j], w2, s0)
-                s1 = fma(H[o + S + j], w2, s1)
-                s2 = fma(H[o + 2 * S + j], w2, s2)
-                s3 = fma(H[o + 3 * S + j], w2, s3)
+                s0 = fma(h0[j], w2, s0)
+                s1 = fma(h1[j], w2, s1)
+                s2 = fma(h2[j], w2, s2)
+                s3 = fma(h3[j], w2, s3)
             A[q] = -s0
             A[q + 1] = -s1
             A[q + 2] = -s2
             A[q + 3] = -s3
-            o += 4 * S
             q += 4
         while q < nb:
+            h0 = Hk[q * S:(q + 1) * S]
             s0 = b2
             for j in range(S):
-                s0 = fma(H[o + j], W2[j], s0)  # I2, summed over j in order
+                s0 = fma(h0[j], W2[j], s0)  # I2, summed over j in order
             A[q] = -s0
-            o += S
             q += 1
         exp_into(A, E, nb, use_clone)
         for q in range(nb):
