@@ -121,6 +121,11 @@ def _flow(P, start, goal, W1w, b1w, W2, b2, kL, kC, dt, max_step, tol, max_iter,
     old = P.copy()
     egx = np.zeros(N)
     egy = np.zeros(N)
+    tm = np.empty(M + 1)  # the segment points' linear weights t = m / (M + 1) and 1 - t, once (loop-invariant)
+    um = np.empty(M + 1)
+    for m in range(1, M + 1):
+        tm[m] = m / (M + 1.0)
+        um[m] = 1.0 - tm[m]
     it = 0
     move = np.inf
     poll_every = max(1, POLL_WORK // max(1, N * (seg_samples + 1) * W2.shape[0]))
@@ -141,7 +146,7 @@ def _flow(P, start, goal, W1w, b1w, W2, b2, kL, kC, dt, max_step, tol, max_iter,
             ax, ay = (start[0], start[1]) if i == 0 else (old[i - 1, 0], old[i - 1, 1])
             bx, by = (goal[0], goal[1]) if i == N else (old[i, 0], old[i, 1])
             for m in range(1, M + 1):
-                t = m / (M + 1.0)
+                t = tm[m]
                 X[q] = ax + t * (bx - ax)
                 Y[q] = ay + t * (by - ay)
                 q += 1
@@ -153,10 +158,10 @@ def _flow(P, start, goal, W1w, b1w, W2, b2, kL, kC, dt, max_step, tol, max_iter,
             q = N
             for i in range(N + 1):
                 for m in range(1, M + 1):
-                    t = m / (M + 1.0)
+                    t = tm[m]
                     if i > 0:
-                        egx[i - 1] += (1.0 - t) * gx[q]
-                        egy[i - 1] += (1.0 - t) * gy[q]
+                        egx[i - 1] += um[m] * gx[q]  # (1 - t)
+                        egy[i - 1] += um[m] * gy[q]
                     if i < N:
                         egx[i] += t * gx[q]
                         egy[i] += t * gy[q]
