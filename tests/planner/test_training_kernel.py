@@ -210,17 +210,20 @@ def _train(kernel, inputs, params, *extra):
     return out, np.concatenate([W1.ravel(), b1, W2, snap])
 
 
-@pytest.mark.parametrize("case", ["fig10", "generated3", "generated8_S12"])
+@pytest.mark.parametrize("case", ["fig10", "generated3", "generated8_S12", "generated5_S7_21cells"])
 def test_training_gives_the_earlier_kernels_nets_bit_for_bit(case):
-    """600 epochs (accepted and rejected steps both occur) on three scenes, one with S = 12 (a block's last
-    hidden units and points not a multiple of the vector width): the same epochs, MSE, misclassified count and
-    every weight and snapshot bit as the earlier kernel; with the clone and with math.exp."""
+    """600 epochs (accepted and rejected steps both occur) on four scenes, one with S = 12 (a block's last
+    hidden units and points not a multiple of the vector width), one with S = 7 on 21 x 21 cells (441 points:
+    a last block of 57, not a multiple of the four points the forward pass sums at a time, and an odd count
+    for the backward pass's pairs of points): the same epochs, MSE, misclassified count and every weight and
+    snapshot bit as the earlier kernel; with the clone and with math.exp."""
     if numba.config.DISABLE_JIT:
         pytest.skip("numba's JIT is off: no compiled kernels to compare")
     if not _fma_glibc_machine():
         pytest.skip("the earlier kernel's fastmath code fuses multiply-adds only on a CPU with FMA")
-    hidden = 12 if case.endswith("S12") else 25
-    params = PlannerParams(max_epochs=600, snapshot_epoch=250, hidden=hidden)
+    hidden = 12 if case.endswith("S12") else 7 if "_S7_" in case else 25
+    params = PlannerParams(max_epochs=600, snapshot_epoch=250, hidden=hidden,
+                           grid_cells=21 if case.endswith("21cells") else 40)
     circles = fig10_scene()[3] if case == "fig10" else generated_scene("random", int(case[9]), DEFAULT_BOUNDS)[2]
     inputs = _inputs(circles, params)
     ref, ref_w = _train(old_traingdx, inputs, params)
