@@ -32,9 +32,13 @@ def _grad_points(X, Y, n, W1w, b1w, W2, b2, gx, gy, I2, A, E, use_clone):
     S = W1w.shape[0]
     mx = 0.0
     my = 0.0
-    for p in range(n):  # the points' largest coordinates
-        mx = max(mx, abs(X[p]))
-        my = max(my, abs(Y[p]))
+    for p in range(n):  # the points' largest coordinates (NaN once any is NaN: then the range-checked path)
+        ax = abs(X[p])
+        ay = abs(Y[p])
+        if ax > mx or ax != ax:
+            mx = ax
+        if ay > my or ay != ay:
+            my = ay
     inrange = use_clone
     for j in range(S):
         w0 = W1w[j, 0]
