@@ -16,7 +16,8 @@ does the same, in the same order, with the same effects, except:
 - the task's config is a deep copy of the job's config made without the hydra node (``run_job`` copies it
   too, then deletes it);
 - the ``.hydra/*.yaml`` files are written by :func:`navexp.app.yamldump.to_yaml` (libyaml's emitter, the same
-  text as ``OmegaConf.to_yaml``).
+  text as ``OmegaConf.to_yaml``; ``config.yaml`` and ``hydra.yaml`` entry by entry, an entry whose value is the
+  same as in the worker's previous job not emitted again).
 
 Kept as in ``run_job``: the job's logging is configured from ``hydra.job_logging``; ``hydra.job.chdir``,
 ``hydra.output_subdir``, ``hydra.job.env_set`` and the callbacks (``on_job_start``, ``on_job_end`` with the
@@ -129,7 +130,8 @@ def run_job_lean(hydra_context: HydraContext, config: DictConfig, task_function:
         configure_log(config.hydra.job_logging, config.hydra.verbose)
         if config.hydra.output_subdir is not None:
             hydra_output = Path(output_dir) / Path(config.hydra.output_subdir)
-            texts = (to_yaml(task_cfg), to_yaml(hydra_cfg))
+            # (each slot keeps the entries of its last job: only those that changed are emitted again)
+            texts = (to_yaml(task_cfg, reuse="config.yaml"), to_yaml(hydra_cfg, reuse="hydra.yaml"))
             _save(texts[0], "config.yaml", hydra_output)
             _save(texts[1], "hydra.yaml", hydra_output)
             _save(to_yaml(config.hydra.overrides.task), "overrides.yaml", hydra_output)

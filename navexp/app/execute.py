@@ -219,7 +219,7 @@ def _open_log(cfg: Config, out_dir: Path, summary: dict):
     meta = {"config_hash": summary["config_hash"], "versions": summary["versions"], "backend": summary["backend"],
             "seed": str(cfg.seed), "overrides": list(summary["overrides"]),
             "git_commit": summary["git_commit"] or ""}
-    return McapSink(str(out_dir / MCAP), to_yaml(summary["config"]), meta,
+    return McapSink(str(out_dir / MCAP), to_yaml(summary["config"], reuse="run.mcap"), meta,
                     viz_every=cfg.log.viz_every, chunk_size=cfg.log.chunk_size,
                     extra_metadata={SCENE_RECORD: scene_record(summary["config"])})
 

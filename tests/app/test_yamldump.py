@@ -8,7 +8,7 @@ from omegaconf import OmegaConf, open_dict
 
 from conftest import REPO, compose_dictconfig
 
-from navexp.app.yamldump import C_EMITTER, to_yaml
+from navexp.app.yamldump import C_EMITTER, _unresolved, to_yaml
 
 pytestmark = pytest.mark.skipif(not C_EMITTER, reason="PyYAML built without libyaml: to_yaml is OmegaConf's")
 
@@ -47,6 +47,12 @@ def test_same_text_as_omegaconf_on_every_shipped_config(composed, case):
                       ("overrides", OmegaConf.create(ovr))):
         assert to_yaml(obj) == OmegaConf.to_yaml(obj), what
     assert to_yaml(task, resolve=True) == OmegaConf.to_yaml(task, resolve=True)
+    # the sweep's reading of the nodes is OmegaConf's to_container, and its entry-by-entry dump (one slot for
+    # every shipped config in turn: each one's entries against the previous config's) the same text
+    for obj in (task, hydra_node):
+        assert _unresolved(obj) == OmegaConf.to_container(obj, enum_to_str=True)
+    for slot, obj in (("config.yaml", task), ("hydra.yaml", hydra_node), ("run.mcap", resolved)):
+        assert to_yaml(obj, reuse=slot) == OmegaConf.to_yaml(obj), slot
 
 
 HOSTILE = ["1", "1.5", "1e3", "-.inf", ".nan", "0x1F", "0o17", "1_000", "true", "False", "yes", "off", "null",
@@ -67,3 +73,23 @@ def test_falls_back_where_omegaconf_would_parse_interpolations():
     data = {"a": 1, "b": "${a}"}
     assert to_yaml(data) == OmegaConf.to_yaml(data)
     assert to_yaml(data, resolve=True) == OmegaConf.to_yaml(data, resolve=True) == "a: 1\nb: 1\n"
+
+
+def test_entries_kept_between_dumps_only_for_the_same_value():
+    """``reuse``: an entry is written again whenever its value differs from the slot's last one in anything that
+    changes the text (its type: 1, 1.0, True, '1'; a float's sign; the order of keys; a nested list), and the
+    text is OmegaConf's for each document of the sequence."""
+    docs = [{"a": 1, "b": {"x": 1, "y": [1, 2]}, "c": "s"},
+            {"a": 1.0, "b": {"x": 1, "y": [1, 2]}, "c": "s"},
+            {"a": True, "b": {"x": 1.0, "y": [1, 2]}, "c": "s"},
+            {"a": "1", "b": {"y": [1, 2], "x": 1}, "c": "s"},
+            {"a": 0.0, "b": {"y": [1, 2, 3], "x": 1}, "c": "s"},
+            {"a": -0.0, "b": {"y": [[1], {"k": None}], "x": 1}, "c": "true"},
+            {"c": "true", "a": -0.0, "b": {}},
+            {"b": {"x": {"deep": 1}}, "z": []},
+            {"b": {"x": {"deep": 2}}, "z": [None]},
+            {"b": {"x": {"deep": 2}}, "z": [None]}]
+    for i, d in enumerate(docs):
+        assert to_yaml(d, reuse="test") == OmegaConf.to_yaml(d), i
+        cfg = OmegaConf.create(d)
+        assert to_yaml(cfg, reuse="test-cfg") == OmegaConf.to_yaml(cfg), i

@@ -347,6 +347,7 @@ def test_every_job_of_a_sweep_composed_as_hydra_composes_it():
         composer = JobComposer(cl, master)
         composer.prepare(batch)
         assert composer.full_compositions == 6  # one per (avoider, tracker) choice
+        n = 0
         for job in batch:
             hydras = cl.load_sweep_config(master, list(job))
             theirs_task = copy.deepcopy(hydras)  # as run_job makes the task's config
@@ -358,6 +359,18 @@ def test_every_job_of_a_sweep_composed_as_hydra_composes_it():
                 assert to_yaml(task, resolve=resolve) == to_yaml(theirs_task, resolve=resolve), job
             # (hydra.yaml is written unresolved: the node resolves only once the job's output folder is set)
             assert to_yaml(OmegaConf.masked_copy(cfg, ["hydra"])) == to_yaml(OmegaConf.masked_copy(hydras, ["hydra"]))
+            # the worker's dumps, entry by entry with the previous job's entries kept (the same slots as
+            # run_job_lean, jobs in a row as a worker runs them), against the text Hydra's run_job writes
+            # (OmegaConf.save: OmegaConf's own emitter) for Hydra's composition, the job's number set as both set it
+            for c in (cfg, hydras):
+                with open_dict(c):
+                    c.hydra.job.id, c.hydra.job.num = f"{c.hydra.job.name}_{n}", n
+            n += 1
+            assert to_yaml(task, reuse="config.yaml") == OmegaConf.to_yaml(theirs_task), job
+            assert (to_yaml(OmegaConf.masked_copy(cfg, ["hydra"]), reuse="hydra.yaml")
+                    == OmegaConf.to_yaml(OmegaConf.masked_copy(hydras, ["hydra"]))), job
+            assert (to_yaml(OmegaConf.to_container(task, resolve=True), reuse="run.mcap")  # (whole: test_yamldump)
+                    == to_yaml(OmegaConf.to_container(theirs_task, resolve=True))), job
             assert type(OmegaConf.to_object(task)) is type(OmegaConf.to_object(theirs_task))
             assert OmegaConf.is_struct(task) == OmegaConf.is_struct(theirs_task)
         assert composer.full_compositions == 6  # no job composed from scratch
