@@ -24,6 +24,7 @@ callbacks as every Hydra launcher), by default through its lean copy
 """
 from __future__ import annotations
 
+import gc
 import logging
 import multiprocessing as mp
 import os
@@ -159,6 +160,10 @@ def _worker_main(conn, state, parent_pid: int, not_mine) -> None:
     hydra_context, config, task_function, singleton_state, composer, lean = state
     setup_globals()
     Singleton.set_state(singleton_state)
+    # everything inherited from the launcher (imports, numba's kernels, the sweep's templates) out of the
+    # collector's generations: a job's garbage collections then traverse the job's own objects only, not the
+    # ~10^6 inherited ones each full collection walked (docs/benchmarks.md#bench-sweep-fixed-costs)
+    gc.freeze()
 
     def send(msg) -> None:
         try:
