@@ -16,7 +16,7 @@ the test fails if it changes behaviour).
 ``to_yaml(cfg, reuse=SLOT)`` (a sweep job's three dumps): a mapping's text is the concatenation of its entries'
 texts (block style: each ``key: value`` entry is written at its mapping's indentation whatever its siblings are),
 so the text of each entry (of the root mapping, and of each mapping one level below a simple key) is kept per
-slot with the exact value it was written for (``marshal`` version 0: type-exact, floats by their repr, order
+slot with the exact value it was written for (``marshal`` version 0: type-exact, a float by 17 digits, order
 kept), and only the entries whose value changed since the slot's last dump are emitted again: a sweep's job
 differs from the one before in a few keys (``seed``, ``hydra.job``...). The text is the same as a whole dump
 (``tests/app/test_yamldump.py`` on every shipped config, alternating configs in one slot, and every job of a sweep
