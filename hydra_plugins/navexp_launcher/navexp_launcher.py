@@ -162,7 +162,7 @@ def _worker_main(conn, state, parent_pid: int, not_mine) -> None:
     Singleton.set_state(singleton_state)
     # everything inherited from the launcher (imports, numba's kernels, the sweep's templates) out of the
     # collector's generations: a job's garbage collections then traverse the job's own objects only, not the
-    # ~10^6 inherited ones each full collection walked (docs/benchmarks.md#bench-sweep-fixed-costs)
+    # inherited ones each full collection walked (docs/benchmarks.md#bench-sweep-fixed-costs)
     gc.freeze()
 
     def send(msg) -> None:
