@@ -44,7 +44,8 @@ def folder_error(out_dir, what, e: OSError) -> RunFolderError:
 
 
 def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None = None,
-            experiment: str | None = None, step_cap: int | None = None, time_cap_s: float | None = None) -> dict:
+            experiment: str | None = None, step_cap: int | None = None, time_cap_s: float | None = None,
+            log_thread: bool | None = None) -> dict:
     """Validate, simulate and log one episode into ``out_dir``; return the summary.
 
     Never raises for a failed run: the summary says ``error`` with the reason.
@@ -52,6 +53,8 @@ def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None =
     caller can exit non-zero before any simulation happened. ``step_cap`` ends the episode (as
     ``interrupted``) at the first block of steps beyond that many steps, ``time_cap_s`` (as ``interrupted``, signal
     ``SIGALRM``) once the episode has run that long, planning included (both: ``replay --verify``).
+    ``log_thread`` is the MCAP sink's ``threaded`` (None: when the process may use two CPUs; a sweep's jobs pass
+    False, docs/outputs.md#out-log-thread).
     """
     from .runfolder import lock_run_folder  # noqa: PLC0415
 
@@ -70,13 +73,13 @@ def execute(cfg_dc: Config, out_dir: Path, overrides=(), resolved: dict | None =
             raise
         raise folder_error(out_dir, "lock the folder", e) from e
     try:
-        return _execute(cfg_dc, out_dir, overrides, resolved, experiment, step_cap, time_cap_s)
+        return _execute(cfg_dc, out_dir, overrides, resolved, experiment, step_cap, time_cap_s, log_thread)
     finally:
         lock.__exit__(None, None, None)
 
 
 def _execute(cfg_dc: Config, out_dir: Path, overrides, resolved, experiment, step_cap=None,
-             time_cap_s=None) -> dict:
+             time_cap_s=None, log_thread=None) -> dict:
     # the episode's and the log's modules are imported here, before the run's clock starts, and not at the
     # top: that keeps `--help` and composition fast
     import navexp.app.net_cache  # noqa: F401, PLC0415
@@ -91,7 +94,7 @@ def _execute(cfg_dc: Config, out_dir: Path, overrides, resolved, experiment, ste
     run_cfg = _validated(cfg_dc, out_dir, summary)  # env.scene generated: the episode runs this one
     _mark_started(out_dir, summary)
     stamp = _first_compile_notice()
-    _simulate(run_cfg, out_dir, summary, step_cap, time_cap_s)
+    _simulate(run_cfg, out_dir, summary, step_cap, time_cap_s, log_thread)
     if stamp is not None and summary["status"] != "error":
         try:  # the kernels are in numba's cache now: later runs load them and say nothing
             stamp.touch()
@@ -176,7 +179,7 @@ def _mark_started(out_dir: Path, summary: dict) -> None:
              " ".join(summary["overrides"]) or "none")
 
 
-def _simulate(cfg: Config, out_dir: Path, summary: dict, step_cap, time_cap_s=None) -> None:
+def _simulate(cfg: Config, out_dir: Path, summary: dict, step_cap, time_cap_s=None, log_thread=None) -> None:
     """Run the episode with its log into ``out_dir`` and record its outcome in ``summary``; a failure (of the
     episode or of its log) is recorded there, never raised."""
     sink = None
@@ -190,7 +193,8 @@ def _simulate(cfg: Config, out_dir: Path, summary: dict, step_cap, time_cap_s=No
                 timer.daemon = True
                 timer.start()
             try:
-                sink = _open_log(cfg, out_dir, summary)
+                sink = _open_log(cfg, out_dir, summary, log_thread)
+                summary["log_thread"] = sink is not None and sink.threaded  # docs/outputs.md#out-log-thread
                 result = _run_episode(cfg, stop, sink, step_cap)
             finally:
                 if timer is not None:
@@ -210,8 +214,9 @@ def _simulate(cfg: Config, out_dir: Path, summary: dict, step_cap, time_cap_s=No
                     summary.update(status="error", reason=f"closing the log failed: {e}")
 
 
-def _open_log(cfg: Config, out_dir: Path, summary: dict):
-    """The run's MCAP sink (None with ``log.enabled=false``), its metadata taken from the summary."""
+def _open_log(cfg: Config, out_dir: Path, summary: dict, threaded=None):
+    """The run's MCAP sink (None with ``log.enabled=false``), its metadata taken from the summary; ``threaded``
+    its writer thread (navexp.log.sink.McapSink)."""
     from navexp.log.sink import McapSink  # noqa: PLC0415
 
     if not cfg.log.enabled:
@@ -221,7 +226,7 @@ def _open_log(cfg: Config, out_dir: Path, summary: dict):
             "git_commit": summary["git_commit"] or ""}
     return McapSink(str(out_dir / MCAP), to_yaml(summary["config"], reuse="run.mcap"), meta,
                     viz_every=cfg.log.viz_every, chunk_size=cfg.log.chunk_size,
-                    extra_metadata={SCENE_RECORD: scene_record(summary["config"])})
+                    extra_metadata={SCENE_RECORD: scene_record(summary["config"])}, threaded=threaded)
 
 
 def _run_episode(cfg: Config, stop: StopFlag, sink, step_cap):

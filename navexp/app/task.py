@@ -268,7 +268,8 @@ def _run_in_folder(cfg: DictConfig, out_dir: Path, overrides, resolved: dict, ex
                     write_line(msg)
                     return {"status": done["status"], "out_dir": str(out_dir), "skipped": True}
             cfg_dc = OmegaConf.to_object(cfg)
-            summary = execute(cfg_dc, out_dir, overrides, resolved, experiment=experiment)
+            summary = execute(cfg_dc, out_dir, overrides, resolved, experiment=experiment,
+                              log_thread=False if multirun else None)  # a sweep's workers fill the cores
     except ConfigError as e:
         log.info("invalid config: %s", e)
         return _refused(f"navexp: invalid config: {e}",

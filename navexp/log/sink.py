@@ -176,12 +176,13 @@ _NO_BYTES = np.zeros(0, dtype=np.uint8)
 
 
 def free_cpu() -> bool:
-    """Whether the sink's writer thread would have a CPU of its own: this process may run on two CPUs or more and
-    the 1-minute load average leaves one idle (in a sweep whose workers fill the cores it does not; there the
-    thread would only add its hand-offs: docs/outputs.md#out-log-thread)."""
+    """Whether the sink's writer thread can have a CPU of its own: this process may run on two CPUs or more. The
+    run layer decides the rest (a sweep's jobs write without it: their workers fill the cores, and there the
+    thread only adds its hand-offs; docs/outputs.md#out-log-thread). Not the load average: a 1-minute average
+    counts the run itself and what has just stopped, so the same command would write one way or the other by
+    chance."""
     try:
-        n = len(os.sched_getaffinity(0))
-        return n > 1 and os.getloadavg()[0] <= n - 1
+        return len(os.sched_getaffinity(0)) > 1
     except (AttributeError, OSError):  # pragma: no cover - not Linux
         return False
 
@@ -235,6 +236,7 @@ class McapSink:
         self._pool = (ThreadPoolExecutor(max_workers=1, thread_name_prefix="navexp-log")
                       if self.fast and threaded else None)
         self._inflight = self._spare = self._failed = None
+        self.threaded = self._pool is not None
 
     # -- helpers ---------------------------------------------------------------
     def _channel(self, topic, msg):

@@ -50,6 +50,11 @@ def test_single_run_writes_summary_and_mcap(cli):
                 "rms_tracking_error_m", "max_tracking_error_m"):
         assert key in s["metrics"]
     assert s["status"] == "ok" and s["metrics"]["reached_goal"]
+    # a single run's log is written by the sink's writer thread when the process may use two CPUs (numba's
+    # encoder: the general one has no thread); a sweep's jobs never (tests/plugins/test_sweeps.py)
+    import os
+    from navexp.log import encode_kernel
+    assert s["log_thread"] is (encode_kernel.AVAILABLE and len(os.sched_getaffinity(0)) > 1)
     counts, states, meta = read_topics(run / "run.mcap")
     assert counts["/state"] == s["steps"]
     # one message per step, in order, with simulated time

@@ -88,13 +88,12 @@ def test_a_failed_write_in_the_thread_is_raised_in_the_caller(tmp_path):
     assert 80 < n < 2000 and (n - 80) % 80 == 0
 
 
-@pytest.mark.parametrize("cpus, load, expected", [(2, 0.3, True), (2, 1.0, True), (2, 1.5, False), (1, 0.0, False),
-                                                  (8, 6.9, True), (8, 7.2, False)])
-def test_the_thread_by_default_only_with_a_free_cpu(monkeypatch, tmp_path, cpus, load, expected):
+@pytest.mark.parametrize("cpus, load, expected", [(2, 0.3, True), (2, 1.5, True), (1, 0.0, False), (8, 7.2, True)])
+def test_the_thread_by_default_with_two_cpus_whatever_the_load(monkeypatch, tmp_path, cpus, load, expected):
     import navexp.log.sink as sink_mod
 
     monkeypatch.setattr(sink_mod.os, "sched_getaffinity", lambda pid: set(range(cpus)))
     monkeypatch.setattr(sink_mod.os, "getloadavg", lambda: (load, 0.0, 0.0))
     sink = McapSink(str(tmp_path / "d.mcap"), "x: 1\n", {}, 20, 16384, fast=True)
-    assert (sink._pool is not None) == expected
+    assert sink.threaded == expected and (sink._pool is not None) == expected
     sink.close()

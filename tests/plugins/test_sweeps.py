@@ -120,8 +120,9 @@ def test_collision_and_timeout_are_results_exit_0(cli):
     sweep = cli.cwd / "runs" / "res"
     r = cli("-m", *SHORT, "env.t_max_s=0.5,100", f"hydra.sweep.dir={sweep}")
     assert r.returncode == 0, r.stdout + r.stderr
-    statuses = sorted(json.loads(p.read_text())["status"] for p in sweep.glob("*/summary.json"))
-    assert statuses == ["ok", "timeout"]
+    summaries = [json.loads(p.read_text()) for p in sweep.glob("*/summary.json")]
+    assert sorted(s["status"] for s in summaries) == ["ok", "timeout"]
+    assert [s["log_thread"] for s in summaries] == [False, False]  # a sweep's workers fill the cores: no log thread
     assert "1 ok, 1 timeout" in r.stdout
 
 
