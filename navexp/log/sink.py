@@ -175,7 +175,7 @@ _NO_INT = np.zeros(0, dtype=np.int64)
 _NO_BYTES = np.zeros(0, dtype=np.uint8)
 
 
-def free_cpu() -> bool:
+def two_cpus() -> bool:
     """Whether the sink's writer thread can have a CPU of its own: this process may run on two CPUs or more. The
     run layer decides the rest (a sweep's jobs write without it: their workers fill the cores, and there the
     thread only adds its hand-offs; docs/outputs.md#out-log-thread). Not the load average: a 1-minute average
@@ -228,15 +228,19 @@ class McapSink:
         self._pend_since = 0.0
         self._chans = None
         self._shade = np.full(5, np.nan)
-        # the fast path's writer thread (``threaded``; by default when a CPU is free for it): the chunk it is
+        # the fast path's writer thread (``threaded``; by default with two CPUs, two_cpus): the chunk it is
         # writing (a Future), the other buffer set (the pending chunk's records and index arrays are
         # double-buffered), the first error it raised
         if threaded is None:
-            threaded = free_cpu()
+            threaded = two_cpus()
         self._pool = (ThreadPoolExecutor(max_workers=1, thread_name_prefix="navexp-log")
                       if self.fast and threaded else None)
         self._inflight = self._spare = self._failed = None
-        self.threaded = self._pool is not None
+
+    @property
+    def threaded(self) -> bool:
+        """Whether the chunks are written by the writer thread."""
+        return self._pool is not None
 
     # -- helpers ---------------------------------------------------------------
     def _channel(self, topic, msg):
