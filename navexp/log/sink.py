@@ -26,9 +26,10 @@ steps is encoded in one vectorised operation; any protobuf reader decodes
 them with the schema embedded in the file. With numba, :func:`navexp.log.encode_kernel.encode_block` writes a
 block's records (``/state``, ``/tf``, ``/reference/pose``, ``/sensors``) in one compiled call, the same bytes
 as the general encoder, into chunks of :data:`BATCH_BYTES` or :data:`BATCH_SECONDS` of wall time
-(docs/outputs.md#out-log-encoding). A chunk of the fast path is checksummed, compressed and written by the sink's
-writer thread while the episode computes the next blocks (one chunk in flight at most, drained at ``end`` and
-``close``, its errors raised in the caller's thread; docs/outputs.md#out-log-thread).
+(docs/outputs.md#out-log-encoding). With the sink's writer thread, the fast path's blocks are encoded, and its
+chunks checksummed, compressed and written, in that thread while the episode computes the next blocks (at most
+:data:`BLOCKS_IN_FLIGHT` blocks waiting, drained at ``end`` and ``close``, its errors raised in the caller's
+thread; docs/outputs.md#out-log-thread).
 """
 from __future__ import annotations
 
@@ -37,7 +38,9 @@ import math
 import os
 import struct
 import time
-from concurrent.futures import ThreadPoolExecutor
+import zlib
+import queue
+import threading
 from typing import Optional
 
 import numpy as np
@@ -171,6 +174,9 @@ ZSTD_LEVEL = -3
 BATCH_BYTES = 256 * 1024
 #: ... or once its first block is this old in wall time (what a killed run can lose at most)
 BATCH_SECONDS = 0.25
+#: with the writer thread, blocks handed to it and not yet written: the caller waits beyond this (a killed run
+#: loses these blocks and the pending chunk at most)
+BLOCKS_IN_FLIGHT = 8
 _NO_INT = np.zeros(0, dtype=np.int64)
 _NO_BYTES = np.zeros(0, dtype=np.uint8)
 
@@ -193,7 +199,7 @@ class McapSink:
     def __init__(self, path: str, config_yaml: str, metadata: dict, viz_every: int = 10,
                  chunk_size: int = 16384, extra_metadata: Optional[dict] = None, fast: Optional[bool] = None,
                  batch_bytes: int = BATCH_BYTES, batch_seconds: float = BATCH_SECONDS, zstd_level: int = ZSTD_LEVEL,
-                 compression: str = "zstd", threaded: Optional[bool] = None):
+                 compression: str = "zstd", threaded: Optional[bool] = None, streamed: Optional[bool] = None):
         self.path = path
         # the compiled encoder of a block's records (navexp.log.encode_kernel) when numba is there; the same bytes
         self.fast = encode_kernel.AVAILABLE if fast is None else bool(fast)
@@ -228,19 +234,26 @@ class McapSink:
         self._pend_since = 0.0
         self._chans = None
         self._shade = np.full(5, np.nan)
-        # the fast path's writer thread (``threaded``; by default with two CPUs, two_cpus): the chunk it is
-        # writing (a Future), the other buffer set (the pending chunk's records and index arrays are
-        # double-buffered), the first error it raised
+        # the fast path's writer thread (``threaded``; by default with two CPUs, two_cpus), started with the first
+        # block: its queue of blocks, a slot per block it may hold (BLOCKS_IN_FLIGHT; taken here, given back there
+        # once the block is written), the first error it raised (after which it writes nothing more)
         if threaded is None:
             threaded = two_cpus()
-        self._pool = (ThreadPoolExecutor(max_workers=1, thread_name_prefix="navexp-log")
-                      if self.fast and threaded else None)
-        self._inflight = self._spare = self._failed = None
+        self._threaded = bool(self.fast and threaded)
+        self._thread = self._queue = self._slots = self._failed = None
+        # ``streamed`` (by default with the thread; zstd only): the pending chunk's records compressed block by
+        # block as they come, from the chunk's second block (a chunk of one block is compressed when written, as
+        # the general path does), so that the run's end waits for one block's compression, not a chunk's (in one
+        # thread it only costs: a stream compresses ~10 % slower than one call). The stream, its output so far,
+        # the CRC32 of the records fed, how many bytes of the chunk were fed, the chunk's blocks.
+        self._streams = (self._threaded if streamed is None else bool(streamed)) and compression == "zstd"
+        self._zs = None
+        self._zs_out, self._zs_crc, self._fed, self._chunk_blocks = [], 0, 0, 0
 
     @property
     def threaded(self) -> bool:
-        """Whether the chunks are written by the writer thread."""
-        return self._pool is not None
+        """Whether the blocks are encoded and the chunks written by the writer thread."""
+        return self._threaded
 
     # -- helpers ---------------------------------------------------------------
     def _channel(self, topic, msg):
@@ -383,7 +396,9 @@ class McapSink:
         """:meth:`_write_general`'s records, from :func:`navexp.log.encode_kernel.encode_block`, appended to the
         pending chunk; the chunk is written once it holds :attr:`batch_bytes` or its first block is
         :attr:`batch_seconds` old (wall time), so a killed run loses at most that much (docs/outputs.md#out-log-encoding);
-        the run's first block is a chunk of its own, written at once."""
+        the run's first block is a chunk of its own, written at once. With the writer thread, the block is handed
+        to it (:meth:`_encode` runs there, encoding, checksumming, compressing and writing, while the episode
+        computes the next blocks); at most :data:`BLOCKS_IN_FLIGHT` blocks wait for it."""
         n = len(block)
         if n == 0:
             return
@@ -393,23 +408,62 @@ class McapSink:
                                     self._topic_channel("/reference/pose", PoseInFrame),
                                     self._topic_channel("/sensors", SceneUpdate)], dtype=np.int64)
             self._sen_tail, self._alpha_off = self._sensors_template()
-        if self.world.moving:  # /obstacles at every viz step, built in Python (rare: moving obstacles)
-            t = block["t"]
-            extras, ex_rows = [], []
-            for i in np.flatnonzero(np.rint(t / self.T0).astype(np.int64) % self.viz_every == 0).tolist():
-                tt = float(t[i])
-                ch, ns, data = self._message("/obstacles", self._obstacles_msg(tt), tt)
-                extras.append(self._record(ch, ns, data))
-                ex_rows.append(i)
-            ex_len = np.array([len(e) for e in extras], dtype=np.int64)
-            ex_start = np.zeros(len(extras), dtype=np.int64)
-            np.cumsum(ex_len[:-1], out=ex_start[1:])
-            ex_blob = np.frombuffer(bytearray(b"".join(extras)), dtype=np.uint8)  # writable: one kernel type
-            ex_rows = np.array(ex_rows, dtype=np.int64)
-            n_ex = int(ex_len.sum())
-        else:
+        extras = self._obstacle_records(block) if self.world.moving else None
+        if not self._threaded:
+            self._encode(block, extras)
+            return
+        if self._thread is None:
+            self._queue, self._slots = queue.SimpleQueue(), threading.Semaphore(BLOCKS_IN_FLIGHT)
+            self._thread = threading.Thread(target=self._writer_thread, name="navexp-log", daemon=True)
+            self._thread.start()
+        self._slots.acquire()  # waits while the thread holds BLOCKS_IN_FLIGHT blocks
+        if self._failed is not None:
+            self._slots.release()
+            raise self._failed
+        self._queue.put((block, extras))
+
+    def _obstacle_records(self, block):
+        """The /obstacles records of a block's viz steps (moving obstacles: built in Python, in the caller's
+        thread) for :func:`encode_kernel.encode_block`: their lengths, starts, rows, bytes, total size."""
+        t = block["t"]
+        extras, ex_rows = [], []
+        for i in np.flatnonzero(np.rint(t / self.T0).astype(np.int64) % self.viz_every == 0).tolist():
+            tt = float(t[i])
+            ch, ns, data = self._message("/obstacles", self._obstacles_msg(tt), tt)
+            extras.append(self._record(ch, ns, data))
+            ex_rows.append(i)
+        ex_len = np.array([len(e) for e in extras], dtype=np.int64)
+        ex_start = np.zeros(len(extras), dtype=np.int64)
+        np.cumsum(ex_len[:-1], out=ex_start[1:])
+        ex_blob = np.frombuffer(bytearray(b"".join(extras)), dtype=np.uint8)  # writable: one kernel type
+        return ex_len, ex_start, np.array(ex_rows, dtype=np.int64), ex_blob, int(ex_len.sum())
+
+    def _writer_thread(self):
+        """The writer thread: :meth:`_encode` each block handed to it, in order, until ``None``; after an error it
+        writes nothing more (the error is raised in the caller's thread by the next ``write`` or ``drain``)."""
+        q, slots = self._queue, self._slots
+        while True:
+            item = q.get()
+            if item is None:
+                return
+            try:
+                if self._failed is None:
+                    self._encode(*item)
+            except BaseException as e:  # noqa: BLE001 - any error: raised in the caller's thread
+                self._failed = e
+            finally:
+                slots.release()
+
+    def _encode(self, block, extras):
+        """Encode a block into the pending chunk and write the chunk when it is due (:meth:`_write_fast`). Runs in
+        the writer thread when there is one: the pending chunk's buffers, counts and the message counts of the
+        kernel's topics are that thread's until :meth:`drain`."""
+        n = len(block)
+        if extras is None:
             ex_len = ex_start = ex_rows = _NO_INT
             ex_blob, n_ex = _NO_BYTES, 0
+        else:
+            ex_len, ex_start, ex_rows, ex_blob, n_ex = extras
         size, tag_off, tag_val, dbl_off, cols = _STATE_LAYOUT
         need = (n * (size + encode_kernel.TF_MAX + encode_kernel.POSE_MAX + encode_kernel.SENSORS_HEAD + len(self._sen_tail))
                 + n_ex + 16)  # every row a viz step with /sensors at most; 16: the last 8-byte store's slack
@@ -446,54 +500,66 @@ class McapSink:
             msgs["/sensors"] = msgs.get("/sensors", 0) + n_sen
             self._sen_counted = int(cnt[3])
         msgs["/state"] = msgs.get("/state", 0) + n
+        self._chunk_blocks += 1
+        if self._streams and self._chunk_blocks >= 2:  # (the end of the block is not written again)
+            if self._zs is None:
+                self._zs, self._zs_out, self._zs_crc, self._fed = self._w.stream_compressor(), [], 0, 0
+            piece = self._pend[self._fed:int(cnt[0])]
+            self._zs_crc = zlib.crc32(piece, self._zs_crc)
+            out = self._zs.compress(piece)
+            if out:
+                self._zs_out.append(out)
+            self._fed = int(cnt[0])
         if (cnt[0] >= self.batch_bytes or time.monotonic() - self._pend_since >= self.batch_seconds
                 or self._step == n):  # the first block at once: a run killed early leaves its start
             self._flush_pending()
 
     def _flush_pending(self):
-        """Write the pending records (:meth:`_write_fast`) as one chunk, handed to the OS; with the writer thread,
-        hand them to it (after the chunk before is written) and go on in the other buffer set."""
+        """Write the pending records (:meth:`_encode`) as one chunk, handed to the OS (in the writer thread when
+        there is one, or in this thread once it is drained); the buffers are reused for the next chunk."""
         cnt = self._cnt
         if not cnt[0]:
             return
-        if self._pool is not None:
-            self.drain()  # the chunk before is written, its buffers free again (or its error raised here)
         m, ms = int(cnt[2]), int(cnt[3])
         chans = self._chans.tolist()
         index = {chans[1]: self._viz_idx[0, :m], chans[2]: self._viz_idx[1, :m], chans[3]: self._viz_idx[2, :ms]}
         if self._pend_ex:
             index[self._channels["/obstacles"]] = np.concatenate(self._pend_ex)
         index[chans[0]] = self._st_idx[:int(cnt[1])]
-        if self._pool is None:
-            self._write_chunk(self._pend[:int(cnt[0])], index)
-        else:
-            self._inflight = self._pool.submit(self._write_chunk, self._pend[:int(cnt[0])], index)
-            cur = (self._pend, self._pend_words, self._st_idx, self._viz_idx)
-            self._pend, self._pend_words, self._st_idx, self._viz_idx = self._spare or (None,) * 4
-            self._spare = cur  # reused once this chunk is written (the next flush waits for it)
+        packed = None
+        if self._zs is not None:  # the records compressed as they came (_encode)
+            if self._fed != int(cnt[0]):  # pragma: no cover - every block is fed before a chunk is written
+                raise RuntimeError(f"McapSink: {self._fed} of the chunk's {int(cnt[0])} bytes compressed")
+            self._zs_out.append(self._zs.flush())
+            packed = (self._zs_crc, b"".join(self._zs_out))
+            self._zs, self._zs_out = None, []
+        self._write_chunk(self._pend[:int(cnt[0])], index, packed)
+        self._chunk_blocks = 0
         cnt[:] = 0
         self._sen_counted = 0
         self._pend_ex = []
 
-    def _write_chunk(self, records, index):
+    def _write_chunk(self, records, index, packed=None):
         """One chunk of the fast path (in the writer thread when there is one): the writer holds no reference to
         the buffers after this, so they are reused."""
-        self._w.add_records(records, index)
+        self._w.add_records(records, index, packed)
         self._w.flush_chunk()
 
     def drain(self):
-        """Wait until the writer thread has written the chunk it holds; raise its error in this thread (again at
-        every later call: after a failed write the file gets no more chunks, salvage reads what it has)."""
+        """Wait until the writer thread has encoded and written every block it was handed; raise its error in this
+        thread (again at every later call: after a failed write the file gets no more chunks, salvage reads what
+        it has). Interrupted here, the blocks stay in flight: ``close`` waits for them."""
+        if self._thread is not None:
+            taken = 0
+            try:
+                for _ in range(BLOCKS_IN_FLIGHT):  # every slot back: the thread holds no block
+                    self._slots.acquire()
+                    taken += 1
+            finally:
+                for _ in range(taken):
+                    self._slots.release()
         if self._failed is not None:
             raise self._failed
-        f = self._inflight
-        if f is None:
-            return
-        exc = f.exception()  # waits (interrupted here, the chunk stays in flight: close waits for it)
-        self._inflight = None
-        if exc is not None:
-            self._failed = exc
-            raise exc
 
     @staticmethod
     def _record(ch: int, ns: int, data: bytes) -> bytes:
@@ -547,8 +613,8 @@ class McapSink:
         self._w.flush_chunk()
 
     def end(self, result):
-        self._flush_pending()
         self.drain()
+        self._flush_pending()
         final = getattr(result, "final", None)
         if final is not None:  # the state after the last step, same schema (navexp issue 11)
             if self._final_ch is None:
@@ -565,13 +631,14 @@ class McapSink:
             return
         self._closed = True
         try:
-            self._flush_pending()
             self.drain()
+            self._flush_pending()
             self._w.finish()
         finally:
             try:
-                if self._pool is not None:  # joined on every path: no chunk is written after the file is closed
-                    self._pool.shutdown(wait=True)
+                if self._thread is not None:  # joined on every path: no chunk is written after the file is closed
+                    self._queue.put(None)
+                    self._thread.join()
             finally:
                 self._fh.flush()
                 os.fsync(self._fh.fileno())

@@ -96,9 +96,11 @@ class McapBlockWriter:
             raise ValueError(f"chunk_size: must be positive, got {chunk_size}")
         self.compression = compression
         self.chunk_size = int(chunk_size)
+        self._cctx = None
         if compression == "zstd":
             import zstandard
-            self._compress = zstandard.ZstdCompressor(level=int(zstd_level)).compress
+            self._cctx = zstandard.ZstdCompressor(level=int(zstd_level))
+            self._compress = self._cctx.compress
         elif compression == "lz4":
             import lz4.frame
             self._compress = lz4.frame.compress
@@ -137,6 +139,7 @@ class McapBlockWriter:
 
     def _reset_chunk(self) -> None:
         self._parts: list = []  # bytes / contiguous uint8-viewable buffers of Message records
+        self._packed = None  # (CRC32, compressed data) of the chunk's one part, from add_records' caller
         self._buf_len = 0
         # per channel: [list of (k, 2) uint64 (log_time, offset) arrays, list of (t, off) tuples of
         # single messages, entries in log-time order so far?, last log time]
@@ -285,12 +288,19 @@ class McapBlockWriter:
         else:
             self._add_rows_with_inserts(channel_id, rec, t, t_min, t_max, inserts, insert_times)
 
-    def add_records(self, records, index: Dict[int, np.ndarray]) -> None:
+    def stream_compressor(self):
+        """A zstd compression stream at this writer's level, for :meth:`add_records`' ``packed`` (None unless the
+        chunks are zstd-compressed)."""
+        return self._cctx.compressobj() if self._cctx is not None else None
+
+    def add_records(self, records, index: Dict[int, np.ndarray], packed=None) -> None:
         """Buffer complete Message records encoded elsewhere (``navexp.log.encode_kernel``): ``records`` a
         C-contiguous uint8 array of whole records, in non-decreasing log time, kept (not copied) until the
         chunk is written; ``index`` channel id -> (k, 2) uint64 array of the (log_time, offset from the start of
         ``records``) of its k messages, in file order, each channel registered. The caller vouches for the
-        records (this writer checks only the index against the buffer's size)."""
+        records (this writer checks only the index against the buffer's size). ``packed``: ``(CRC32 of records,
+        records compressed)`` when the caller compressed them as they came, with a :meth:`stream_compressor`
+        stream: the chunk's data when these records are the whole chunk (else the chunk is compressed here)."""
         self._check_open()
         nbytes = records.nbytes
         base = self._buf_len
@@ -317,6 +327,7 @@ class McapBlockWriter:
         if t_min < self._last_time:
             self._time_ordered = False
         self._last_time = max(self._last_time, t_max)
+        self._packed = packed if not self._parts else None
         self._parts.append(records)
         self._buf_len += nbytes
         self._chunk_msgs += total
@@ -405,9 +416,12 @@ class McapBlockWriter:
         if self._chunk_msgs == 0:
             return
         parts = self._parts
-        records = parts[0] if len(parts) == 1 else b"".join(parts)  # numpy rows: no copy for one block
-        crc = zlib.crc32(records)
-        data = self._compress(records) if self._compress is not None else records
+        if self._packed is not None and len(parts) == 1:  # compressed by add_records' caller
+            crc, data = self._packed
+        else:
+            records = parts[0] if len(parts) == 1 else b"".join(parts)  # numpy rows: no copy for one block
+            crc = zlib.crc32(records)
+            data = self._compress(records) if self._compress is not None else records
         n_raw, n_data = self._buf_len, memoryview(data).nbytes
         start, end = self._chunk_start, self._chunk_end
         comp = encode_string(self.compression)

@@ -30,16 +30,18 @@ def _log_threads():
     return [t for t in threading.enumerate() if t.name.startswith("navexp-log")]
 
 
-@pytest.mark.parametrize("batch_bytes, moving", [(40_000, False), (256 * 1024, True)])
+@pytest.mark.parametrize("batch_bytes, moving", [(150_000, False), (256 * 1024, True)])
 def test_the_threaded_file_is_the_unthreaded_file_byte_for_byte(tmp_path, batch_bytes, moving):
-    """Chunks cut by size only (batch_seconds infinite): several chunks of several blocks each, so both buffer
-    sets are filled, handed over and reused; with moving obstacles (their records built in Python in the caller's
-    thread between the kernel's)."""
+    """Chunks cut by size only (batch_seconds infinite): several chunks of several blocks each, encoded and
+    written in the thread while more blocks wait for it; with moving obstacles (their records built in Python in
+    the caller's thread between the kernel's). The caller's thread compresses a chunk block by block too
+    (``streamed``, the thread's default), so the two files can be compared byte for byte."""
     blocks, _ = _blocks(np.random.default_rng(11), 3000, 80, 0.005)
     files = {}
     for threaded in (False, True):
         path = tmp_path / f"t{int(threaded)}.mcap"
-        sink = _open(path, moving, threaded=threaded, batch_bytes=batch_bytes, batch_seconds=math.inf)
+        sink = _open(path, moving, threaded=threaded, batch_bytes=batch_bytes, batch_seconds=math.inf,
+                     streamed=True)
         for b in blocks:
             sink.write(b)
         sink.end(type("R", (), {"status": "ok", "reason": "", "steps": 3000, "final": blocks[-1][-1:]})())
@@ -48,6 +50,39 @@ def test_the_threaded_file_is_the_unthreaded_file_byte_for_byte(tmp_path, batch_
     assert files[True] == files[False]
     assert _state_messages_so_far(files[True]) == 3000
     assert not _log_threads()
+
+
+def _chunks(data):
+    """The file's Chunk records, read by the ``mcap`` library with every CRC checked, and their records decompressed
+    by it."""
+    import io
+
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader, breakup_chunk
+
+    chunks = [r for r in StreamReader(io.BytesIO(data), emit_chunks=True, validate_crcs=True).records
+              if isinstance(r, Chunk)]
+    return [(c.message_start_time, c.message_end_time, c.uncompressed_size, c.uncompressed_crc,
+             [(type(r).__name__, getattr(r, "channel_id", None), getattr(r, "log_time", None), getattr(r, "data", None))
+              for r in breakup_chunk(c, validate_crc=True)]) for c in chunks]
+
+
+def test_a_chunk_compressed_block_by_block_holds_what_a_chunk_compressed_at_once_holds(tmp_path):
+    """``streamed`` (the writer thread's default) changes only the compressed bytes: the same chunks, each with
+    the same time range, size, CRC32 and records, read back with every CRC checked by the ``mcap`` library."""
+    blocks, _ = _blocks(np.random.default_rng(14), 2000, 80, 0.005)
+    files = {}
+    for streamed in (False, True):
+        path = tmp_path / f"s{int(streamed)}.mcap"
+        sink = _open(path, threaded=False, batch_bytes=150_000, batch_seconds=math.inf, streamed=streamed)
+        for b in blocks:
+            sink.write(b)
+        sink.close()
+        files[streamed] = path.read_bytes()
+    assert files[True] != files[False]  # the frames differ (no content size in a stream's frame header) ...
+    one, stream = _chunks(files[False]), _chunks(files[True])
+    assert len(one) > 3 and stream == one  # ... what they hold does not
+    assert sum(1 for c in one for r in c[4] if r[0] == "Message" and r[1] == 1) == 2000
 
 
 class _FailingFile:
@@ -95,5 +130,10 @@ def test_the_thread_by_default_with_two_cpus_whatever_the_load(monkeypatch, tmp_
     monkeypatch.setattr(sink_mod.os, "sched_getaffinity", lambda pid: set(range(cpus)))
     monkeypatch.setattr(sink_mod.os, "getloadavg", lambda: (load, 0.0, 0.0))
     sink = McapSink(str(tmp_path / "d.mcap"), "x: 1\n", {}, 20, 16384, fast=True)
-    assert sink.threaded == expected and (sink._pool is not None) == expected
+    sink.begin({"world": _world(False), "reference": None, "path": np.zeros((2, 2)), "plan": {}, "T0": 0.005})
+    blocks, _ = _blocks(np.random.default_rng(13), 160, 80, 0.005)
+    for b in blocks:
+        sink.write(b)
+    assert sink.threaded == expected and bool(_log_threads()) == expected  # the thread runs, not only a flag
     sink.close()
+    assert not _log_threads()
