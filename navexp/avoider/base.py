@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 from typing import Tuple
 
-from navexp.base.compiled_form import CompiledForm, declared_form
+from navexp.base.compiled_form import CompiledForm, MethodsRecorded, declared_form
 
 from .params import AMYGDALA_W, AVOIDERS, AvoiderParams
 
@@ -63,7 +63,7 @@ def make_avoider(params: AvoiderParams | None = None) -> "Avoider":
     return AVOIDERS[params.name].impl(params)
 
 
-class Avoider:
+class Avoider(MethodsRecorded):
     """What the episode loop (:mod:`navexp.episode.loop`, :mod:`navexp.episode.steps`) calls; one subclass per
     variant, registered in :data:`AVOIDERS`. Build one with :func:`make_avoider`.
 

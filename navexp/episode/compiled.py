@@ -34,6 +34,8 @@ import os
 
 import numpy as np
 
+from navexp.base.compiled_form import replaced_methods
+
 __all__ = ["AVAILABLE", "unsupported", "CompiledPeriod", "py_hypot", "ENV_VAR"]
 
 ENV_VAR = "NAVEXP_PERIOD"  # "general": never the compiled period (the identity check's other side)
@@ -1089,9 +1091,14 @@ _FORM_SIZES = {("avoider", "vehicle"): (N_VEH_F, N_VEH_Q, N_VEH_STATE),
                ("tracker", "pd"): (2, 0, 0), ("tracker", "oracle"): (2, 0, 0), ("tracker", "fel"): (0, 1, 0)}
 
 
-def _form_problem(family, name, form) -> str:
+def _form_problem(family, name, device) -> str:
     """Why a device's compiled form cannot run in the kernel ("" when it can)."""
+    form = device.compiled_form()
     if form is None:
+        replaced = replaced_methods(device)
+        if replaced and type(device).__dict__.get("_compiled_form") is not None:
+            return (f"{family}: {name}'s {', '.join(replaced)} replaced after its class was made "
+                    "(the replaced method runs on the general path)")
         return f"{family}: {name} has no compiled form"
     sizes = _FORM_SIZES.get((family, form.kind))
     if sizes is None:
@@ -1110,9 +1117,9 @@ def unsupported(cfg, loop, avoider, has_avoider, world) -> str:
         return f"{ENV_VAR}=general"
     if not AVAILABLE:
         return "numba missing or disabled (NUMBA_DISABLE_JIT=1)"
-    why = _form_problem("tracker", cfg.tracker.name, loop.compiled_form())
+    why = _form_problem("tracker", cfg.tracker.name, loop)
     if not why and has_avoider:  # an inactive avoider (none) is never stepped: it needs no form
-        why = _form_problem("avoider", cfg.avoider.name, avoider.compiled_form())
+        why = _form_problem("avoider", cfg.avoider.name, avoider)
     if why:
         return why
     if not (np.all(np.isfinite(world.circles0)) and np.all(np.isfinite(world.velocities))):

@@ -50,7 +50,7 @@ import numpy as np
 from .rbf import _kernels as K
 from navexp.sim.friction import wheel_friction
 from .rbf.net import _STATUS, RBFDiverged, RBFNet
-from navexp.base.compiled_form import CompiledForm, declared_form
+from navexp.base.compiled_form import CompiledForm, MethodsRecorded, declared_form
 from navexp.base.registry import Registry
 from .kinematics import TrackerConf
 
@@ -79,7 +79,7 @@ class WheelPD:
         return self.kP * e + self.kD * de
 
 
-class VelocityLoop:
+class VelocityLoop(MethodsRecorded):
     """The interface of a tracker variant: the per-wheel velocity loop below the Kanayama law (Fig. 7).
 
     A variant is a subclass registered under its name, plus ``conf/tracker/<name>.yaml`` whose ``name:`` is
