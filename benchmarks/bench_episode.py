@@ -80,6 +80,8 @@ def main():
 
     cpu = [0.0]
     episode(False)  # warm-up: numba load, planner cache
+    episode(True)  # and the log's first-call costs (its kernel's load, the writer thread's first stream), which
+    # with --repeat 1 the "on" run alone would otherwise pay (its one-step twin runs after it)
     best, best_cpu = {}, {}
     for _ in range(a.repeat):  # interleaved, so that a change of the machine's load hits all four alike
         for key, log, one in (("off", False, False), ("on", True, False), ("setup_off", False, True),
