@@ -37,10 +37,10 @@ import json
 import math
 import os
 import struct
-import time
-import zlib
 import queue
 import threading
+import time
+import zlib
 from typing import Optional
 
 import numpy as np
@@ -501,7 +501,7 @@ class McapSink:
             self._sen_counted = int(cnt[3])
         msgs["/state"] = msgs.get("/state", 0) + n
         self._chunk_blocks += 1
-        if self._streams and self._chunk_blocks >= 2:  # (the end of the block is not written again)
+        if self._streams and self._chunk_blocks >= 2:  # from the chunk's second block: its bytes so far, then each
             if self._zs is None:
                 self._zs, self._zs_out, self._zs_crc, self._fed = self._w.stream_compressor(), [], 0, 0
             piece = self._pend[self._fed:int(cnt[0])]

@@ -96,11 +96,12 @@ class McapBlockWriter:
             raise ValueError(f"chunk_size: must be positive, got {chunk_size}")
         self.compression = compression
         self.chunk_size = int(chunk_size)
-        self._cctx = None
+        self._stream_cctx = None
         if compression == "zstd":
             import zstandard
-            self._cctx = zstandard.ZstdCompressor(level=int(zstd_level))
-            self._compress = self._cctx.compress
+            self._compress = zstandard.ZstdCompressor(level=int(zstd_level)).compress
+            # the streams' own context (a stream and a one-shot call must not share one)
+            self._stream_cctx = zstandard.ZstdCompressor(level=int(zstd_level))
         elif compression == "lz4":
             import lz4.frame
             self._compress = lz4.frame.compress
@@ -291,7 +292,7 @@ class McapBlockWriter:
     def stream_compressor(self):
         """A zstd compression stream at this writer's level, for :meth:`add_records`' ``packed`` (None unless the
         chunks are zstd-compressed)."""
-        return self._cctx.compressobj() if self._cctx is not None else None
+        return self._stream_cctx.compressobj() if self._stream_cctx is not None else None
 
     def add_records(self, records, index: Dict[int, np.ndarray], packed=None) -> None:
         """Buffer complete Message records encoded elsewhere (``navexp.log.encode_kernel``): ``records`` a
