@@ -9,62 +9,64 @@ runs the general Python path; one whose step is its parent's declares so explici
 parent's kernel.
 
 Nor can a method replaced later: the families' base classes derive from :class:`MethodsRecorded`, which records
-each class's methods (its own and those it inherits) when the class is made. A device whose class's methods are
-no longer those (a method of the class or of a base assigned anew: ``monkeypatch.setattr(Emotional, "step",
-...)``), or whose instance holds an attribute in a method's name (``device.step = ...``) other than one of its
-class's own methods bound to it (an alias a class makes for speed), has no form: the
-general path runs the replaced method (:func:`replaced_methods` names them for the run's ``period_note``).
-The methods of the device's parts (an RBF net, a PD) are not watched: replace those in a subclass of the
-device.
+each class's own methods (its ``__dict__``'s functions, properties, static and class methods; not the dunders)
+when the class is made, on the class itself. A device has no form when any class of its MRO has its methods
+changed since (one assigned anew, added or deleted: ``monkeypatch.setattr(Emotional, "step", ...)``,
+``Vehicle._nn1 = ...``; seen by the subclasses too, whenever they were made), or when its instance holds an
+attribute in a method's name (``device.step = ...``), unless that attribute is the class's own method of that
+name bound to the device, or the one the class names in its ``_compiled_aliases`` (``{"torques":
+"_torques_fused"}``: an alias it makes for speed). The general path then runs the replaced method
+(:func:`replaced_methods` names them for the run's ``period_note``). Not watched: the methods of the device's
+parts (an RBF net, a PD: replace those in a subclass of the device) and module-level functions a step calls.
 """
 from __future__ import annotations
 
 import inspect
 import types
-import weakref
 from dataclasses import dataclass
 from typing import Any, Dict, List, Optional, Tuple
 
 __all__ = ["CompiledForm", "declared_form", "MethodsRecorded", "replaced_methods"]
 
 _METHOD_KINDS = (types.FunctionType, staticmethod, classmethod, property)
-_RECORDED: "weakref.WeakKeyDictionary[type, Dict[str, Any]]" = weakref.WeakKeyDictionary()
+_MADE = "_methods_made"  # the record's attribute on each class
 
 
-def _methods(cls) -> Dict[str, Any]:
-    """The class's methods as its attribute lookup finds them (own and inherited, not the dunders)."""
-    out = {}
-    for name in dir(cls):
-        if name.startswith("__") and name.endswith("__"):
-            continue
-        v = inspect.getattr_static(cls, name)
-        if isinstance(v, _METHOD_KINDS):
-            out[name] = v
-    return out
+def _own_methods(cls) -> Dict[str, Any]:
+    """The methods in the class's own ``__dict__`` (not the dunders)."""
+    return {k: v for k, v in cls.__dict__.items()
+            if isinstance(v, _METHOD_KINDS) and not (k.startswith("__") and k.endswith("__"))}
 
 
 class MethodsRecorded:
-    """Base of a device family whose classes declare compiled forms: each class's methods are recorded when
-    it is made, so that :func:`declared_form` sees one replaced afterwards."""
+    """Base of a device family whose classes declare compiled forms: each class's own methods are recorded on it
+    when it is made, so that :func:`declared_form` sees one replaced, added or deleted afterwards."""
 
     def __init_subclass__(cls, **kw):
         super().__init_subclass__(**kw)
-        _RECORDED[cls] = _methods(cls)
+        setattr(cls, _MADE, _own_methods(cls))
 
 
 def replaced_methods(device) -> List[str]:
-    """The names of the device's methods that are no longer those its class was made with, or that its
-    instance shadows; every method when its class was not recorded (not a :class:`MethodsRecorded`)."""
+    """The names of the device's methods that changed since their classes were made (in any class of its MRO),
+    or that its instance shadows (but for the class's own method, or its declared alias, bound to the device);
+    every method when its class was not recorded (not a :class:`MethodsRecorded`)."""
     cls = type(device)
-    made = _RECORDED.get(cls)
-    now = _methods(cls)
-    if made is None:
-        return sorted(now) or ["(its class's methods were not recorded)"]
-    out = {k for k in made.keys() | now.keys() if made.get(k) is not now.get(k)}
-    own = set(map(id, made.values()))
+    if _MADE not in cls.__dict__:
+        return sorted(k for c in cls.__mro__ for k in _own_methods(c)) or ["(its class's methods were not recorded)"]
+    out, names = set(), set()
+    for c in cls.__mro__:
+        made = c.__dict__.get(_MADE)
+        if made is None:
+            continue
+        now = _own_methods(c)
+        names.update(made, now)
+        out.update(k for k in made.keys() | now.keys() if made.get(k) is not now.get(k))
+    aliases = getattr(cls, "_compiled_aliases", {})
     for k, v in getattr(device, "__dict__", {}).items():  # an instance attribute in a method's name ...
-        if k in now and not (getattr(v, "__self__", None) is device and id(getattr(v, "__func__", None)) in own):
-            out.add(k)  # ... unless it is one of the class's own methods bound to the device (a fast alias)
+        if k in names and not (getattr(v, "__self__", None) is device
+                               and getattr(v, "__func__", None) is inspect.getattr_static(cls, aliases.get(k, k), None)):
+            out.add(k)  # ... unless it is the class's own method (or its declared alias) bound to the device
     return sorted(out)
 
 

@@ -1097,7 +1097,7 @@ def _form_problem(family, name, device) -> str:
     if form is None:
         replaced = replaced_methods(device)
         if replaced and type(device).__dict__.get("_compiled_form") is not None:
-            return (f"{family}: {name}'s {', '.join(replaced)} replaced after its class was made "
+            return (f"{family}: {name}'s {', '.join(replaced)} replaced (or added) after its class was made "
                     "(the replaced method runs on the general path)")
         return f"{family}: {name} has no compiled form"
     sizes = _FORM_SIZES.get((family, form.kind))

@@ -40,6 +40,7 @@ import struct
 import queue
 import threading
 import time
+import weakref
 import zlib
 from typing import Optional
 
@@ -174,7 +175,7 @@ ZSTD_LEVEL = -3
 BATCH_BYTES = 256 * 1024
 #: ... or once its first block is this old in wall time (what a killed run can lose at most)
 BATCH_SECONDS = 0.25
-#: with the writer thread, blocks handed to it and not yet written: the caller waits beyond this (a killed run
+#: with the writer thread, blocks handed to it and not yet encoded: the caller waits beyond this (a killed run
 #: loses these blocks and the pending chunk at most)
 BLOCKS_IN_FLIGHT = 8
 _NO_INT = np.zeros(0, dtype=np.int64)
@@ -191,6 +192,38 @@ def two_cpus() -> bool:
         return len(os.sched_getaffinity(0)) > 1
     except (AttributeError, OSError):  # pragma: no cover - not Linux
         return False
+
+
+def _stop_thread(q) -> None:
+    """The sink was collected without ``close``: end its writer thread (or let the next block's missing sink
+    end it, when the queue is full)."""
+    try:
+        q.put_nowait(None)
+    except queue.Full:
+        pass
+
+
+def _writer_thread(ref, q) -> None:
+    """The sink's writer thread: encode each block handed to it, in order (:meth:`McapSink._encode`), set each
+    drain's marker, end at ``None`` (``close``, or the sink collected); after an error it encodes nothing more
+    (the error is raised in the caller's thread by the next ``write``, ``drain`` or ``close``). It holds the
+    sink only while it works on a block."""
+    while True:
+        item = q.get()
+        if item is None:
+            return
+        if isinstance(item, threading.Event):
+            item.set()
+            continue
+        sink = ref()
+        if sink is None:
+            return
+        try:
+            if sink._failed is None:
+                sink._encode(*item)
+        except BaseException as e:  # noqa: BLE001 - any error: raised in the caller's thread
+            sink._failed = e
+        del sink, item
 
 
 class McapSink:
@@ -235,12 +268,12 @@ class McapSink:
         self._chans = None
         self._shade = np.full(5, np.nan)
         # the fast path's writer thread (``threaded``; by default with two CPUs, two_cpus), started with the first
-        # block: its queue of blocks, a slot per block it may hold (BLOCKS_IN_FLIGHT; taken here, given back there
-        # once the block is written), the first error it raised (after which it writes nothing more)
+        # block: its queue (blocks, at most BLOCKS_IN_FLIGHT waiting; a drain's marker; None to stop), the first
+        # error it raised (after which it encodes and writes nothing more)
         if threaded is None:
             threaded = two_cpus()
         self._threaded = bool(self.fast and threaded)
-        self._thread = self._queue = self._slots = self._failed = None
+        self._thread = self._queue = self._failed = None
         # ``streamed`` (by default with the thread; zstd only): the pending chunk's records compressed block by
         # block as they come, from the chunk's second block (a chunk of one block is compressed when written, as
         # the general path does), so that the run's end waits for one block's compression, not a chunk's (in one
@@ -368,7 +401,10 @@ class McapSink:
 
     def write(self, block):
         """One block of steps (see :meth:`_write_general`); with :attr:`fast` its records are encoded by
-        :func:`navexp.log.encode_kernel.encode_block` into one buffer, the same bytes."""
+        :func:`navexp.log.encode_kernel.encode_block` into one buffer, the same bytes. A block after ``close`` is
+        refused (the file is finished: it would be lost)."""
+        if self._closed:
+            raise RuntimeError("McapSink: write after close: the file is closed")
         if self.fast:
             self._write_fast(block)
         else:
@@ -412,15 +448,16 @@ class McapSink:
         if not self._threaded:
             self._encode(block, extras)
             return
-        if self._thread is None:
-            self._queue, self._slots = queue.SimpleQueue(), threading.Semaphore(BLOCKS_IN_FLIGHT)
-            self._thread = threading.Thread(target=self._writer_thread, name="navexp-log", daemon=True)
-            self._thread.start()
-        self._slots.acquire()  # waits while the thread holds BLOCKS_IN_FLIGHT blocks
         if self._failed is not None:
-            self._slots.release()
             raise self._failed
-        self._queue.put((block, extras))
+        if self._thread is None:
+            self._queue = queue.Queue(maxsize=BLOCKS_IN_FLIGHT)
+            # the thread holds the sink weakly: a sink dropped without close is collected, and its thread ends
+            self._thread = threading.Thread(target=_writer_thread, args=(weakref.ref(self), self._queue),
+                                            name="navexp-log", daemon=True)
+            self._thread.start()
+            weakref.finalize(self, _stop_thread, self._queue)
+        self._queue.put((block, extras))  # waits while BLOCKS_IN_FLIGHT blocks wait for the thread
 
     def _obstacle_records(self, block):
         """The /obstacles records of a block's viz steps (moving obstacles: built in Python, in the caller's
@@ -437,22 +474,6 @@ class McapSink:
         np.cumsum(ex_len[:-1], out=ex_start[1:])
         ex_blob = np.frombuffer(bytearray(b"".join(extras)), dtype=np.uint8)  # writable: one kernel type
         return ex_len, ex_start, np.array(ex_rows, dtype=np.int64), ex_blob, int(ex_len.sum())
-
-    def _writer_thread(self):
-        """The writer thread: :meth:`_encode` each block handed to it, in order, until ``None``; after an error it
-        writes nothing more (the error is raised in the caller's thread by the next ``write`` or ``drain``)."""
-        q, slots = self._queue, self._slots
-        while True:
-            item = q.get()
-            if item is None:
-                return
-            try:
-                if self._failed is None:
-                    self._encode(*item)
-            except BaseException as e:  # noqa: BLE001 - any error: raised in the caller's thread
-                self._failed = e
-            finally:
-                slots.release()
 
     def _encode(self, block, extras):
         """Encode a block into the pending chunk and write the chunk when it is due (:meth:`_write_fast`). Runs in
@@ -546,18 +567,15 @@ class McapSink:
         self._w.flush_chunk()
 
     def drain(self):
-        """Wait until the writer thread has encoded and written every block it was handed; raise its error in this
-        thread (again at every later call: after a failed write the file gets no more chunks, salvage reads what
-        it has). Interrupted here, the blocks stay in flight: ``close`` waits for them."""
-        if self._thread is not None:
-            taken = 0
-            try:
-                for _ in range(BLOCKS_IN_FLIGHT):  # every slot back: the thread holds no block
-                    self._slots.acquire()
-                    taken += 1
-            finally:
-                for _ in range(taken):
-                    self._slots.release()
+        """Wait until the writer thread has encoded every block it was handed (and written the chunks that were
+        due; the pending chunk is written by ``end``/``close``); raise its error in this thread (again at every
+        later call: after a failed write the file gets no more chunks, salvage reads what it has). The thread
+        sets a marker put behind the blocks, so an interrupt here leaves nothing to account for: the blocks
+        stay in flight and ``close`` waits for them."""
+        if self._thread is not None and self._thread.is_alive():
+            done = threading.Event()
+            self._queue.put(done)
+            done.wait()
         if self._failed is not None:
             raise self._failed
 

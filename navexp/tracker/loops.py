@@ -178,6 +178,9 @@ class FELLoop(VelocityLoop):
     """
 
     rbf_nets = 2  # one per wheel
+    # __init__ binds ``torques`` to the fused step on the instance (no method lookup per step): an alias, not a
+    # replacement (navexp.base.compiled_form.replaced_methods)
+    _compiled_aliases = {"torques": "_torques_fused"}
 
     @classmethod
     def build(cls, conf: TrackerConf, T0: float, plant) -> "FELLoop":

@@ -48,7 +48,7 @@ def test_a_method_patched_on_the_class_runs_on_the_general_path(monkeypatch, cfg
     monkeypatch.setattr(owner, name, counted)
     res = _run(cfg)
     assert res.period_path == "general"
-    assert f"{name} replaced after its class was made" in res.period_note and "avoider: emotional" in res.period_note
+    assert f"{name} replaced (or added) after its class was made" in res.period_note and "avoider: emotional" in res.period_note
     assert calls  # the replacement ran (the kernel would never have called it)
     monkeypatch.undo()
     assert _run(cfg).period_path == "compiled"  # restored: the class's methods are those it was made with
@@ -61,11 +61,35 @@ def test_an_instance_attribute_in_a_methods_name_takes_the_form_away():
     assert av.compiled_form() is None and replaced_methods(av) == ["step"]
     av.step = make_avoider(AvoiderParams(name="emotional")).step  # the class's step, bound to another device
     assert av.compiled_form() is None
+    av.step = av.reset  # one of its class's methods bound to it, but not its step
+    assert av.compiled_form() is None
     del av.step
     av.step = av.step  # the class's own step bound to the device (an alias, as a class may make for speed)
     assert av.compiled_form() is not None
 
 
-def test_the_fused_rbf_loops_own_alias_keeps_its_form():
-    res = _run(compose_config("experiment=fig13_mass_change", "env.t_max_s=1.0"))  # rbf_rls: its fused torques
+def test_the_fused_rbf_loops_own_alias_keeps_its_form(monkeypatch):
+    import navexp.episode.loop as L
+
+    built = []
+    make = L.make_velocity_loop
+    monkeypatch.setattr(L, "make_velocity_loop", lambda *a: built.append(make(*a)) or built[-1])  # the factory
+    res = _run(compose_config("experiment=fig13_mass_change", "env.t_max_s=1.0"))  # rbf_rls
     assert res.period_path == "compiled", res.period_note
+    (loop,) = built
+    assert loop.fused and "torques" in vars(loop)  # the alias is there ...
+    assert replaced_methods(loop) == [] and loop.compiled_form() is not None  # ... and is not a replacement
+    loop.torques = loop.torques_reference  # another of its methods under that name is one
+    assert replaced_methods(loop) == ["torques"] and loop.compiled_form() is None
+
+
+def test_a_class_made_while_its_base_is_patched_still_sees_the_patch(monkeypatch):
+    monkeypatch.setattr(Emotional, "step", lambda self, *a, **k: (0.0, 0.0))
+
+    class Late(Emotional):
+        _compiled_form = Emotional._compiled_form
+
+    late = Late.__new__(Late)
+    assert "step" in replaced_methods(late)
+    monkeypatch.undo()
+    assert replaced_methods(late) == []

@@ -8,6 +8,7 @@ from __future__ import annotations
 import errno
 import math
 import threading
+import weakref
 
 import numpy as np
 import pytest
@@ -44,6 +45,7 @@ def test_the_threaded_file_is_the_unthreaded_file_byte_for_byte(tmp_path, batch_
                      streamed=True)
         for b in blocks:
             sink.write(b)
+        assert sink.threaded == threaded and bool(_log_threads()) == threaded  # the thread really wrote it
         sink.end(type("R", (), {"status": "ok", "reason": "", "steps": 3000, "final": blocks[-1][-1:]})())
         sink.close()
         files[threaded] = path.read_bytes()
@@ -136,4 +138,32 @@ def test_the_thread_by_default_with_two_cpus_whatever_the_load(monkeypatch, tmp_
         sink.write(b)
     assert sink.threaded == expected and bool(_log_threads()) == expected  # the thread runs, not only a flag
     sink.close()
+    assert not _log_threads()
+
+
+def test_a_write_after_close_is_refused_and_a_dropped_sink_ends_its_thread(tmp_path):
+    """With the thread as without it, a block written after ``close`` raises (it would otherwise go to a thread
+    that has ended); a sink dropped without ``close`` is collected (its thread holds it weakly) and its thread
+    ends."""
+    import gc
+    import time
+
+    blocks, _ = _blocks(np.random.default_rng(15), 240, 80, 0.005)
+    for threaded in (False, True):
+        sink = _open(tmp_path / f"c{int(threaded)}.mcap", threaded=threaded)
+        sink.write(blocks[0])
+        sink.close()
+        with pytest.raises(RuntimeError, match="closed"):
+            sink.write(blocks[1])
+    sink = _open(tmp_path / "d.mcap", threaded=True)
+    for b in blocks:
+        sink.write(b)
+    assert _log_threads()
+    gone = weakref.ref(sink)
+    del sink
+    gc.collect()
+    assert gone() is None
+    deadline = time.monotonic() + 10.0
+    while _log_threads() and time.monotonic() < deadline:
+        time.sleep(0.01)
     assert not _log_threads()
