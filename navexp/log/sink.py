@@ -278,10 +278,10 @@ class McapSink:
         # block as they come, from the chunk's second block (a chunk of one block is compressed when written, as
         # the general path does), so that the run's end waits for one block's compression, not a chunk's (in one
         # thread it only costs: a stream compresses ~10 % slower than one call). The stream, its output so far,
-        # the CRC32 of the records fed, how many bytes of the chunk were fed, the chunk's blocks.
+        # the CRC32 of the records fed, how many bytes of the chunk were fed.
         self._streams = (self._threaded if streamed is None else bool(streamed)) and compression == "zstd"
         self._zs = None
-        self._zs_out, self._zs_crc, self._fed, self._chunk_blocks = [], 0, 0, 0
+        self._zs_out, self._zs_crc, self._fed = [], 0, 0
 
     @property
     def threaded(self) -> bool:
@@ -500,7 +500,7 @@ class McapSink:
         if not cnt[0]:
             self._pend_since = time.monotonic()
         ex_off = np.empty(len(ex_rows), dtype=np.uint64)
-        m0 = int(cnt[2])
+        m0, start = int(cnt[2]), int(cnt[0])  # (start > 0: the chunk had a block before this one)
         vz = self._viz_idx
         encode_kernel.encode_block(
             self._pend, self._pend_words, cnt, block.view(np.uint64).reshape(n, -1),
@@ -521,8 +521,7 @@ class McapSink:
             msgs["/sensors"] = msgs.get("/sensors", 0) + n_sen
             self._sen_counted = int(cnt[3])
         msgs["/state"] = msgs.get("/state", 0) + n
-        self._chunk_blocks += 1
-        if self._streams and self._chunk_blocks >= 2:  # from the chunk's second block: its bytes so far, then each
+        if self._streams and start:  # from the chunk's second block: its bytes so far, then each block's
             if self._zs is None:
                 self._zs, self._zs_out, self._zs_crc, self._fed = self._w.stream_compressor(), [], 0, 0
             piece = self._pend[self._fed:int(cnt[0])]
@@ -554,17 +553,11 @@ class McapSink:
             self._zs_out.append(self._zs.flush())
             packed = (self._zs_crc, b"".join(self._zs_out))
             self._zs, self._zs_out = None, []
-        self._write_chunk(self._pend[:int(cnt[0])], index, packed)
-        self._chunk_blocks = 0
+        self._w.add_records(self._pend[:int(cnt[0])], index, packed)
+        self._w.flush_chunk()  # the writer holds no reference to the buffers after this: they are reused
         cnt[:] = 0
         self._sen_counted = 0
         self._pend_ex = []
-
-    def _write_chunk(self, records, index, packed=None):
-        """One chunk of the fast path (in the writer thread when there is one): the writer holds no reference to
-        the buffers after this, so they are reused."""
-        self._w.add_records(records, index, packed)
-        self._w.flush_chunk()
 
     def drain(self):
         """Wait until the writer thread has encoded every block it was handed (and written the chunks that were

@@ -96,12 +96,12 @@ class McapBlockWriter:
             raise ValueError(f"chunk_size: must be positive, got {chunk_size}")
         self.compression = compression
         self.chunk_size = int(chunk_size)
-        self._stream_cctx = None
+        self.zstd_level = int(zstd_level)
+        self._stream_cctx = None  # the streams' own context, made at the first (a stream and a one-shot call
+        # must not share one; a writer that never streams, as a sweep job's, never makes it)
         if compression == "zstd":
             import zstandard
-            self._compress = zstandard.ZstdCompressor(level=int(zstd_level)).compress
-            # the streams' own context (a stream and a one-shot call must not share one)
-            self._stream_cctx = zstandard.ZstdCompressor(level=int(zstd_level))
+            self._compress = zstandard.ZstdCompressor(level=self.zstd_level).compress
         elif compression == "lz4":
             import lz4.frame
             self._compress = lz4.frame.compress
@@ -292,7 +292,12 @@ class McapBlockWriter:
     def stream_compressor(self):
         """A zstd compression stream at this writer's level, for :meth:`add_records`' ``packed`` (None unless the
         chunks are zstd-compressed)."""
-        return self._stream_cctx.compressobj() if self._stream_cctx is not None else None
+        if self.compression != "zstd":
+            return None
+        if self._stream_cctx is None:
+            import zstandard
+            self._stream_cctx = zstandard.ZstdCompressor(level=self.zstd_level)
+        return self._stream_cctx.compressobj()
 
     def add_records(self, records, index: Dict[int, np.ndarray], packed=None) -> None:
         """Buffer complete Message records encoded elsewhere (``navexp.log.encode_kernel``): ``records`` a
