@@ -6,6 +6,7 @@
     python benchmarks/bench_sweep.py --slurm 300          # also on the Slurm cluster, 300 runs per task
     python benchmarks/bench_sweep.py --launcher joblib    # Hydra's plain joblib plugin, for comparison
     python benchmarks/bench_sweep.py --efficiency --resume  # + 1-vs-2-worker efficiency, interrupted-then-resumed
+    python benchmarks/bench_sweep.py --plant              # + the plant alone on the runs' own inputs (its floor)
 
 The sweep is 2 avoiders x 3 trackers x Rule 1 on/off x 5 layouts x 10 seeds on the fig14 scene (a straight
 reference with a random unknown obstacle layout across it), through the real CLI (`python -m navexp.run -m`).
@@ -153,6 +154,9 @@ def main():
                     help="also run the sweep on hydra/launcher=slurm with runs_per_task=K (needs a cluster)")
     ap.add_argument("--efficiency", action="store_true", help="also run it on 1 worker (parallel efficiency)")
     ap.add_argument("--resume", action="store_true", help="also interrupt it half-way and resume it")
+    ap.add_argument("--plant", action="store_true",
+                    help="also replay the plant alone on the sweep's logged inputs (bench_sweep_plant.py): the floor "
+                         "of its CPU")
     ap.add_argument("--extra", nargs="*", default=[], metavar="OVERRIDE",
                     help="Hydra overrides of the launcher, e.g. hydra.launcher.lean_jobs=false (Hydra's run_job)")
     a = ap.parse_args()
@@ -168,6 +172,17 @@ def main():
         report(f"sweep ({a.launcher}{' ' + ' '.join(a.extra) if a.extra else ''})", dt, n, wall, steps, a.workers,
                before, cpu_s, d)
         local_dt = dt
+        if a.plant:
+            r = subprocess.run([sys.executable, str(REPO / "benchmarks" / "bench_sweep_plant.py"), str(d)],
+                               capture_output=True, text=True)
+            sys.stdout.write(r.stdout)
+            m = re.search(r"this tree\): ([0-9.]+) CPU s", r.stdout)
+            if r.returncode or not m:
+                sys.stderr.write(r.stderr[-3000:])
+                raise SystemExit("bench_sweep_plant.py failed")
+            plant = float(m.group(1))
+            print(f"the plant alone is {100 * plant / cpu_s:.0f} % of the sweep's CPU ({plant:.1f} of {cpu_s:.1f} s); "
+                  f"on {a.workers} workers no sweep of these runs takes less than {plant / a.workers:.1f} s")
         before = load()
         rerun, *_ = sweep(d, grid, a.workers, a.launcher, a.extra)
         print(f"rerun of the finished sweep (all skipped): {rerun:.1f} s [{before} -> {load()}]")
