@@ -2,9 +2,9 @@
 
     python benchmarks/bench_sweep_plant.py SWEEP_DIR [--kernel PATH ...] [--repeat N]
 
-For every run folder of SWEEP_DIR (e.g. one ``bench_sweep.py --keep DIR`` left), reads its ``run.mcap``: the
-/state row of each control period holds the state the period starts from, the torques, the disturbance, the
-mass and the inertia the plant integrated with. The plant's kernel (:func:`navexp.sim.plant_kernel.rk4_step_python`,
+For every run folder of SWEEP_DIR (a sweep's ``hydra.sweep.dir``; ``bench_sweep.py --plant`` passes the one it
+ran), reads its ``run.mcap``: the /state row of each control period holds the state the period starts from, the
+torques, the disturbance, the mass and the inertia the plant integrated with. The plant's kernel (:func:`navexp.sim.plant_kernel.rk4_step_python`,
 compiled by numba, with every constant from the run's own stored config through :class:`navexp.sim.plant.Plant`)
 is run over those inputs in one compiled loop, and each period's result is compared with the next row's state:
 the replay counts only if it gives the logged trajectory bit for bit (it prints how many runs did not).
