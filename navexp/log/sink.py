@@ -232,7 +232,7 @@ class McapSink:
     def __init__(self, path: str, config_yaml: str, metadata: dict, viz_every: int = 10,
                  chunk_size: int = 16384, extra_metadata: Optional[dict] = None, fast: Optional[bool] = None,
                  batch_bytes: int = BATCH_BYTES, batch_seconds: float = BATCH_SECONDS, zstd_level: int = ZSTD_LEVEL,
-                 compression: str = "zstd", threaded: Optional[bool] = None, streamed: Optional[bool] = None):
+                 compression: str = "zstd", threaded: Optional[bool] = None, streamed: bool = False):
         self.path = path
         # the compiled encoder of a block's records (navexp.log.encode_kernel) when numba is there; the same bytes
         self.fast = encode_kernel.AVAILABLE if fast is None else bool(fast)
@@ -274,12 +274,13 @@ class McapSink:
             threaded = two_cpus()
         self._threaded = bool(self.fast and threaded)
         self._thread = self._queue = self._failed = None
-        # ``streamed`` (by default with the thread; zstd only): the pending chunk's records compressed block by
+        # ``streamed`` (an option, off by default; zstd only): the pending chunk's records compressed block by
         # block as they come, from the chunk's second block (a chunk of one block is compressed when written, as
-        # the general path does), so that the run's end waits for one block's compression, not a chunk's (in one
-        # thread it only costs: a stream compresses ~10 % slower than one call). The stream, its output so far,
-        # the CRC32 of the records fed, how many bytes of the chunk were fed.
-        self._streams = (self._threaded if streamed is None else bool(streamed)) and compression == "zstd"
+        # the general path does), so that the run's end waits for one block's compression, not a chunk's. Not
+        # the default, with the thread either: a stream compresses ~10 % slower than one call, and the thread's
+        # extra calls per block cost the loop's thread more than the end saves (docs/benchmarks.md#bench-log-unstreamed).
+        # The stream, its output so far, the CRC32 of the records fed, how many bytes of the chunk were fed.
+        self._streams = bool(streamed) and compression == "zstd"
         self._zs = None
         self._zs_out, self._zs_crc, self._fed = [], 0, 0
 

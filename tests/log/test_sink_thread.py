@@ -31,18 +31,19 @@ def _log_threads():
     return [t for t in threading.enumerate() if t.name.startswith("navexp-log")]
 
 
+@pytest.mark.parametrize("streamed", [False, True])
 @pytest.mark.parametrize("batch_bytes, moving", [(150_000, False), (256 * 1024, True)])
-def test_the_threaded_file_is_the_unthreaded_file_byte_for_byte(tmp_path, batch_bytes, moving):
+def test_the_threaded_file_is_the_unthreaded_file_byte_for_byte(tmp_path, batch_bytes, moving, streamed):
     """Chunks cut by size only (batch_seconds infinite): several chunks of several blocks each, encoded and
     written in the thread while more blocks wait for it; with moving obstacles (their records built in Python in
-    the caller's thread between the kernel's). The caller's thread compresses a chunk block by block too
-    (``streamed``, the thread's default), so the two files can be compared byte for byte."""
+    the caller's thread between the kernel's). Each chunk compressed at once (the default) or block by block
+    (``streamed``), the same way in both threads, so the two files can be compared byte for byte."""
     blocks, _ = _blocks(np.random.default_rng(11), 3000, 80, 0.005)
     files = {}
     for threaded in (False, True):
         path = tmp_path / f"t{int(threaded)}.mcap"
-        sink = _open(path, moving, threaded=threaded, batch_bytes=batch_bytes, batch_seconds=math.inf,
-                     streamed=True)
+        kw = {"streamed": True} if streamed else {}  # not streamed: the sink's default
+        sink = _open(path, moving, threaded=threaded, batch_bytes=batch_bytes, batch_seconds=math.inf, **kw)
         for b in blocks:
             sink.write(b)
         assert sink.threaded == threaded and bool(_log_threads()) == threaded  # the thread really wrote it
@@ -70,7 +71,7 @@ def _chunks(data):
 
 
 def test_a_chunk_compressed_block_by_block_holds_what_a_chunk_compressed_at_once_holds(tmp_path):
-    """``streamed`` (the writer thread's default) changes only the compressed bytes: the same chunks, each with
+    """``streamed`` (an option) changes only the compressed bytes: the same chunks, each with
     the same time range, size, CRC32 and records, read back with every CRC checked by the ``mcap`` library."""
     blocks, _ = _blocks(np.random.default_rng(14), 2000, 80, 0.005)
     files = {}
