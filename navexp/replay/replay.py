@@ -379,10 +379,16 @@ def verify(log: NavexpLog, keep_dir: Optional[Path] = None, budget_s: float = VE
             overrides = []
     except ValueError:
         overrides = []
+    n_logged = len(log.state_raw)
+    # a run that was itself stopped (a signal, a step or time cap: `interrupted`) stopped at the end of a block of
+    # log.flush_every steps: its re-simulation stops at the same step, and the logged steps are what is compared;
+    # any other run's re-simulation may go one block further, so that a log cut short is a mismatch in length
+    logged_stop = log.result.get("status") == "interrupted"
+    cap = n_logged - 1 if logged_stop and n_logged else n_logged + 1
     td = tempfile.mkdtemp(prefix="navexp-verify-") if keep_dir is None else str(keep_dir)
     try:
         left = budget_s - (time.monotonic() - t0)
-        summary = execute(cfg, Path(td), overrides, step_cap=len(log.state_raw) + 1, time_cap_s=left)
+        summary = execute(cfg, Path(td), overrides, step_cap=cap, time_cap_s=left)
         if summary["status"] == "interrupted" and summary.get("signal"):
             if summary["signal"] == "SIGALRM":
                 return VerifyResult(False, f"NOT VERIFIED: the re-simulation ran out of its time budget "
@@ -416,6 +422,10 @@ def verify(log: NavexpLog, keep_dir: Optional[Path] = None, budget_s: float = VE
         if logged_status is not None and logged_status != summary["status"]:
             return VerifyResult(False, f"MISMATCH in result: logged {logged_status}, re-simulated "
                                        f"{summary['status']}", n, "status")
+        if logged_stop:
+            return VerifyResult(True, f"EXACT MATCH: {n} /state messages identical byte for byte (the logged run "
+                                      f"was stopped there, {log.result.get('reason') or 'interrupted'}; its "
+                                      f"re-simulation stopped at the same step)")
         return VerifyResult(True, f"EXACT MATCH: {n} /state messages identical byte for byte "
                                   f"(status {summary['status']})")
     finally:

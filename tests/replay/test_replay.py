@@ -108,6 +108,30 @@ def test_verify_detects_an_altered_payload(run_dir, tmp_path, capsys):
     assert rc == 1 and "step 57" in out and "field x" in out
 
 
+def test_verify_of_a_stopped_run_compares_the_steps_it_logged(tmp_path, capsys):
+    """A run that was stopped (a SIGINT, a cap: ``interrupted``) logged whole blocks up to its stop: its
+    re-simulation stops at the same step, so an untouched log is an exact match (it was reported as a mismatch
+    in length: the re-simulation ran one block further), and an altered one still mismatches."""
+    d = tmp_path / "stopped"
+    s = execute(_short_cfg(3), d, ["seed=3", "env.start=[0.0,2.0,0.0]", "env.goal=[0.5,2.0]"], step_cap=100)
+    B = _short_cfg(3).log.flush_every
+    assert s["status"] == "interrupted" and s["steps"] == 2 * B  # the first block end beyond 100 steps
+    assert read_log(d / "run.mcap").result["status"] == "interrupted"
+    rc, out, _ = _replay([str(d / "run.mcap"), "--verify", "--no-figures"], capsys)
+    assert rc == 0 and f"EXACT MATCH: {2 * B} /state messages" in out and "stopped" in out
+
+    def alter(k, raw):
+        if k != 2 * B - 1:  # the last logged step
+            return raw
+        m = STATE_MESSAGE()
+        m.ParseFromString(raw)
+        m.v = math.nextafter(m.v, math.inf)
+        return m.SerializeToString()
+
+    res = verify(read_log(_rewrite(d / "run.mcap", tmp_path / "altered.mcap", state_payload=alter)))
+    assert not res.match and res.step == 2 * B - 1 and res.field == "v"
+
+
 def test_verify_detects_a_changed_config(run_dir, tmp_path):
     """A log whose stored config differs (other seed → other disturbance draws) mismatches at step 0's field."""
     log = read_log(run_dir / "run.mcap")
