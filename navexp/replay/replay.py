@@ -360,10 +360,26 @@ def verify(log: NavexpLog, keep_dir: Optional[Path] = None, budget_s: float = VE
     if "navexp.salvage" in log.metadata:
         raise LogError("cannot verify a salvaged log (the run's last steps are lost; replay draws it, --verify "
                        "needs the original run.mcap)")
+    n_logged = len(log.state_raw)
+    # a run that was itself stopped (a stop signal: `interrupted`) stopped at the end of a block of
+    # log.flush_every steps: its re-simulation stops at the same step, and the logged steps are what is compared.
+    # Its result record says how many steps it ran: a log holding fewer lost its tail, a mismatch as ever.
+    logged_stop = log.result.get("status") == "interrupted"
+    if logged_stop:
+        try:
+            ran = int(log.result.get("steps", n_logged))
+        except ValueError:
+            ran = n_logged
+        if ran == 0 and n_logged == 0:
+            raise LogError("cannot verify a run that was stopped before its first step (its log has no /state "
+                           "message to compare; the re-simulation cannot stop before one block)")
+        if ran != n_logged:
+            return VerifyResult(False, f"MISMATCH in length: the logged run stopped after {ran} steps and its log "
+                                       f"holds {n_logged} /state messages", min(ran, n_logged), None)
     cfg = log.config()  # LogError when the stored config is unsafe or invalid
     # in isolation: no path from the log is used (the planner cache it names, its output folders), the
     # re-simulation is bounded by the default resource budget (not the log's), its time by budget_s, and
-    # stops one block after the logged number of steps
+    # stops at the logged run's stop (see above) or one block after the logged number of steps
     cfg.cache_dir = None
     cfg.budget = BudgetConf(time_s=budget_s)  # the default memory budget, and --verify's own time budget
     try:
@@ -379,12 +395,8 @@ def verify(log: NavexpLog, keep_dir: Optional[Path] = None, budget_s: float = VE
             overrides = []
     except ValueError:
         overrides = []
-    n_logged = len(log.state_raw)
-    # a run that was itself stopped (a signal, a step or time cap: `interrupted`) stopped at the end of a block of
-    # log.flush_every steps: its re-simulation stops at the same step, and the logged steps are what is compared;
     # any other run's re-simulation may go one block further, so that a log cut short is a mismatch in length
-    logged_stop = log.result.get("status") == "interrupted"
-    cap = n_logged - 1 if logged_stop and n_logged else n_logged + 1
+    cap = n_logged - 1 if logged_stop else n_logged + 1
     td = tempfile.mkdtemp(prefix="navexp-verify-") if keep_dir is None else str(keep_dir)
     try:
         left = budget_s - (time.monotonic() - t0)

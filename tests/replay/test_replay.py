@@ -34,8 +34,9 @@ def run_dir(tmp_path_factory):
     return d
 
 
-def _rewrite(src: Path, dst: Path, state_payload=None, config_yaml=None, schema=None, drop_footer=False):
-    """Write a copy of a navexp log with the given /state payload function, config text or /state schema."""
+def _rewrite(src: Path, dst: Path, state_payload=None, config_yaml=None, schema=None, drop_footer=False, result=None):
+    """Write a copy of a navexp log with the given /state payload function (None from it: the message is left
+    out), config text, /state schema or result record."""
     log = read_log(src)
     with open(dst, "wb") as fh:
         w = Writer(fh, compression=CompressionType.ZSTD)
@@ -48,8 +49,10 @@ def _rewrite(src: Path, dst: Path, state_payload=None, config_yaml=None, schema=
         for k, (raw, t) in enumerate(zip(log.state_raw, log.state_log_time.tolist())):
             if state_payload is not None:
                 raw = state_payload(k, raw)
+                if raw is None:
+                    continue
             w.add_message(ch, log_time=t, data=raw, publish_time=t, sequence=k)
-        w.add_metadata("navexp.result", log.metadata["navexp.result"])
+        w.add_metadata("navexp.result", result if result is not None else log.metadata["navexp.result"])
         w.finish()
     return dst
 
@@ -130,6 +133,15 @@ def test_verify_of_a_stopped_run_compares_the_steps_it_logged(tmp_path, capsys):
 
     res = verify(read_log(_rewrite(d / "run.mcap", tmp_path / "altered.mcap", state_payload=alter)))
     assert not res.match and res.step == 2 * B - 1 and res.field == "v"
+    # its last block lost (the result record kept, which says 2 B steps): a mismatch in length, not a match of B
+    res = verify(read_log(_rewrite(d / "run.mcap", tmp_path / "cut.mcap", state_payload=lambda k, raw: raw if k < B
+                                   else None)))
+    assert not res.match and res.code == 1 and "MISMATCH in length" in res.message and res.step == B
+    # stopped before its first step (planning): nothing to compare, refused (exit 2), not a mismatch
+    none = _rewrite(d / "run.mcap", tmp_path / "none.mcap", state_payload=lambda k, raw: None,
+                    result={"status": "interrupted", "reason": "stop requested (signal)", "steps": "0"})
+    rc, out, err = _replay([str(none), "--verify", "--no-figures"], capsys)
+    assert rc == 2 and "stopped before its first step" in out + err and "MISMATCH" not in out + err
 
 
 def test_verify_detects_a_changed_config(run_dir, tmp_path):
