@@ -177,7 +177,7 @@ def main():
                                capture_output=True, text=True)
             sys.stdout.write(r.stdout)
             m = re.search(r"this tree\): ([0-9.]+) CPU s", r.stdout)
-            if r.returncode or not m:
+            if r.returncode or not m:  # (exit 1: a run's replay was not its logged trajectory bit for bit)
                 sys.stderr.write(r.stderr[-3000:])
                 raise SystemExit("bench_sweep_plant.py failed")
             plant = float(m.group(1))

@@ -6,8 +6,9 @@ For every run folder of SWEEP_DIR (a sweep's ``hydra.sweep.dir``; ``bench_sweep.
 ran), reads its ``run.mcap``: the /state row of each control period holds the state the period starts from, the
 torques, the disturbance, the mass and the inertia the plant integrated with. The plant's kernel (:func:`navexp.sim.plant_kernel.rk4_step_python`,
 compiled by numba, with every constant from the run's own stored config through :class:`navexp.sim.plant.Plant`)
-is run over those inputs in one compiled loop, and each period's result is compared with the next row's state:
-the replay counts only if it gives the logged trajectory bit for bit (it prints how many runs did not).
+is run over those inputs in one compiled loop, and each period's result is compared with the next row's state (the
+last with ``/state_final``): the replay counts only if it gives the logged trajectory bit for bit (it prints how
+many runs did not, and exits 1 if any did not).
 
 Prints the plant's CPU seconds over all runs (best of ``--repeat`` per run, ``process_time``) and per run.
 Whatever else a sweep does (sensing, the devices, logging, Hydra, start-up), its CPU cannot fall below this
@@ -66,11 +67,13 @@ def _inputs(mcap):
                   refine=env.refine, refine_band=env.refine_band)
     s = log.state
     X = np.ascontiguousarray(np.stack([s["x"], s["y"], s["theta"], s["v"], s["omega"]], axis=1))
+    fin = log.final_state  # the state after the last period (None: a run killed before its end)
+    after = None if fin is None else np.array([fin[k][0] for k in ("x", "y", "theta", "v", "omega")])
     arrays = (X, np.ascontiguousarray(s["tau"]), np.ascontiguousarray(s["disturbance"]),
               np.ascontiguousarray(s["mass"]), np.ascontiguousarray(s["inertia"]))
     rb, fr = plant.robot, plant.friction
     consts = (rb.R, rb.r, rb.d, fr.viscous, fr.mu, fr.g, fr.v_eps, plant.h, plant.substeps, plant.refine, plant.band)
-    return arrays, consts
+    return arrays, consts, after
 
 
 def main():
@@ -88,18 +91,26 @@ def main():
     for p in a.kernel:
         if not Path(p).is_file():
             ap.error(f"--kernel: no such file: {p}")
-    runs = [_inputs(p) for p in logs]
+    from navexp.log.limits import LogError
+
+    runs = []
+    for p in logs:  # every log read (and refused with its reason) before any replay
+        try:
+            runs.append(_inputs(p))
+        except LogError as e:
+            ap.error(f"sweep_dir: cannot read a run's log: {e} (a run killed mid-write has no footer: leave it out)")
     from navexp.sim.plant_kernel import rk4_step_python
 
+    bad = False
     kernels = [("navexp (this tree)", rk4_step_python)] + [(p, _kernel_source(p)) for p in a.kernel]
-    periods = sum(len(arr[0]) for arr, _ in runs)
+    periods = sum(len(arr[0]) for arr, _, _ in runs)
     one, five, _ = os.getloadavg()
     print(f"{len(runs)} runs, {periods:,} control periods, from {a.sweep_dir} [load {one:.1f}/{five:.1f} on "
           f"{os.cpu_count()} cores]")
     for name, kern in kernels:
         replay = _replayer(kern)
         total, differ = 0.0, 0
-        for arrays, consts in runs:
+        for arrays, consts, after in runs:
             X = arrays[0]
             out = np.empty_like(X)
             best = float("inf")
@@ -107,14 +118,17 @@ def main():
                 t0 = time.process_time()
                 replay(*arrays, out, *consts)
                 best = min(best, time.process_time() - t0)
-            differ += not np.array_equal(out[:-1], X[1:])
+            # each period's result against the next logged state, the last against /state_final
+            differ += not (np.array_equal(out[:-1], X[1:]) and (after is None or np.array_equal(out[-1], after)))
             total += best
         print(f"  plant kernel of {name}: {total:.2f} CPU s over the sweep ({1000 * total / len(runs):.1f} ms per run, "
               f"{1e6 * total / periods:.2f} µs per period); runs not reproduced bit for bit: {differ}")
         if differ:
             print("    (a run whose replay differs was not integrated by this kernel with these inputs: its time "
                   "is not that run's plant)", file=sys.stderr)
+            bad = True
+    return 1 if bad else 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
