@@ -98,7 +98,7 @@ class McapBlockWriter:
         self.chunk_size = int(chunk_size)
         self.zstd_level = int(zstd_level)
         self._stream_cctx = None  # the streams' own context, made at the first (a stream and a one-shot call
-        # must not share one; a writer that never streams, as a sweep job's, never makes it)
+        # must not share one; a writer that never streams, as by default, never makes it)
         if compression == "zstd":
             import zstandard
             self._compress = zstandard.ZstdCompressor(level=self.zstd_level).compress
